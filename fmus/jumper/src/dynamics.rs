@@ -1,8 +1,11 @@
 //! The state derivative of the whole jumper and its integration: fixed-step RK4, or
 //! CVODE (BDF, dense direct solver) through the `cvode` crate.
 //!
-//! State: `q` and `qd` (4 + 4), the three activations, and the three muscles'
-//! cumulative work (integrated with the rest so that it is as accurate as the motion).
+//! State: `q` and `qd` (4 + 4), the three activations, the three muscles'
+//! cumulative work, and the cumulative work of the external wrench and of the joint
+//! limits (integrated with the rest so that they are as accurate as the motion). The
+//! energy balance `T + V - (T + V)(0) = muscle work + contact work + limit work`
+//! then holds to the integrator's accuracy.
 //! `M(q) qdd = tau - c(q, qd) - G(q)`, `tau = muscles + limits + J_tip^T wrench`,
 //! solved with nalgebra's Cholesky factorization (M is symmetric positive definite).
 
@@ -14,7 +17,7 @@ use crate::limits::{LimitLaw, Range};
 use crate::muscles::Extensor;
 
 /// Number of scalar states.
-pub const N: usize = 14;
+pub const N: usize = 16;
 
 /// The integrated state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,6 +30,12 @@ pub struct State {
     pub activation: [f64; 3],
     /// Cumulative mechanical work of each extensor (J).
     pub work: [f64; 3],
+    /// Cumulative work done on the jumper by the external wrench at the tip (J):
+    /// negative while a substrate absorbs energy, rising as it gives energy back.
+    pub contact_work: f64,
+    /// Cumulative work of the joint-limit torques (J): minus the energy dissipated
+    /// and stored in the limits.
+    pub limit_work: f64,
 }
 
 impl State {
@@ -40,6 +49,8 @@ impl State {
             x[8 + i] = self.activation[i];
             x[11 + i] = self.work[i];
         }
+        x[14] = self.contact_work;
+        x[15] = self.limit_work;
         x
     }
     fn from_vector(x: &SVector<f64, N>) -> State {
@@ -48,6 +59,8 @@ impl State {
             qd: Vector4::new(x[4], x[5], x[6], x[7]),
             activation: [x[8], x[9], x[10]],
             work: [x[11], x[12], x[13]],
+            contact_work: x[14],
+            limit_work: x[15],
         }
     }
 }
@@ -107,17 +120,6 @@ impl Jumper {
         [0, 1, 2].map(|i| self.limits.torque(&self.ranges[i], s.q[i + 1], s.qd[i + 1]))
     }
 
-    /// All applied generalized forces except gravity (N, N.m, N.m, N.m).
-    pub fn applied(&self, s: &State, input: &Inputs) -> Coordinates {
-        let f = self.muscle_forces(s);
-        let lim = self.limit_torques(s);
-        let mut tau = self.body.tip_generalized_force(&s.q, &input.wrench);
-        for i in 0..3 {
-            tau[i + 1] += self.muscles[i].joint_torque(f[i]) + lim[i];
-        }
-        tau
-    }
-
     /// Generalized accelerations for applied generalized forces `tau`.
     pub fn accelerations(
         &self,
@@ -138,14 +140,21 @@ impl Jumper {
 
     /// The state derivative.
     pub fn derivative(&self, s: &State, input: &Inputs) -> Result<State, DynamicsError> {
-        let tau = self.applied(s, input);
-        let qdd = self.accelerations(&s.q, &s.qd, &tau)?;
         let f = self.muscle_forces(s);
+        let lim = self.limit_torques(s);
+        let contact = self.body.tip_generalized_force(&s.q, &input.wrench);
+        let mut tau = contact;
+        for i in 0..3 {
+            tau[i + 1] += self.muscles[i].joint_torque(f[i]) + lim[i];
+        }
+        let qdd = self.accelerations(&s.q, &s.qd, &tau)?;
         Ok(State {
             q: s.qd,
             qd: qdd,
             activation: [0, 1, 2].map(|i| self.activation.derivative(input.u[i], s.activation[i])),
             work: [0, 1, 2].map(|i| self.muscles[i].power(f[i], s.qd[i + 1])),
+            contact_work: contact.dot(&s.qd),
+            limit_work: (0..3).map(|i| lim[i] * s.qd[i + 1]).sum(),
         })
     }
 

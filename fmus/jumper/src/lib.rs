@@ -9,14 +9,16 @@
 
 pub mod body;
 pub mod dynamics;
+pub mod jump;
 pub mod limits;
 pub mod muscles;
 
 use body::{Body, Wrench};
 use dynamics::{Inputs, Jumper as Physics, State};
+use jump::{JumpRecord, Sample, TakeOff};
 use fmu_kit::{
     Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
-    StateReader, StateWriter, StepOutcome, Store, TableBuilder,
+    Boolean, StateReader, StateWriter, StepOutcome, Store, TableBuilder,
 };
 use limits::{LimitLaw, Range};
 use muscle::{Hill, StateDependent};
@@ -46,7 +48,25 @@ pub struct JointVars {
     pub shortening_velocity: Real,
     pub power: Real,
     pub work: Real,
+    pub takeoff_work: Real,
     pub limit_torque: Real,
+}
+
+/// Handles of the jump analysis ([`jump`]).
+#[derive(Debug, Clone, Copy)]
+pub struct JumpVars {
+    pub contact_threshold: Real,
+    pub start_com_z: Real,
+    pub body_weight: Real,
+    pub in_contact: Boolean,
+    pub takeoffs: Integer,
+    pub takeoff_time: Real,
+    pub takeoff_com_z: Real,
+    pub takeoff_com_vz: Real,
+    pub height: Real,
+    pub takeoff_work: Real,
+    pub peak_force: Real,
+    pub peak_force_bw: Real,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -82,6 +102,9 @@ pub struct Vars {
     pub muscle_work: Real,
     pub kinetic_energy: Real,
     pub potential_energy: Real,
+    pub contact_work: Real,
+    pub limit_work: Real,
+    pub jump: JumpVars,
     pub initial_hip_angle: Real,
     pub solver: Integer,
     pub rtol: Real,
@@ -197,11 +220,99 @@ fn declare_joint(t: &mut TableBuilder, i: usize, range: &Range, m: &Extensor) ->
                 "Cumulative mechanical work since the start",
             )
             .handle(),
+        takeoff_work: t
+            .output_real(
+                &format!("{e}.takeoff_work"),
+                "J",
+                "Work done up to the last take-off (see jump.takeoff_time)",
+            )
+            .handle(),
         limit_torque: t
             .output_real(
                 &format!("{j}.limit_torque"),
                 "N.m",
                 "Generalized force of the joint limit on the folding angle",
+            )
+            .handle(),
+    }
+}
+
+fn declare_jump(t: &mut TableBuilder) -> JumpVars {
+    JumpVars {
+        contact_threshold: t
+            .parameter_real(
+                "jump.contact_threshold",
+                0.1,
+                "N",
+                "The foot touches while the external force exceeds this (take-off detection)",
+            )
+            .min(0.0)
+            .handle(),
+        start_com_z: t
+            .local_real("jump.start_com_z", "m", "Centre-of-mass height at the start")
+            .handle(),
+        body_weight: t
+            .output_real("body_weight", "N", "Total mass times gravity")
+            .handle(),
+        in_contact: t
+            .output_boolean(
+                "jump.in_contact",
+                "The external force exceeded jump.contact_threshold at the last communication point",
+            )
+            .handle(),
+        takeoffs: t
+            .output_integer(
+                "jump.takeoffs",
+                "Number of take-offs (losses of contact while the centre of mass rises); the last one is the jump",
+            )
+            .handle(),
+        takeoff_time: t
+            .output_real(
+                "jump.takeoff_time",
+                "s",
+                "Time of the last take-off (0 before any: see jump.takeoffs)",
+            )
+            .handle(),
+        takeoff_com_z: t
+            .output_real(
+                "jump.takeoff_com_z",
+                "m",
+                "Centre-of-mass height at the last take-off",
+            )
+            .handle(),
+        takeoff_com_vz: t
+            .output_real(
+                "jump.takeoff_com_vz",
+                "m/s",
+                "Centre-of-mass vertical velocity at the last take-off",
+            )
+            .handle(),
+        height: t
+            .output_real(
+                "jump.height",
+                "m",
+                "Jump height: ballistic apex of the centre of mass after the last take-off, above its start height (0 before any take-off)",
+            )
+            .handle(),
+        takeoff_work: t
+            .output_real(
+                "jump.takeoff_work",
+                "J",
+                "Total muscle work up to the last take-off",
+            )
+            .handle(),
+        peak_force: t
+            .output_real(
+                "jump.peak_force",
+                "N",
+                "Largest vertical external force on the foot so far (peak ground reaction force)",
+            )
+            .handle(),
+        peak_force_bw: t
+            .output_real(
+                "jump.peak_force_bw",
+                "1",
+                "jump.peak_force in body weights",
             )
             .handle(),
     }
@@ -325,6 +436,44 @@ impl Jumper {
             qd: Vector4::new(s[v.body_vz], s[j[0].rate], s[j[1].rate], s[j[2].rate]),
             activation: j.map(|j| s[j.activation]),
             work: j.map(|j| s[j.work]),
+            contact_work: s[v.contact_work],
+            limit_work: s[v.limit_work],
+        }
+    }
+
+    /// The jump record as the store holds it.
+    fn jump_record(&self, s: &Store) -> JumpRecord {
+        let (j, joints) = (&self.v.jump, &self.v.joints);
+        let takeoffs = s[j.takeoffs].max(0) as u32;
+        JumpRecord {
+            in_contact: s[j.in_contact],
+            takeoffs,
+            last: (takeoffs > 0).then(|| TakeOff {
+                time: s[j.takeoff_time],
+                com_z: s[j.takeoff_com_z],
+                com_vz: s[j.takeoff_com_vz],
+                work: joints.map(|m| s[m.takeoff_work]),
+            }),
+            peak_fz: s[j.peak_force],
+        }
+    }
+
+    fn write_jump(&self, s: &mut Store, r: &JumpRecord, gravity: f64) {
+        let v = &self.v;
+        let j = &v.jump;
+        s[j.in_contact] = r.in_contact;
+        s[j.takeoffs] = r.takeoffs.min(i32::MAX as u32) as i32;
+        s[j.peak_force] = r.peak_fz;
+        s[j.peak_force_bw] = r.peak_fz / s[j.body_weight].max(f64::MIN_POSITIVE);
+        if let Some(t) = r.last {
+            s[j.takeoff_time] = t.time;
+            s[j.takeoff_com_z] = t.com_z;
+            s[j.takeoff_com_vz] = t.com_vz;
+            s[j.height] = t.apex(gravity) - s[j.start_com_z];
+            s[j.takeoff_work] = t.work.iter().sum();
+            for (m, w) in v.joints.iter().zip(t.work) {
+                s[m.takeoff_work] = w;
+            }
         }
     }
 
@@ -369,10 +518,12 @@ impl Jumper {
         let (z, vz) = p.body.centre_of_mass(&x.q, &x.qd);
         s[v.com_z] = z;
         s[v.com_vz] = vz;
-        s[v.apex] = z + vz.max(0.0).powi(2) / (2.0 * p.gravity.max(f64::MIN_POSITIVE));
+        s[v.apex] = jump::ballistic_apex(z, vz, p.gravity);
         s[v.muscle_work] = x.work.iter().sum();
         s[v.kinetic_energy] = p.body.kinetic_energy(&x.q, &x.qd);
         s[v.potential_energy] = p.body.potential_energy(&x.q, p.gravity) - self.potential_reference;
+        s[v.contact_work] = x.contact_work;
+        s[v.limit_work] = x.limit_work;
     }
 }
 
@@ -600,6 +751,21 @@ impl Model for Jumper {
                 "Gravitational potential energy, 0 at the start",
             )
             .handle();
+        let contact_work = t
+            .output_real(
+                "energy.contact_work",
+                "J",
+                "Cumulative work of the external wrench on the jumper: negative while the ground absorbs energy, rising as it returns it",
+            )
+            .handle();
+        let limit_work = t
+            .output_real(
+                "energy.limit_work",
+                "J",
+                "Cumulative work of the joint-limit torques: minus the energy the limits dissipated or hold",
+            )
+            .handle();
+        let jump = declare_jump(t);
         let initial_hip_angle = t
             .local_real(
                 "initial.hip_angle",
@@ -663,6 +829,9 @@ impl Model for Jumper {
             muscle_work,
             kinetic_energy,
             potential_energy,
+            contact_work,
+            limit_work,
+            jump,
             initial_hip_angle,
             solver,
             rtol,
@@ -703,9 +872,14 @@ impl Model for Jumper {
             qd: Vector4::zeros(),
             activation: [0.0; 3],
             work: [0.0; 3],
+            contact_work: 0.0,
+            limit_work: 0.0,
         };
         self.potential_reference = p.body.potential_energy(&x.q, p.gravity);
         self.write(s, &p, &x);
+        s[v.jump.start_com_z] = s[v.com_z];
+        s[v.jump.body_weight] = p.body.total_mass() * p.gravity;
+        self.write_jump(s, &JumpRecord::default(), p.gravity);
         Ok(())
     }
 
@@ -717,11 +891,24 @@ impl Model for Jumper {
         Ok(())
     }
 
-    fn do_step(&mut self, s: &mut Store, _time: f64, step: f64) -> Result<StepOutcome, ModelError> {
+    fn do_step(&mut self, s: &mut Store, time: f64, step: f64) -> Result<StepOutcome, ModelError> {
         let p = self.physics(s);
         let x = self.state(s);
         let input = self.inputs(s);
         let v = self.v;
+        let mut record = self.jump_record(s);
+        record.observe(
+            &Sample {
+                time,
+                fx: input.wrench.fx,
+                fz: input.wrench.fz,
+                com_z: s[v.com_z],
+                com_vz: s[v.com_vz],
+                work: x.work,
+            },
+            s[v.jump.contact_threshold],
+        );
+        self.write_jump(s, &record, p.gravity);
         let next = match s[v.solver] {
             SOLVER_RK4 => p
                 .advance(&x, &input, step, s[v.internal_step])

@@ -318,6 +318,24 @@ struct Jump {
     airborne: bool,
     com_z: Vec<f64>,
     seconds_per_step: f64,
+    /// Largest |T + V - (muscle + contact + limit work)| over the run (J).
+    energy_residual: f64,
+    /// The same before 0.12 s, before the leg reaches a limit at speed.
+    smooth_residual: f64,
+    /// The test's own take-off: the last step start with contact force before and none after.
+    takeoff_time: f64,
+    takeoff_com_vz: f64,
+    takeoff_work: f64,
+    peak_fz: f64,
+    /// The FMU's jump analysis at the end.
+    fmu_takeoffs: i32,
+    fmu_takeoff_time: f64,
+    fmu_takeoff_com_vz: f64,
+    fmu_takeoff_work: f64,
+    fmu_takeoff_work_sum: f64,
+    fmu_height: f64,
+    fmu_peak: f64,
+    fmu_peak_bw: f64,
 }
 
 fn jump(solver: i32) -> Jump {
@@ -328,6 +346,10 @@ fn jump(solver: i32) -> Jump {
     let mut t: f64 = 0.0;
     let mut apex = f64::MIN;
     let mut airborne = false;
+    let mut energy_residual = 0.0f64;
+    let mut smooth_residual = 0.0f64;
+    let (mut takeoff_time, mut takeoff_com_vz, mut takeoff_work, mut peak_fz) = (0.0, 0.0, 0.0, 0.0f64);
+    let mut touching = false;
     while t < 0.2 - 1e-9 {
         let (z, vz) = (h.get(v.tip_z), h.get(v.tip_vz));
         let (x, vx) = (h.get(v.tip_x), h.get(v.tip_vx));
@@ -339,6 +361,12 @@ fn jump(solver: i32) -> Jump {
         };
         h.set(v.tip_fx, fx);
         h.set(v.tip_fz, fz);
+        peak_fz = peak_fz.max(fz);
+        let now_touching = fx.hypot(fz) > 0.1;
+        if touching && !now_touching && h.get(v.com_vz) > 0.0 {
+            (takeoff_time, takeoff_com_vz, takeoff_work) = (t, h.get(v.com_vz), h.get(v.muscle_work));
+        }
+        touching = now_touching;
         let u = if t >= 0.05 - 1e-9 { 1.0 } else { 0.0 };
         for j in v.joints {
             h.set(j.u, u);
@@ -349,6 +377,14 @@ fn jump(solver: i32) -> Jump {
         t += 1e-4;
         apex = apex.max(h.get(v.apex));
         com_z.push(h.get(v.com_z));
+        let balance = h.get(v.kinetic_energy) + h.get(v.potential_energy)
+            - h.get(v.muscle_work)
+            - h.get(v.contact_work)
+            - h.get(v.limit_work);
+        energy_residual = energy_residual.max(balance.abs());
+        if t < 0.12 {
+            smooth_residual = smooth_residual.max(balance.abs());
+        }
         airborne |= t > 0.06 && h.get(v.tip_z) > 0.0;
     }
     let steps = com_z.len() as f64;
@@ -359,7 +395,67 @@ fn jump(solver: i32) -> Jump {
         airborne,
         com_z,
         seconds_per_step: busy.as_secs_f64() / steps,
+        energy_residual,
+        smooth_residual,
+        takeoff_time,
+        takeoff_com_vz,
+        takeoff_work,
+        peak_fz,
+        fmu_takeoffs: h.get_integer(v.jump.takeoffs),
+        fmu_takeoff_time: h.get(v.jump.takeoff_time),
+        fmu_takeoff_com_vz: h.get(v.jump.takeoff_com_vz),
+        fmu_takeoff_work: h.get(v.jump.takeoff_work),
+        fmu_takeoff_work_sum: v.joints.iter().map(|j| h.get(j.takeoff_work)).sum(),
+        fmu_height: h.get(v.jump.height),
+        fmu_peak: h.get(v.jump.peak_force),
+        fmu_peak_bw: h.get(v.jump.peak_force_bw),
     }
+}
+
+/// The energy bookkeeping closes: kinetic plus potential energy equals the work of
+/// the muscles, the ground and the joint limits, to the integrator's accuracy.
+/// With RK4 at 10 us, while the motion is smooth (stance and push-off, before
+/// 0.12 s), that is 1e-9 of the muscle work (measured 2e-12 J). The limit's damper
+/// switches on with a jump (`k t_d dq/dt`, 3 N.m when the knee reaches full
+/// extension at 30 rad/s), which a fixed step does not resolve to that precision;
+/// CVODE at its default rtol 1e-6 controls only the local error. Over the whole run
+/// the residual stays below 1e-4 of the muscle work for both (measured 5.2e-5 J and
+/// 4.3e-5 J of 0.77 J; CVODE 1.6e-5 J already before 0.12 s).
+#[test]
+fn the_jumps_energy_balance_closes() {
+    for (solver, smooth, overall) in [(RK4, 1e-9, 1e-4), (CVODE, 1e-4, 1e-4)] {
+        let j = jump(solver);
+        eprintln!(
+            "solver {solver}: largest energy residual {:.2e} J before 0.12 s, {:.2e} J over the run, against {:.3} J of muscle work",
+            j.smooth_residual, j.energy_residual, j.work
+        );
+        assert!(j.smooth_residual < smooth * j.work, "{}", j.smooth_residual);
+        assert!(j.energy_residual < overall * j.work, "{}", j.energy_residual);
+    }
+}
+
+/// The FMU's jump analysis finds the take-off the test sees from outside, and its
+/// metrics follow from the state there.
+#[test]
+fn the_jump_analysis_reports_the_take_off() {
+    let j = jump(RK4);
+    let g = 9.81;
+    eprintln!(
+        "take-off at {:.4} s, vz {:.3} m/s, work {:.4} J, height {:.4} m, peak {:.2} N ({:.2} body weights), {} take-off(s)",
+        j.fmu_takeoff_time, j.fmu_takeoff_com_vz, j.fmu_takeoff_work, j.fmu_height, j.fmu_peak, j.fmu_peak_bw, j.fmu_takeoffs
+    );
+    assert!(j.fmu_takeoffs >= 1);
+    assert!(j.takeoff_time > 0.06, "{}", j.takeoff_time);
+    assert_eq!(j.fmu_takeoff_time, j.takeoff_time);
+    assert_eq!(j.fmu_takeoff_com_vz, j.takeoff_com_vz);
+    assert!((j.fmu_takeoff_work - j.takeoff_work).abs() < 1e-12);
+    assert!((j.fmu_takeoff_work_sum - j.fmu_takeoff_work).abs() < 1e-12);
+    assert!(j.fmu_takeoff_work > 0.1, "{}", j.fmu_takeoff_work);
+    assert_eq!(j.fmu_peak, j.peak_fz);
+    assert!((j.fmu_peak_bw - j.peak_fz / (0.4 * g)).abs() < 1e-12);
+    // In flight the centre of mass is ballistic: the apex seen during the run is the
+    // take-off's projection (the run ends after the apex).
+    assert!((j.fmu_height - (j.apex - j.z_com0)).abs() < 1e-4, "{} vs {}", j.fmu_height, j.apex - j.z_com0);
 }
 
 #[test]

@@ -123,6 +123,8 @@ fn start(q: [f64; 4], qd: [f64; 4]) -> State {
         qd: Vector4::from(qd),
         activation: [0.0; 3],
         work: [0.0; 3],
+        contact_work: 0.0,
+        limit_work: 0.0,
     }
 }
 

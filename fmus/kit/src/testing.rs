@@ -149,6 +149,13 @@ impl<M: Model> Harness<M> {
         out[0]
     }
 
+    pub fn get_integer(&mut self, v: crate::Integer) -> i32 {
+        let mut out = [0];
+        let s = self.instance.get_integer(&[v.value_reference()], &mut out);
+        self.check("fmi2GetInteger", s);
+        out[0]
+    }
+
     /// One step from the instance's current time; panics unless it completes.
     pub fn step(&mut self, h: f64) {
         let t = self.instance.time();
