@@ -72,14 +72,20 @@ impl Preset {
         }
     }
 
-    /// Coulomb friction coefficient `mu`.
+    /// Coulomb friction coefficient `mu` of a rubber-soled foot (the rig's foot
+    /// attachment) on the material: rubber on rubber, foam and turf about 1, on
+    /// cardboard less; on the sponge more, standing for the hold of the pit the
+    /// foot sinks into (its sides push back, which a half-space does not model).
+    /// The jump needs these: the body slides on a vertical rail, so the foot must
+    /// carry a horizontal force of 0.7-0.9 times the vertical one to push off
+    /// (README: the slip thresholds measured per substrate).
     pub fn friction_coefficient(self) -> f64 {
         match self {
-            Preset::Rubber => 0.9,
-            Preset::Cardboard => 0.5,
-            Preset::Foam => 0.7,
-            Preset::Turf => 0.6,
-            Preset::Sponge => 0.8,
+            Preset::Rubber => 1.0,
+            Preset::Cardboard => 0.8,
+            Preset::Foam => 1.0,
+            Preset::Turf => 1.0,
+            Preset::Sponge => 1.2,
         }
     }
 

@@ -231,13 +231,13 @@ fn a_vertical_foot_in_foam_unloads_station_by_station() {
     assert!(fz < table.integral(d) / L, "unloading is below loading");
 }
 
-/// Friction, rubber flat edge at 1 mm (Fz = 20 N, mu = 0.9, cap 18 N), k = 2e4 N/m,
+/// Friction, rubber flat edge at 1 mm (Fz = 20 N, mu = 1.0, cap 20 N), k = 2e4 N/m,
 /// b = 10 N.s/m: a 0.1 mm displacement sticks with `Fx = -k u - b v`; 2 mm slips at
 /// the cap and the anchor slides to `u = cap/k`; lifting releases the anchor.
 #[test]
 fn small_displacements_stick_large_ones_slip() {
     let mut fmu = Fmu::new(&Setup::preset(RUBBER));
-    let (k, b, fz, mu) = (2e4, 10.0, 20.0, 0.9);
+    let (k, b, fz, mu) = (2e4, 10.0, 20.0, 1.0);
     let d = 1e-3;
     fmu.pose(0.0, flat_z(d), FRAC_PI_2, 0.0, 0.0, 0.0);
     fmu.step(1e-3);
@@ -292,8 +292,8 @@ fn small_displacements_stick_large_ones_slip() {
 /// exceed `mu Fz`, and keeps `|Fx| = mu Fz` while sliding.
 #[test]
 fn a_foot_pushing_off_slides_at_the_friction_limit() {
-    let mut fmu = Fmu::new(&Setup::preset(CARDBOARD));
     let mu = 0.5;
+    let mut fmu = Fmu::new(&Setup::preset(CARDBOARD).with("friction_coefficient", mu));
     let (h, vx) = (1e-3, -0.02);
     let mut slipped = 0;
     let mut x = 0.0;

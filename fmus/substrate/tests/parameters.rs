@@ -76,7 +76,7 @@ fn parameters_override_the_preset() {
     assert!((fmu.get(fmu.v.fz) - 10.0).abs() < 1e-9);
     let defaults = Fmu::new(&Setup::preset(3));
     let mut d = defaults;
-    assert_eq!(d.get(d.v.material_friction_coefficient), 0.6);
+    assert_eq!(d.get(d.v.material_friction_coefficient), 1.0);
     assert_eq!(d.get(d.v.material_residual_fraction), 0.5);
 }
 
