@@ -175,7 +175,8 @@ pub struct Config {
 }
 
 /// Where the stick spring is attached: the foot's axis station `s` (body-fixed) and
-/// the surface point `x` it was stuck to.
+/// the surface point `x` it was stuck to, in rolled coordinates (see
+/// [`ContactModel::evaluate`]: the foot point's x plus `r pitch`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Anchor {
     /// m along the axis from the tip disc's centre.
@@ -227,7 +228,8 @@ pub struct Contact {
     /// Elastic energy stored in the substrate and the stick spring (J).
     pub elastic_energy: f64,
     pub tangential_state: TangentialState,
-    /// Stick-spring extension `u` (m): the anchored foot point's x minus the anchor's.
+    /// Stick-spring extension `u` (m): how far the foot's surface at the anchored
+    /// station has moved along x since it stuck (rolling included).
     pub tangential_displacement: f64,
     /// x of the centre of pressure (m); the lowest point's x without normal force.
     pub cop_x: f64,
@@ -247,6 +249,7 @@ struct Frame {
     vx: f64,
     vz: f64,
     w: f64,
+    pitch: f64,
     /// Local depth at `s = 0`.
     d0: f64,
 }
@@ -264,6 +267,7 @@ impl Frame {
             vx: twist.vx,
             vz: twist.vz,
             w: twist.pitch_rate,
+            pitch: pose.pitch,
             d0: config.surface_z - pose.z - r * cos + r,
         }
     }
@@ -282,6 +286,14 @@ impl Frame {
     /// `Q(s) - T`.
     fn lever(&self, s: f64) -> (f64, f64) {
         (-(self.r + s) * self.sin, (self.r + s) * self.cos - self.r)
+    }
+    /// `Q(s)`'s x in rolled coordinates, `x_Q(s) + r pitch`: its rate is the x
+    /// velocity of the foot's surface at `Q(s)` ([`Frame::contact_vx`]). As the foot
+    /// rotates, its lowest point moves around the disc, so `x_Q` alone would make the
+    /// stick spring stretch when the foot rolls without slipping, and store energy
+    /// no force paid for.
+    fn rolled_x(&self, s: f64) -> f64 {
+        self.contact_x(s) + self.r * self.pitch
     }
     /// x velocity of the foot's material point at `Q(s)`.
     fn contact_vx(&self, s: f64) -> f64 {
@@ -383,8 +395,8 @@ impl ContactModel {
         let material = &self.config.material;
         let c = material.rate_coefficient;
         let l = f.l;
-        let (mut fz, mut fz_static, mut my, mut rz_sum, mut x_sum, mut energy) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut fz, mut fz_static, mut my, mut x_sum, mut energy) =
+            (0.0, 0.0, 0.0, 0.0, 0.0);
         // Remembered depth of the node's cell, cached: nodes come in order of s.
         let mut cached: Option<(usize, f64)> = None;
         let cuts = self.cuts(&f, sa, sb);
@@ -431,11 +443,10 @@ impl ContactModel {
                     let density = material.force(d, dmax) / l;
                     let rate = (1.0 + c * f.depth_rate(s)).max(0.0);
                     let q = w * density * rate;
-                    let (rx, rz) = f.lever(s);
+                    let (rx, _) = f.lever(s);
                     fz += q;
                     fz_static += w * density;
                     my -= rx * q;
-                    rz_sum += rz * q;
                     x_sum += x * q;
                     energy += w * material.stored_energy(d, dmax) / l;
                 }
@@ -450,10 +461,10 @@ impl ContactModel {
             let mid = 0.5 * (sa + sb);
             let anchor = self.history.anchor.unwrap_or(Anchor {
                 station: mid,
-                x: f.contact_x(mid),
+                x: f.rolled_x(mid),
             });
             let station = anchor.station.clamp(0.0, l);
-            let u = f.contact_x(station) - anchor.x;
+            let u = f.rolled_x(station) - anchor.x;
             let trial = -t.stiffness * u - t.damping * f.contact_vx(station);
             let cap = material.friction_coefficient * fz;
             let fx = if trial.abs() <= cap {
@@ -466,10 +477,10 @@ impl ContactModel {
             out.tangential_displacement = u;
             energy += 0.5 * t.stiffness * u * u;
             out.wrench.fx = fx;
-            if fz > 0.0 {
-                // Friction distributed like the normal load, acting at the Q(s).
-                my += fx * rz_sum / fz;
-            }
+            // The spring acts where its extension is measured, at the anchored
+            // station's Q(s): the stick spring is then conservative (its energy
+            // changes by the work of its force) and the damper and the slip dissipate.
+            my += fx * f.lever(station).1;
         }
         out.wrench.fz = fz;
         out.wrench.my = my;
@@ -538,11 +549,11 @@ impl ContactModel {
                 let mid = 0.5 * (sa + sb);
                 let anchor = self.history.anchor.get_or_insert(Anchor {
                     station: mid,
-                    x: f.contact_x(mid),
+                    x: f.rolled_x(mid),
                 });
                 if trial.tangential_state == TangentialState::Slip {
                     // The anchor slides until the spring alone holds the friction force.
-                    anchor.x = f.contact_x(anchor.station.clamp(0.0, f.l))
+                    anchor.x = f.rolled_x(anchor.station.clamp(0.0, f.l))
                         + trial.wrench.fx / self.config.tangential.stiffness;
                 }
             }

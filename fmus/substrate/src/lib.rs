@@ -285,23 +285,25 @@ impl Model for Substrate {
             .min(-1.0)
             .max(0.95)
             .handle();
+        // The defaults of the geometry, friction spring and memory.
+        let d = Config::with_preset(Preset::Rubber);
         let foot_length = t
             .parameter_real(
                 "foot_length",
-                0.040,
+                d.foot.length,
                 "m",
                 "Length of the capsule's axis segment (the flat edge's length)",
             )
             .min(1e-4)
             .handle();
         let foot_radius = t
-            .parameter_real("foot_radius", 0.010, "m", "Radius of the capsule")
+            .parameter_real("foot_radius", d.foot.radius, "m", "Radius of the capsule")
             .min(0.0)
             .handle();
         let surface_z = t
             .parameter_real(
                 "surface_z",
-                0.0,
+                d.surface_z,
                 "m",
                 "Height of the undisturbed substrate surface",
             )
@@ -309,7 +311,7 @@ impl Model for Substrate {
         let tangential_stiffness = t
             .parameter_real(
                 "tangential_stiffness",
-                2e4,
+                d.tangential.stiffness,
                 "N/m",
                 "Stiffness of the stick spring",
             )
@@ -318,7 +320,7 @@ impl Model for Substrate {
         let tangential_damping = t
             .parameter_real(
                 "tangential_damping",
-                10.0,
+                d.tangential.damping,
                 "N.s/m",
                 "Damping of the stick spring-damper",
             )
@@ -327,7 +329,7 @@ impl Model for Substrate {
         let plastic_x_min = t
             .parameter_real(
                 "plastic.x_min",
-                -0.1,
+                d.grid.x_min,
                 "m",
                 "Start of the surface region with plastic memory",
             )
@@ -335,7 +337,7 @@ impl Model for Substrate {
         let plastic_x_max = t
             .parameter_real(
                 "plastic.x_max",
-                0.1,
+                d.grid.x_min + d.grid.cells as f64 * d.grid.cell,
                 "m",
                 "End of the surface region with plastic memory",
             )
@@ -343,7 +345,7 @@ impl Model for Substrate {
         let plastic_cell = t
             .parameter_real(
                 "plastic.cell",
-                0.25e-3,
+                d.grid.cell,
                 "m",
                 "Width of a plastic memory cell along x",
             )
@@ -352,7 +354,7 @@ impl Model for Substrate {
         let quadrature_panels = t
             .parameter_integer(
                 "quadrature_panels",
-                64,
+                d.panels as i32,
                 "Gauss-Legendre panels (2 points each) over the penetrating part of the axis",
             )
             .min(1)

@@ -2,7 +2,7 @@
 //! mm -> N to SI), and the rate coefficient, friction coefficient and plastic
 //! residual fraction chosen for each (illustrative, like the points).
 
-use crate::contact::Material;
+use crate::contact::{Config, Foot, Grid, Material, Tangential};
 use crate::curve::LoadingCurve;
 
 /// A preset material, numbered as the `preset` parameter.
@@ -108,6 +108,32 @@ impl Preset {
             rate_coefficient: self.rate_coefficient(),
             friction_coefficient: self.friction_coefficient(),
             residual_fraction: self.residual_fraction(),
+        }
+    }
+}
+
+impl Config {
+    /// The substrate FMU's default configuration (its parameters' start values) with
+    /// a preset's material: what the FMU computes when only `preset` is set.
+    pub fn with_preset(preset: Preset) -> Config {
+        let (x_min, x_max, cell) = (-0.1, 0.1, 0.25e-3);
+        Config {
+            foot: Foot {
+                length: 0.040,
+                radius: 0.010,
+            },
+            surface_z: 0.0,
+            material: preset.material(),
+            tangential: Tangential {
+                stiffness: 2e4,
+                damping: 10.0,
+            },
+            panels: 64,
+            grid: Grid {
+                x_min,
+                cell,
+                cells: ((x_max - x_min) / cell).round() as usize,
+            },
         }
     }
 }

@@ -61,7 +61,7 @@ fn a_tilted_foot_integrates_exactly_and_matches_a_brute_force_sum() {
     let (sin, cos) = pitch.sin_cos();
     let d0 = 0.0 - z - R * cos + R;
     let n = 200_000;
-    let (mut fz, mut my, mut rz_load) = (0.0, 0.0, 0.0);
+    let (mut fz, mut my) = (0.0, 0.0);
     for i in 0..n {
         let s = (i as f64 + 0.5) * L / n as f64;
         let d = d0 - s * cos;
@@ -69,16 +69,15 @@ fn a_tilted_foot_integrates_exactly_and_matches_a_brute_force_sum() {
         let q = table.force(d) * rate / L * (L / n as f64);
         fz += q;
         my += (R + s) * sin * q;
-        rz_load += ((R + s) * cos - R) * q;
     }
     // Friction: freshly anchored at the middle of the penetrating part, u = 0, so
     // Fx = -b v_x of that foot point (it moves with the pitch rate), capped at mu Fz,
-    // distributed like the normal load at the lowest points of the discs.
-    let (mu, b) = (0.5, 10.0);
+    // acting at that station's lowest point.
+    let (mu, b) = (0.8, 10.0);
     let mid = 0.5 * (d0 / cos).min(L);
     let v_point = 0.0 - w * ((R + mid) * cos - R);
     let fx = (-b * v_point).clamp(-mu * fz, mu * fz);
-    my += fx * rz_load / fz;
+    my += fx * ((R + mid) * cos - R);
     let (a, b) = (coarse.get(coarse.v.fz), fine.get(fine.v.fz));
     assert!(rel(a, b) < 1e-12, "{a} vs {b}");
     assert!(rel(coarse.get(coarse.v.my), fine.get(fine.v.my)) < 1e-12);
@@ -390,4 +389,58 @@ fn work_balances_stored_and_dissipated_energy() {
         );
         assert!((w - d - e).abs() < 1e-15 * w.abs().max(1.0));
     }
+}
+
+/// The stick spring is conservative: a tilted foot pressed into elastic rubber
+/// without rate damping or tangential damping, rolling to and fro about its
+/// contact and sliding a little while it sticks, gets back all the work it did, so
+/// the dissipated energy stays at the trapezoidal rule's error (rolling must not
+/// stretch the spring for free). Measured at h = 10 us: 3.8e-9 J against 2.5e-4 J
+/// stored at the peak (1.5e-5), falling as h^2 (1.5e-8 J at 20 us, 9.5e-10 J at
+/// 5 us). Measuring the stretch at the disc's lowest point instead (as this model
+/// first did) dissipated 1.5e-3 J here, with the foot slipping.
+#[test]
+fn a_sticking_foot_that_rocks_dissipates_nothing() {
+    let setup = Setup::preset(RUBBER)
+        .with("rate_coefficient", 0.0)
+        .with("tangential_damping", 0.0)
+        .with("friction_coefficient", 10.0);
+    let mut fmu = Fmu::new(&setup);
+    let (h, period) = (1e-5, 0.02);
+    let omega = 2.0 * std::f64::consts::PI / period;
+    let (mut worst, mut peak, mut peak_u) = (0.0f64, 0.0f64, 0.0f64);
+    let mut first = None;
+    // The anchor's station: the middle of the first penetrating interval.
+    let (p0, d0) = (0.6f64, 1e-3);
+    let s_a = 0.5 * d0 / p0.cos();
+    let pose = |t: f64| {
+        let pitch = p0 + 0.2 * (omega * t).sin();
+        let s2 = (2.0 * omega * t).sin();
+        // Rolling about the anchored point, plus a 20 um slide.
+        let x = (R + s_a) * (pitch.sin() - p0.sin()) - R * (pitch - p0) + 2e-5 * s2;
+        // The tip disc d0 deep, breathing by 0.3 mm.
+        let z = R - R * pitch.cos() - d0 - 0.3e-3 * s2;
+        (x, z, pitch)
+    };
+    let n = (3.0 * period / h).round() as usize;
+    for i in 0..=n {
+        let t = i as f64 * h;
+        let (x, z, pitch) = pose(t);
+        let (x1, z1, p1) = pose(t + 1e-7);
+        fmu.pose(x, z, pitch, (x1 - x) / 1e-7, (z1 - z) / 1e-7, (p1 - pitch) / 1e-7);
+        fmu.step(h);
+        assert_eq!(fmu.state(), 1, "step {i}: the foot sticks");
+        // From the first step on: that one jumps from the start pose into the rubber.
+        let dissipated = fmu.get(fmu.v.dissipated_energy);
+        let base = *first.get_or_insert(dissipated);
+        worst = worst.max((dissipated - base).abs());
+        peak = peak.max(fmu.get(fmu.v.elastic_energy));
+        peak_u = peak_u.max(fmu.get(fmu.v.tangential_displacement).abs());
+    }
+    eprintln!(
+        "rolling foot: |dissipated| <= {worst:.2e} J, peak stored {peak:.3e} J, peak spring extension {peak_u:.2e} m"
+    );
+    assert!(peak > 1e-4, "{peak}");
+    assert!(peak_u > 1e-5 && peak_u < 3e-5, "the spring follows the slide only: {peak_u}");
+    assert!(worst < 5e-5 * peak, "{worst} J dissipated by a conservative contact");
 }
