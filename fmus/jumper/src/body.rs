@@ -11,7 +11,7 @@
 //! they take the textbook chain form, and mapped to `q` with the constant matrix
 //! `S` (`p = S q`): `M_q = S^T M_p S`, `c_q = S^T c_p`, `G_q = S^T G_p`.
 
-use nalgebra::{Matrix3x4, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3x4, Matrix4, Vector4};
 
 /// Generalized coordinates `(zb, q_hip, q_knee, q_ankle)` (m, rad, rad, rad), or
 /// their rates, or generalized forces `(N, N.m, N.m, N.m)`.
@@ -104,6 +104,36 @@ fn angle_map() -> Matrix4<f64> {
     )
 }
 
+/// `S^T v` for a vector in `p` coordinates: `(v0, v1 + v2 + v3, -(v2 + v3), v3)`.
+#[inline(always)]
+fn map_vector(v: [f64; 4]) -> Coordinates {
+    let v23 = v[2] + v[3];
+    Vector4::new(v[0], v[1] + v23, -v23, v[3])
+}
+
+/// `S^T P S` for a symmetric `P` given in `p` coordinates; the result is exactly
+/// symmetric (the upper triangle is computed and mirrored).
+#[inline(always)]
+fn map_matrix(p: &[[f64; 4]; 4]) -> Matrix4<f64> {
+    // N = P S, column by column (only what the upper triangle of S^T N needs).
+    let mut n = [[0.0; 4]; 4];
+    for r in 0..4 {
+        let p23 = p[r][2] + p[r][3];
+        n[r] = [p[r][0], p[r][1] + p23, -p23, p[r][3]];
+    }
+    // M = S^T N, row by row.
+    let mut m = Matrix4::zeros();
+    for b in 0..4 {
+        let n23 = n[2][b] + n[3][b];
+        let col = [n[0][b], n[1][b] + n23, -n23, n[3][b]];
+        for a in 0..=b {
+            m[(a, b)] = col[a];
+            m[(b, a)] = col[a];
+        }
+    }
+    m
+}
+
 /// Absolute segment angles `(phi1, phi2, phi3)` (rad) of a configuration.
 pub fn segment_angles(q: &Coordinates) -> [f64; 3] {
     let phi1 = q[HIP];
@@ -115,6 +145,160 @@ pub fn segment_angles(q: &Coordinates) -> [f64; 3] {
 /// Rates of the segment angles (rad/s).
 pub fn segment_rates(qd: &Coordinates) -> [f64; 3] {
     segment_angles(qd)
+}
+
+/// Sines and cosines of the three segment angles of a configuration: the only
+/// transcendental functions the chain needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trig {
+    pub sin: [f64; 3],
+    pub cos: [f64; 3],
+}
+
+impl Trig {
+    #[inline]
+    pub fn new(q: &Coordinates) -> Trig {
+        let [a, b, c] = segment_angles(q).map(f64::sin_cos);
+        Trig {
+            sin: [a.0, b.0, c.0],
+            cos: [a.1, b.1, c.1],
+        }
+    }
+}
+
+/// The terms of the equations of motion `M qdd + c + G = tau` at one state, and
+/// the generalized force of a tip wrench, in `q` coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Equations {
+    /// `M(q)`, exactly symmetric.
+    pub mass_matrix: Matrix4<f64>,
+    /// `c(q, qd)`.
+    pub velocity_product: Coordinates,
+    /// `G(q)`.
+    pub gravity: Coordinates,
+    /// `J_tip^T (Fx, Fz, -My)`.
+    pub tip_force: Coordinates,
+}
+
+/// The constant quantities of a [`Body`] that its equations of motion need,
+/// computed once ([`Body::chain`]) instead of at every evaluation.
+///
+/// In the angles `p` (see the module documentation), with `A_j = sum_i m_i c_ij`
+/// and `B_jk = sum_i m_i c_ij c_ik` (`c_ij` the levers of [`Body::segment_centres`]),
+/// `s_j`, `c_j` the sine and cosine of `phi_j`:
+///
+/// * `M_p[0][0] = m`, `M_p[0][j] = A_j s_j`,
+///   `M_p[j][k] = B_jk cos(phi_j - phi_k) + delta_jk I_j`;
+/// * `c_p[0] = sum_j A_j c_j phid_j^2`, `c_p[k] = sum_j B_kj sin(phi_k - phi_j) phid_j^2`;
+/// * `G_p[0] = g m`, `G_p[j] = g A_j s_j`;
+/// * the tip wrench: `Q_p[0] = Fz`, `Q_p[j] = L_j (c_j Fx + s_j Fz)`, `Q_p[3] -= My`;
+///
+/// which is the chain form of the README (`sum_i m_i (Jx_i^T Jx_i + Jz_i^T Jz_i)`
+/// etc.) with the sums over segments done once; then `M = S^T M_p S`, `c = S^T c_p`,
+/// `G = S^T G_p`, `Q = S^T Q_p`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chain {
+    total_mass: f64,
+    /// `A_j`.
+    lever_mass: [f64; 3],
+    /// `B_jk` (symmetric).
+    lever_products: [[f64; 3]; 3],
+    /// Centroidal inertias `I_j`.
+    inertia: [f64; 3],
+    /// `L_j`.
+    length: [f64; 3],
+}
+
+impl Chain {
+    /// Total mass (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+
+    /// `M_p` (upper triangle and diagonal; the lower triangle mirrored).
+    #[inline(always)]
+    fn mass_matrix_p(&self, t: &Trig) -> [[f64; 4]; 4] {
+        let (s, c) = (&t.sin, &t.cos);
+        let a = &self.lever_mass;
+        let b = &self.lever_products;
+        let c01 = c[0] * c[1] + s[0] * s[1];
+        let c02 = c[0] * c[2] + s[0] * s[2];
+        let c12 = c[1] * c[2] + s[1] * s[2];
+        let m01 = a[0] * s[0];
+        let m02 = a[1] * s[1];
+        let m03 = a[2] * s[2];
+        let m12 = b[0][1] * c01;
+        let m13 = b[0][2] * c02;
+        let m23 = b[1][2] * c12;
+        [
+            [self.total_mass, m01, m02, m03],
+            [m01, b[0][0] + self.inertia[0], m12, m13],
+            [m02, m12, b[1][1] + self.inertia[1], m23],
+            [m03, m13, m23, b[2][2] + self.inertia[2]],
+        ]
+    }
+
+    /// Mass matrix `M(q)`.
+    pub fn mass_matrix(&self, t: &Trig) -> Matrix4<f64> {
+        map_matrix(&self.mass_matrix_p(t))
+    }
+
+    /// Velocity-product forces `c(q, qd)`.
+    #[inline(always)]
+    pub fn velocity_product(&self, t: &Trig, qd: &Coordinates) -> Coordinates {
+        let (s, c) = (&t.sin, &t.cos);
+        let a = &self.lever_mass;
+        let b = &self.lever_products;
+        let w = segment_rates(qd);
+        let w2 = [w[0] * w[0], w[1] * w[1], w[2] * w[2]];
+        // sin(phi_k - phi_j) for k < j (antisymmetric).
+        let s01 = s[0] * c[1] - c[0] * s[1];
+        let s02 = s[0] * c[2] - c[0] * s[2];
+        let s12 = s[1] * c[2] - c[1] * s[2];
+        map_vector([
+            a[0] * c[0] * w2[0] + a[1] * c[1] * w2[1] + a[2] * c[2] * w2[2],
+            b[0][1] * s01 * w2[1] + b[0][2] * s02 * w2[2],
+            -b[0][1] * s01 * w2[0] + b[1][2] * s12 * w2[2],
+            -b[0][2] * s02 * w2[0] - b[1][2] * s12 * w2[1],
+        ])
+    }
+
+    /// Gravity forces `G(q)` for gravity `g` (m/s2) along -z.
+    #[inline(always)]
+    pub fn gravity(&self, t: &Trig, g: f64) -> Coordinates {
+        let a = &self.lever_mass;
+        map_vector([
+            g * self.total_mass,
+            g * a[0] * t.sin[0],
+            g * a[1] * t.sin[1],
+            g * a[2] * t.sin[2],
+        ])
+    }
+
+    /// Generalized force of a tip wrench, `J^T (Fx, Fz, -My)`.
+    #[inline(always)]
+    pub fn tip_force(&self, t: &Trig, w: &Wrench) -> Coordinates {
+        let l = &self.length;
+        let (s, c) = (&t.sin, &t.cos);
+        map_vector([
+            w.fz,
+            l[0] * (c[0] * w.fx + s[0] * w.fz),
+            l[1] * (c[1] * w.fx + s[1] * w.fz),
+            l[2] * (c[2] * w.fx + s[2] * w.fz) - w.my,
+        ])
+    }
+
+    /// Everything at once, from one evaluation of the three sines and cosines.
+    #[inline(always)]
+    pub fn equations(&self, q: &Coordinates, qd: &Coordinates, g: f64, w: &Wrench) -> Equations {
+        let t = Trig::new(q);
+        Equations {
+            mass_matrix: self.mass_matrix(&t),
+            velocity_product: self.velocity_product(&t, qd),
+            gravity: self.gravity(&t, g),
+            tip_force: self.tip_force(&t, w),
+        }
+    }
 }
 
 impl Body {
@@ -145,15 +329,36 @@ impl Body {
         }
     }
 
+    /// The constants of the equations of motion ([`Chain`]).
+    pub fn chain(&self) -> Chain {
+        let mut lever_mass = [0.0; 3];
+        let mut lever_products = [[0.0; 3]; 3];
+        for (i, m) in self.segment_mass.iter().enumerate() {
+            for (j, (a, row)) in lever_mass.iter_mut().zip(&mut lever_products).enumerate() {
+                *a += m * self.lever(i, j);
+                for (k, b) in row.iter_mut().enumerate() {
+                    *b += m * self.lever(i, j) * self.lever(i, k);
+                }
+            }
+        }
+        Chain {
+            total_mass: self.total_mass(),
+            lever_mass,
+            lever_products,
+            inertia: self.segment_inertia(),
+            length: self.segment_length,
+        }
+    }
+
     /// Centres of mass of thigh, shank, foot `(x, z)` (m).
     pub fn segment_centres(&self, q: &Coordinates) -> [(f64, f64); 3] {
-        let phi = segment_angles(q);
+        let t = Trig::new(q);
         [0, 1, 2].map(|i| {
             let (mut x, mut z) = (0.0, q[ZB]);
-            for (j, p) in phi.iter().enumerate() {
+            for j in 0..3 {
                 let c = self.lever(i, j);
-                x += c * p.sin();
-                z -= c * p.cos();
+                x += c * t.sin[j];
+                z -= c * t.cos[j];
             }
             (x, z)
         })
@@ -162,14 +367,14 @@ impl Body {
     /// Velocities of the segment centres of mass `(vx, vz)` (m/s), by the chain rule
     /// on [`Body::segment_centres`].
     pub fn segment_centre_velocities(&self, q: &Coordinates, qd: &Coordinates) -> [(f64, f64); 3] {
-        let phi = segment_angles(q);
+        let t = Trig::new(q);
         let w = segment_rates(qd);
         [0, 1, 2].map(|i| {
             let (mut vx, mut vz) = (0.0, qd[ZB]);
-            for j in 0..3 {
+            for (j, w) in w.iter().enumerate() {
                 let c = self.lever(i, j);
-                vx += c * phi[j].cos() * w[j];
-                vz += c * phi[j].sin() * w[j];
+                vx += c * t.cos[j] * w;
+                vz += c * t.sin[j] * w;
             }
             (vx, vz)
         })
@@ -177,74 +382,33 @@ impl Body {
 
     /// Joint points: hip, knee, ankle, tip `(x, z)` (m).
     pub fn joint_points(&self, q: &Coordinates) -> [(f64, f64); 4] {
-        let phi = segment_angles(q);
+        self.joint_points_from(q, &Trig::new(q))
+    }
+
+    fn joint_points_from(&self, q: &Coordinates, t: &Trig) -> [(f64, f64); 4] {
         let mut pts = [(0.0, q[ZB]); 4];
         for i in 0..3 {
             let (x, z) = pts[i];
             let l = self.segment_length[i];
-            pts[i + 1] = (x + l * phi[i].sin(), z - l * phi[i].cos());
+            pts[i + 1] = (x + l * t.sin[i], z - l * t.cos[i]);
         }
         pts
     }
 
-    /// Translational Jacobians (rows x, z) of the segment centres in `p` coordinates.
-    fn centre_jacobians_p(&self, phi: &[f64; 3]) -> [[Vector4<f64>; 2]; 3] {
-        [0, 1, 2].map(|i| {
-            let mut jx = Vector4::zeros();
-            let mut jz = Vector4::zeros();
-            jz[0] = 1.0;
-            for j in 0..3 {
-                let c = self.lever(i, j);
-                jx[j + 1] = c * phi[j].cos();
-                jz[j + 1] = c * phi[j].sin();
-            }
-            [jx, jz]
-        })
-    }
-
     /// Mass matrix `M(q)` (kg, kg.m, kg.m2 blocks), symmetric positive definite.
     pub fn mass_matrix(&self, q: &Coordinates) -> Matrix4<f64> {
-        let phi = segment_angles(q);
-        let inertia = self.segment_inertia();
-        let mut mp = Matrix4::zeros();
-        mp[(0, 0)] = self.body_mass;
-        for (i, [jx, jz]) in self.centre_jacobians_p(&phi).iter().enumerate() {
-            let m = self.segment_mass[i];
-            mp += m * (jx * jx.transpose() + jz * jz.transpose());
-            mp[(i + 1, i + 1)] += inertia[i];
-        }
-        let s = angle_map();
-        s.transpose() * mp * s
+        self.chain().mass_matrix(&Trig::new(q))
     }
 
     /// Velocity-product (Coriolis and centrifugal) generalized forces `c(q, qd)`:
     /// the equations of motion are `M qdd + c + G = tau`.
     pub fn velocity_product(&self, q: &Coordinates, qd: &Coordinates) -> Coordinates {
-        let phi = segment_angles(q);
-        let w = segment_rates(qd);
-        let mut cp = Vector4::zeros();
-        for (i, [jx, jz]) in self.centre_jacobians_p(&phi).iter().enumerate() {
-            // Acceleration of the centre at zero angular acceleration: J-dot p-dot.
-            let (mut ax, mut az) = (0.0, 0.0);
-            for j in 0..3 {
-                let c = self.lever(i, j);
-                ax -= c * phi[j].sin() * w[j] * w[j];
-                az += c * phi[j].cos() * w[j] * w[j];
-            }
-            cp += self.segment_mass[i] * (jx * ax + jz * az);
-        }
-        angle_map().transpose() * cp
+        self.chain().velocity_product(&Trig::new(q), qd)
     }
 
     /// Gravity generalized forces `G(q) = dV/dq` for gravity `g` (m/s2) along -z.
     pub fn gravity(&self, q: &Coordinates, g: f64) -> Coordinates {
-        let phi = segment_angles(q);
-        let mut gp = Vector4::zeros();
-        gp[0] = g * self.body_mass;
-        for (i, [_, jz]) in self.centre_jacobians_p(&phi).iter().enumerate() {
-            gp += g * self.segment_mass[i] * jz;
-        }
-        angle_map().transpose() * gp
+        self.chain().gravity(&Trig::new(q), g)
     }
 
     /// Kinetic energy (J), from the centre velocities and segment rates (not from
@@ -282,13 +446,16 @@ impl Body {
 
     /// Jacobian of `(x_tip, z_tip, pitch)` with respect to `q`.
     pub fn tip_jacobian(&self, q: &Coordinates) -> Matrix3x4<f64> {
-        let phi = segment_angles(q);
+        self.tip_jacobian_from(&Trig::new(q))
+    }
+
+    fn tip_jacobian_from(&self, t: &Trig) -> Matrix3x4<f64> {
         let mut jp = Matrix3x4::zeros();
         jp[(1, 0)] = 1.0;
         for j in 0..3 {
             let l = self.segment_length[j];
-            jp[(0, j + 1)] = l * phi[j].cos();
-            jp[(1, j + 1)] = l * phi[j].sin();
+            jp[(0, j + 1)] = l * t.cos[j];
+            jp[(1, j + 1)] = l * t.sin[j];
         }
         jp[(2, 3)] = 1.0;
         jp * angle_map()
@@ -297,8 +464,9 @@ impl Body {
     /// Pose and velocity of the foot tip.
     pub fn tip(&self, q: &Coordinates, qd: &Coordinates) -> TipState {
         let phi = segment_angles(q);
-        let (x, z) = self.joint_points(q)[3];
-        let v = self.tip_jacobian(q) * qd;
+        let t = Trig::new(q);
+        let (x, z) = self.joint_points_from(q, &t)[3];
+        let v = self.tip_jacobian_from(&t) * qd;
         TipState {
             x,
             z,
@@ -312,7 +480,7 @@ impl Body {
     /// Generalized force of a wrench at the tip: `J^T (Fx, Fz, -My)` (pitch is a
     /// rotation about -y, so `-My` does work on it).
     pub fn tip_generalized_force(&self, q: &Coordinates, w: &Wrench) -> Coordinates {
-        self.tip_jacobian(q).transpose() * Vector3::new(w.fx, w.fz, -w.my)
+        self.chain().tip_force(&Trig::new(q), w)
     }
 
     /// The hip folding angle (rad) that puts the tip directly under the hip
@@ -333,9 +501,86 @@ impl Body {
     }
 }
 
+/// The straightforward formulation the fused [`Chain`] replaced (each term from the
+/// centre Jacobians, recomputing the trigonometric functions, then `S^T (.) S` by
+/// matrix products): kept as the reference the fast path is tested against.
+#[cfg(test)]
+pub(crate) mod reference {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn centre_jacobians_p(b: &Body, phi: &[f64; 3]) -> [[Vector4<f64>; 2]; 3] {
+        [0, 1, 2].map(|i| {
+            let mut jx = Vector4::zeros();
+            let mut jz = Vector4::zeros();
+            jz[0] = 1.0;
+            for j in 0..3 {
+                let c = b.lever(i, j);
+                jx[j + 1] = c * phi[j].cos();
+                jz[j + 1] = c * phi[j].sin();
+            }
+            [jx, jz]
+        })
+    }
+
+    pub fn mass_matrix(b: &Body, q: &Coordinates) -> Matrix4<f64> {
+        let phi = segment_angles(q);
+        let inertia = b.segment_inertia();
+        let mut mp = Matrix4::zeros();
+        mp[(0, 0)] = b.body_mass;
+        for (i, [jx, jz]) in centre_jacobians_p(b, &phi).iter().enumerate() {
+            let m = b.segment_mass[i];
+            mp += m * (jx * jx.transpose() + jz * jz.transpose());
+            mp[(i + 1, i + 1)] += inertia[i];
+        }
+        let s = angle_map();
+        s.transpose() * mp * s
+    }
+
+    pub fn velocity_product(b: &Body, q: &Coordinates, qd: &Coordinates) -> Coordinates {
+        let phi = segment_angles(q);
+        let w = segment_rates(qd);
+        let mut cp = Vector4::zeros();
+        for (i, [jx, jz]) in centre_jacobians_p(b, &phi).iter().enumerate() {
+            let (mut ax, mut az) = (0.0, 0.0);
+            for j in 0..3 {
+                let c = b.lever(i, j);
+                ax -= c * phi[j].sin() * w[j] * w[j];
+                az += c * phi[j].cos() * w[j] * w[j];
+            }
+            cp += b.segment_mass[i] * (jx * ax + jz * az);
+        }
+        angle_map().transpose() * cp
+    }
+
+    pub fn gravity(b: &Body, q: &Coordinates, g: f64) -> Coordinates {
+        let phi = segment_angles(q);
+        let mut gp = Vector4::zeros();
+        gp[0] = g * b.body_mass;
+        for (i, [_, jz]) in centre_jacobians_p(b, &phi).iter().enumerate() {
+            gp += g * b.segment_mass[i] * jz;
+        }
+        angle_map().transpose() * gp
+    }
+
+    pub fn tip_generalized_force(b: &Body, q: &Coordinates, w: &Wrench) -> Coordinates {
+        let phi = segment_angles(q);
+        let mut jp = Matrix3x4::zeros();
+        jp[(1, 0)] = 1.0;
+        for j in 0..3 {
+            let l = b.segment_length[j];
+            jp[(0, j + 1)] = l * phi[j].cos();
+            jp[(1, j + 1)] = l * phi[j].sin();
+        }
+        jp[(2, 3)] = 1.0;
+        (jp * angle_map()).transpose() * Vector3::new(w.fx, w.fz, -w.my)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use proptest::prelude::*;
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
@@ -370,7 +615,63 @@ mod tests {
             .prop_map(|(z, h, k, a)| Vector4::new(z, h, k, a))
     }
 
+    /// A body with other masses and lengths than the defaults, so that the
+    /// constants of [`Chain`] are tested beyond one parameter set.
+    fn body() -> impl Strategy<Value = Body> {
+        (
+            0.05..1.0f64,
+            0.01..0.2f64,
+            0.01..0.2f64,
+            0.005..0.1f64,
+            0.03..0.1f64,
+            0.03..0.1f64,
+            0.025..0.06f64,
+        )
+            .prop_map(|(mb, m1, m2, m3, l1, l2, l3)| Body {
+                body_mass: mb,
+                segment_mass: [m1, m2, m3],
+                segment_length: [l1, l2, l3],
+                segment_radius: 0.01,
+            })
+    }
+
+    /// `|a - b|` below `tol` times the largest magnitude of the reference's terms.
+    fn close(fast: &[f64], reference: &[f64], scale: f64, tol: f64) -> bool {
+        fast.iter()
+            .zip(reference)
+            .all(|(a, b)| (a - b).abs() <= tol * scale)
+    }
+
     proptest! {
+        /// The fused evaluation ([`Chain`], what the dynamics use) against the
+        /// straightforward formulation ([`reference`]), term by term, to 1e-12 of
+        /// each term's scale (its largest entry; measured differences are a few
+        /// 1e-16, rounding).
+        #[test]
+        fn fused_terms_match_the_reference(b in body(), q in pose(), qd in pose(),
+                                           fx in -50.0..50.0f64, fz in -50.0..50.0f64, my in -2.0..2.0f64) {
+            let qd = qd * 5.0;
+            let w = Wrench { fx, fz, my };
+            let e = b.chain().equations(&q, &qd, 9.81, &w);
+            let m = reference::mass_matrix(&b, &q);
+            prop_assert!(close(e.mass_matrix.as_slice(), m.as_slice(), m.amax(), 1e-12), "{} vs {}", e.mass_matrix, m);
+            let c = reference::velocity_product(&b, &q, &qd);
+            // The scale of c: its terms are m L^2 phid^2.
+            let c_scale = b.total_mass() * 0.04 * qd.amax().powi(2) + 1e-300;
+            prop_assert!(close(e.velocity_product.as_slice(), c.as_slice(), c_scale, 1e-12), "{} vs {}", e.velocity_product, c);
+            let g = reference::gravity(&b, &q, 9.81);
+            prop_assert!(close(e.gravity.as_slice(), g.as_slice(), g.amax(), 1e-12), "{} vs {}", e.gravity, g);
+            let t = reference::tip_generalized_force(&b, &q, &w);
+            let t_scale = fx.abs() + fz.abs() + my.abs();
+            prop_assert!(close(e.tip_force.as_slice(), t.as_slice(), t_scale, 1e-12), "{} vs {}", e.tip_force, t);
+            // The public functions are the fused ones.
+            prop_assert_eq!(b.mass_matrix(&q), e.mass_matrix);
+            prop_assert_eq!(b.velocity_product(&q, &qd), e.velocity_product);
+            prop_assert_eq!(b.gravity(&q, 9.81), e.gravity);
+            prop_assert_eq!(b.tip_generalized_force(&q, &w), e.tip_force);
+            prop_assert!((b.tip_jacobian(&q).transpose() * Vector3::new(fx, fz, -my) - t).amax() == 0.0);
+        }
+
         #[test]
         fn mass_matrix_is_symmetric_positive_definite(q in pose()) {
             let m = Body::default().mass_matrix(&q);

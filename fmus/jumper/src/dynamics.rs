@@ -7,12 +7,14 @@
 //! energy balance `T + V - (T + V)(0) = muscle work + contact work + limit work`
 //! then holds to the integrator's accuracy.
 //! `M(q) qdd = tau - c(q, qd) - G(q)`, `tau = muscles + limits + J_tip^T wrench`,
-//! solved with nalgebra's Cholesky factorization (M is symmetric positive definite).
+//! with `M`, `c`, `G` and the tip force from one evaluation of the chain
+//! ([`crate::body::Chain`]), solved by an unrolled `L D L^T` factorization (M is
+//! symmetric positive definite).
 
 use muscle::StateDependent;
-use nalgebra::{SVector, Vector4};
+use nalgebra::{Matrix4, SVector, Vector4};
 
-use crate::body::{Body, Coordinates, Wrench};
+use crate::body::{Body, Chain, Coordinates, Trig, Wrench};
 use crate::limits::{LimitLaw, Range};
 use crate::muscles::Extensor;
 
@@ -127,27 +129,35 @@ impl Jumper {
         qd: &Coordinates,
         tau: &Coordinates,
     ) -> Result<Coordinates, DynamicsError> {
-        let m = self.body.mass_matrix(q);
-        let rhs = tau - self.body.velocity_product(q, qd) - self.body.gravity(q, self.gravity);
-        let chol = m.cholesky().ok_or_else(|| {
-            DynamicsError(format!(
-                "the mass matrix is not positive definite at q = {:?} (check the masses and lengths)",
-                q.as_slice()
-            ))
-        })?;
-        Ok(chol.solve(&rhs))
+        let chain = self.body.chain();
+        let t = Trig::new(q);
+        let rhs = tau - chain.velocity_product(&t, qd) - chain.gravity(&t, self.gravity);
+        solve(&chain.mass_matrix(&t), &rhs, q)
     }
 
     /// The state derivative.
     pub fn derivative(&self, s: &State, input: &Inputs) -> Result<State, DynamicsError> {
+        self.derivative_with(&self.body.chain(), s, input)
+    }
+
+    /// [`Jumper::derivative`] with the body's constants computed beforehand.
+    #[inline]
+    fn derivative_with(
+        &self,
+        chain: &Chain,
+        s: &State,
+        input: &Inputs,
+    ) -> Result<State, DynamicsError> {
         let f = self.muscle_forces(s);
         let lim = self.limit_torques(s);
-        let contact = self.body.tip_generalized_force(&s.q, &input.wrench);
+        let e = chain.equations(&s.q, &s.qd, self.gravity, &input.wrench);
+        let contact = e.tip_force;
         let mut tau = contact;
         for i in 0..3 {
             tau[i + 1] += self.muscles[i].joint_torque(f[i]) + lim[i];
         }
-        let qdd = self.accelerations(&s.q, &s.qd, &tau)?;
+        let rhs = tau - e.velocity_product - e.gravity;
+        let qdd = solve(&e.mass_matrix, &rhs, &s.q)?;
         Ok(State {
             q: s.qd,
             qd: qdd,
@@ -161,9 +171,21 @@ impl Jumper {
     /// One classic RK4 step of length `dt` (s), inputs held; activations are kept
     /// in [0, 1] afterwards (as `muscle::StateDependent::step_rk4` does).
     pub fn rk4_step(&self, s: &State, input: &Inputs, dt: f64) -> Result<State, DynamicsError> {
+        self.rk4_step_with(&self.body.chain(), s, input, dt)
+    }
+
+    fn rk4_step_with(
+        &self,
+        chain: &Chain,
+        s: &State,
+        input: &Inputs,
+        dt: f64,
+    ) -> Result<State, DynamicsError> {
         let x = s.to_vector();
         let f = |x: &SVector<f64, N>| -> Result<SVector<f64, N>, DynamicsError> {
-            Ok(self.derivative(&State::from_vector(x), input)?.to_vector())
+            Ok(self
+                .derivative_with(chain, &State::from_vector(x), input)?
+                .to_vector())
         };
         let k1 = f(&x)?;
         let k2 = f(&(x + k1 * (0.5 * dt)))?;
@@ -187,9 +209,10 @@ impl Jumper {
         h: f64,
         internal_step: f64,
     ) -> Result<State, DynamicsError> {
+        let chain = self.body.chain();
         let mut state = *s;
         for dt in internal_steps(h, internal_step) {
-            state = self.rk4_step(&state, input, dt)?;
+            state = self.rk4_step_with(&chain, &state, input, dt)?;
         }
         Ok(state)
     }
@@ -204,11 +227,14 @@ impl Jumper {
         h: f64,
         integrator: &mut cvode::Cvode,
     ) -> Result<(State, cvode::Stats), DynamicsError> {
+        let chain = self.body.chain();
         let mut y = s.to_vector();
         let stats = integrator
             .try_integrate(0.0, y.as_mut_slice(), h, &mut |_, x, dx| {
                 let state = State::from_vector(&SVector::from_column_slice(x));
-                let d = self.derivative(&state, input).map_err(|e| e.0)?;
+                let d = self
+                    .derivative_with(&chain, &state, input)
+                    .map_err(|e| e.0)?;
                 dx.copy_from_slice(d.to_vector().as_slice());
                 Ok(())
             })
@@ -224,6 +250,62 @@ impl Jumper {
     pub fn mechanical_energy(&self, s: &State) -> f64 {
         self.body.kinetic_energy(&s.q, &s.qd) + self.body.potential_energy(&s.q, self.gravity)
     }
+}
+
+/// Solves `M x = b` for the symmetric positive definite mass matrix `M` at `q`, by
+/// an `L D L^T` factorization (unit lower `L`, diagonal `D`; no square roots),
+/// unrolled by the compiler for the fixed size. A pivot that is not positive (or
+/// NaN) means `M` is not positive definite: an error, as nalgebra's Cholesky
+/// factorization reported it before.
+#[inline]
+fn solve(m: &Matrix4<f64>, b: &Coordinates, q: &Coordinates) -> Result<Coordinates, DynamicsError> {
+    // l[i][k] (k < i) the multipliers; u[i][k] = l[i][k] d[k] (before scaling).
+    let mut l = [[0.0f64; 4]; 4];
+    let mut u = [[0.0f64; 4]; 4];
+    let mut inv_d = [0.0f64; 4];
+    for j in 0..4 {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * u[j][k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return Err(not_positive_definite(q));
+        }
+        inv_d[j] = 1.0 / d;
+        for i in j + 1..4 {
+            let mut x = m[(i, j)];
+            for k in 0..j {
+                x -= l[i][k] * u[j][k];
+            }
+            u[i][j] = x;
+            l[i][j] = x * inv_d[j];
+        }
+    }
+    let mut y = [0.0f64; 4];
+    for i in 0..4 {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[i][k] * y[k];
+        }
+        y[i] = v;
+    }
+    let mut x = [0.0f64; 4];
+    for i in (0..4).rev() {
+        let mut v = y[i] * inv_d[i];
+        for k in i + 1..4 {
+            v -= l[k][i] * x[k];
+        }
+        x[i] = v;
+    }
+    Ok(Vector4::from(x))
+}
+
+#[cold]
+fn not_positive_definite(q: &Coordinates) -> DynamicsError {
+    DynamicsError(format!(
+        "the mass matrix is not positive definite at q = {:?} (check the masses and lengths)",
+        q.as_slice()
+    ))
 }
 
 /// The internal step lengths that make up a communication step `h`.
@@ -254,6 +336,111 @@ pub fn internal_steps(h: f64, internal_step: f64) -> impl Iterator<Item = f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::reference;
+    use proptest::prelude::*;
+
+    /// The derivative as it was computed before the fused evaluation: every term
+    /// from [`reference`] (centre Jacobians, trigonometric functions recomputed per
+    /// term, `S^T (.) S` by matrix products), solved with nalgebra's Cholesky
+    /// factorization.
+    fn reference_derivative(j: &Jumper, s: &State, input: &Inputs) -> State {
+        let f = j.muscle_forces(s);
+        let lim = j.limit_torques(s);
+        let contact = reference::tip_generalized_force(&j.body, &s.q, &input.wrench);
+        let mut tau = contact;
+        for i in 0..3 {
+            tau[i + 1] += j.muscles[i].joint_torque(f[i]) + lim[i];
+        }
+        let m = reference::mass_matrix(&j.body, &s.q);
+        let rhs = tau
+            - reference::velocity_product(&j.body, &s.q, &s.qd)
+            - reference::gravity(&j.body, &s.q, j.gravity);
+        let qdd = m.cholesky().expect("positive definite").solve(&rhs);
+        State {
+            q: s.qd,
+            qd: qdd,
+            activation: [0, 1, 2].map(|i| j.activation.derivative(input.u[i], s.activation[i])),
+            work: [0, 1, 2].map(|i| j.muscles[i].power(f[i], s.qd[i + 1])),
+            contact_work: contact.dot(&s.qd),
+            limit_work: (0..3).map(|i| lim[i] * s.qd[i + 1]).sum(),
+        }
+    }
+
+    fn state() -> impl Strategy<Value = (State, Inputs)> {
+        (
+            (-0.5..0.5f64, -1.0..2.0f64, -1.0..3.0f64, -1.0..3.0f64),
+            (-3.0..3.0f64, -30.0..30.0f64, -30.0..30.0f64, -30.0..30.0f64),
+            proptest::array::uniform3(0.0..1.0f64),
+            proptest::array::uniform3(0.0..1.0f64),
+            (-50.0..50.0f64, -50.0..50.0f64, -2.0..2.0f64),
+        )
+            .prop_map(|(q, qd, a, u, (fx, fz, my))| {
+                (
+                    State {
+                        q: Vector4::new(q.0, q.1, q.2, q.3),
+                        qd: Vector4::new(qd.0, qd.1, qd.2, qd.3),
+                        activation: a,
+                        work: [0.0; 3],
+                        contact_work: 0.0,
+                        limit_work: 0.0,
+                    },
+                    Inputs {
+                        u,
+                        wrench: Wrench { fx, fz, my },
+                    },
+                )
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(500))]
+        /// The fast derivative (fused terms, unrolled `L D L^T` solve) against the
+        /// reference formulation on random states (poses in and beyond the joint
+        /// limits, rates up to 30 rad/s, random activations, excitations and tip
+        /// wrenches): the accelerations agree to 1e-12 of their largest component,
+        /// the rest of the derivative to 1e-12 relative.
+        #[test]
+        fn the_fast_derivative_matches_the_reference((s, input) in state()) {
+            let j = Jumper::default();
+            let fast = j.derivative(&s, &input).unwrap();
+            let slow = reference_derivative(&j, &s, &input);
+            prop_assert_eq!(fast.q, slow.q);
+            prop_assert_eq!(fast.activation, slow.activation);
+            prop_assert_eq!(fast.work, slow.work);
+            prop_assert_eq!(fast.limit_work, slow.limit_work);
+            let qdd_err = (fast.qd - slow.qd).amax() / slow.qd.amax();
+            prop_assert!(qdd_err < 1e-12, "{} vs {}: {qdd_err:e}", fast.qd, slow.qd);
+            let scale = (input.wrench.fx.abs() + input.wrench.fz.abs() + input.wrench.my.abs()) * s.qd.amax();
+            prop_assert!((fast.contact_work - slow.contact_work).abs() <= 1e-12 * scale);
+        }
+
+        /// 1 ms of RK4 at 10 us (`advance`, the FMU's path) against the same RK4
+        /// on the reference derivative: the trajectories agree to 1e-12.
+        #[test]
+        fn the_fast_rk4_path_matches_the_reference((s, input) in state()) {
+            let j = Jumper::default();
+            let fast = j.advance(&s, &input, 1e-3, 1e-5).unwrap();
+            let f = |x: &SVector<f64, N>| reference_derivative(&j, &State::from_vector(x), &input).to_vector();
+            let mut x = s.to_vector();
+            for _ in 0..100 {
+                let dt = 1e-5;
+                let k1 = f(&x);
+                let k2 = f(&(x + k1 * (0.5 * dt)));
+                let k3 = f(&(x + k2 * (0.5 * dt)));
+                let k4 = f(&(x + k3 * dt));
+                x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+                for a in 8..11 {
+                    x[a] = x[a].clamp(0.0, 1.0);
+                }
+            }
+            let slow = State::from_vector(&x);
+            let dq = (fast.q - slow.q).amax() / (1.0 + slow.q.amax());
+            let dqd = (fast.qd - slow.qd).amax() / (1.0 + slow.qd.amax());
+            prop_assert!(dq < 1e-12 && dqd < 1e-12, "{dq:e} {dqd:e}");
+            let dv = fast.to_vector() - slow.to_vector();
+            prop_assert!(dv.amax() < 1e-12 * (1.0 + slow.to_vector().amax()), "{dv}");
+        }
+    }
 
     #[test]
     fn internal_steps_cover_the_communication_step() {
