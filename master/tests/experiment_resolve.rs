@@ -1106,3 +1106,34 @@ fn complete_example_of_the_format_doc_resolves() {
     assert_eq!(r.sources[1].signal.value(0.065), 0.0);
     assert_eq!(r.sweep.unwrap().runs.len(), 30);
 }
+
+/// `[metrics]` are resolved for every run, and a sweep tabulates them before its own
+/// `[sweep.metrics]`; a name in both is refused.
+#[test]
+fn top_level_metrics_come_first_in_a_sweep() {
+    let path = fixture("sweep.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("[sweep]", "[metrics]\nfinal_force = \"final(ground.contact.fz)\"\n\n[sweep]");
+    let e = Experiment::from_toml(&text, &path).unwrap();
+    let r = Models::new().resolve(&e).unwrap();
+    assert_eq!(r.metrics.len(), 1);
+    assert_eq!((r.metrics[0].name.as_str(), r.metrics[0].kind), ("final_force", MetricKind::Final));
+    let names: Vec<&str> = r.sweep.as_ref().unwrap().metrics.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["final_force", "peak_force", "impulse", "t_peak"]);
+    // A single run of the sweep keeps them.
+    assert_eq!(r.with_run(&r.sweep.as_ref().unwrap().runs[0]).metrics, r.metrics);
+
+    let clash = text.replace("final_force = ", "peak_force = ");
+    let e = Experiment::from_toml(&clash, &path).unwrap();
+    assert_contains(
+        &Models::new().resolve(&e).unwrap_err().to_string(),
+        "[sweep.metrics] peak_force: a metric of that name is already in [metrics]",
+    );
+    let bad = text.replace("final(ground.contact.fz)", "last(ground.contact.fz)");
+    let e = Experiment::from_toml(&bad, &path).unwrap();
+    assert_contains(
+        &Models::new().resolve(&e).unwrap_err().to_string(),
+        "[metrics] final_force = \"last(ground.contact.fz)\": unknown metric kind \"last\"",
+    );
+}

@@ -275,14 +275,33 @@ fn a_mistyped_log_level_is_refused() {
 }
 
 /// The jump experiment as shipped: the jumper, driven by its muscles, leaves the
-/// rubber substrate with upward velocity.
+/// rubber substrate with upward velocity, and the run's [metrics] (printed and in
+/// the summary JSON) agree with what the recording shows.
 #[test]
 fn the_jumper_takes_off_from_rubber() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
     let exp = workspace_root().join("experiments/jump.toml");
-    let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap(), "--output", dir.path().join("jump.csv").to_str().unwrap()]);
+    let json = dir.path().join("summary.json");
+    let out = run_cosim(
+        dir.path(),
+        &[
+            "run",
+            exp.to_str().unwrap(),
+            "--output",
+            dir.path().join("jump.csv").to_str().unwrap(),
+            "--summary-json",
+            json.to_str().unwrap(),
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("metrics:\n  peak_ground_force_N"), "{}", stderr(&out));
+    let summary = std::fs::read_to_string(&json).unwrap();
+    let metric = |name: &str| -> f64 {
+        let key = format!("\"{name}\":");
+        let at = summary.find(&key).unwrap_or_else(|| panic!("{name} in {summary}")) + key.len();
+        summary[at..].split([',', '}']).next().unwrap().parse().unwrap()
+    };
     let (header, rows) = read_csv(&dir.path().join("jump.csv"));
     let fz = column(&header, &rows, "ground.contact.fz");
     let vz = column(&header, &rows, "jumper.com.vz");
@@ -291,6 +310,60 @@ fn the_jumper_takes_off_from_rubber() {
     assert!(vz[lift_off] > 1.0, "upward at take-off: {} m/s", vz[lift_off]);
     assert!(fz[lift_off..].iter().all(|&f| f == 0.0), "airborne after take-off");
     assert!(*tip.last().unwrap() > 0.03, "the foot left the ground: {} m", tip.last().unwrap());
+    // The metrics: the FMU's take-off is the last step at which the ground force
+    // falls to 0.1 N or below (the contact threshold) while the body rises, the peak
+    // is the recording's, the height the ballistic apex above the start.
+    let time = column(&header, &rows, "time");
+    let fx = column(&header, &rows, "ground.contact.fx");
+    let com = column(&header, &rows, "jumper.com.z");
+    let apex = column(&header, &rows, "jumper.com.ballistic_apex");
+    let touching = |k: usize| fx[k].hypot(fz[k]) > 0.1;
+    let takeoff = (1..fz.len()).filter(|&k| touching(k - 1) && !touching(k) && vz[k] > 0.0).last().unwrap();
+    // Below 0.1 N the foot still brushes the rubber for about 2 ms.
+    assert!(takeoff <= lift_off && lift_off - takeoff < 50, "{takeoff} {lift_off}");
+    assert_eq!(metric("takeoff_time_s"), time[takeoff]);
+    assert_eq!(metric("takeoff_velocity_m_s"), vz[takeoff]);
+    let peak = fz.iter().copied().fold(0.0, f64::max);
+    assert_eq!(metric("peak_ground_force_N"), peak);
+    assert!((metric("peak_ground_force_bw") - peak / (0.4 * 9.81)).abs() < 1e-12);
+    // The last push below the threshold adds 17 um to the apex.
+    let height = apex.last().unwrap() - com[0];
+    assert!((metric("jump_height_m") - height).abs() < 1e-4, "{} vs {height}", metric("jump_height_m"));
+    assert!(metric("jump_height_m") > 0.1, "{}", metric("jump_height_m"));
+    let parts = metric("work_hip_J") + metric("work_knee_J") + metric("work_ankle_J");
+    assert!((parts - metric("work_total_J")).abs() < 1e-12 && parts > 0.5, "{parts}");
+}
+
+/// The claim, checked on the shipped sweep: on every substrate and in every
+/// trial (start heights 0.5 mm either side of barely touching) the jumper leaves the
+/// ground with upward velocity and its centre of mass rises well above its start
+/// (measured: take-off at 1.37-1.45 m/s, heights 0.152-0.174 m).
+#[test]
+fn the_jumper_jumps_from_every_substrate_in_every_trial() {
+    packaged();
+    let dir = tempfile::tempdir().unwrap();
+    let exp = workspace_root().join("experiments/jump.toml");
+    let out_dir = dir.path().join("sweep");
+    let out = run_cosim(dir.path(), &["sweep", exp.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{name} in {header:?}"));
+    let (preset, vz, height, takeoffs, status) =
+        (col("ground.preset"), col("takeoff_velocity_m_s"), col("jump_height_m"), col("takeoffs"), col("status"));
+    let mut per_preset = [0; 5];
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f[status], "ok", "{line}");
+        let num = |k: usize| f[k].parse::<f64>().unwrap();
+        let p = num(preset) as usize;
+        per_preset[p] += 1;
+        assert!(num(takeoffs) >= 1.0, "substrate {p}: no take-off: {line}");
+        assert!(num(vz) > 1.2, "substrate {p}: take-off at {} m/s", num(vz));
+        assert!(num(height) > 0.12 && num(height) < 0.25, "substrate {p}: jump height {} m", num(height));
+    }
+    assert_eq!(per_preset, [5; 5], "5 trials on each of the 5 substrates");
 }
 
 /// Muscles off, the jumper stands on the substrate: it settles to a static
@@ -305,7 +378,7 @@ fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
     // No muscle inputs (drop the sources), no sweep, no output path of the file.
     let sources = text.find("[[sources]]").unwrap();
     let record = text.find("[record]").unwrap();
-    let sweep = text.find("[sweep]").unwrap();
+    let sweep = text.find("[sweep").unwrap();
     let passive = format!("{}{}", &text[..sources], &text[record..sweep])
         .replace("fmu = \"../target/fmus/", &format!("fmu = \"{}/target/fmus/", workspace_root().display()))
         .replace("output = \"../results/jump.csv\"\n", "");

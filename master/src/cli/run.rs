@@ -54,9 +54,19 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
         .clone()
         .or_else(|| resolved.output.clone())
         .unwrap_or_else(|| args.experiment.with_extension("csv"));
+    let metrics = resolved.metrics.clone();
     let mut prepared = runner::prepare(&exp, &fmus, resolved, &options)?;
     let mut csv = CsvWriter::create(&output).map_err(|e| RunnerError::Setup(e.to_string()))?;
     let result = runner::execute(&mut prepared, &mut [&mut csv as &mut dyn Observer]);
+    drop(csv);
+    // The metrics of a completed run, from the recording just written.
+    let values = match (&result, metrics.is_empty()) {
+        (Ok(_), false) => Some(
+            experiment::metric_values(&output, &metrics)
+                .map_err(|e| RunnerError::Setup(format!("computing [metrics]: {e}")))?,
+        ),
+        _ => None,
+    };
     let summary = match &result {
         Ok(s) => Some(s.clone()),
         Err(RunnerError::Run(f)) => Some(f.summary.clone()),
@@ -65,10 +75,21 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
     if let Some(s) = &summary {
         if !args.quiet {
             eprint!("{}", s.report());
+            if let Some(values) = &values {
+                eprintln!("metrics:");
+                let width = metrics.iter().map(|m| m.name.len()).max().unwrap_or(0);
+                for (m, v) in metrics.iter().zip(values) {
+                    eprintln!("  {:width$}  {v:.6}", m.name);
+                }
+            }
             eprintln!("results: {}", std::fs::canonicalize(&output).unwrap_or(output.clone()).display());
         }
         if let Some(path) = &args.summary_json {
-            let json = summary_json(s, result.as_ref().err());
+            let named: Vec<(&str, f64)> = match &values {
+                Some(v) => metrics.iter().map(|m| m.name.as_str()).zip(v.iter().copied()).collect(),
+                None => Vec::new(),
+            };
+            let json = summary_json(s, result.as_ref().err(), &named);
             write_atomically(path, json.as_bytes()).map_err(|e| RunnerError::Setup(format!("{}: {e}", path.display())))?;
         }
     }
@@ -100,14 +121,20 @@ fn json_string(s: &str) -> String {
     out
 }
 
-fn summary_json(s: &crate::execution::RunSummary, error: Option<&RunnerError>) -> String {
+/// A JSON number; NaN and infinities (not JSON) as null.
+fn json_number(x: f64) -> String {
+    if x.is_finite() { format!("{x:?}") } else { "null".into() }
+}
+
+fn summary_json(s: &crate::execution::RunSummary, error: Option<&RunnerError>, metrics: &[(&str, f64)]) -> String {
     let instances: Vec<String> = s
         .per_instance
         .iter()
         .map(|(n, d, c)| format!("{{\"name\":{},\"do_step_s\":{},\"calls\":{c}}}", json_string(n), d.as_secs_f64()))
         .collect();
+    let metrics: Vec<String> = metrics.iter().map(|(n, v)| format!("{}:{}", json_string(n), json_number(*v))).collect();
     format!(
-        "{{\"ok\":{},\"error\":{},\"algorithm\":{},\"steps\":{},\"final_time\":{},\"wall_s\":{},\"output_s\":{},\"overhead_s\":{},\"instances\":[{}]}}\n",
+        "{{\"ok\":{},\"error\":{},\"algorithm\":{},\"steps\":{},\"final_time\":{},\"wall_s\":{},\"output_s\":{},\"overhead_s\":{},\"instances\":[{}],\"metrics\":{{{}}}}}\n",
         error.is_none(),
         error.map_or("null".to_string(), |e| json_string(&e.to_string())),
         json_string(s.algorithm),
@@ -116,6 +143,7 @@ fn summary_json(s: &crate::execution::RunSummary, error: Option<&RunnerError>) -
         s.wall.as_secs_f64(),
         s.output.as_secs_f64(),
         s.overhead.as_secs_f64(),
-        instances.join(",")
+        instances.join(","),
+        metrics.join(",")
     )
 }

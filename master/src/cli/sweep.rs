@@ -8,7 +8,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use super::{EXIT_INVALID_INPUT, EXIT_OK, EXIT_SWEEP_PARTIAL};
-use crate::experiment::{self, Metric, Run, Value};
+use crate::experiment::{self, Metric, Run, Value, metric_values};
 use crate::runner::{LoadedFmus, RunnerError};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -151,31 +151,6 @@ fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[Metric]) -
         Err(e) if ok => RunResult { ok: false, message: format!("reading results: {e}"), metrics: vec![], wall },
         Err(_) => RunResult { ok, message, metrics: vec![], wall },
     }
-}
-
-/// The metrics of a results CSV written by `cosim run`.
-pub fn metric_values(csv: &Path, metrics: &[Metric]) -> Result<Vec<f64>, String> {
-    let text = std::fs::read_to_string(csv).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let mut times = Vec::new();
-    let mut columns: Vec<Vec<f64>> = Vec::new();
-    for (n, line) in text.lines().enumerate().skip(1) {
-        let mut fields = line.split(',');
-        let t: f64 = fields.next().and_then(|f| f.parse().ok()).ok_or_else(|| format!("{}:{}: bad time", csv.display(), n + 1))?;
-        times.push(t);
-        for (k, f) in fields.enumerate() {
-            if columns.len() <= k {
-                columns.push(Vec::new());
-            }
-            columns[k].push(f.parse().map_err(|_| format!("{}:{}: bad value {f:?}", csv.display(), n + 1))?);
-        }
-    }
-    metrics
-        .iter()
-        .map(|m| {
-            let col = columns.get(m.recorded).ok_or_else(|| format!("{}: no column for metric {}", csv.display(), m.name))?;
-            Ok(m.kind.evaluate(&times, col))
-        })
-        .collect()
 }
 
 fn field(s: &str) -> String {

@@ -41,6 +41,10 @@ pub struct Experiment {
     /// `None`: record every output of every instance.
     #[serde(default)]
     pub record: Option<RecordSpec>,
+    /// `[metrics]`: metric name -> `"kind(<instance>.<variable>)"`, computed from the
+    /// recording after every run (`cosim run` prints them; a sweep tabulates them).
+    #[serde(default)]
+    pub metrics: OrderedMap<String>,
     #[serde(default)]
     pub sweep: Option<SweepSpec>,
     /// The experiment file (absolute).

@@ -44,5 +44,5 @@ pub use resolve::{
     VariableRef,
 };
 pub use signal::{Signal, Table, TableError};
-pub use sweep::{Metric, MetricKind, Run, Sweep, SweepOverride};
+pub use sweep::{Metric, MetricKind, Run, Sweep, SweepOverride, metric_values};
 pub use value::{OrderedMap, Value};

@@ -43,6 +43,8 @@ pub struct ResolvedExperiment {
     pub decimation: u64,
     /// Where to write the recording (absolute), if the file says.
     pub output: Option<PathBuf>,
+    /// `[metrics]`, in file order: computed from the recording after a run.
+    pub metrics: Vec<Metric>,
     pub sweep: Option<Sweep>,
 }
 
@@ -484,7 +486,11 @@ impl<'a> Resolver<'a> {
             }
             None => (1, None),
         };
-        let sweep = self.sweep(&recorded)?;
+        let mut metrics = Vec::new();
+        for (name, text) in exp.metrics.iter() {
+            metrics.push(self.metric("[metrics]", name, text, &recorded)?);
+        }
+        let sweep = self.sweep(&recorded, &metrics)?;
         Ok(ResolvedExperiment {
             name: exp.name.clone(),
             file: exp.file.clone(),
@@ -499,6 +505,7 @@ impl<'a> Resolver<'a> {
             recorded,
             decimation,
             output,
+            metrics,
             sweep,
         })
     }
@@ -1035,7 +1042,12 @@ impl<'a> Resolver<'a> {
         Ok(out)
     }
 
-    fn sweep(&self, recorded: &[RecordedVariable]) -> Result<Option<Sweep>, ExperimentError> {
+    /// The sweep; its metrics are `[metrics]` followed by `[sweep.metrics]`.
+    fn sweep(
+        &self,
+        recorded: &[RecordedVariable],
+        common: &[Metric],
+    ) -> Result<Option<Sweep>, ExperimentError> {
         let Some(spec) = &self.exp.sweep else {
             return Ok(None);
         };
@@ -1126,9 +1138,14 @@ impl<'a> Resolver<'a> {
                 }
             }
         }
-        let mut metrics = Vec::new();
+        let mut metrics = common.to_vec();
         for (name, text) in spec.metrics.iter() {
-            metrics.push(self.metric(name, text, recorded)?);
+            if common.iter().any(|m| m.name == *name) {
+                return Err(self.err(format!(
+                    "[sweep.metrics] {name}: a metric of that name is already in [metrics] (a sweep tabulates those too); rename or remove one"
+                )));
+            }
+            metrics.push(self.metric("[sweep.metrics]", name, text, recorded)?);
         }
         Ok(Some(Sweep {
             replicates: spec.replicates,
@@ -1139,11 +1156,12 @@ impl<'a> Resolver<'a> {
 
     fn metric(
         &self,
+        table: &str,
         name: &str,
         text: &str,
         recorded: &[RecordedVariable],
     ) -> Result<Metric, ExperimentError> {
-        let context = format!("[sweep.metrics] {name} = \"{text}\"");
+        let context = format!("{table} {name} = \"{text}\"");
         let kinds: Vec<&str> = MetricKind::ALL.iter().map(|k| k.name()).collect();
         let parsed = text
             .trim()
