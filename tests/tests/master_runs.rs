@@ -318,7 +318,7 @@ fn the_jumper_takes_off_from_rubber() {
     let com = column(&header, &rows, "jumper.com.z");
     let apex = column(&header, &rows, "jumper.com.ballistic_apex");
     let touching = |k: usize| fx[k].hypot(fz[k]) > 0.1;
-    let takeoff = (1..fz.len()).filter(|&k| touching(k - 1) && !touching(k) && vz[k] > 0.0).last().unwrap();
+    let takeoff = (1..fz.len()).rev().find(|&k| touching(k - 1) && !touching(k) && vz[k] > 0.0).unwrap();
     // Below 0.1 N the foot still brushes the rubber for about 2 ms.
     assert!(takeoff <= lift_off && lift_off - takeoff < 50, "{takeoff} {lift_off}");
     assert_eq!(metric("takeoff_time_s"), time[takeoff]);
