@@ -368,8 +368,8 @@ fn the_jumper_jumps_from_every_substrate_in_every_trial() {
 
 /// Muscles off, the jumper stands on the substrate: it settles to a static
 /// equilibrium where the vertical contact force carries the body weight
-/// (0.400 kg x 9.81 m/s^2 = 3.924 N). Sponge is well damped; rubber (rate
-/// coefficient 0.2 s/m) rings for seconds and is checked at 10 s more loosely.
+/// (0.400 kg x 9.81 m/s^2 = 3.924 N), within 0.1 % after 2 s on rubber (rate
+/// coefficient 1.0 s/m) and on the sponge.
 #[test]
 fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
     packaged();
@@ -384,7 +384,7 @@ fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
         .replace("output = \"../results/jump.csv\"\n", "");
     let exp = write(dir.path(), "stand.toml", &passive);
     let weight = 0.400 * 9.81;
-    for (preset, stop, tolerance) in [(4, "2.0", 1e-3), (0, "10.0", 0.02)] {
+    for (preset, stop, tolerance) in [(4, "2.0", 1e-3), (0, "2.0", 1e-3)] {
         let csv = dir.path().join(format!("stand{preset}.csv"));
         let out = run_cosim(
             dir.path(),

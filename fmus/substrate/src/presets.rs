@@ -61,12 +61,16 @@ impl Preset {
         }
     }
 
-    /// Rate coefficient `c` (s/m) of the factor `1 + c d(depth)/dt`.
+    /// Rate coefficient `c` (s/m) of the factor `1 + c d(depth)/dt`. For the
+    /// elastomers, from the Hunt-Crossley relation `c = 3 (1 - e) / (2 v)` with a
+    /// coefficient of restitution `e` at an impact speed `v` of 0.3 m/s (the passive
+    /// jumper's landing): rubber `e` = 0.8 gives 1.0, the foam (`e` = 0.7) 1.5; the
+    /// others are illustrative, the open-cell sponge the most viscous.
     pub fn rate_coefficient(self) -> f64 {
         match self {
-            Preset::Rubber => 0.2,
+            Preset::Rubber => 1.0,
             Preset::Cardboard => 0.5,
-            Preset::Foam => 1.0,
+            Preset::Foam => 1.5,
             Preset::Turf => 0.5,
             Preset::Sponge => 2.0,
         }

@@ -230,7 +230,7 @@ pub fn presets() -> [(&'static str, Table, f64, f64, f64); 5] {
     // name, table (mm -> N converted here independently), c (s/m), mu, residual fraction
     let t = |pts: &[(f64, f64)]| Table(pts.iter().map(|&(d, f)| (d / 1000.0, f)).collect());
     [
-        ("rubber", t(&[(0.0, 0.0), (1.5, 30.0)]), 0.2, 1.0, 0.0),
+        ("rubber", t(&[(0.0, 0.0), (1.5, 30.0)]), 1.0, 1.0, 0.0),
         (
             "cardboard",
             t(&[(0.0, 0.0), (1.0, 6.0), (2.0, 9.0), (6.0, 11.0), (7.0, 30.0)]),
@@ -241,7 +241,7 @@ pub fn presets() -> [(&'static str, Table, f64, f64, f64); 5] {
         (
             "foam",
             t(&[(0.0, 0.0), (1.0, 6.0), (2.2, 36.0)]),
-            1.0,
+            1.5,
             1.0,
             0.3,
         ),
