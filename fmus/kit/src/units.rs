@@ -55,6 +55,7 @@ pub fn base_unit(name: &str) -> Option<BaseUnit> {
         "kg/m3" => unit(1, -3, 0, 0),
         "m2" => unit(0, 2, 0, 0),
         "1/s" => unit(0, 0, -1, 0),
+        "1/s2" => unit(0, 0, -2, 0),
         "s/m" => unit(0, -1, 1, 0),
         _ => return None,
     })

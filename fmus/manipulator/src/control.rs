@@ -1,0 +1,78 @@
+//! The rig's joint controller: a PD law on the joint acceleration and computed
+//! torque from the model of §4, divided by the gear ratios at the motors and clipped
+//! to the motor torque limits.
+//!
+//! `qdd_cmd = qdd_target + Kp (q_t - q) + Kd (qd_t - qd)`, `tau = M(q) qdd_cmd + G(q) + D(qd)`
+//! with `q`, `qd` the encoder readings and velocity estimate. With the model equal to
+//! the plant and no delay the error obeys `e'' + Kd e' + Kp e = 0`: with
+//! `Kp = wn^2`, `Kd = 2 wn` it is critically damped at `wn`. The interface carries no
+//! target acceleration, so `qdd_target = 0` (the rate feed-forward `Kd qd_t` tracks
+//! constant rates without error; an acceleration `a` leaves `a / Kp`).
+
+use nalgebra::Vector3;
+use std::f64::consts::PI;
+
+use crate::dynamics::Dynamics;
+
+/// Default natural frequency of the error dynamics: 30 Hz.
+pub const NATURAL_FREQUENCY: f64 = 30.0;
+
+/// Default `Kp = (2 pi 30 Hz)^2` (1/s2).
+pub fn default_kp() -> f64 {
+    (2.0 * PI * NATURAL_FREQUENCY).powi(2)
+}
+
+/// Default `Kd = 2 (2 pi 30 Hz)` (1/s): critical damping.
+pub fn default_kd() -> f64 {
+    2.0 * 2.0 * PI * NATURAL_FREQUENCY
+}
+
+/// The controller's constants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Controller {
+    /// The controller's model of the arm (may differ from the plant).
+    pub model: Dynamics,
+    /// Per joint (1/s2 and 1/s).
+    pub kp: Vector3<f64>,
+    pub kd: Vector3<f64>,
+    /// Gear ratios (30, 30, 1).
+    pub gear: Vector3<f64>,
+    /// Motor torque limits (N m at the motors, symmetric).
+    pub motor_limit: Vector3<f64>,
+}
+
+/// One control tick's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Commanded joint acceleration (rad/s2).
+    pub qdd: Vector3<f64>,
+    /// Model torque at the joints, before the motor limits (N m).
+    pub joint_torque: Vector3<f64>,
+    /// Motor torques after the limits (N m).
+    pub motor_torque: Vector3<f64>,
+    /// Whether a motor hit its limit.
+    pub saturated: bool,
+}
+
+impl Controller {
+    /// The command for measured `q`, `qd` and a target joint state.
+    pub fn command(
+        &self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        q_target: &Vector3<f64>,
+        qd_target: &Vector3<f64>,
+    ) -> Command {
+        let qdd = self.kp.component_mul(&(q_target - q)) + self.kd.component_mul(&(qd_target - qd));
+        let rest = self.model.mass_matrix(q) * qdd + self.model.gravity_torque(q);
+        let joint_torque = rest + self.model.drag.bounded(qd, &rest);
+        let wanted = joint_torque.component_div(&self.gear);
+        let motor_torque = Vector3::from_fn(|i, _| wanted[i].clamp(-self.motor_limit[i], self.motor_limit[i]));
+        Command {
+            qdd,
+            joint_torque,
+            saturated: motor_torque != wanted,
+            motor_torque,
+        }
+    }
+}

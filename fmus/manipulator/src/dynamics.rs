@@ -1,0 +1,317 @@
+//! Joint-space dynamics of MODELS.md §4: `tau = M(q) qdd + G(q) + D(qd)` (no
+//! Coriolis/centrifugal terms), the strain-wave gear drag `D`, and the plant's
+//! forward dynamics `qdd = M_p^-1 (gear tau_motor - G_p - D_p + J^T F)` with RK4.
+//!
+//! Sign convention: §4 prints `M` and `G` for the opposite sense of `q1` and `q2`
+//! (positive = downwards) from its list of centre-of-mass positions (positive =
+//! upwards); this crate keeps the list's sense (the forward kinematics), so its
+//! `M = S M_§4(S q) S` and `G = S G_§4(S q)` with `S = diag(1, -1, -1)`: the same
+//! expressions with `sin(q0 - q1) -> -sin(q0 + q1)` and the `q1`/`q2` rows of `G`
+//! negated. The tests check both this identity and `G = grad V` of the list.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::kinematics::{Arm, Wrench};
+
+/// One gear's no-load running torque against joint speed, referred to the joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragTable {
+    /// Joint speeds (rad/s), increasing, starting at 0.
+    pub speed: [f64; 6],
+    /// No-load running torque at those speeds (N m), starting at 0.
+    pub torque: [f64; 6],
+}
+
+/// A size-14 cup-type strain-wave gear at 30:1 (CSF-14-30 class), grease
+/// lubricated, at room temperature, referred to the joint (input-side torque x 30,
+/// input speed / 30). Illustrative values of the order of the catalog curves:
+/// about 1 N cm of breakaway and 2 to 5.5 N cm of running torque at 500 to 3500 rpm
+/// at the input. The first interval (0 to 0.05 rad/s) is the regularisation of the
+/// breakaway: the drag rises linearly from 0 so that it is continuous through zero
+/// speed (never drives the joint, never chatters).
+pub const SIZE_14_30: DragTable = DragTable {
+    speed: [0.0, 0.05, 1.745, 3.491, 6.981, 12.217],
+    torque: [0.0, 0.30, 0.60, 0.84, 1.20, 1.65],
+};
+
+impl DragTable {
+    /// Running torque magnitude at |speed| (N m): linear interpolation, extrapolated
+    /// linearly beyond the last point.
+    pub fn magnitude(&self, speed: f64) -> f64 {
+        let w = speed.abs();
+        let n = self.speed.len();
+        let i = (1..n - 1).find(|&i| w < self.speed[i]).unwrap_or(n - 1);
+        let (w0, w1, t0, t1) = (
+            self.speed[i - 1],
+            self.speed[i],
+            self.torque[i - 1],
+            self.torque[i],
+        );
+        t0 + (t1 - t0) * (w - w0) / (w1 - w0)
+    }
+}
+
+/// The gear drag of the shoulder and elbow (the wrist is direct drive: none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GearDrag {
+    pub table: DragTable,
+    /// Scale factor on the table (1 = the table).
+    pub scale: f64,
+}
+
+impl Default for GearDrag {
+    fn default() -> Self {
+        GearDrag {
+            table: SIZE_14_30,
+            scale: 1.0,
+        }
+    }
+}
+
+impl GearDrag {
+    /// The torque that overcomes the drag at these joint rates: along the velocity
+    /// (the drag itself opposes it), shoulder and elbow only.
+    pub fn torque(&self, qd: &Vector3<f64>) -> Vector3<f64> {
+        let d = |w: f64| self.scale * self.table.magnitude(w) * w.signum();
+        Vector3::new(d(qd[0]), d(qd[1]), 0.0)
+    }
+
+    /// [`GearDrag::torque`] bounded as §4 says: `|D_i| <= |(M qdd + G)_i|`, so that
+    /// drag compensation never exceeds the rest of the model torque.
+    pub fn bounded(&self, qd: &Vector3<f64>, rest: &Vector3<f64>) -> Vector3<f64> {
+        let d = self.torque(qd);
+        Vector3::from_fn(|i, _| d[i].clamp(-rest[i].abs(), rest[i].abs()))
+    }
+}
+
+/// Everything the joint-space model needs: the arm, gravity and the gear drag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dynamics {
+    pub arm: Arm,
+    /// Gravitational acceleration along -z (m/s2). Default 9.81.
+    pub gravity: f64,
+    pub drag: GearDrag,
+}
+
+impl Default for Dynamics {
+    fn default() -> Self {
+        Dynamics {
+            arm: Arm::default(),
+            gravity: 9.81,
+            drag: GearDrag::default(),
+        }
+    }
+}
+
+impl Dynamics {
+    /// `M(q)` of §4: diagonal link terms plus the EE term (the parallelogram makes the
+    /// links' coupling vanish except the EE's; no offset terms of the EE's centre of
+    /// mass). Symmetric positive definite iff `ee.inertia > 0`.
+    pub fn mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        let l = &self.arm.links;
+        let e = &self.arm.ee;
+        let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
+        let m00 = l[0].inertia + l[3].inertia + l[4].inertia + l[1].mass * l0 * l0 + e.mass * l0 * l0;
+        let m11 = l[1].inertia + l[2].inertia + l2 * l2 * (l[3].mass + l[4].mass) + e.inertia + e.mass * l1 * l1;
+        let m01 = -l0 * l1 * e.mass * (q[0] + q[1]).sin();
+        Matrix3::new(
+            m00, m01, 0.0, //
+            m01, m11, e.inertia, //
+            0.0, e.inertia, e.inertia,
+        )
+    }
+
+    /// `G(q) = dV/dq`, `V` the potential energy of the centres of mass of §4 (the
+    /// rods' `l2 (m4 - m3) cos q1` term, zero for the table's equal rods, included).
+    pub fn gravity_torque(&self, q: &Vector3<f64>) -> Vector3<f64> {
+        let l = &self.arm.links;
+        let e = &self.arm.ee;
+        let g = self.gravity;
+        let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
+        let rot = q[1] + q[2];
+        let (s0, s1, c1) = (q[0].sin(), q[1].sin(), q[1].cos());
+        let ee_arm = e.cx * rot.cos() - e.cz * rot.sin();
+        Vector3::new(
+            -g * s0
+                * (l[0].cz * l[0].mass
+                    + l0 * l[1].mass
+                    + l[3].cz * l[3].mass
+                    + l[4].cz * l[4].mass
+                    + l0 * e.mass),
+            g * (l[1].cx * l[1].mass * c1 - l[2].cz * l[2].mass * s1
+                + l2 * (l[4].mass - l[3].mass) * c1)
+                + g * e.mass * (l1 * c1 + ee_arm),
+            g * e.mass * ee_arm,
+        )
+    }
+
+    /// Gravitational potential energy of the centres of mass (J, zero at z = 0).
+    pub fn potential_energy(&self, q: &Vector3<f64>) -> f64 {
+        let com = self.arm.centres_of_mass(q);
+        let masses = self.masses();
+        (0..6).map(|i| masses[i] * self.gravity * com[i].1).sum()
+    }
+
+    fn masses(&self) -> [f64; 6] {
+        let l = &self.arm.links;
+        [l[0].mass, l[1].mass, l[2].mass, l[3].mass, l[4].mass, self.arm.ee.mass]
+    }
+
+    /// The mass matrix of the Lagrangian of the centre-of-mass list (for comparison,
+    /// not used by the model): §4's `M` plus the terms its simplification drops, the
+    /// forearm's `-m1 l0 cx1 sin(q0 + q1)` coupling and the EE centre-of-mass offset's
+    /// couplings. Equal to [`Dynamics::mass_matrix`] when `q0 + q1 = 0` (mod pi) and
+    /// `cx_ee = cz_ee = 0`.
+    pub fn lagrangian_mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        let l = &self.arm.links;
+        let e = &self.arm.ee;
+        let (l0, l1) = (l[0].length, l[1].length);
+        let rot = q[1] + q[2];
+        let (a, b) = (e.cx, e.cz);
+        let c0 = -l0 * (a * (q[0] + rot).sin() + b * (q[0] + rot).cos());
+        let c1 = l1 * (a * q[2].cos() - b * q[2].sin());
+        let mut m = self.mass_matrix(q);
+        let m01 = -l[1].mass * l0 * l[1].cx * (q[0] + q[1]).sin() + e.mass * c0;
+        m[(0, 1)] += m01;
+        m[(1, 0)] += m01;
+        m[(0, 2)] += e.mass * c0;
+        m[(2, 0)] += e.mass * c0;
+        m[(1, 1)] += 2.0 * e.mass * c1;
+        m[(1, 2)] += e.mass * c1;
+        m[(2, 1)] += e.mass * c1;
+        m
+    }
+
+    /// Checks what makes `M` positive definite and the EE physical.
+    /// `who` names the parameters the EE inertia comes from, for the message.
+    pub fn validate(&self, who: &str) -> Result<(), String> {
+        let e = &self.arm.ee;
+        if !(e.inertia > 0.0) {
+            return Err(format!(
+                "the EE inertia I_ee ({who}) is {} kg.m2: the wrist's row of M is I_ee alone (§4's diagonal has 0 there), so M is positive definite only if I_ee > 0; give the attachment's inertia about the wrist axis",
+                e.inertia
+            ));
+        }
+        let point = e.mass * (e.cx * e.cx + e.cz * e.cz);
+        if e.inertia < point * (1.0 - 1e-12) {
+            return Err(format!(
+                "the EE inertia I_ee ({who}) is {} kg.m2, below m_ee (cx_ee^2 + cz_ee^2) = {point} kg.m2, the inertia of its mass as a point at its centre of mass: no rigid body has that; raise it or move the centre of mass (ee.cx, ee.cz) closer to the wrist",
+                e.inertia
+            ));
+        }
+        for q in [Vector3::zeros(), Vector3::new(0.5, 0.5, 0.0), Vector3::new(-0.5, 0.5, 0.0)] {
+            if self.mass_matrix(&q).cholesky().is_none() {
+                return Err(format!(
+                    "the mass matrix with I_ee from {who} is not positive definite at q = ({}, {}, {}) rad",
+                    q[0], q[1], q[2]
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The plant's state: joint angles (rad) and rates (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointState {
+    pub q: Vector3<f64>,
+    pub qd: Vector3<f64>,
+}
+
+/// The physical arm: its own dynamics (possibly not the controller's), gears.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plant {
+    pub dynamics: Dynamics,
+    /// Gear ratios (joint speed x ratio = motor speed). Default (30, 30, 1).
+    pub gear: Vector3<f64>,
+}
+
+impl Plant {
+    /// Joint accelerations under motor torque (N m at the motors, held), gravity,
+    /// gear drag and the contact wrench (robot frame, at the interface point).
+    pub fn acceleration(
+        &self,
+        x: &JointState,
+        motor_torque: &Vector3<f64>,
+        contact: &Wrench,
+    ) -> Vector3<f64> {
+        let d = &self.dynamics;
+        let j = d.arm.jacobian(&x.q);
+        let generalized_contact = j.transpose() * Vector3::new(contact.fx, contact.fz, -contact.my);
+        let drag = d.drag.torque(&x.qd);
+        let rhs = motor_torque.component_mul(&self.gear) - d.gravity_torque(&x.q) - drag
+            + generalized_contact;
+        match d.mass_matrix(&x.q).cholesky() {
+            Some(c) => c.solve(&rhs),
+            // Parameters are validated (I_ee > 0), so this cannot happen; NaN makes the
+            // caller's finiteness check report it.
+            None => Vector3::repeat(f64::NAN),
+        }
+    }
+
+    /// One classical RK4 step of `dt` seconds with the inputs held.
+    pub fn rk4(&self, x: &JointState, motor_torque: &Vector3<f64>, contact: &Wrench, dt: f64) -> JointState {
+        let f = |s: &JointState| (s.qd, self.acceleration(s, motor_torque, contact));
+        let at = |k: &(Vector3<f64>, Vector3<f64>), h: f64| JointState {
+            q: x.q + k.0 * h,
+            qd: x.qd + k.1 * h,
+        };
+        let k1 = f(x);
+        let k2 = f(&at(&k1, dt / 2.0));
+        let k3 = f(&at(&k2, dt / 2.0));
+        let k4 = f(&at(&k3, dt));
+        JointState {
+            q: x.q + (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0) * (dt / 6.0),
+            qd: x.qd + (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1) * (dt / 6.0),
+        }
+    }
+
+    /// Integrates `duration` seconds in equal RK4 steps no longer than `max_step`.
+    pub fn advance(
+        &self,
+        x: &JointState,
+        motor_torque: &Vector3<f64>,
+        contact: &Wrench,
+        duration: f64,
+        max_step: f64,
+    ) -> JointState {
+        if duration <= 0.0 {
+            return *x;
+        }
+        let n = ((duration / max_step) * (1.0 - 1e-9)).ceil().max(1.0) as u64;
+        let dt = duration / n as f64;
+        let mut s = *x;
+        for _ in 0..n {
+            s = self.rk4(&s, motor_torque, contact, dt);
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drag_table_interpolates_and_opposes_nothing_at_rest() {
+        let d = GearDrag::default();
+        assert_eq!(d.torque(&Vector3::zeros()), Vector3::zeros());
+        assert!((d.table.magnitude(0.025) - 0.15).abs() < 1e-12);
+        assert!((d.table.magnitude(-1.745) - 0.60).abs() < 1e-12);
+        let t = d.torque(&Vector3::new(-2.0, 3.0, 5.0));
+        assert!(t[0] < 0.0 && t[1] > 0.0 && t[2] == 0.0);
+        // Bounded by the rest of the model torque.
+        let b = d.bounded(&Vector3::new(5.0, -5.0, 0.0), &Vector3::new(0.1, -0.2, 0.0));
+        assert_eq!(b, Vector3::new(0.1, -0.2, 0.0));
+    }
+
+    #[test]
+    fn zero_wrist_inertia_is_refused_with_a_reason() {
+        let mut d = Dynamics::default();
+        d.arm.ee.inertia = 0.0;
+        assert!(d.validate("ee.inertia").unwrap_err().contains("I_ee > 0"));
+        d.arm.ee.inertia = 1e-6;
+        let e = d.validate("ee.inertia x plant.ee_inertia_scale").unwrap_err();
+        assert!(e.contains("plant.ee_inertia_scale") && e.contains("point"), "{e}");
+    }
+}

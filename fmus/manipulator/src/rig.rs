@@ -1,0 +1,264 @@
+//! The whole rig in time: the plant integrated in fine RK4 steps with the motor
+//! torques held between control ticks (zero-order hold), and at each tick the
+//! encoders and the force/torque sensor sampled and the controller run.
+//!
+//! Ticks fall at `start + k T` (`T = 1 / control_rate`) whatever the communication
+//! steps are: a step from `t` to `t + h` runs the ticks with `t_k < t + h - 1e-9 T`
+//! and integrates the plant between them; a tick due at `t + h` (within 1e-9 T) runs
+//! at the start of the next step, with that step's inputs. The tick counter is part
+//! of the state, so partial control periods carry over and a rollback repeats exactly.
+
+use nalgebra::Vector3;
+
+use crate::control::{Command, Controller};
+use crate::dynamics::{JointState, Plant};
+use crate::kinematics::{FrameMap, JointRanges, Pose, Solution, Wrench};
+use crate::sensors::{
+    Adc, BesselLowPass, Encoder, VelocityFilter, wrench_from_sensor, wrench_to_sensor,
+};
+use fmu_kit::{StateError, StateReader, StateWriter};
+
+/// Everything constant during a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rig {
+    pub controller: Controller,
+    pub plant: Plant,
+    pub ranges: JointRanges,
+    pub frame: FrameMap,
+    pub encoders: [Encoder; 3],
+    pub velocity_filter: VelocityFilter,
+    /// ADC channels of the sensor's fx, fz (force) and my (moment).
+    pub adc: [Adc; 3],
+    /// What the unloaded transducer reads (sensor frame): removed by zeroing.
+    pub ft_bias: Wrench,
+    pub ft_filter: BesselLowPass,
+    /// Control period `T` (s).
+    pub control_period: f64,
+    /// Largest plant RK4 step (s).
+    pub internal_step: f64,
+}
+
+/// Everything that changes: saved with the FMU state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigState {
+    pub plant: JointState,
+    /// Time of tick 0 (s) and the index of the next tick.
+    pub start_time: f64,
+    pub next_tick: u64,
+    /// The last tick's command; its motor torques are held until the next tick.
+    pub command: Command,
+    /// Encoder readings (rad) and velocity estimates (rad/s) of the last tick.
+    pub encoder: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    /// Zeroing offset: the unloaded transducer's ADC reading, per axis.
+    pub ft_offset: [f64; 3],
+    /// Last sample, zeroed (sensor frame), and the filter's states and outputs.
+    pub ft_raw: [f64; 3],
+    pub ft_filter: [[f64; 4]; 3],
+    pub ft_filtered: [f64; 3],
+    /// Ticks with a motor at its limit.
+    pub saturation_ticks: u64,
+}
+
+fn wrench_array(w: &Wrench) -> [f64; 3] {
+    [w.fx, w.fz, w.my]
+}
+
+fn array_wrench(a: &[f64; 3]) -> Wrench {
+    Wrench {
+        fx: a[0],
+        fz: a[1],
+        my: a[2],
+    }
+}
+
+impl Rig {
+    /// The target joint state for an interface-frame target pose and rate.
+    pub fn target(&self, pose: &Pose, rate: &Pose) -> Solution {
+        let p = self.frame.pose_to_robot(pose);
+        let v = self.frame.rate_to_robot(rate);
+        self.controller.model.arm.inverse(&p, &v, &self.ranges)
+    }
+
+    fn read_encoders(&self, q: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.encoders[i].read(q[i]))
+    }
+
+    /// The zeroed ADC sample of the transducer carrying `contact` (robot frame, at the
+    /// interface point) with the arm at `q`.
+    fn ft_sample(&self, q: &Vector3<f64>, contact: &Wrench, offset: &[f64; 3]) -> [f64; 3] {
+        let w = wrench_array(&wrench_to_sensor(&self.plant.dynamics.arm, q, contact));
+        let b = wrench_array(&self.ft_bias);
+        std::array::from_fn(|i| self.adc[i].read(w[i] + b[i]) - offset[i])
+    }
+
+    /// The arm at rest at `q` at time `start`, the sensor zeroed unloaded (as the rig
+    /// does before an experiment) and then reading `contact` (interface frame), its
+    /// filter settled there, and tick 0 run against the target `q` at rest.
+    pub fn start(&self, q: &Vector3<f64>, contact: &Wrench, start: f64) -> RigState {
+        let offset = std::array::from_fn(|i| self.adc[i].read(wrench_array(&self.ft_bias)[i]));
+        let contact = self.frame.wrench_to_robot(contact);
+        let raw = self.ft_sample(q, &contact, &offset);
+        let encoder = self.read_encoders(q);
+        let velocity = Vector3::zeros();
+        let command = self
+            .controller
+            .command(&encoder, &velocity, q, &Vector3::zeros());
+        RigState {
+            plant: JointState {
+                q: *q,
+                qd: Vector3::zeros(),
+            },
+            start_time: start,
+            next_tick: 1,
+            saturation_ticks: command.saturated as u64,
+            command,
+            encoder,
+            velocity,
+            ft_offset: offset,
+            ft_raw: raw,
+            ft_filter: std::array::from_fn(|i| self.ft_filter.steady(raw[i])),
+            ft_filtered: raw,
+        }
+    }
+
+    /// One control tick at the plant's current state.
+    pub fn tick(&self, s: &mut RigState, target: &Solution, contact: &Wrench) {
+        let reading = self.read_encoders(&s.plant.q);
+        let t = self.control_period;
+        s.velocity = Vector3::from_fn(|i, _| {
+            self.velocity_filter
+                .update(s.encoder[i], reading[i], s.velocity[i], t)
+        });
+        s.encoder = reading;
+        s.command = self
+            .controller
+            .command(&s.encoder, &s.velocity, &target.q, &target.qd);
+        if s.command.saturated {
+            s.saturation_ticks = s.saturation_ticks.saturating_add(1);
+        }
+        s.ft_raw = self.ft_sample(&s.plant.q, contact, &s.ft_offset);
+        for i in 0..3 {
+            s.ft_filtered[i] = self.ft_filter.step(&mut s.ft_filter[i], s.ft_raw[i]);
+        }
+    }
+
+    fn integrate(&self, s: &mut RigState, contact: &Wrench, duration: f64) {
+        s.plant = self.plant.advance(
+            &s.plant,
+            &s.command.motor_torque,
+            contact,
+            duration,
+            self.internal_step,
+        );
+    }
+
+    /// Advances from `time` to `time + step` with the target and the contact wrench
+    /// (interface frame) held.
+    pub fn advance(&self, s: &mut RigState, time: f64, step: f64, target: &Solution, contact: &Wrench) {
+        let contact = self.frame.wrench_to_robot(contact);
+        let end = time + step;
+        let tolerance = 1e-9 * self.control_period;
+        let mut now = time;
+        loop {
+            let tick = s.start_time + s.next_tick as f64 * self.control_period;
+            if tick < end - tolerance {
+                self.integrate(s, &contact, tick - now);
+                now = now.max(tick);
+                self.tick(s, target, &contact);
+                s.next_tick += 1;
+            } else {
+                self.integrate(s, &contact, end - now);
+                break;
+            }
+        }
+    }
+
+    /// The filtered sensed wrench at the interface point, interface frame (what the
+    /// jumper feels): the sensor-frame wrench turned back with the encoder pose.
+    pub fn sensed_wrench(&self, s: &RigState) -> Wrench {
+        let w = wrench_from_sensor(&self.plant.dynamics.arm, &s.encoder, &array_wrench(&s.ft_filtered));
+        self.frame.wrench_to_interface(&w)
+    }
+
+    /// Interface-frame pose and rate of the interface point.
+    pub fn interface_pose(&self, s: &RigState) -> (Pose, Pose) {
+        let arm = &self.plant.dynamics.arm;
+        let p = self.frame.pose_to_interface(&arm.interface_pose(&s.plant.q));
+        let v = self
+            .frame
+            .rate_to_interface(&arm.interface_rate(&s.plant.q, &s.plant.qd));
+        (p, v)
+    }
+}
+
+fn write_vector(w: &mut StateWriter, v: &Vector3<f64>) {
+    w.f64_slice(v.as_slice());
+}
+
+fn read_vector(r: &mut StateReader<'_>) -> Result<Vector3<f64>, StateError> {
+    let mut a = [0.0; 3];
+    r.f64_slice_into(&mut a)?;
+    Ok(Vector3::from(a))
+}
+
+impl RigState {
+    pub fn save(&self, w: &mut StateWriter) {
+        write_vector(w, &self.plant.q);
+        write_vector(w, &self.plant.qd);
+        w.f64(self.start_time);
+        w.u64(self.next_tick);
+        write_vector(w, &self.command.qdd);
+        write_vector(w, &self.command.joint_torque);
+        write_vector(w, &self.command.motor_torque);
+        w.bool(self.command.saturated);
+        write_vector(w, &self.encoder);
+        write_vector(w, &self.velocity);
+        w.f64_slice(&self.ft_offset);
+        w.f64_slice(&self.ft_raw);
+        for f in &self.ft_filter {
+            w.f64_slice(f);
+        }
+        w.f64_slice(&self.ft_filtered);
+        w.u64(self.saturation_ticks);
+    }
+
+    pub fn load(r: &mut StateReader<'_>) -> Result<Self, StateError> {
+        let q = read_vector(r)?;
+        let qd = read_vector(r)?;
+        let start_time = r.f64()?;
+        let next_tick = r.u64()?;
+        let command = Command {
+            qdd: read_vector(r)?,
+            joint_torque: read_vector(r)?,
+            motor_torque: read_vector(r)?,
+            saturated: r.bool()?,
+        };
+        let encoder = read_vector(r)?;
+        let velocity = read_vector(r)?;
+        let mut ft_offset = [0.0; 3];
+        r.f64_slice_into(&mut ft_offset)?;
+        let mut ft_raw = [0.0; 3];
+        r.f64_slice_into(&mut ft_raw)?;
+        let mut ft_filter = [[0.0; 4]; 3];
+        for f in &mut ft_filter {
+            r.f64_slice_into(f)?;
+        }
+        let mut ft_filtered = [0.0; 3];
+        r.f64_slice_into(&mut ft_filtered)?;
+        let saturation_ticks = r.u64()?;
+        Ok(RigState {
+            plant: JointState { q, qd },
+            start_time,
+            next_tick,
+            command,
+            encoder,
+            velocity,
+            ft_offset,
+            ft_raw,
+            ft_filter,
+            ft_filtered,
+            saturation_ticks,
+        })
+    }
+}

@@ -1,0 +1,255 @@
+//! What the rig measures: incremental encoders on the motors, and a force/torque
+//! transducer at the wrist read through a 12-bit ADC, zeroed, sampled at the control
+//! rate and low-passed by a 4th-order Bessel filter.
+
+use nalgebra::{Complex, Vector3};
+use std::f64::consts::PI;
+
+use crate::kinematics::{Arm, Wrench};
+
+/// A motor encoder seen at the joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Encoder {
+    /// Counts per motor revolution. Default 4096.
+    pub counts_per_revolution: f64,
+    /// Gear ratio between motor and joint.
+    pub gear: f64,
+}
+
+impl Encoder {
+    /// Joint angle per count (rad): `2 pi / (counts * gear)`.
+    pub fn resolution(&self) -> f64 {
+        2.0 * PI / (self.counts_per_revolution * self.gear)
+    }
+    /// The angle the controller reads: the nearest count (homed at q = 0).
+    pub fn read(&self, q: f64) -> f64 {
+        let r = self.resolution();
+        (q / r).round() * r
+    }
+}
+
+/// Joint velocity from encoder readings: backward difference at the control rate,
+/// then a first-order low-pass `v += alpha (v_raw - v)`, `alpha = 1 - exp(-2 pi fc T)`
+/// (`fc = 0`: no filter). A 1-count step at 10 kHz is 0.51 rad/s at the geared
+/// joints and 15 rad/s at the wrist, so the filter matters for the D term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityFilter {
+    pub alpha: f64,
+}
+
+impl VelocityFilter {
+    pub fn new(cutoff: f64, period: f64) -> Self {
+        let alpha = if cutoff > 0.0 {
+            1.0 - (-2.0 * PI * cutoff * period).exp()
+        } else {
+            1.0
+        };
+        VelocityFilter { alpha }
+    }
+    /// Next estimate from the previous reading and estimate.
+    pub fn update(&self, previous: f64, reading: f64, estimate: f64, period: f64) -> f64 {
+        let raw = (reading - previous) / period;
+        estimate + self.alpha * (raw - estimate)
+    }
+}
+
+/// A bipolar ADC channel: `bits` over `+-full_scale`, rounding to the nearest code,
+/// saturating at the end codes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Adc {
+    pub full_scale: f64,
+    pub bits: u32,
+}
+
+impl Adc {
+    pub fn lsb(&self) -> f64 {
+        2.0 * self.full_scale / (1u64 << self.bits) as f64
+    }
+    pub fn read(&self, x: f64) -> f64 {
+        let half = (1i64 << (self.bits - 1)) as f64;
+        let code = (x / self.lsb()).round().clamp(-half, half - 1.0);
+        code * self.lsb()
+    }
+}
+
+/// The transducer frame: origin on the wrist axis, x along the EE axis (towards the
+/// foot tip), z a quarter turn from it towards +z; it turns with `rot = q1 + q2`.
+/// A wrench at the interface point (robot frame) becomes, in the sensor frame, the
+/// force `R(rot)^T F` and the moment about the wrist axis `my + (r x F)_y`,
+/// `r = tip_length (cos rot, sin rot)`, `(r x F)_y = r_z Fx - r_x Fz`.
+pub fn wrench_to_sensor(arm: &Arm, q: &Vector3<f64>, w: &Wrench) -> Wrench {
+    let rot = q[1] + q[2];
+    let (s, c) = rot.sin_cos();
+    let t = arm.ee.tip_length;
+    Wrench {
+        fx: c * w.fx + s * w.fz,
+        fz: -s * w.fx + c * w.fz,
+        my: w.my + t * s * w.fx - t * c * w.fz,
+    }
+}
+
+/// The inverse of [`wrench_to_sensor`]: the wrench at the interface point, robot frame.
+pub fn wrench_from_sensor(arm: &Arm, q: &Vector3<f64>, w: &Wrench) -> Wrench {
+    let rot = q[1] + q[2];
+    let (s, c) = rot.sin_cos();
+    let t = arm.ee.tip_length;
+    let (fx, fz) = (c * w.fx - s * w.fz, s * w.fx + c * w.fz);
+    Wrench {
+        fx,
+        fz,
+        my: w.my - t * s * fx + t * c * fz,
+    }
+}
+
+/// Poles of the 4th-order Bessel prototype normalised for unit group delay at DC:
+/// the roots of `s^4 + 10 s^3 + 45 s^2 + 105 s + 105` (one of each conjugate pair).
+pub const BESSEL4_DELAY_POLES: [Complex<f64>; 2] = [
+    Complex::new(-2.896_210_602_820_69, 0.867_234_128_934_8),
+    Complex::new(-2.103_789_397_179_31, 2.657_418_041_856_75),
+];
+
+/// `H(s)` of the delay-normalised prototype.
+fn bessel4_delay(s: Complex<f64>) -> Complex<f64> {
+    let p = ((((s + 10.0) * s + 45.0) * s + 105.0) * s) + 105.0;
+    Complex::new(105.0, 0.0) / p
+}
+
+/// The -3 dB frequency of the delay-normalised prototype (rad/s, about 2.1139),
+/// by bisection on `|H(j w)|^2 = 1/2`.
+pub fn bessel4_delay_corner() -> f64 {
+    let (mut lo, mut hi) = (1.0, 4.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if bessel4_delay(Complex::new(0.0, mid)).norm_sqr() > 0.5 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The analog prototype normalised for -3 dB at `corner` (Hz), at frequency `f` (Hz).
+pub fn bessel4_analog(f: f64, corner: f64) -> Complex<f64> {
+    let w = f / corner * bessel4_delay_corner();
+    bessel4_delay(Complex::new(0.0, w))
+}
+
+/// A second-order section, direct form II transposed, `a0 = 1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Biquad {
+    pub b: [f64; 3],
+    pub a: [f64; 2],
+}
+
+impl Biquad {
+    /// One sample; `s` holds the two delay states.
+    pub fn step(&self, s: &mut [f64; 2], x: f64) -> f64 {
+        let y = self.b[0] * x + s[0];
+        s[0] = self.b[1] * x - self.a[0] * y + s[1];
+        s[1] = self.b[2] * x - self.a[1] * y;
+        y
+    }
+    /// The states of a section that has seen `x` forever (DC gain 1: output `x`).
+    pub fn steady(&self, x: f64) -> [f64; 2] {
+        [x - self.b[0] * x, (self.b[2] - self.a[1]) * x]
+    }
+    /// `H(z)` at `z`.
+    pub fn response(&self, z: Complex<f64>) -> Complex<f64> {
+        let zi = z.inv();
+        (Complex::new(self.b[0], 0.0) + zi * self.b[1] + zi * zi * self.b[2])
+            / (Complex::new(1.0, 0.0) + zi * self.a[0] + zi * zi * self.a[1])
+    }
+}
+
+/// The 4th-order Bessel low-pass: the analog prototype normalised for -3 dB at the
+/// corner, discretised by the bilinear transform pre-warped at the corner
+/// (`s = K (z - 1)/(z + 1)`, `K = wc / tan(wc T / 2)`), as two biquads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BesselLowPass {
+    pub sections: [Biquad; 2],
+}
+
+impl BesselLowPass {
+    /// Design for a corner `corner` (Hz) at sample rate `rate` (Hz); needs
+    /// `0 < corner < rate / 2`.
+    pub fn design(corner: f64, rate: f64) -> Self {
+        let wc = 2.0 * PI * corner;
+        let t = 1.0 / rate;
+        let k = wc / (wc * t / 2.0).tan();
+        let scale = wc / bessel4_delay_corner();
+        let sections = BESSEL4_DELAY_POLES.map(|p| {
+            let p = p * scale;
+            // (s - p)(s - conj p) = s^2 + a1 s + w2
+            let w2 = p.norm_sqr();
+            let a1 = -2.0 * p.re;
+            let a0 = k * k + a1 * k + w2;
+            Biquad {
+                b: [w2 / a0, 2.0 * w2 / a0, w2 / a0],
+                a: [2.0 * (w2 - k * k) / a0, (k * k - a1 * k + w2) / a0],
+            }
+        });
+        BesselLowPass { sections }
+    }
+
+    /// One sample through both sections; `s` holds their four states.
+    pub fn step(&self, s: &mut [f64; 4], x: f64) -> f64 {
+        let mut a = [s[0], s[1]];
+        let mut b = [s[2], s[3]];
+        let y = self.sections[0].step(&mut a, x);
+        let y = self.sections[1].step(&mut b, y);
+        *s = [a[0], a[1], b[0], b[1]];
+        y
+    }
+
+    /// The states after a constant input `x` forever.
+    pub fn steady(&self, x: f64) -> [f64; 4] {
+        let a = self.sections[0].steady(x);
+        let b = self.sections[1].steady(x);
+        [a[0], a[1], b[0], b[1]]
+    }
+
+    /// The digital frequency response at `f` (Hz) for sample rate `rate` (Hz).
+    pub fn response(&self, f: f64, rate: f64) -> Complex<f64> {
+        let z = Complex::from_polar(1.0, 2.0 * PI * f / rate);
+        self.sections[0].response(z) * self.sections[1].response(z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn encoder_resolution_is_a_count_through_the_gear() {
+        let e = Encoder { counts_per_revolution: 4096.0, gear: 30.0 };
+        assert!((e.resolution() - 2.0 * PI / 122_880.0).abs() < 1e-18);
+        let q = 0.123_456;
+        assert!((e.read(q) - q).abs() <= 0.5 * e.resolution() + 1e-15);
+    }
+
+    #[test]
+    fn adc_rounds_and_saturates() {
+        let a = Adc { full_scale: 50.0, bits: 12 };
+        assert!((a.lsb() - 100.0 / 4096.0).abs() < 1e-15);
+        assert_eq!(a.read(1000.0), 2047.0 * a.lsb());
+        assert_eq!(a.read(-1000.0), -50.0);
+        assert!((a.read(1.0) - 1.0).abs() <= a.lsb() / 2.0);
+    }
+
+    #[test]
+    fn sensor_frame_round_trips() {
+        let arm = Arm::default();
+        let q = Vector3::new(0.1, -0.2, -1.3);
+        let w = Wrench { fx: 3.0, fz: -7.0, my: 0.2 };
+        let s = wrench_to_sensor(&arm, &q, &w);
+        let back = wrench_from_sensor(&arm, &q, &s);
+        assert!((back.fx - w.fx).abs() < 1e-14 && (back.fz - w.fz).abs() < 1e-14);
+        assert!((back.my - w.my).abs() < 1e-14);
+        // A force along the EE axis has no moment about the wrist.
+        let rot: f64 = q[1] + q[2];
+        let along = Wrench { fx: rot.cos(), fz: rot.sin(), my: 0.0 };
+        let s = wrench_to_sensor(&arm, &q, &along);
+        assert!((s.fx - 1.0).abs() < 1e-15 && s.fz.abs() < 1e-15 && s.my.abs() < 1e-15);
+    }
+}

@@ -1,0 +1,212 @@
+//! The rig in time: holding a pose under gravity, step responses against the PD law's
+//! closed form, communication-step independence, the sensed wrench.
+
+use manipulator::Manipulator;
+use manipulator::kinematics::{Pose, Solution, Wrench};
+use manipulator::rig::{Rig, RigState};
+use nalgebra::Vector3;
+
+const T: f64 = 1e-4;
+
+fn rig() -> Rig {
+    Manipulator::rig_with(|_, _| {}).unwrap()
+}
+
+fn hold(q: Vector3<f64>) -> Solution {
+    Solution {
+        q,
+        qd: Vector3::zeros(),
+        clamped: false,
+    }
+}
+
+fn run(rig: &Rig, s: &mut RigState, t: &mut f64, duration: f64, target: &Solution, contact: &Wrench, mut each: impl FnMut(f64, &RigState)) {
+    let n = (duration / T).round() as u64;
+    for _ in 0..n {
+        rig.advance(s, *t, T, target, contact);
+        *t += T;
+        each(*t, s);
+    }
+}
+
+/// Off the middle pose (so the shoulder carries gravity): the arm holds within two
+/// encoder counts for 1 s.
+#[test]
+fn holds_a_pose_under_gravity() {
+    let rig = rig();
+    let start = rig.target(&Pose::new(0.04, -0.03, 0.3), &Pose::default());
+    assert!(!start.clamped);
+    let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
+    let g = rig.controller.model.gravity_torque(&start.q);
+    println!("gravity torque at q = {:?} deg: {:?} N m", start.q.map(f64::to_degrees), g);
+    assert!(g[0].abs() > 0.1 && g[1].abs() > 0.5, "{g}");
+    let res = Vector3::from_fn(|i, _| rig.encoders[i].resolution());
+    let mut t = 0.0;
+    let mut worst = Vector3::<f64>::zeros();
+    run(&rig, &mut s, &mut t, 1.0, &start, &Wrench::default(), |_, s| {
+        let d = (s.plant.q - start.q).abs().component_div(&res);
+        worst = worst.sup(&d);
+    });
+    println!("largest drift over 1 s, in encoder counts: {worst:?}");
+    assert!(worst.iter().all(|&c| c <= 2.0), "{worst}");
+}
+
+/// Critically damped second order: `q(t) = q1 - dq (1 + wn t) exp(-wn t)`.
+/// 10-90 % rise 3.3579/wn, 2 % settling 5.8335/wn.
+fn closed_form_times(wn: f64) -> (f64, f64) {
+    let solve = |level: f64| {
+        let (mut lo, mut hi) = (0.0f64, 20.0f64);
+        for _ in 0..100 {
+            let m = 0.5 * (lo + hi);
+            if (1.0 + m) * (-m).exp() > level { lo = m } else { hi = m }
+        }
+        0.5 * (lo + hi) / wn
+    };
+    (solve(0.1) - solve(0.9), solve(0.02))
+}
+
+struct StepFigures {
+    rise: [f64; 3],
+    settling: [f64; 3],
+    overshoot: [f64; 3],
+}
+
+fn step_figures(rig: &Rig) -> StepFigures {
+    let q0 = Vector3::new(0.05, -0.1, -1.4);
+    let step = Vector3::new(0.004, 0.004, 0.05);
+    let mut s = rig.start(&q0, &Wrench::default(), 0.0);
+    let target = hold(q0 + step);
+    let mut t = 0.0;
+    let mut trace = Vec::new();
+    run(rig, &mut s, &mut t, 0.1, &target, &Wrench::default(), |t, s| trace.push((t, s.plant.q)));
+    assert_eq!(s.saturation_ticks, 0);
+    let mut f = StepFigures { rise: [0.0; 3], settling: [0.0; 3], overshoot: [0.0; 3] };
+    for j in 0..3 {
+        let frac = |q: &Vector3<f64>| (q[j] - q0[j]) / step[j];
+        let first = |level: f64| trace.iter().find(|(_, q)| frac(q) >= level).map(|p| p.0).unwrap();
+        f.rise[j] = first(0.9) - first(0.1);
+        f.settling[j] = trace
+            .iter()
+            .rev()
+            .find(|(_, q)| (frac(q) - 1.0).abs() > 0.02)
+            .map(|p| p.0)
+            .unwrap_or(0.0);
+        f.overshoot[j] = trace.iter().map(|(_, q)| frac(q)).fold(f64::MIN, f64::max) - 1.0;
+    }
+    f
+}
+
+fn report(what: &str, f: &StepFigures, rise: f64, settle: f64) {
+    for j in 0..3 {
+        println!(
+            "{what} joint {j}: rise {:.2} ms ({:+.1} %), settling {:.2} ms ({:+.1} %), overshoot {:.2} %",
+            f.rise[j] * 1e3,
+            100.0 * (f.rise[j] / rise - 1.0),
+            f.settling[j] * 1e3,
+            100.0 * (f.settling[j] / settle - 1.0),
+            100.0 * f.overshoot[j]
+        );
+    }
+}
+
+/// A small joint step (no motor saturates) against the PD law's closed form. With
+/// ideal sensors (2^30 counts, no velocity filter) only the 10 kHz sampling and the
+/// zero-order hold separate the loop from the continuous law: within 3 %. With the
+/// rig's sensors the 250 Hz velocity low-pass (its lag) and the drag compensation
+/// from quantised, lagging velocity estimates slow it: within 15 % (rise) and 25 %
+/// (settling); measured about +11 % and +21 %.
+#[test]
+fn step_response_follows_the_pd_law() {
+    let ideal = Manipulator::rig_with(|v, s| {
+        s[v.encoder_counts] = 1 << 30;
+        s[v.velocity_cutoff] = 0.0;
+    })
+    .unwrap();
+    let wn = ideal.controller.kp[0].sqrt();
+    let (rise, settle) = closed_form_times(wn);
+    println!("closed form: rise {:.2} ms, settling (2 %) {:.2} ms", rise * 1e3, settle * 1e3);
+    let f = step_figures(&ideal);
+    report("ideal sensors", &f, rise, settle);
+    for j in 0..3 {
+        assert!((f.rise[j] / rise - 1.0).abs() < 0.03, "joint {j} rise {}", f.rise[j]);
+        assert!((f.settling[j] / settle - 1.0).abs() < 0.03, "joint {j} settling {}", f.settling[j]);
+        assert!(f.overshoot[j] < 1e-3);
+    }
+    let f = step_figures(&rig());
+    report("rig defaults", &f, rise, settle);
+    for j in 0..3 {
+        assert!((f.rise[j] / rise - 1.0).abs() < 0.15, "joint {j} rise {}", f.rise[j]);
+        assert!((f.settling[j] / settle - 1.0).abs() < 0.25, "joint {j} settling {}", f.settling[j]);
+        assert!(f.overshoot[j] < 0.02, "joint {j} overshoot {}", f.overshoot[j]);
+    }
+}
+
+/// The same run in communication steps of 100 us, 37 us and 1 ms: the control ticks
+/// fall at the same times, so only the plant's RK4 segmentation differs.
+#[test]
+fn communication_steps_of_any_size() {
+    let rig = rig();
+    let q0 = Vector3::new(0.05, -0.1, -1.4);
+    let target = hold(q0 + Vector3::new(0.003, -0.002, 0.03));
+    let contact = Wrench { fx: 1.0, fz: 4.0, my: 0.01 };
+    let end = 0.05;
+    let mut finals = Vec::new();
+    for h in [1e-4f64, 3.7e-5, 1e-3] {
+        let mut s = rig.start(&q0, &contact, 0.0);
+        let mut t = 0.0;
+        while t < end - 1e-12 {
+            let step = h.min(end - t);
+            rig.advance(&mut s, t, step, &target, &contact);
+            t += step;
+        }
+        assert_eq!(s.next_tick, 500, "h = {h}");
+        finals.push(s);
+    }
+    for s in &finals[1..] {
+        let d = (s.plant.q - finals[0].plant.q).norm();
+        println!("joint angles differ by {d:e} rad");
+        assert!(d < 1e-8, "{d}");
+        assert_eq!(s.encoder, finals[0].encoder);
+    }
+}
+
+/// A constant contact wrench: the arm yields by about (J^T F) / (Kp M) and the filtered
+/// sensed wrench, back in the interface frame, equals the applied one within the ADC
+/// resolution and the encoder's angle error.
+#[test]
+fn sensed_wrench_matches_the_contact() {
+    let rig = rig();
+    let start = rig.target(&Pose::new(0.0, 0.0, 0.6), &Pose::default());
+    let contact = Wrench { fx: -3.0, fz: 12.0, my: 0.05 };
+    let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
+    let mut t = 0.0;
+    run(&rig, &mut s, &mut t, 0.3, &start, &contact, |_, _| {});
+    let w = rig.sensed_wrench(&s);
+    let lsb = rig.adc[0].lsb();
+    println!("sensed {w:?} for {contact:?} (force LSB {lsb:.4} N, moment LSB {:.5} N m)", rig.adc[2].lsb());
+    // Quantised per axis in the sensor frame, then turned back: up to ~1 LSB per axis;
+    // the moment also picks up tip_length x the force error.
+    assert!((w.fx - contact.fx).abs() < 1.5 * lsb && (w.fz - contact.fz).abs() < 1.5 * lsb);
+    assert!((w.my - contact.my).abs() < 1.5 * rig.adc[2].lsb() + 0.06 * 1.5 * lsb);
+    // Static balance: M Kp (q_t - q) = -J^T F (the model equals the plant, no drag at
+    // rest), so the joints yield by (M Kp)^-1 J^T F; the wrist, with only I_ee behind
+    // its computed torque, is the soft one.
+    let f = rig.frame.wrench_to_robot(&contact);
+    let jtf = rig.plant.dynamics.arm.jacobian(&s.plant.q).transpose() * Vector3::new(f.fx, f.fz, -f.my);
+    let stiffness = rig.controller.model.mass_matrix(&s.encoder) * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
+    let predicted = stiffness.lu().solve(&jtf).unwrap();
+    let yielded = s.plant.q - start.q;
+    let (pose, _) = rig.interface_pose(&s);
+    println!(
+        "yield under the contact: joints {:?} mrad (predicted {:?}), tip {:.2} mm, pitch {:+.2} deg",
+        yielded * 1e3, predicted * 1e3, (pose.x).hypot(pose.z) * 1e3, (pose.angle - 0.6).to_degrees()
+    );
+    for i in 0..3 {
+        let res = rig.encoders[i].resolution();
+        assert!((yielded[i] - predicted[i]).abs() < 0.05 * predicted[i].abs() + 2.0 * res, "joint {i}");
+    }
+    // The filter's DC gain is 1: raw and filtered agree at rest to the sample noise.
+    for i in 0..3 {
+        assert!((s.ft_raw[i] - s.ft_filtered[i]).abs() < 2.0 * rig.adc[i].lsb());
+    }
+}
