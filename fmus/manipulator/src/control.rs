@@ -67,7 +67,8 @@ impl Controller {
         let rest = self.model.mass_matrix(q) * qdd + self.model.gravity_torque(q);
         let joint_torque = rest + self.model.drag.bounded(qd, &rest);
         let wanted = joint_torque.component_div(&self.gear);
-        let motor_torque = Vector3::from_fn(|i, _| wanted[i].clamp(-self.motor_limit[i], self.motor_limit[i]));
+        let motor_torque =
+            Vector3::from_fn(|i, _| wanted[i].clamp(-self.motor_limit[i], self.motor_limit[i]));
         Command {
             qdd,
             joint_torque,

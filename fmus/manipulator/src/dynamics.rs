@@ -111,8 +111,13 @@ impl Dynamics {
         let l = &self.arm.links;
         let e = &self.arm.ee;
         let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
-        let m00 = l[0].inertia + l[3].inertia + l[4].inertia + l[1].mass * l0 * l0 + e.mass * l0 * l0;
-        let m11 = l[1].inertia + l[2].inertia + l2 * l2 * (l[3].mass + l[4].mass) + e.inertia + e.mass * l1 * l1;
+        let m00 =
+            l[0].inertia + l[3].inertia + l[4].inertia + l[1].mass * l0 * l0 + e.mass * l0 * l0;
+        let m11 = l[1].inertia
+            + l[2].inertia
+            + l2 * l2 * (l[3].mass + l[4].mass)
+            + e.inertia
+            + e.mass * l1 * l1;
         let m01 = -l0 * l1 * e.mass * (q[0] + q[1]).sin();
         Matrix3::new(
             m00, m01, 0.0, //
@@ -154,7 +159,14 @@ impl Dynamics {
 
     fn masses(&self) -> [f64; 6] {
         let l = &self.arm.links;
-        [l[0].mass, l[1].mass, l[2].mass, l[3].mass, l[4].mass, self.arm.ee.mass]
+        [
+            l[0].mass,
+            l[1].mass,
+            l[2].mass,
+            l[3].mass,
+            l[4].mass,
+            self.arm.ee.mass,
+        ]
     }
 
     /// The mass matrix of the Lagrangian of the centre-of-mass list (for comparison,
@@ -186,7 +198,7 @@ impl Dynamics {
     /// `who` names the parameters the EE inertia comes from, for the message.
     pub fn validate(&self, who: &str) -> Result<(), String> {
         let e = &self.arm.ee;
-        if !(e.inertia > 0.0) {
+        if e.inertia.is_nan() || e.inertia <= 0.0 {
             return Err(format!(
                 "the EE inertia I_ee ({who}) is {} kg.m2: the wrist's row of M is I_ee alone (§4's diagonal has 0 there), so M is positive definite only if I_ee > 0; give the attachment's inertia about the wrist axis",
                 e.inertia
@@ -199,7 +211,11 @@ impl Dynamics {
                 e.inertia
             ));
         }
-        for q in [Vector3::zeros(), Vector3::new(0.5, 0.5, 0.0), Vector3::new(-0.5, 0.5, 0.0)] {
+        for q in [
+            Vector3::zeros(),
+            Vector3::new(0.5, 0.5, 0.0),
+            Vector3::new(-0.5, 0.5, 0.0),
+        ] {
             if self.mass_matrix(&q).cholesky().is_none() {
                 return Err(format!(
                     "the mass matrix with I_ee from {who} is not positive definite at q = ({}, {}, {}) rad",
@@ -250,7 +266,13 @@ impl Plant {
     }
 
     /// One classical RK4 step of `dt` seconds with the inputs held.
-    pub fn rk4(&self, x: &JointState, motor_torque: &Vector3<f64>, contact: &Wrench, dt: f64) -> JointState {
+    pub fn rk4(
+        &self,
+        x: &JointState,
+        motor_torque: &Vector3<f64>,
+        contact: &Wrench,
+        dt: f64,
+    ) -> JointState {
         let f = |s: &JointState| (s.qd, self.acceleration(s, motor_torque, contact));
         let at = |k: &(Vector3<f64>, Vector3<f64>), h: f64| JointState {
             q: x.q + k.0 * h,
@@ -311,7 +333,12 @@ mod tests {
         d.arm.ee.inertia = 0.0;
         assert!(d.validate("ee.inertia").unwrap_err().contains("I_ee > 0"));
         d.arm.ee.inertia = 1e-6;
-        let e = d.validate("ee.inertia x plant.ee_inertia_scale").unwrap_err();
-        assert!(e.contains("plant.ee_inertia_scale") && e.contains("point"), "{e}");
+        let e = d
+            .validate("ee.inertia x plant.ee_inertia_scale")
+            .unwrap_err();
+        assert!(
+            e.contains("plant.ee_inertia_scale") && e.contains("point"),
+            "{e}"
+        );
     }
 }

@@ -34,11 +34,41 @@ pub struct Link {
 /// The link table of MODELS.md §4 in SI units: 0 upper arm, 1 forearm, 2 the
 /// parallelogram's crank at the base, 3 and 4 its two rods.
 pub const LINKS: [Link; 5] = [
-    Link { length: 0.250, cx: 0.0, cz: 0.0737, mass: 0.1958, inertia: 67e-4 },
-    Link { length: 0.250, cx: 0.1888, cz: 0.0, mass: 0.3075, inertia: 138e-4 },
-    Link { length: 0.050, cx: 0.0, cz: 0.0, mass: 0.1148, inertia: 43e-4 },
-    Link { length: 0.250, cx: 0.0, cz: 0.125, mass: 0.0668, inertia: 16e-4 },
-    Link { length: 0.250, cx: 0.0, cz: 0.125, mass: 0.0668, inertia: 16e-4 },
+    Link {
+        length: 0.250,
+        cx: 0.0,
+        cz: 0.0737,
+        mass: 0.1958,
+        inertia: 67e-4,
+    },
+    Link {
+        length: 0.250,
+        cx: 0.1888,
+        cz: 0.0,
+        mass: 0.3075,
+        inertia: 138e-4,
+    },
+    Link {
+        length: 0.050,
+        cx: 0.0,
+        cz: 0.0,
+        mass: 0.1148,
+        inertia: 43e-4,
+    },
+    Link {
+        length: 0.250,
+        cx: 0.0,
+        cz: 0.125,
+        mass: 0.0668,
+        inertia: 16e-4,
+    },
+    Link {
+        length: 0.250,
+        cx: 0.0,
+        cz: 0.125,
+        mass: 0.0668,
+        inertia: 16e-4,
+    },
 ];
 
 /// The end-effector attachment: a small foot (40 g) on the wrist.
@@ -211,9 +241,15 @@ impl Arm {
             rot.cos(),
         );
         Matrix3::new(
-            l0 * c0, -l1 * s1 - t * sr, -t * sr, //
-            -l0 * s0, l1 * c1 + t * cr, t * cr, //
-            0.0, 1.0, 1.0,
+            l0 * c0,
+            -l1 * s1 - t * sr,
+            -t * sr, //
+            -l0 * s0,
+            l1 * c1 + t * cr,
+            t * cr, //
+            0.0,
+            1.0,
+            1.0,
         )
     }
 
@@ -345,7 +381,8 @@ impl Arm {
             let h = 1e-6;
             let mut hess = Matrix3::from_fn(|r, c| {
                 let dq = Vector3::ith(c, h);
-                (self.error_gradient(target, &(q + dq))[r] - self.error_gradient(target, &(q - dq))[r])
+                (self.error_gradient(target, &(q + dq))[r]
+                    - self.error_gradient(target, &(q - dq))[r])
                     / (2.0 * h)
             });
             hess = (hess + hess.transpose()) * 0.5;
@@ -390,7 +427,12 @@ impl Arm {
 
     /// Least-squares joint rates for a pose rate with the joints at a bound that the
     /// rate would push outwards held still.
-    fn constrained_rates(&self, q: &Vector3<f64>, rate: &Pose, ranges: &JointRanges) -> Vector3<f64> {
+    fn constrained_rates(
+        &self,
+        q: &Vector3<f64>,
+        rate: &Pose,
+        ranges: &JointRanges,
+    ) -> Vector3<f64> {
         let mut v = rate.vector();
         v[2] *= ANGLE_SCALE;
         let j = self.weighted_jacobian(q);
@@ -504,7 +546,11 @@ mod tests {
         let target = FrameMap::default().pose_to_robot(&Pose::default());
         let s = arm.inverse(&target, &Pose::default(), &r);
         assert!(!s.clamped);
-        assert!((s.q - Vector3::new(0.0, 0.0, -FRAC_PI_2)).norm() < 1e-12, "{}", s.q);
+        assert!(
+            (s.q - Vector3::new(0.0, 0.0, -FRAC_PI_2)).norm() < 1e-12,
+            "{}",
+            s.q
+        );
     }
 
     #[test]
@@ -524,7 +570,11 @@ mod tests {
 
     #[test]
     fn frame_map_round_trips() {
-        let f = FrameMap { x: 0.2, z: 0.1, angle: 0.3 };
+        let f = FrameMap {
+            x: 0.2,
+            z: 0.1,
+            angle: 0.3,
+        };
         let p = Pose::new(0.01, -0.02, 0.4);
         let back = f.pose_to_interface(&f.pose_to_robot(&p));
         assert!((back.x - p.x).abs() < 1e-15 && (back.z - p.z).abs() < 1e-15);

@@ -18,8 +18,8 @@ pub mod sensors;
 use control::Controller;
 use dynamics::{Dynamics, GearDrag, Plant};
 use fmu_kit::{
-    Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real,
-    StateError, StateReader, StateWriter, StepOutcome, Store, TableBuilder,
+    Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
+    StateReader, StateWriter, StepOutcome, Store, TableBuilder,
 };
 use kinematics::{Arm, Attachment, FrameMap, JointRanges, LINKS, Pose, Solution, Wrench, wrap};
 use nalgebra::Vector3;
@@ -111,7 +111,11 @@ pub struct Vars {
 fn declare_joint(t: &mut TableBuilder, i: usize) -> JointVars {
     let j = JOINTS[i];
     let r = JointRanges::default();
-    let what = ["from the vertical (link 0 upright at 0, positive towards +x)", "from the horizontal (link 1 along +x at 0, positive towards +z)", "relative to link 1 (the EE axis is at q1 + q2)"][i];
+    let what = [
+        "from the vertical (link 0 upright at 0, positive towards +x)",
+        "from the horizontal (link 1 along +x at 0, positive towards +z)",
+        "relative to link 1 (the EE axis is at q1 + q2)",
+    ][i];
     let angle_param = |t: &mut TableBuilder, name: &str, x: f64, d: &str| {
         t.parameter_real(&format!("{j}.{name}"), x, "rad", d)
             .min(-PI)
@@ -158,8 +162,17 @@ fn declare_joint(t: &mut TableBuilder, i: usize) -> JointVars {
     }
 }
 
-fn triple_params(t: &mut TableBuilder, names: [&str; 3], units: [&str; 3], starts: [f64; 3], d: [&str; 3]) -> Triple {
-    let [a, b, c] = [0, 1, 2].map(|i| t.parameter_real(names[i], starts[i], units[i], d[i]).handle());
+fn triple_params(
+    t: &mut TableBuilder,
+    names: [&str; 3],
+    units: [&str; 3],
+    starts: [f64; 3],
+    d: [&str; 3],
+) -> Triple {
+    let [a, b, c] = [0, 1, 2].map(|i| {
+        t.parameter_real(names[i], starts[i], units[i], d[i])
+            .handle()
+    });
     Triple { a, b, c }
 }
 
@@ -168,7 +181,12 @@ fn triple_inputs(t: &mut TableBuilder, names: [&str; 3], units: [&str; 3], d: [&
     Triple { a, b, c }
 }
 
-fn triple_outputs(t: &mut TableBuilder, names: [&str; 3], units: [&str; 3], d: [&str; 3]) -> Triple {
+fn triple_outputs(
+    t: &mut TableBuilder,
+    names: [&str; 3],
+    units: [&str; 3],
+    d: [&str; 3],
+) -> Triple {
     let [a, b, c] = [0, 1, 2].map(|i| t.output_real(names[i], units[i], d[i]).handle());
     Triple { a, b, c }
 }
@@ -193,7 +211,8 @@ impl Manipulator {
     /// (for tests, benchmarks and a robot emulator linking this crate); validated as
     /// at initialization.
     pub fn rig_with(set: impl FnOnce(&Vars, &mut Store)) -> Result<Rig, ModelError> {
-        let meta = fmu_kit::Meta::<Manipulator>::build().map_err(|e| ModelError::new(e.to_string()))?;
+        let meta =
+            fmu_kit::Meta::<Manipulator>::build().map_err(|e| ModelError::new(e.to_string()))?;
         let mut store = Store::with_start_values(&meta.table);
         set(&meta.vars, &mut store);
         let model = Manipulator {
@@ -360,7 +379,10 @@ impl Manipulator {
     }
 
     fn target(&self, rig: &Rig, s: &Store) -> Solution {
-        rig.target(&Self::read(s, &self.v.target), &Self::read(s, &self.v.target_rate))
+        rig.target(
+            &Self::read(s, &self.v.target),
+            &Self::read(s, &self.v.target_rate),
+        )
     }
 
     fn write(&self, s: &mut Store, rig: &Rig, x: &RigState, target: &Solution) {
@@ -429,27 +451,154 @@ impl Model for Manipulator {
 
     fn declare(t: &mut TableBuilder) -> Vars {
         let a = Attachment::default();
-        let ee_mass = t.parameter_real("ee.mass", a.mass, "kg", "Mass of the EE attachment (the foot)").min(0.0).handle();
-        let ee_cx = t.parameter_real("ee.cx", a.cx, "m", "EE centre of mass along the EE axis, from the wrist axis").handle();
-        let ee_cz = t.parameter_real("ee.cz", a.cz, "m", "EE centre of mass perpendicular to the EE axis (a quarter turn towards +z)").handle();
+        let ee_mass = t
+            .parameter_real(
+                "ee.mass",
+                a.mass,
+                "kg",
+                "Mass of the EE attachment (the foot)",
+            )
+            .min(0.0)
+            .handle();
+        let ee_cx = t
+            .parameter_real(
+                "ee.cx",
+                a.cx,
+                "m",
+                "EE centre of mass along the EE axis, from the wrist axis",
+            )
+            .handle();
+        let ee_cz = t
+            .parameter_real(
+                "ee.cz",
+                a.cz,
+                "m",
+                "EE centre of mass perpendicular to the EE axis (a quarter turn towards +z)",
+            )
+            .handle();
         let ee_inertia = t.parameter_real("ee.inertia", a.inertia, "kg.m2", "EE Iyy about the wrist axis; must be > 0 (M's wrist row) and >= ee.mass (cx^2 + cz^2)").min(0.0).handle();
         let ee_tip_length = t.parameter_real("ee.tip_length", a.tip_length, "m", "Distance of the interface point (the foot tip) from the wrist axis along the EE axis").min(0.0).max(1.0).handle();
-        let scale = |t: &mut TableBuilder, name: &str, d: &str| t.parameter_real(name, 1.0, "1", d).min(1e-3).max(1e3).handle();
-        let plant_mass_scale = scale(t, "plant.mass_scale", "Plant/model ratio of the five links' masses (mismatch study; 1 = the controller's model)");
-        let plant_inertia_scale = scale(t, "plant.inertia_scale", "Plant/model ratio of the five links' inertias");
-        let plant_ee_mass_scale = scale(t, "plant.ee_mass_scale", "Plant/model ratio of the EE mass");
-        let plant_ee_inertia_scale = scale(t, "plant.ee_inertia_scale", "Plant/model ratio of the EE inertia");
-        let plant_drag_scale = t.parameter_real("plant.drag_scale", 1.0, "1", "Scale of the plant's gear drag table (0 = no drag)").min(0.0).max(1e3).handle();
-        let model_drag_scale = t.parameter_real("model.drag_scale", 1.0, "1", "Scale of the controller model's gear drag table (0 = no drag compensation)").min(0.0).max(1e3).handle();
-        let gravity = t.parameter_real("gravity", 9.81, "m/s2", "Gravitational acceleration, along -z of the robot frame").min(0.0).handle();
-        let control_rate = t.parameter_real("control_rate", 10_000.0, "Hz", "Rate of the control loop and of the encoder and F/T sampling").min(1.0).max(1e7).handle();
-        let internal_step = t.parameter_real("internal_step", 1e-5, "s", "Largest step of the plant's RK4 integrator (equal steps fill each control period)").min(1e-9).max(1e-2).handle();
-        let encoder_counts = t.parameter_integer("encoder.counts_per_revolution", 4096, "Encoder counts per motor revolution").min(1).handle();
-        let velocity_cutoff = t.parameter_real("encoder.velocity_cutoff", 250.0, "Hz", "First-order low-pass on the backward-difference joint velocity (0 = none)").min(0.0).handle();
-        let ft_force_full_scale = t.parameter_real("ft.force_full_scale", 50.0, "N", "F/T force channels' ADC range: +-this").min(1e-6).handle();
-        let ft_moment_full_scale = t.parameter_real("ft.moment_full_scale", 2.0, "N.m", "F/T moment channel's ADC range: +-this").min(1e-6).handle();
-        let ft_adc_bits = t.parameter_integer("ft.adc_bits", 12, "ADC resolution of every F/T channel").min(2).max(24).handle();
-        let ft_corner = t.parameter_real("ft.corner", 2500.0, "Hz", "-3 dB corner of the 4th-order Bessel low-pass on the F/T channels").min(1e-3).handle();
+        let scale = |t: &mut TableBuilder, name: &str, d: &str| {
+            t.parameter_real(name, 1.0, "1", d)
+                .min(1e-3)
+                .max(1e3)
+                .handle()
+        };
+        let plant_mass_scale = scale(
+            t,
+            "plant.mass_scale",
+            "Plant/model ratio of the five links' masses (mismatch study; 1 = the controller's model)",
+        );
+        let plant_inertia_scale = scale(
+            t,
+            "plant.inertia_scale",
+            "Plant/model ratio of the five links' inertias",
+        );
+        let plant_ee_mass_scale =
+            scale(t, "plant.ee_mass_scale", "Plant/model ratio of the EE mass");
+        let plant_ee_inertia_scale = scale(
+            t,
+            "plant.ee_inertia_scale",
+            "Plant/model ratio of the EE inertia",
+        );
+        let plant_drag_scale = t
+            .parameter_real(
+                "plant.drag_scale",
+                1.0,
+                "1",
+                "Scale of the plant's gear drag table (0 = no drag)",
+            )
+            .min(0.0)
+            .max(1e3)
+            .handle();
+        let model_drag_scale = t
+            .parameter_real(
+                "model.drag_scale",
+                1.0,
+                "1",
+                "Scale of the controller model's gear drag table (0 = no drag compensation)",
+            )
+            .min(0.0)
+            .max(1e3)
+            .handle();
+        let gravity = t
+            .parameter_real(
+                "gravity",
+                9.81,
+                "m/s2",
+                "Gravitational acceleration, along -z of the robot frame",
+            )
+            .min(0.0)
+            .handle();
+        let control_rate = t
+            .parameter_real(
+                "control_rate",
+                10_000.0,
+                "Hz",
+                "Rate of the control loop and of the encoder and F/T sampling",
+            )
+            .min(1.0)
+            .max(1e7)
+            .handle();
+        let internal_step = t
+            .parameter_real(
+                "internal_step",
+                1e-5,
+                "s",
+                "Largest step of the plant's RK4 integrator (equal steps fill each control period)",
+            )
+            .min(1e-9)
+            .max(1e-2)
+            .handle();
+        let encoder_counts = t
+            .parameter_integer(
+                "encoder.counts_per_revolution",
+                4096,
+                "Encoder counts per motor revolution",
+            )
+            .min(1)
+            .handle();
+        let velocity_cutoff = t
+            .parameter_real(
+                "encoder.velocity_cutoff",
+                250.0,
+                "Hz",
+                "First-order low-pass on the backward-difference joint velocity (0 = none)",
+            )
+            .min(0.0)
+            .handle();
+        let ft_force_full_scale = t
+            .parameter_real(
+                "ft.force_full_scale",
+                50.0,
+                "N",
+                "F/T force channels' ADC range: +-this",
+            )
+            .min(1e-6)
+            .handle();
+        let ft_moment_full_scale = t
+            .parameter_real(
+                "ft.moment_full_scale",
+                2.0,
+                "N.m",
+                "F/T moment channel's ADC range: +-this",
+            )
+            .min(1e-6)
+            .handle();
+        let ft_adc_bits = t
+            .parameter_integer("ft.adc_bits", 12, "ADC resolution of every F/T channel")
+            .min(2)
+            .max(24)
+            .handle();
+        let ft_corner = t
+            .parameter_real(
+                "ft.corner",
+                2500.0,
+                "Hz",
+                "-3 dB corner of the 4th-order Bessel low-pass on the F/T channels",
+            )
+            .min(1e-3)
+            .handle();
         let ft_bias = triple_params(
             t,
             ["ft.bias_fx", "ft.bias_fz", "ft.bias_my"],
@@ -462,9 +611,22 @@ impl Model for Manipulator {
             ],
         );
         let f = FrameMap::default();
-        let frame_x = t.parameter_real("frame.x", f.x, "m", "Robot-frame x of the interface origin").handle();
-        let frame_z = t.parameter_real("frame.z", f.z, "m", "Robot-frame z of the interface origin").handle();
-        let frame_angle = t.parameter_real("frame.angle", f.angle, "rad", "Rotation of the interface axes in the robot frame (from +x towards +z)").min(-PI).max(PI).handle();
+        let frame_x = t
+            .parameter_real("frame.x", f.x, "m", "Robot-frame x of the interface origin")
+            .handle();
+        let frame_z = t
+            .parameter_real("frame.z", f.z, "m", "Robot-frame z of the interface origin")
+            .handle();
+        let frame_angle = t
+            .parameter_real(
+                "frame.angle",
+                f.angle,
+                "rad",
+                "Rotation of the interface axes in the robot frame (from +x towards +z)",
+            )
+            .min(-PI)
+            .max(PI)
+            .handle();
         let initial = triple_params(
             t,
             ["initial.x", "initial.z", "initial.pitch"],
@@ -491,7 +653,11 @@ impl Model for Manipulator {
             t,
             ["target.vx", "target.vz", "target.pitch_rate"],
             RATE_UNITS,
-            ["Target velocity x, interface frame", "Target velocity z, interface frame", "d(target.pitch)/dt"],
+            [
+                "Target velocity x, interface frame",
+                "Target velocity z, interface frame",
+                "d(target.pitch)/dt",
+            ],
         );
         let contact = triple_inputs(
             t,
@@ -507,16 +673,36 @@ impl Model for Manipulator {
             t,
             ["ee.x", "ee.z", "ee.pitch"],
             POSE_UNITS,
-            ["Foot tip x, interface frame (to the substrate's foot.x)", "Foot tip z, interface frame", "Foot pitch, from -z towards +x"],
+            [
+                "Foot tip x, interface frame (to the substrate's foot.x)",
+                "Foot tip z, interface frame",
+                "Foot pitch, from -z towards +x",
+            ],
         );
         let ee_rate = triple_outputs(
             t,
             ["ee.vx", "ee.vz", "ee.pitch_rate"],
             RATE_UNITS,
-            ["Foot tip velocity x, interface frame", "Foot tip velocity z, interface frame", "d(ee.pitch)/dt"],
+            [
+                "Foot tip velocity x, interface frame",
+                "Foot tip velocity z, interface frame",
+                "d(ee.pitch)/dt",
+            ],
         );
-        let position_error = t.output_real("tracking.position_error", "m", "|target - actual| of the foot tip position").handle();
-        let angle_error = t.output_real("tracking.angle_error", "rad", "target.pitch - ee.pitch, wrapped into (-pi, pi]").handle();
+        let position_error = t
+            .output_real(
+                "tracking.position_error",
+                "m",
+                "|target - actual| of the foot tip position",
+            )
+            .handle();
+        let angle_error = t
+            .output_real(
+                "tracking.angle_error",
+                "rad",
+                "target.pitch - ee.pitch, wrapped into (-pi, pi]",
+            )
+            .handle();
         let ft_raw = triple_outputs(
             t,
             ["ft.raw.fx", "ft.raw.fz", "ft.raw.my"],
@@ -531,7 +717,11 @@ impl Model for Manipulator {
             t,
             ["ft.filtered.fx", "ft.filtered.fz", "ft.filtered.my"],
             WRENCH_UNITS,
-            ["Bessel-filtered sample, sensor frame x", "Bessel-filtered sample, sensor frame z", "Bessel-filtered sample, moment about the wrist axis"],
+            [
+                "Bessel-filtered sample, sensor frame x",
+                "Bessel-filtered sample, sensor frame z",
+                "Bessel-filtered sample, moment about the wrist axis",
+            ],
         );
         let wrench = triple_outputs(
             t,
@@ -543,9 +733,24 @@ impl Model for Manipulator {
                 "Sensed (filtered) moment on the foot about +y at its tip",
             ],
         );
-        let workspace_clamped = t.output_boolean("workspace_clamped", "The target pose is unreachable; the arm tracks the nearest reachable pose").handle();
-        let saturated = t.output_boolean("saturated", "A motor was at its torque limit at the last control tick").handle();
-        let saturation_count = t.output_integer("saturation_count", "Control ticks with a motor at its torque limit, since the start").handle();
+        let workspace_clamped = t
+            .output_boolean(
+                "workspace_clamped",
+                "The target pose is unreachable; the arm tracks the nearest reachable pose",
+            )
+            .handle();
+        let saturated = t
+            .output_boolean(
+                "saturated",
+                "A motor was at its torque limit at the last control tick",
+            )
+            .handle();
+        let saturation_count = t
+            .output_integer(
+                "saturation_count",
+                "Control ticks with a motor at its torque limit, since the start",
+            )
+            .handle();
         Vars {
             ee_mass,
             ee_cx,
@@ -632,11 +837,20 @@ impl Model for Manipulator {
         let target = self.target(&rig, s);
         if target.clamped && !self.clamp_episode {
             let wanted = Self::read(s, &self.v.target);
-            s.warn(Self::clamp_message(&wanted, &target, &format!("t = {time} s")));
+            s.warn(Self::clamp_message(
+                &wanted,
+                &target,
+                &format!("t = {time} s"),
+            ));
         }
         self.clamp_episode = target.clamped;
         rig.advance(&mut x, time, step, &target, &self.contact(s));
-        let finite = x.plant.q.iter().chain(x.plant.qd.iter()).all(|y| y.is_finite());
+        let finite = x
+            .plant
+            .q
+            .iter()
+            .chain(x.plant.qd.iter())
+            .all(|y| y.is_finite());
         if !finite {
             return Err(ModelError::new(
                 "the arm's state became non-finite: the plant integration diverged; reduce internal_step or the gains (shoulder/elbow/wrist.kp, .kd)",

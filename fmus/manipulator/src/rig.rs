@@ -155,7 +155,14 @@ impl Rig {
 
     /// Advances from `time` to `time + step` with the target and the contact wrench
     /// (interface frame) held.
-    pub fn advance(&self, s: &mut RigState, time: f64, step: f64, target: &Solution, contact: &Wrench) {
+    pub fn advance(
+        &self,
+        s: &mut RigState,
+        time: f64,
+        step: f64,
+        target: &Solution,
+        contact: &Wrench,
+    ) {
         let contact = self.frame.wrench_to_robot(contact);
         let end = time + step;
         let tolerance = 1e-9 * self.control_period;
@@ -177,14 +184,20 @@ impl Rig {
     /// The filtered sensed wrench at the interface point, interface frame (what the
     /// jumper feels): the sensor-frame wrench turned back with the encoder pose.
     pub fn sensed_wrench(&self, s: &RigState) -> Wrench {
-        let w = wrench_from_sensor(&self.plant.dynamics.arm, &s.encoder, &array_wrench(&s.ft_filtered));
+        let w = wrench_from_sensor(
+            &self.plant.dynamics.arm,
+            &s.encoder,
+            &array_wrench(&s.ft_filtered),
+        );
         self.frame.wrench_to_interface(&w)
     }
 
     /// Interface-frame pose and rate of the interface point.
     pub fn interface_pose(&self, s: &RigState) -> (Pose, Pose) {
         let arm = &self.plant.dynamics.arm;
-        let p = self.frame.pose_to_interface(&arm.interface_pose(&s.plant.q));
+        let p = self
+            .frame
+            .pose_to_interface(&arm.interface_pose(&s.plant.q));
         let v = self
             .frame
             .rate_to_interface(&arm.interface_rate(&s.plant.q, &s.plant.qd));

@@ -222,7 +222,10 @@ mod tests {
 
     #[test]
     fn encoder_resolution_is_a_count_through_the_gear() {
-        let e = Encoder { counts_per_revolution: 4096.0, gear: 30.0 };
+        let e = Encoder {
+            counts_per_revolution: 4096.0,
+            gear: 30.0,
+        };
         assert!((e.resolution() - 2.0 * PI / 122_880.0).abs() < 1e-18);
         let q = 0.123_456;
         assert!((e.read(q) - q).abs() <= 0.5 * e.resolution() + 1e-15);
@@ -230,7 +233,10 @@ mod tests {
 
     #[test]
     fn adc_rounds_and_saturates() {
-        let a = Adc { full_scale: 50.0, bits: 12 };
+        let a = Adc {
+            full_scale: 50.0,
+            bits: 12,
+        };
         assert!((a.lsb() - 100.0 / 4096.0).abs() < 1e-15);
         assert_eq!(a.read(1000.0), 2047.0 * a.lsb());
         assert_eq!(a.read(-1000.0), -50.0);
@@ -241,14 +247,22 @@ mod tests {
     fn sensor_frame_round_trips() {
         let arm = Arm::default();
         let q = Vector3::new(0.1, -0.2, -1.3);
-        let w = Wrench { fx: 3.0, fz: -7.0, my: 0.2 };
+        let w = Wrench {
+            fx: 3.0,
+            fz: -7.0,
+            my: 0.2,
+        };
         let s = wrench_to_sensor(&arm, &q, &w);
         let back = wrench_from_sensor(&arm, &q, &s);
         assert!((back.fx - w.fx).abs() < 1e-14 && (back.fz - w.fz).abs() < 1e-14);
         assert!((back.my - w.my).abs() < 1e-14);
         // A force along the EE axis has no moment about the wrist.
         let rot: f64 = q[1] + q[2];
-        let along = Wrench { fx: rot.cos(), fz: rot.sin(), my: 0.0 };
+        let along = Wrench {
+            fx: rot.cos(),
+            fz: rot.sin(),
+            my: 0.0,
+        };
         let s = wrench_to_sensor(&arm, &q, &along);
         assert!((s.fx - 1.0).abs() < 1e-15 && s.fz.abs() < 1e-15 && s.my.abs() < 1e-15);
     }

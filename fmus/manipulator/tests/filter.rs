@@ -1,7 +1,9 @@
 //! The F/T sensor's 4th-order Bessel low-pass (2.5 kHz corner at 10 kHz sampling)
 //! against its analog prototype.
 
-use manipulator::sensors::{BESSEL4_DELAY_POLES, BesselLowPass, bessel4_analog, bessel4_delay_corner};
+use manipulator::sensors::{
+    BESSEL4_DELAY_POLES, BesselLowPass, bessel4_analog, bessel4_delay_corner,
+};
 use nalgebra::Complex;
 use std::f64::consts::PI;
 
@@ -22,7 +24,11 @@ fn prototype_poles_are_the_bessel_polynomial_roots() {
         assert!((got - want).abs() < 1e-9, "{got} vs {want}");
     }
     // The -3 dB frequency of the unit-delay prototype (2.11391767 rad/s in the tables).
-    assert!((bessel4_delay_corner() - 2.113_917_67).abs() < 1e-7, "{}", bessel4_delay_corner());
+    assert!(
+        (bessel4_delay_corner() - 2.113_917_67).abs() < 1e-7,
+        "{}",
+        bessel4_delay_corner()
+    );
 }
 
 #[test]
@@ -56,12 +62,19 @@ fn magnitude_and_phase_against_the_analog_prototype() {
     let f = BesselLowPass::design(CORNER, RATE);
     // (frequency, magnitude tolerance dB, phase tolerance deg): honest bounds from the
     // warping, about 1.3x the measured differences printed below.
-    for (hz, tol_db, tol_deg) in [(250.0, 0.02, 3.5), (1000.0, 0.25, 12.0), (2500.0, 1e-9, 1e-7)] {
+    for (hz, tol_db, tol_deg) in [
+        (250.0, 0.02, 3.5),
+        (1000.0, 0.25, 12.0),
+        (2500.0, 1e-9, 1e-7),
+    ] {
         let (d, a) = (f.response(hz, RATE), bessel4_analog(hz, CORNER));
         let (dm, dp) = (db(d) - db(a), (d.arg() - a.arg()).to_degrees());
         println!(
             "{hz:6} Hz: digital {:8.4} dB {:8.3} deg, analog {:8.4} dB {:8.3} deg, diff {dm:+.4} dB {dp:+.3} deg",
-            db(d), d.arg().to_degrees(), db(a), a.arg().to_degrees()
+            db(d),
+            d.arg().to_degrees(),
+            db(a),
+            a.arg().to_degrees()
         );
         assert!(dm.abs() <= tol_db, "{hz} Hz magnitude {dm} dB");
         assert!(dp.abs() <= tol_deg, "{hz} Hz phase {dp} deg");
@@ -90,7 +103,9 @@ fn step_response_overshoot() {
     let fast = step_overshoot(CORNER, 10.0 * RATE);
     println!(
         "step overshoot: analog prototype {:.3} %, digital at 10 kHz {:.3} %, digital at 100 kHz {:.3} %",
-        100.0 * analog, 100.0 * digital, 100.0 * fast
+        100.0 * analog,
+        100.0 * digital,
+        100.0 * fast
     );
     assert!((analog - 0.0084).abs() < 0.0003, "{analog}");
     assert!((digital - 0.0926).abs() < 0.001, "{digital}");
@@ -117,7 +132,13 @@ fn low_frequency_group_delay() {
     let analog = delay(&|hz| bessel4_analog(hz, CORNER), 10.0);
     let digital = delay(&|hz| f.response(hz, RATE), 10.0);
     let predicted_ratio = (wc / (2.0 * RATE)) / (wc / (2.0 * RATE)).tan();
-    println!("group delay at 10 Hz: analog {:.2} us, digital {:.2} us, ratio {:.4} (predicted {:.4})", analog * 1e6, digital * 1e6, digital / analog, predicted_ratio);
+    println!(
+        "group delay at 10 Hz: analog {:.2} us, digital {:.2} us, ratio {:.4} (predicted {:.4})",
+        analog * 1e6,
+        digital * 1e6,
+        digital / analog,
+        predicted_ratio
+    );
     assert!((analog - bessel4_delay_corner() / wc).abs() < 1e-3 * analog);
     assert!((digital / analog - predicted_ratio).abs() < 1e-3);
 }

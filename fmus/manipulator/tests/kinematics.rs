@@ -81,7 +81,11 @@ fn far_and_out_of_range_targets_are_flagged() {
         let s = arm.inverse(&target, &Pose::new(0.1, 0.0, 0.0), &r);
         assert!(s.clamped, "{target:?}");
         assert!(s.q.iter().chain(s.qd.iter()).all(|v| v.is_finite()));
-        println!("clamped {target:?} -> q = {:?} deg, reached {:?}", s.q.map(f64::to_degrees), arm.interface_pose(&s.q));
+        println!(
+            "clamped {target:?} -> q = {:?} deg, reached {:?}",
+            s.q.map(f64::to_degrees),
+            arm.interface_pose(&s.q)
+        );
     }
     // Out of reach straight ahead: the arm stretches as far as its ranges allow
     // towards it (q0 = 40 deg, q1 = 40 deg is |q0 + q1| = 80 deg: folded, so the
@@ -110,7 +114,9 @@ fn dynamics_with_offsets(a: f64, b: f64) -> Dynamics {
 fn kinetic_energy(d: &Dynamics, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
     let l = &d.arm.links;
     let e = &d.arm.ee;
-    let masses = [l[0].mass, l[1].mass, l[2].mass, l[3].mass, l[4].mass, e.mass];
+    let masses = [
+        l[0].mass, l[1].mass, l[2].mass, l[3].mass, l[4].mass, e.mass,
+    ];
     let com_inertia = [
         l[0].inertia - l[0].mass * (l[0].cx.powi(2) + l[0].cz.powi(2)),
         l[1].inertia - l[1].mass * (l[1].cx.powi(2) + l[1].cz.powi(2)),
@@ -172,7 +178,11 @@ fn simplified_mass_matrix_error_over_the_workspace() {
         for j in 0..=n {
             for k in 0..=n {
                 let f = |lo: f64, hi: f64, t: usize| lo + (hi - lo) * t as f64 / n as f64;
-                let q = Vector3::new(f(r.min[0], r.max[0], i), f(r.min[1], r.max[1], j), f(r.min[2], r.max[2], k));
+                let q = Vector3::new(
+                    f(r.min[0], r.max[0], i),
+                    f(r.min[1], r.max[1], j),
+                    f(r.min[2], r.max[2], k),
+                );
                 let (m, full) = (d.mass_matrix(&q), d.lagrangian_mass_matrix(&q));
                 let rel = (m - full).norm() / full.norm();
                 if rel > worst {
@@ -182,7 +192,10 @@ fn simplified_mass_matrix_error_over_the_workspace() {
             }
         }
     }
-    println!("§4 M vs Lagrangian M: worst relative Frobenius difference {worst:.3} at q = {:?} deg", at.map(f64::to_degrees));
+    println!(
+        "§4 M vs Lagrangian M: worst relative Frobenius difference {worst:.3} at q = {:?} deg",
+        at.map(f64::to_degrees)
+    );
     // Dominated by the forearm coupling m1 l0 cx1 sin(q0 + q1) (up to 0.0143 kg.m2 at
     // |q0 + q1| = 80 deg, against M00 = 0.032 kg.m2).
     assert!(worst > 0.1 && worst < 0.6, "{worst}");
@@ -199,26 +212,44 @@ fn model_is_section_4_with_q1_and_q2_mirrored() {
     let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
     let (m0, m1, m2, m3, m4) = (l[0].mass, l[1].mass, l[2].mass, l[3].mass, l[4].mass);
     let (cz0, cx1, cz2, cz3, cz4) = (l[0].cz, l[1].cx, l[2].cz, l[3].cz, l[4].cz);
-    let (i0, i1, i2, i3, i4) = (l[0].inertia, l[1].inertia, l[2].inertia, l[3].inertia, l[4].inertia);
+    let (i0, i1, i2, i3, i4) = (
+        l[0].inertia,
+        l[1].inertia,
+        l[2].inertia,
+        l[3].inertia,
+        l[4].inertia,
+    );
     let (mee, iee, cxe, cze) = (e.mass, e.inertia, e.cx, e.cz);
     let section4_m = |q: &Vector3<f64>| {
         let c = l0 * l1 * mee * (q[0] - q[1]).sin();
         Matrix3::new(
-            i0 + i3 + i4 + m1 * l0 * l0 + mee * l0 * l0, c, 0.0,
-            c, i1 + i2 + l2 * l2 * (m3 + m4) + iee + l1 * l1 * mee, iee,
-            0.0, iee, iee,
+            i0 + i3 + i4 + m1 * l0 * l0 + mee * l0 * l0,
+            c,
+            0.0,
+            c,
+            i1 + i2 + l2 * l2 * (m3 + m4) + iee + l1 * l1 * mee,
+            iee,
+            0.0,
+            iee,
+            iee,
         )
     };
     let section4_g = |q: &Vector3<f64>| {
         let r = q[1] + q[2];
         Vector3::new(
-            -g * q[0].sin() * (cz0 * m0 + l0 * m1 + cz3 * m3 + cz4 * m4) - g * l0 * mee * q[0].sin(),
-            -g * (cx1 * m1 * q[1].cos() + cz2 * m2 * q[1].sin()) - g * mee * (cxe * r.cos() + cze * r.sin() + l1 * q[1].cos()),
+            -g * q[0].sin() * (cz0 * m0 + l0 * m1 + cz3 * m3 + cz4 * m4)
+                - g * l0 * mee * q[0].sin(),
+            -g * (cx1 * m1 * q[1].cos() + cz2 * m2 * q[1].sin())
+                - g * mee * (cxe * r.cos() + cze * r.sin() + l1 * q[1].cos()),
             -g * mee * (cxe * r.cos() + cze * r.sin()),
         )
     };
     let s = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
-    for q in [Vector3::new(0.1, -0.3, -1.2), Vector3::new(-0.5, 0.6, 0.2), Vector3::new(0.3, 0.2, -2.0)] {
+    for q in [
+        Vector3::new(0.1, -0.3, -1.2),
+        Vector3::new(-0.5, 0.6, 0.2),
+        Vector3::new(0.3, 0.2, -2.0),
+    ] {
         let mirrored = s * q;
         assert!((d.mass_matrix(&q) - s * section4_m(&mirrored) * s).norm() < 1e-15);
         assert!((d.gravity_torque(&q) - s * section4_g(&mirrored)).norm() < 1e-14);

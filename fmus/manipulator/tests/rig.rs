@@ -20,7 +20,15 @@ fn hold(q: Vector3<f64>) -> Solution {
     }
 }
 
-fn run(rig: &Rig, s: &mut RigState, t: &mut f64, duration: f64, target: &Solution, contact: &Wrench, mut each: impl FnMut(f64, &RigState)) {
+fn run(
+    rig: &Rig,
+    s: &mut RigState,
+    t: &mut f64,
+    duration: f64,
+    target: &Solution,
+    contact: &Wrench,
+    mut each: impl FnMut(f64, &RigState),
+) {
     let n = (duration / T).round() as u64;
     for _ in 0..n {
         rig.advance(s, *t, T, target, contact);
@@ -38,15 +46,27 @@ fn holds_a_pose_under_gravity() {
     assert!(!start.clamped);
     let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
     let g = rig.controller.model.gravity_torque(&start.q);
-    println!("gravity torque at q = {:?} deg: {:?} N m", start.q.map(f64::to_degrees), g);
+    println!(
+        "gravity torque at q = {:?} deg: {:?} N m",
+        start.q.map(f64::to_degrees),
+        g
+    );
     assert!(g[0].abs() > 0.1 && g[1].abs() > 0.5, "{g}");
     let res = Vector3::from_fn(|i, _| rig.encoders[i].resolution());
     let mut t = 0.0;
     let mut worst = Vector3::<f64>::zeros();
-    run(&rig, &mut s, &mut t, 1.0, &start, &Wrench::default(), |_, s| {
-        let d = (s.plant.q - start.q).abs().component_div(&res);
-        worst = worst.sup(&d);
-    });
+    run(
+        &rig,
+        &mut s,
+        &mut t,
+        1.0,
+        &start,
+        &Wrench::default(),
+        |_, s| {
+            let d = (s.plant.q - start.q).abs().component_div(&res);
+            worst = worst.sup(&d);
+        },
+    );
     println!("largest drift over 1 s, in encoder counts: {worst:?}");
     assert!(worst.iter().all(|&c| c <= 2.0), "{worst}");
 }
@@ -58,7 +78,11 @@ fn closed_form_times(wn: f64) -> (f64, f64) {
         let (mut lo, mut hi) = (0.0f64, 20.0f64);
         for _ in 0..100 {
             let m = 0.5 * (lo + hi);
-            if (1.0 + m) * (-m).exp() > level { lo = m } else { hi = m }
+            if (1.0 + m) * (-m).exp() > level {
+                lo = m
+            } else {
+                hi = m
+            }
         }
         0.5 * (lo + hi) / wn
     };
@@ -78,12 +102,30 @@ fn step_figures(rig: &Rig) -> StepFigures {
     let target = hold(q0 + step);
     let mut t = 0.0;
     let mut trace = Vec::new();
-    run(rig, &mut s, &mut t, 0.1, &target, &Wrench::default(), |t, s| trace.push((t, s.plant.q)));
+    run(
+        rig,
+        &mut s,
+        &mut t,
+        0.1,
+        &target,
+        &Wrench::default(),
+        |t, s| trace.push((t, s.plant.q)),
+    );
     assert_eq!(s.saturation_ticks, 0);
-    let mut f = StepFigures { rise: [0.0; 3], settling: [0.0; 3], overshoot: [0.0; 3] };
+    let mut f = StepFigures {
+        rise: [0.0; 3],
+        settling: [0.0; 3],
+        overshoot: [0.0; 3],
+    };
     for j in 0..3 {
         let frac = |q: &Vector3<f64>| (q[j] - q0[j]) / step[j];
-        let first = |level: f64| trace.iter().find(|(_, q)| frac(q) >= level).map(|p| p.0).unwrap();
+        let first = |level: f64| {
+            trace
+                .iter()
+                .find(|(_, q)| frac(q) >= level)
+                .map(|p| p.0)
+                .unwrap()
+        };
         f.rise[j] = first(0.9) - first(0.1);
         f.settling[j] = trace
             .iter()
@@ -124,20 +166,44 @@ fn step_response_follows_the_pd_law() {
     .unwrap();
     let wn = ideal.controller.kp[0].sqrt();
     let (rise, settle) = closed_form_times(wn);
-    println!("closed form: rise {:.2} ms, settling (2 %) {:.2} ms", rise * 1e3, settle * 1e3);
+    println!(
+        "closed form: rise {:.2} ms, settling (2 %) {:.2} ms",
+        rise * 1e3,
+        settle * 1e3
+    );
     let f = step_figures(&ideal);
     report("ideal sensors", &f, rise, settle);
     for j in 0..3 {
-        assert!((f.rise[j] / rise - 1.0).abs() < 0.03, "joint {j} rise {}", f.rise[j]);
-        assert!((f.settling[j] / settle - 1.0).abs() < 0.03, "joint {j} settling {}", f.settling[j]);
+        assert!(
+            (f.rise[j] / rise - 1.0).abs() < 0.03,
+            "joint {j} rise {}",
+            f.rise[j]
+        );
+        assert!(
+            (f.settling[j] / settle - 1.0).abs() < 0.03,
+            "joint {j} settling {}",
+            f.settling[j]
+        );
         assert!(f.overshoot[j] < 1e-3);
     }
     let f = step_figures(&rig());
     report("rig defaults", &f, rise, settle);
     for j in 0..3 {
-        assert!((f.rise[j] / rise - 1.0).abs() < 0.15, "joint {j} rise {}", f.rise[j]);
-        assert!((f.settling[j] / settle - 1.0).abs() < 0.25, "joint {j} settling {}", f.settling[j]);
-        assert!(f.overshoot[j] < 0.02, "joint {j} overshoot {}", f.overshoot[j]);
+        assert!(
+            (f.rise[j] / rise - 1.0).abs() < 0.15,
+            "joint {j} rise {}",
+            f.rise[j]
+        );
+        assert!(
+            (f.settling[j] / settle - 1.0).abs() < 0.25,
+            "joint {j} settling {}",
+            f.settling[j]
+        );
+        assert!(
+            f.overshoot[j] < 0.02,
+            "joint {j} overshoot {}",
+            f.overshoot[j]
+        );
     }
 }
 
@@ -148,7 +214,11 @@ fn communication_steps_of_any_size() {
     let rig = rig();
     let q0 = Vector3::new(0.05, -0.1, -1.4);
     let target = hold(q0 + Vector3::new(0.003, -0.002, 0.03));
-    let contact = Wrench { fx: 1.0, fz: 4.0, my: 0.01 };
+    let contact = Wrench {
+        fx: 1.0,
+        fz: 4.0,
+        my: 0.01,
+    };
     let end = 0.05;
     let mut finals = Vec::new();
     for h in [1e-4f64, 3.7e-5, 1e-3] {
@@ -177,13 +247,20 @@ fn communication_steps_of_any_size() {
 fn sensed_wrench_matches_the_contact() {
     let rig = rig();
     let start = rig.target(&Pose::new(0.0, 0.0, 0.6), &Pose::default());
-    let contact = Wrench { fx: -3.0, fz: 12.0, my: 0.05 };
+    let contact = Wrench {
+        fx: -3.0,
+        fz: 12.0,
+        my: 0.05,
+    };
     let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
     let mut t = 0.0;
     run(&rig, &mut s, &mut t, 0.3, &start, &contact, |_, _| {});
     let w = rig.sensed_wrench(&s);
     let lsb = rig.adc[0].lsb();
-    println!("sensed {w:?} for {contact:?} (force LSB {lsb:.4} N, moment LSB {:.5} N m)", rig.adc[2].lsb());
+    println!(
+        "sensed {w:?} for {contact:?} (force LSB {lsb:.4} N, moment LSB {:.5} N m)",
+        rig.adc[2].lsb()
+    );
     // Quantised per axis in the sensor frame, then turned back: up to ~1 LSB per axis;
     // the moment also picks up tip_length x the force error.
     assert!((w.fx - contact.fx).abs() < 1.5 * lsb && (w.fz - contact.fz).abs() < 1.5 * lsb);
@@ -192,18 +269,26 @@ fn sensed_wrench_matches_the_contact() {
     // rest), so the joints yield by (M Kp)^-1 J^T F; the wrist, with only I_ee behind
     // its computed torque, is the soft one.
     let f = rig.frame.wrench_to_robot(&contact);
-    let jtf = rig.plant.dynamics.arm.jacobian(&s.plant.q).transpose() * Vector3::new(f.fx, f.fz, -f.my);
-    let stiffness = rig.controller.model.mass_matrix(&s.encoder) * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
+    let jtf =
+        rig.plant.dynamics.arm.jacobian(&s.plant.q).transpose() * Vector3::new(f.fx, f.fz, -f.my);
+    let stiffness = rig.controller.model.mass_matrix(&s.encoder)
+        * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
     let predicted = stiffness.lu().solve(&jtf).unwrap();
     let yielded = s.plant.q - start.q;
     let (pose, _) = rig.interface_pose(&s);
     println!(
         "yield under the contact: joints {:?} mrad (predicted {:?}), tip {:.2} mm, pitch {:+.2} deg",
-        yielded * 1e3, predicted * 1e3, (pose.x).hypot(pose.z) * 1e3, (pose.angle - 0.6).to_degrees()
+        yielded * 1e3,
+        predicted * 1e3,
+        (pose.x).hypot(pose.z) * 1e3,
+        (pose.angle - 0.6).to_degrees()
     );
     for i in 0..3 {
         let res = rig.encoders[i].resolution();
-        assert!((yielded[i] - predicted[i]).abs() < 0.05 * predicted[i].abs() + 2.0 * res, "joint {i}");
+        assert!(
+            (yielded[i] - predicted[i]).abs() < 0.05 * predicted[i].abs() + 2.0 * res,
+            "joint {i}"
+        );
     }
     // The filter's DC gain is 1: raw and filtered agree at rest to the sample noise.
     for i in 0..3 {
