@@ -25,6 +25,7 @@ pub mod fmu;
 pub mod mock;
 pub mod observer;
 pub mod runner;
+pub mod scaled;
 pub mod slave;
 pub mod system;
 pub mod time;

@@ -14,6 +14,7 @@ use crate::observer::{Column, Observer};
 use crate::slave::{FmuSlave, Slave, SlaveError};
 use crate::system::{self, Port, PortType, Probe, System};
 use crate::time::TimeGrid;
+use crate::scaled::TimeScaled;
 use crate::traced::Traced;
 
 /// Why an experiment could not be set up or run.
@@ -168,7 +169,9 @@ pub fn prepare(
         let instance = instance?;
         let can_save = fmu.description.co_simulation.as_ref().is_some_and(|c| c.can_get_and_set_fmu_state);
         let slave = FmuSlave::new(instance, can_save);
-        slaves.push(if options.fmi_log { Box::new(Traced::new(slave)) } else { Box::new(slave) });
+        let slave: Box<dyn Slave> = if options.fmi_log { Box::new(Traced::new(slave)) } else { Box::new(slave) };
+        // The FMU's own time base, if it runs faster or slower than the experiment's.
+        slaves.push(if inst.time_scale != 1.0 { Box::new(TimeScaled::new(slave, inst.time_scale)) } else { slave });
     }
     let mut connections = Vec::new();
     for c in &resolved.connections {
@@ -197,6 +200,8 @@ pub fn prepare(
         columns.push(Column { name: r.name.clone(), unit: r.unit.clone() });
     }
     let mut system = System::new(slaves, &connections, sources, &probes);
+    let multiples: Vec<u64> = resolved.instances.iter().map(|i| i.step_multiple).collect();
+    system.set_step_multiples(&multiples);
     let algorithm: Box<dyn Algorithm> = match &resolved.algorithm {
         experiment::Algorithm::Jacobi => Box::new(Jacobi::new(Parallel::Auto)),
         experiment::Algorithm::GaussSeidel { order } => {

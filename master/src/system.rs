@@ -125,6 +125,11 @@ pub struct System {
     /// Time spent inside each slave's `do_step`.
     step_time: Vec<Duration>,
     step_calls: Vec<u64>,
+    /// Each slave's communication step in experiment steps (multi-rate; 1: every step).
+    step_multiple: Vec<u64>,
+    /// Slaves that have stepped past the current time: their outputs, connected and
+    /// recorded, stay as they were until the others reach the end of that step.
+    pending: Vec<bool>,
 }
 
 impl System {
@@ -198,7 +203,35 @@ impl System {
             probes,
             step_time: vec![Duration::ZERO; n],
             step_calls: vec![0; n],
+            step_multiple: vec![1; n],
+            pending: vec![false; n],
         }
+    }
+
+    /// Gives slave `i` a communication step of `multiples[i]` experiment steps.
+    pub fn set_step_multiples(&mut self, multiples: &[u64]) {
+        assert_eq!(multiples.len(), self.len());
+        assert!(multiples.iter().all(|&m| m >= 1));
+        self.step_multiple = multiples.to_vec();
+    }
+
+    /// Slave `i`'s communication step, in experiment steps.
+    pub fn step_multiple(&self, i: usize) -> u64 {
+        self.step_multiple[i]
+    }
+
+    /// Whether some slave steps less often than every communication point.
+    pub fn is_multirate(&self) -> bool {
+        self.step_multiple.iter().any(|&m| m > 1)
+    }
+
+    /// Marks slave `i` as having stepped past the current time (or not any more).
+    pub fn set_pending(&mut self, i: usize, pending: bool) {
+        self.pending[i] = pending;
+    }
+
+    pub fn is_pending(&self, i: usize) -> bool {
+        self.pending[i]
     }
 
     pub fn len(&self) -> usize {
@@ -443,8 +476,13 @@ impl System {
     }
 
     /// Reads every recorded variable into `row` (as f64), one call per slave and type.
+    /// A slave in the middle of a longer step of its own keeps its last recorded
+    /// values (its outputs already belong to the end of that step).
     pub fn sample(&mut self, row: &mut Vec<f64>) -> SlaveResult<()> {
-        for (s, p) in self.slaves.iter_mut().zip(&mut self.ports) {
+        for ((s, p), &pending) in self.slaves.iter_mut().zip(&mut self.ports).zip(&self.pending) {
+            if pending {
+                continue;
+            }
             if !p.rec_real.vrs.is_empty() {
                 s.get_real(&p.rec_real.vrs, &mut p.rec_real.values)?;
             }

@@ -457,3 +457,95 @@ fn iterative_reports_non_convergence() {
         err.error
     );
 }
+
+fn simulate_multirate(multiples: [u64; 2], step: f64) -> MemoryRecorder {
+    let mut system = coupled_system(true);
+    system.set_step_multiples(&multiples);
+    let grid = TimeGrid::new(0.0, 2.0, step).unwrap();
+    algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
+    let mut rec = MemoryRecorder::new();
+    execution::run(&mut system, &mut Jacobi::new(Parallel::Never), &grid, &columns(), &mut [&mut rec], 1).unwrap();
+    rec
+}
+
+/// Multi-rate Jacobi: with both slaves at twice the base step it is single-rate
+/// Jacobi at that step, bit for bit, at the common points (and holds in between).
+#[test]
+fn multirate_with_one_common_step_is_jacobi_at_that_step() {
+    let (jacobi, _) = simulate(&mut Jacobi::new(Parallel::Never), 0.02);
+    let multi = simulate_multirate([2, 2], 0.01);
+    for (k, row) in jacobi.rows.iter().enumerate() {
+        assert_eq!(&multi.rows[2 * k], row, "t = {}", jacobi.times[k]);
+        if 2 * k + 1 < multi.rows.len() {
+            assert_eq!(multi.rows[2 * k + 1], *row, "held between the steps");
+        }
+    }
+}
+
+/// A fast and a slow slave (4 base steps): the slow one samples its input at its
+/// own steps and its output changes when the fast one reaches the end of that step;
+/// the fast one sees the slow output held. Checked against the scheme written out
+/// with the same closed-form lag updates.
+#[test]
+fn multirate_samples_inputs_at_the_slow_steps_and_publishes_at_their_ends() {
+    let h = 0.01;
+    let rec = simulate_multirate([1, 4], h);
+    let lag = |x: f64, a: f64, k: f64, u: f64, h: f64| {
+        let target = k * u / a;
+        target + (x - target) * (-a * h).exp()
+    };
+    let (mut x0, mut x1, mut y1, mut u1) = (1.0, 0.0, 0.0, 0.0);
+    let grid = TimeGrid::new(0.0, 2.0, h).unwrap();
+    for n in 0..grid.steps as usize {
+        assert_eq!(rec.rows[n], vec![x0, y1], "step {n}");
+        if n % 4 == 0 {
+            u1 = x0;
+            x1 = lag(x1, A2, K2, u1, grid.step_seconds() * 4.0);
+        }
+        x0 = lag(x0, A1, K1, y1, grid.step_seconds());
+        if (n + 1) % 4 == 0 {
+            y1 = x1;
+        }
+    }
+    let _ = u1;
+    assert_eq!(rec.rows[grid.steps as usize], vec![x0, y1]);
+    // And it approaches the monolithic solution like Jacobi does.
+    assert!(max_error(&rec) < 0.02, "{}", max_error(&rec));
+}
+
+/// A slave on its own time base: stepped at `scale` x the experiment's times, so
+/// a lag `x' = -a x` seen through the wrapper decays at `a scale` per experiment
+/// second; a discarded step reports the experiment's time.
+#[test]
+fn a_time_scaled_slave_runs_its_own_clock() {
+    use cosim::scaled::TimeScaled;
+    let scale = 20.0;
+    let inner: Box<dyn Slave> = Box::new(lag("robot", 1.0, 0.0, 1.0));
+    let mut s = TimeScaled::new(inner, scale);
+    s.setup_experiment(0.0, Some(1.0), None).unwrap();
+    s.enter_initialization_mode().unwrap();
+    s.exit_initialization_mode().unwrap();
+    let y = MockSlave::output(1, 0);
+    let mut t = 0.0;
+    for _ in 0..10 {
+        assert_eq!(s.do_step(t, 0.01).unwrap(), StepOutcome::Complete);
+        t += 0.01;
+    }
+    let mut out = [0.0];
+    s.get_real(&[y], &mut out).unwrap();
+    assert!((out[0] - (-scale * t).exp()).abs() < 1e-12, "{} vs {}", out[0], (-scale * t).exp());
+
+    let discarding: Box<dyn Slave> = Box::new(MockSlave::new(
+        "d",
+        0,
+        0,
+        vec![],
+        |_, _, t, h| StepOutcome::Discarded { reached: t + h / 2.0, terminate: false },
+        |_, _, _| {},
+    ));
+    let mut d = TimeScaled::new(discarding, scale);
+    match d.do_step(0.5, 0.1).unwrap() {
+        StepOutcome::Discarded { reached, .. } => assert!((reached - 0.55).abs() < 1e-12, "{reached}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -1137,3 +1137,52 @@ fn top_level_metrics_come_first_in_a_sweep() {
         "[metrics] final_force = \"last(ground.contact.fz)\": unknown metric kind \"last\"",
     );
 }
+
+/// Per-instance steps (multi-rate) and time scales: resolved as multiples of the
+/// experiment step, and refused with the reason when they cannot work.
+#[test]
+fn instance_steps_and_time_scales() {
+    let jacobi = |text: String| {
+        text.replacen("algorithm = \"gauss-seidel\"", "algorithm = \"jacobi\"", 1)
+            .replacen("[algorithm_options]\norder = [\"jumper\", \"ground\"]\n", "", 1)
+    };
+    let e = jump_with(|t| {
+        jacobi(t).replacen(
+            "fmu = \"../target/fmus/jumper.fmu\"",
+            "fmu = \"../target/fmus/jumper.fmu\"\nstep = 1e-3\ntime_scale = 0.05",
+            1,
+        )
+    })
+    .unwrap();
+    let r = Models::new().resolve(&e).unwrap();
+    assert_eq!((r.instances[0].step_multiple, r.instances[0].time_scale), (10, 0.05));
+    assert_eq!((r.instances[1].step_multiple, r.instances[1].time_scale), (1, 1.0));
+
+    let with_jumper = |line: &'static str| {
+        move |t: String| {
+            jacobi(t).replacen(
+                "fmu = \"../target/fmus/jumper.fmu\"",
+                &format!("fmu = \"../target/fmus/jumper.fmu\"\n{line}"),
+                1,
+            )
+        }
+    };
+    assert_contains(
+        &jump_error(with_jumper("step = 2.5e-4")),
+        "[instances.jumper] step = 0.00025: it must be a whole multiple of the experiment's step 0.0001 (it is 2.5 steps)",
+    );
+    assert_contains(
+        &jump_error(with_jumper("step = 3e-2")),
+        "the run's 2000 steps of 0.0001 s are not a whole number of this instance's steps (300 each)",
+    );
+    assert_contains(&jump_error(with_jumper("step = -1e-3")), "step = -0.001: it must be a positive number");
+    assert_contains(&jump_error(with_jumper("time_scale = 0")), "time_scale = 0: it must be a positive number");
+    // Multi-rate needs Jacobi.
+    assert_contains(
+        &jump_error(replace(
+            "fmu = \"../target/fmus/jumper.fmu\"",
+            "fmu = \"../target/fmus/jumper.fmu\"\nstep = 1e-3",
+        )),
+        "an instance with its own step (multi-rate) needs algorithm = \"jacobi\"",
+    );
+}

@@ -54,6 +54,48 @@ impl Jacobi {
         }
     }
 
+    /// One communication step of a multi-rate system: the slaves due at `from`
+    /// (every `m`-th step for a slave of step multiple `m`) take their inputs from
+    /// the outputs at `from` and step over their own step; a slave's outputs are
+    /// read when the others reach the end of its step, not before, so every slave
+    /// sees the others' values of the same time, as in single-rate Jacobi.
+    fn multirate_step(
+        system: &mut System,
+        grid: &TimeGrid,
+        from: i64,
+        to: i64,
+    ) -> Result<(), RunError> {
+        let (t, _) = grid.interval(from, to);
+        let (n, n_to) = ((from / grid.step_ticks) as u64, (to / grid.step_ticks) as u64);
+        let due = |system: &System, i: usize| n % system.step_multiple(i) == 0;
+        for i in 0..system.len() {
+            if due(system, i) {
+                system.compute_inputs(i, t);
+                system.write_inputs(i)?;
+            }
+        }
+        for i in 0..system.len() {
+            if !due(system, i) {
+                continue;
+            }
+            let m = system.step_multiple(i);
+            let h = grid.step_seconds() * m as f64;
+            match system.step_slave(i, t, h)? {
+                StepOutcome::Complete => {}
+                outcome => return Err(outcome_error(system, i, t, outcome)),
+            }
+            system.set_pending(i, m > 1);
+        }
+        for i in 0..system.len() {
+            let m = system.step_multiple(i);
+            if m == 1 || (system.is_pending(i) && n_to % m == 0) {
+                system.read_outputs(i)?;
+                system.set_pending(i, false);
+            }
+        }
+        Ok(())
+    }
+
     /// One Jacobi exchange and step, used by the other algorithms too.
     pub(crate) fn exchange_and_step(
         system: &mut System,
@@ -89,6 +131,9 @@ impl Algorithm for Jacobi {
         from: i64,
         to: i64,
     ) -> Result<(), RunError> {
+        if system.is_multirate() {
+            return Self::multirate_step(system, grid, from, to);
+        }
         let (t, h) = grid.interval(from, to);
         let threads = self.use_threads(system);
         self.steps += 1;

@@ -107,6 +107,18 @@ pub struct AlgorithmOptions {
 pub struct InstanceSpec {
     /// The `.fmu` file, relative to the experiment file.
     pub fmu: String,
+    /// This instance's communication step (s), a whole multiple of the experiment's
+    /// `step` (multi-rate, Jacobi only): it steps every `step / experiment step`
+    /// communication points, with its inputs sampled there, and its outputs change
+    /// when the others reach the end of its step. Default: the experiment's step.
+    #[serde(default)]
+    pub step: Option<f64>,
+    /// How much faster this instance's own time runs than the experiment's (default
+    /// 1): it is set up and stepped at `time_scale` x the experiment's times. A
+    /// robot rig slowed down 20x for a model is `time_scale = 20` on the robot's
+    /// side; rates crossing between the time bases need a connection `gain`.
+    #[serde(default = "one")]
+    pub time_scale: f64,
     /// Start values of parameters and other variables settable before initialization.
     #[serde(default)]
     pub parameters: OrderedMap<Value>,

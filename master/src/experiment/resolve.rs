@@ -103,6 +103,10 @@ pub struct ResolvedInstance {
     pub fmu: PathBuf,
     /// Values to set before initialization, in file order (overrides included).
     pub start_values: Vec<StartValue>,
+    /// Its communication step in experiment steps (1: every step).
+    pub step_multiple: u64,
+    /// Its own time over the experiment's (1: the same).
+    pub time_scale: f64,
 }
 
 /// A start value, already of the variable's base type.
@@ -668,6 +672,53 @@ impl<'a> Resolver<'a> {
         Ok(indices)
     }
 
+    /// An instance's `step` as a multiple of the experiment's, and its `time_scale`.
+    fn instance_timing(
+        &self,
+        name: &str,
+        spec: &super::file::InstanceSpec,
+    ) -> Result<(u64, f64), ExperimentError> {
+        let exp = self.exp;
+        let context = format!("[instances.{name}]");
+        if !(spec.time_scale.is_finite() && spec.time_scale > 0.0) {
+            return Err(self.err(format!(
+                "{context} time_scale = {}: it must be a positive number (the instance's time over the experiment's)",
+                spec.time_scale
+            )));
+        }
+        let Some(step) = spec.step else {
+            return Ok((1, spec.time_scale));
+        };
+        if !(step.is_finite() && step > 0.0) {
+            return Err(self.err(format!(
+                "{context} step = {step}: it must be a positive number of seconds"
+            )));
+        }
+        let ratio = step / exp.step;
+        let whole = ratio.round();
+        if whole < 1.0 || (ratio - whole).abs() > 1e-9 * whole {
+            return Err(self.err(format!(
+                "{context} step = {step}: it must be a whole multiple of the experiment's step {} (it is {ratio} steps); e.g. {}",
+                exp.step,
+                whole.max(1.0) * exp.step
+            )));
+        }
+        let m = whole as u64;
+        let total = ((exp.stop - exp.start) / exp.step).round() as u64;
+        if total % m != 0 {
+            return Err(self.err(format!(
+                "{context} step = {step}: the run's {total} steps of {} s are not a whole number of this instance's steps ({m} each); change stop or the step",
+                exp.step
+            )));
+        }
+        if m > 1 && !matches!(exp.algorithm, super::file::AlgorithmName::Jacobi) {
+            return Err(self.err(format!(
+                "{context} step = {step}: an instance with its own step (multi-rate) needs algorithm = \"jacobi\""
+            )));
+        }
+        Ok((m, spec.time_scale))
+    }
+
     fn instances(&self) -> Result<Vec<ResolvedInstance>, ExperimentError> {
         let mut out = Vec::new();
         for (i, (name, spec)) in self.exp.instances.iter().enumerate() {
@@ -692,10 +743,13 @@ impl<'a> Resolver<'a> {
                     value,
                 });
             }
+            let (step_multiple, time_scale) = self.instance_timing(name, spec)?;
             out.push(ResolvedInstance {
                 name: name.to_string(),
                 fmu: self.fmus[i].clone(),
                 start_values,
+                step_multiple,
+                time_scale,
             });
         }
         Ok(out)
