@@ -1,7 +1,8 @@
 //! Manipulator step rate (`cargo bench -p fmu-manipulator`).
 //!
 //! One communication step of 100 us at the default 10 kHz control rate: one control
-//! tick (encoders, velocity filter, computed torque, F/T sample and Bessel filter)
+//! tick (encoders, velocity filter, computed torque, F/T sample, the step-invariant
+//! Bessel filter's 4x4 update per channel, the tracking statistics)
 //! and its 10 plant RK4 substeps (each stage: M, G, drag, Jacobian, Cholesky), plus
 //! the step's inverse kinematics. Two figures:
 //! * `rig`: `Rig::advance` directly (the physics, as a robot emulator links it);
@@ -55,12 +56,12 @@ fn rig() -> f64 {
         my: 0.0,
     };
     let start = rig.target(&Pose::default(), &Pose::default());
-    let mut s = rig.start(&start.q, &contact, 0.0);
+    let mut s = rig.start(&start.q, &Pose::default(), &contact, 0.0);
     let t = Instant::now();
     let mut time = 0.0;
     for _ in 0..STEPS {
         let solution = rig.target(black_box(&target), black_box(&rate));
-        rig.advance(&mut s, time, STEP, &solution, &contact);
+        rig.advance(&mut s, time, STEP, &solution, black_box(&target), &contact);
         time += STEP;
         black_box(&s);
     }

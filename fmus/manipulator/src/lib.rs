@@ -24,7 +24,7 @@ use fmu_kit::{
 use kinematics::{Arm, Attachment, FrameMap, JointRanges, LINKS, Pose, Solution, Wrench, wrap};
 use nalgebra::Vector3;
 use rig::{Rig, RigState};
-use sensors::{Adc, BesselLowPass, Encoder, VelocityFilter};
+use sensors::{Adc, BesselLowPass, Encoder, FilterDesign, VelocityFilter};
 use std::f64::consts::PI;
 
 /// The joints, in order.
@@ -85,11 +85,12 @@ pub struct Vars {
     pub ft_moment_full_scale: Real,
     pub ft_adc_bits: Integer,
     pub ft_corner: Real,
+    pub ft_filter_design: Integer,
     pub ft_bias: Triple,
+    pub contact_threshold: Real,
     pub frame_x: Real,
     pub frame_z: Real,
     pub frame_angle: Real,
-    pub initial: Triple,
     pub joints: [JointVars; 3],
     /// Inputs: target pose (x, z, pitch), its rate, the contact wrench.
     pub target: Triple,
@@ -100,6 +101,12 @@ pub struct Vars {
     pub ee_rate: Triple,
     pub position_error: Real,
     pub angle_error: Real,
+    pub in_contact: Boolean,
+    pub contact_time: Real,
+    pub peak_position_error: Real,
+    pub rms_position_error: Real,
+    pub peak_angle_error: Real,
+    pub rms_angle_error: Real,
     pub ft_raw: Triple,
     pub ft_filtered: Triple,
     pub wrench: Triple,
@@ -311,6 +318,12 @@ impl Manipulator {
                 0.5 * rate
             )));
         }
+        let design_code = s[v.ft_filter_design];
+        let design = FilterDesign::from_code(design_code).ok_or_else(|| {
+            e(format!(
+                "ft.filter_design {design_code} is not a design: 0 step-invariant (the default), 1 bilinear pre-warped at the corner"
+            ))
+        })?;
         let gear = Vector3::from(j.map(|j| s[j.gear_ratio]));
         let counts = s[v.encoder_counts] as f64;
         let bits = s[v.ft_adc_bits] as u32;
@@ -348,9 +361,10 @@ impl Manipulator {
                 fz: s[v.ft_bias.b],
                 my: s[v.ft_bias.c],
             },
-            ft_filter: BesselLowPass::design(corner, rate),
+            ft_filter: BesselLowPass::new(design, corner, rate),
             control_period: period,
             internal_step,
+            contact_threshold: s[v.contact_threshold],
         })
     }
 
@@ -396,6 +410,13 @@ impl Manipulator {
         let wanted = Self::read(s, &v.target);
         s[v.position_error] = (wanted.x - pose.x).hypot(wanted.z - pose.z);
         s[v.angle_error] = wrap(wanted.angle - pose.angle);
+        let k = &x.tracking;
+        s[v.in_contact] = k.in_contact;
+        s[v.contact_time] = k.contact_time(rig.control_period);
+        s[v.peak_position_error] = k.peak_position;
+        s[v.rms_position_error] = k.rms_position();
+        s[v.peak_angle_error] = k.peak_angle;
+        s[v.rms_angle_error] = k.rms_angle();
         for (i, j) in v.joints.iter().enumerate() {
             s[j.angle] = x.plant.q[i];
             s[j.rate] = x.plant.qd[i];
@@ -595,9 +616,27 @@ impl Model for Manipulator {
                 "ft.corner",
                 2500.0,
                 "Hz",
-                "-3 dB corner of the 4th-order Bessel low-pass on the F/T channels",
+                "-3 dB corner of the analog 4th-order Bessel prototype of the F/T channels' low-pass",
             )
             .min(1e-3)
+            .handle();
+        let ft_filter_design = t
+            .parameter_integer(
+                "ft.filter_design",
+                0,
+                "Digital design of the Bessel low-pass: 0 step-invariant (zero-order-hold equivalent: the analog step response at every sample, 0.84 % overshoot; half a sample more delay), 1 bilinear pre-warped at the corner (exact -3 dB at the corner, least delay; 9.3 % overshoot at fs/4)",
+            )
+            .min(0)
+            .max(1)
+            .handle();
+        let contact_threshold = t
+            .parameter_real(
+                "tracking.contact_threshold",
+                0.1,
+                "N",
+                "In contact (for the tracking statistics) while the filtered sensed force magnitude exceeds this",
+            )
+            .min(0.0)
             .handle();
         let ft_bias = triple_params(
             t,
@@ -627,17 +666,6 @@ impl Model for Manipulator {
             .min(-PI)
             .max(PI)
             .handle();
-        let initial = triple_params(
-            t,
-            ["initial.x", "initial.z", "initial.pitch"],
-            POSE_UNITS,
-            [0.0; 3],
-            [
-                "Initial target x (interface frame): the arm starts at rest there",
-                "Initial target z (interface frame)",
-                "Initial target pitch (interface frame, from -z towards +x)",
-            ],
-        );
         let joints = [0, 1, 2].map(|i| declare_joint(t, i));
         let target = triple_inputs(
             t,
@@ -701,6 +729,47 @@ impl Model for Manipulator {
                 "tracking.angle_error",
                 "rad",
                 "target.pitch - ee.pitch, wrapped into (-pi, pi]",
+            )
+            .handle();
+        let in_contact = t
+            .output_boolean(
+                "tracking.in_contact",
+                "At the last control tick the filtered sensed force magnitude exceeded tracking.contact_threshold",
+            )
+            .handle();
+        let contact_time = t
+            .output_real(
+                "tracking.contact_time",
+                "s",
+                "Total time in contact: control ticks in contact x the control period",
+            )
+            .handle();
+        let peak_position_error = t
+            .output_real(
+                "tracking.peak_position_error",
+                "m",
+                "Largest foot-tip position error at a control tick in contact (0 before any contact)",
+            )
+            .handle();
+        let rms_position_error = t
+            .output_real(
+                "tracking.rms_position_error",
+                "m",
+                "RMS foot-tip position error over the contact time (time-weighted, sampled at the control ticks)",
+            )
+            .handle();
+        let peak_angle_error = t
+            .output_real(
+                "tracking.peak_angle_error",
+                "rad",
+                "Largest |pitch error| at a control tick in contact",
+            )
+            .handle();
+        let rms_angle_error = t
+            .output_real(
+                "tracking.rms_angle_error",
+                "rad",
+                "RMS pitch error over the contact time",
             )
             .handle();
         let ft_raw = triple_outputs(
@@ -772,11 +841,12 @@ impl Model for Manipulator {
             ft_moment_full_scale,
             ft_adc_bits,
             ft_corner,
+            ft_filter_design,
             ft_bias,
+            contact_threshold,
             frame_x,
             frame_z,
             frame_angle,
-            initial,
             joints,
             target,
             target_rate,
@@ -785,6 +855,12 @@ impl Model for Manipulator {
             ee_rate,
             position_error,
             angle_error,
+            in_contact,
+            contact_time,
+            peak_position_error,
+            rms_position_error,
+            peak_angle_error,
+            rms_angle_error,
             ft_raw,
             ft_filtered,
             wrench,
@@ -806,13 +882,20 @@ impl Model for Manipulator {
     fn initialize(&mut self, s: &mut Store, context: &Context) -> Result<(), ModelError> {
         let rig = self.build_rig(s)?;
         self.rig = Some(rig);
-        let initial = Self::read(s, &self.v.initial);
-        let start = rig.target(&initial, &Pose::default());
-        self.clamp_episode = false;
+        // The arm starts at rest where the target inputs are at the end of
+        // initialization mode (an importer sets them from the connected jumper's
+        // initial tip pose); the target rates are not used for the start.
+        let wanted = Self::read(s, &self.v.target);
+        let start = rig.target(&wanted, &Pose::default());
+        self.clamp_episode = start.clamped;
         if start.clamped {
-            s.warn(Self::clamp_message(&initial, &start, "initial.x/z/pitch"));
+            s.warn(Self::clamp_message(
+                &wanted,
+                &start,
+                "at initialization (the arm starts at rest there)",
+            ));
         }
-        let x = rig.start(&start.q, &self.contact(s), context.start_time);
+        let x = rig.start(&start.q, &wanted, &self.contact(s), context.start_time);
         let target = self.target(&rig, s);
         self.write(s, &rig, &x, &target);
         self.state = Some(x);
@@ -844,7 +927,8 @@ impl Model for Manipulator {
             ));
         }
         self.clamp_episode = target.clamped;
-        rig.advance(&mut x, time, step, &target, &self.contact(s));
+        let wanted = Self::read(s, &self.v.target);
+        rig.advance(&mut x, time, step, &target, &wanted, &self.contact(s));
         let finite = x
             .plant
             .q

@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use crate::control::{Command, Controller};
 use crate::dynamics::{JointState, Plant};
-use crate::kinematics::{FrameMap, JointRanges, Pose, Solution, Wrench};
+use crate::kinematics::{FrameMap, JointRanges, Pose, Solution, Wrench, wrap};
 use crate::sensors::{
     Adc, BesselLowPass, Encoder, VelocityFilter, wrench_from_sensor, wrench_to_sensor,
 };
@@ -36,6 +36,51 @@ pub struct Rig {
     pub control_period: f64,
     /// Largest plant RK4 step (s).
     pub internal_step: f64,
+    /// Contact detection for the tracking statistics: the filtered sensed force
+    /// magnitude above this (N).
+    pub contact_threshold: f64,
+}
+
+/// Tracking statistics over the control ticks in contact (the filtered sensed force
+/// magnitude `hypot(fx, fz)` above [`Rig::contact_threshold`]). Each tick stands for
+/// the control period that follows it (left rectangle rule), so after `n` whole
+/// periods the statistics cover exactly the ticks `0..n`. The errors are those of
+/// the plant's tip at the tick against the wanted (unclamped) target pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Tracking {
+    /// Whether the last tick was in contact.
+    pub in_contact: bool,
+    /// Ticks in contact.
+    pub contact_ticks: u64,
+    /// Largest position error (m) and |angle error| (rad) at a tick in contact.
+    pub peak_position: f64,
+    pub peak_angle: f64,
+    /// Sums over the ticks in contact of the squared errors (m2, rad2).
+    pub sum_sq_position: f64,
+    pub sum_sq_angle: f64,
+}
+
+impl Tracking {
+    /// Time in contact (s) for a control period `t`.
+    pub fn contact_time(&self, t: f64) -> f64 {
+        self.contact_ticks as f64 * t
+    }
+    /// RMS position error over the contact time (m); 0 before any contact. With equal
+    /// periods the time weighting is the plain mean over the ticks.
+    pub fn rms_position(&self) -> f64 {
+        self.rms(self.sum_sq_position)
+    }
+    /// RMS angle error over the contact time (rad).
+    pub fn rms_angle(&self) -> f64 {
+        self.rms(self.sum_sq_angle)
+    }
+    fn rms(&self, sum: f64) -> f64 {
+        if self.contact_ticks == 0 {
+            0.0
+        } else {
+            (sum / self.contact_ticks as f64).sqrt()
+        }
+    }
 }
 
 /// Everything that changes: saved with the FMU state.
@@ -58,6 +103,7 @@ pub struct RigState {
     pub ft_filtered: [f64; 3],
     /// Ticks with a motor at its limit.
     pub saturation_ticks: u64,
+    pub tracking: Tracking,
 }
 
 fn wrench_array(w: &Wrench) -> [f64; 3] {
@@ -94,8 +140,9 @@ impl Rig {
 
     /// The arm at rest at `q` at time `start`, the sensor zeroed unloaded (as the rig
     /// does before an experiment) and then reading `contact` (interface frame), its
-    /// filter settled there, and tick 0 run against the target `q` at rest.
-    pub fn start(&self, q: &Vector3<f64>, contact: &Wrench, start: f64) -> RigState {
+    /// filter settled there, and tick 0 run against the target `q` at rest; tick 0's
+    /// tracking sample is against `wanted` (interface frame).
+    pub fn start(&self, q: &Vector3<f64>, wanted: &Pose, contact: &Wrench, start: f64) -> RigState {
         let offset = std::array::from_fn(|i| self.adc[i].read(wrench_array(&self.ft_bias)[i]));
         let contact = self.frame.wrench_to_robot(contact);
         let raw = self.ft_sample(q, &contact, &offset);
@@ -104,7 +151,7 @@ impl Rig {
         let command = self
             .controller
             .command(&encoder, &velocity, q, &Vector3::zeros());
-        RigState {
+        let mut s = RigState {
             plant: JointState {
                 q: *q,
                 qd: Vector3::zeros(),
@@ -119,11 +166,42 @@ impl Rig {
             ft_raw: raw,
             ft_filter: std::array::from_fn(|i| self.ft_filter.steady(raw[i])),
             ft_filtered: raw,
+            tracking: Tracking::default(),
+        };
+        self.track(&mut s, wanted);
+        s
+    }
+
+    /// The tip's position error (m) and angle error (rad) against `wanted` (interface
+    /// frame) with the plant at `q`.
+    pub fn tracking_errors(&self, q: &Vector3<f64>, wanted: &Pose) -> (f64, f64) {
+        let p = self
+            .frame
+            .pose_to_interface(&self.plant.dynamics.arm.interface_pose(q));
+        (
+            (wanted.x - p.x).hypot(wanted.z - p.z),
+            wrap(wanted.angle - p.angle),
+        )
+    }
+
+    /// The tracking statistics' sample of a tick (after its sensor sample).
+    fn track(&self, s: &mut RigState, wanted: &Pose) {
+        let f = s.ft_filtered[0].hypot(s.ft_filtered[1]);
+        let k = &mut s.tracking;
+        k.in_contact = f > self.contact_threshold;
+        if k.in_contact {
+            let (e, a) = self.tracking_errors(&s.plant.q, wanted);
+            k.contact_ticks += 1;
+            k.peak_position = k.peak_position.max(e);
+            k.peak_angle = k.peak_angle.max(a.abs());
+            k.sum_sq_position += e * e;
+            k.sum_sq_angle += a * a;
         }
     }
 
-    /// One control tick at the plant's current state.
-    pub fn tick(&self, s: &mut RigState, target: &Solution, contact: &Wrench) {
+    /// One control tick at the plant's current state; `wanted` is the target pose
+    /// (interface frame) for the tracking statistics.
+    pub fn tick(&self, s: &mut RigState, target: &Solution, wanted: &Pose, contact: &Wrench) {
         let reading = self.read_encoders(&s.plant.q);
         let t = self.control_period;
         s.velocity = Vector3::from_fn(|i, _| {
@@ -141,6 +219,7 @@ impl Rig {
         for i in 0..3 {
             s.ft_filtered[i] = self.ft_filter.step(&mut s.ft_filter[i], s.ft_raw[i]);
         }
+        self.track(s, wanted);
     }
 
     fn integrate(&self, s: &mut RigState, contact: &Wrench, duration: f64) {
@@ -153,14 +232,16 @@ impl Rig {
         );
     }
 
-    /// Advances from `time` to `time + step` with the target and the contact wrench
-    /// (interface frame) held.
+    /// Advances from `time` to `time + step` with the target (joint state, and the
+    /// wanted pose it came from, interface frame, for the tracking statistics) and the
+    /// contact wrench (interface frame) held.
     pub fn advance(
         &self,
         s: &mut RigState,
         time: f64,
         step: f64,
         target: &Solution,
+        wanted: &Pose,
         contact: &Wrench,
     ) {
         let contact = self.frame.wrench_to_robot(contact);
@@ -172,7 +253,7 @@ impl Rig {
             if tick < end - tolerance {
                 self.integrate(s, &contact, tick - now);
                 now = now.max(tick);
-                self.tick(s, target, &contact);
+                self.tick(s, target, wanted, &contact);
                 s.next_tick += 1;
             } else {
                 self.integrate(s, &contact, end - now);
@@ -234,6 +315,15 @@ impl RigState {
         }
         w.f64_slice(&self.ft_filtered);
         w.u64(self.saturation_ticks);
+        let k = &self.tracking;
+        w.bool(k.in_contact);
+        w.u64(k.contact_ticks);
+        w.f64_slice(&[
+            k.peak_position,
+            k.peak_angle,
+            k.sum_sq_position,
+            k.sum_sq_angle,
+        ]);
     }
 
     pub fn load(r: &mut StateReader<'_>) -> Result<Self, StateError> {
@@ -260,6 +350,10 @@ impl RigState {
         let mut ft_filtered = [0.0; 3];
         r.f64_slice_into(&mut ft_filtered)?;
         let saturation_ticks = r.u64()?;
+        let in_contact = r.bool()?;
+        let contact_ticks = r.u64()?;
+        let mut k = [0.0; 4];
+        r.f64_slice_into(&mut k)?;
         Ok(RigState {
             plant: JointState { q, qd },
             start_time,
@@ -272,6 +366,14 @@ impl RigState {
             ft_filter,
             ft_filtered,
             saturation_ticks,
+            tracking: Tracking {
+                in_contact,
+                contact_ticks,
+                peak_position: k[0],
+                peak_angle: k[1],
+                sum_sq_position: k[2],
+                sum_sq_angle: k[3],
+            },
         })
     }
 }

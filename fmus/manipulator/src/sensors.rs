@@ -2,7 +2,7 @@
 //! transducer at the wrist read through a 12-bit ADC, zeroed, sampled at the control
 //! rate and low-passed by a 4th-order Bessel filter.
 
-use nalgebra::{Complex, Vector3};
+use nalgebra::{Complex, Matrix4, Matrix5, RowVector4, Vector3, Vector4};
 use std::f64::consts::PI;
 
 use crate::kinematics::{Arm, Wrench};
@@ -162,18 +162,102 @@ impl Biquad {
     }
 }
 
-/// The 4th-order Bessel low-pass: the analog prototype normalised for -3 dB at the
-/// corner, discretised by the bilinear transform pre-warped at the corner
-/// (`s = K (z - 1)/(z + 1)`, `K = wc / tan(wc T / 2)`), as two biquads.
+/// How the analog Bessel prototype is turned into a digital filter (`ft.filter_design`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FilterDesign {
+    /// 0, the default: step-invariant (zero-order-hold equivalent of the prototype's
+    /// state space). The digital step response equals the analog one at every sample,
+    /// so the 0.84 % overshoot is kept; the price is the hold's half sample of extra
+    /// delay and a magnitude that departs from the prototype towards Nyquist.
+    StepInvariant,
+    /// 1: bilinear transform pre-warped at the corner. Exact -3 dB at the corner and
+    /// the least delay, but with the corner at fs/4 the warping bends the phase and
+    /// the step overshoots 9.3 %.
+    Bilinear,
+}
+
+impl FilterDesign {
+    /// The `ft.filter_design` code (0 step-invariant, 1 bilinear).
+    pub fn from_code(code: i32) -> Option<Self> {
+        match code {
+            0 => Some(FilterDesign::StepInvariant),
+            1 => Some(FilterDesign::Bilinear),
+            _ => None,
+        }
+    }
+}
+
+/// The analog prototype normalised for -3 dB at `corner` (Hz) as a state space
+/// `x' = A x + B u`, `y = C x`: its two pole-pair sections `w^2 / (s^2 + a s + w^2)`
+/// in cascade, each with the states `(y_i, y_i' / w)` (so every entry of `A` is of
+/// the order of `wc`): `y_i' = w v_i`, `v_i' = w (u_i - y_i) - a v_i`, `u_2 = y_1`.
+pub fn bessel4_state_space(corner: f64) -> (Matrix4<f64>, Vector4<f64>, RowVector4<f64>) {
+    let scale = 2.0 * PI * corner / bessel4_delay_corner();
+    let [(a1, w1), (a2, w2)] = BESSEL4_DELAY_POLES.map(|p| {
+        let p = p * scale;
+        (-2.0 * p.re, p.norm())
+    });
+    #[rustfmt::skip]
+    let a = Matrix4::new(
+        0.0, w1,  0.0, 0.0,
+        -w1, -a1, 0.0, 0.0,
+        0.0, 0.0, 0.0, w2,
+        w2,  0.0, -w2, -a2,
+    );
+    (
+        a,
+        Vector4::new(0.0, w1, 0.0, 0.0),
+        RowVector4::new(0.0, 0.0, 1.0, 0.0),
+    )
+}
+
+/// The 4th-order Bessel low-pass on one F/T channel, sampled at the control rate:
+/// the analog prototype normalised for -3 dB at the corner, discretised either way
+/// of [`FilterDesign`]. Both keep four states per channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BesselLowPass {
-    pub sections: [Biquad; 2],
+pub enum BesselLowPass {
+    /// `x[k+1] = Ad x[k] + Bd u[k]`, `y[k] = C x[k]`, `Ad = exp(A T)`,
+    /// `Bd = A^-1 (Ad - I) B` (from one matrix exponential of `[[A, B], [0, 0]] T`).
+    /// No direct feed-through: `y[k]` is the analog output at `t_k` for the input held
+    /// from each sample to the next.
+    StepInvariant {
+        ad: Matrix4<f64>,
+        bd: Vector4<f64>,
+        c: RowVector4<f64>,
+    },
+    /// Two direct-form-II-transposed biquads.
+    Bilinear { sections: [Biquad; 2] },
 }
 
 impl BesselLowPass {
     /// Design for a corner `corner` (Hz) at sample rate `rate` (Hz); needs
     /// `0 < corner < rate / 2`.
-    pub fn design(corner: f64, rate: f64) -> Self {
+    pub fn new(design: FilterDesign, corner: f64, rate: f64) -> Self {
+        match design {
+            FilterDesign::StepInvariant => Self::step_invariant(corner, rate),
+            FilterDesign::Bilinear => Self::bilinear(corner, rate),
+        }
+    }
+
+    /// The zero-order-hold (step-invariant) equivalent of the prototype.
+    pub fn step_invariant(corner: f64, rate: f64) -> Self {
+        let t = 1.0 / rate;
+        let (a, b, c) = bessel4_state_space(corner);
+        // exp([[A, B], [0, 0]] T) = [[Ad, Bd], [0, 1]]
+        let mut m = Matrix5::<f64>::zeros();
+        m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(a * t));
+        m.fixed_view_mut::<4, 1>(0, 4).copy_from(&(b * t));
+        let e = m.exp();
+        BesselLowPass::StepInvariant {
+            ad: e.fixed_view::<4, 4>(0, 0).into_owned(),
+            bd: e.fixed_view::<4, 1>(0, 4).into_owned(),
+            c,
+        }
+    }
+
+    /// The bilinear transform pre-warped at the corner (`s = K (z - 1)/(z + 1)`,
+    /// `K = wc / tan(wc T / 2)`), as two biquads.
+    pub fn bilinear(corner: f64, rate: f64) -> Self {
         let wc = 2.0 * PI * corner;
         let t = 1.0 / rate;
         let k = wc / (wc * t / 2.0).tan();
@@ -189,30 +273,67 @@ impl BesselLowPass {
                 a: [2.0 * (w2 - k * k) / a0, (k * k - a1 * k + w2) / a0],
             }
         });
-        BesselLowPass { sections }
+        BesselLowPass::Bilinear { sections }
     }
 
-    /// One sample through both sections; `s` holds their four states.
+    /// Which design this is.
+    pub fn design(&self) -> FilterDesign {
+        match self {
+            BesselLowPass::StepInvariant { .. } => FilterDesign::StepInvariant,
+            BesselLowPass::Bilinear { .. } => FilterDesign::Bilinear,
+        }
+    }
+
+    /// One sample; `s` holds the four states.
     pub fn step(&self, s: &mut [f64; 4], x: f64) -> f64 {
-        let mut a = [s[0], s[1]];
-        let mut b = [s[2], s[3]];
-        let y = self.sections[0].step(&mut a, x);
-        let y = self.sections[1].step(&mut b, y);
-        *s = [a[0], a[1], b[0], b[1]];
-        y
+        match self {
+            BesselLowPass::StepInvariant { ad, bd, c } => {
+                let state = Vector4::from(*s);
+                let y = (c * state)[0];
+                *s = (ad * state + bd * x).into();
+                y
+            }
+            BesselLowPass::Bilinear { sections } => {
+                let mut a = [s[0], s[1]];
+                let mut b = [s[2], s[3]];
+                let y = sections[0].step(&mut a, x);
+                let y = sections[1].step(&mut b, y);
+                *s = [a[0], a[1], b[0], b[1]];
+                y
+            }
+        }
     }
 
-    /// The states after a constant input `x` forever.
+    /// The states after a constant input `x` forever (the output is then `x`).
     pub fn steady(&self, x: f64) -> [f64; 4] {
-        let a = self.sections[0].steady(x);
-        let b = self.sections[1].steady(x);
-        [a[0], a[1], b[0], b[1]]
+        match self {
+            // The analog equilibrium -A^-1 B x, which is also the discrete one.
+            BesselLowPass::StepInvariant { .. } => [x, 0.0, x, 0.0],
+            BesselLowPass::Bilinear { sections } => {
+                let a = sections[0].steady(x);
+                let b = sections[1].steady(x);
+                [a[0], a[1], b[0], b[1]]
+            }
+        }
     }
 
     /// The digital frequency response at `f` (Hz) for sample rate `rate` (Hz).
     pub fn response(&self, f: f64, rate: f64) -> Complex<f64> {
         let z = Complex::from_polar(1.0, 2.0 * PI * f / rate);
-        self.sections[0].response(z) * self.sections[1].response(z)
+        match self {
+            BesselLowPass::StepInvariant { ad, bd, c } => {
+                // C (z I - Ad)^-1 Bd
+                let m = Matrix4::<Complex<f64>>::identity() * z - ad.map(|x| Complex::new(x, 0.0));
+                let x = m
+                    .lu()
+                    .solve(&bd.map(|x| Complex::new(x, 0.0)))
+                    .unwrap_or_else(Vector4::zeros);
+                (c.map(|x| Complex::new(x, 0.0)) * x)[0]
+            }
+            BesselLowPass::Bilinear { sections } => {
+                sections[0].response(z) * sections[1].response(z)
+            }
+        }
     }
 }
 

@@ -1,5 +1,6 @@
-//! The FMU through the kit's instance: the start at rest, rollback, the clamp flag
-//! and its warning, parameter errors.
+//! The FMU through the kit's instance: the start at rest on the target inputs,
+//! the tracking statistics during contact, rollback, the clamp flag and its warning,
+//! parameter errors.
 
 use fmu_kit::Status;
 use fmu_kit::testing::Harness;
@@ -12,13 +13,18 @@ fn fmu(parameters: &[(&str, f64)]) -> (Harness<Manipulator>, Vars, Status) {
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
     for &(name, x) in parameters {
-        let vr = h
+        let var = h
             .instance
             .table()
             .by_name(name)
-            .unwrap_or_else(|| panic!("no {name}"))
-            .value_reference;
-        assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
+            .unwrap_or_else(|| panic!("no {name}"));
+        let (vr, integer) = (var.value_reference, var.base_type == BaseType::Integer);
+        let status = if integer {
+            h.instance.set_integer(&[vr], &[x as i32])
+        } else {
+            h.instance.set_real(&[vr], &[x])
+        };
+        assert_eq!(status, Status::Ok, "{name}");
     }
     let status = h.instance.exit_initialization_mode();
     (h, v, status)
@@ -53,19 +59,37 @@ fn snapshot(h: &mut Harness<Manipulator>) -> Vec<u64> {
         .collect()
 }
 
+fn boolean(h: &mut Harness<Manipulator>, v: fmu_kit::Boolean) -> bool {
+    let mut b = [0];
+    assert_eq!(
+        h.instance.get_boolean(&[v.value_reference()], &mut b),
+        Status::Ok
+    );
+    b[0] != 0
+}
+
+/// An importer sets the target inputs during initialization mode (the cosim master
+/// from the jumper's initial tip pose): the arm starts at rest there.
 #[test]
-fn starts_at_rest_on_the_initial_target() {
-    let (mut h, v, status) = fmu(&[
-        ("initial.x", 0.02),
-        ("initial.z", -0.01),
-        ("initial.pitch", 0.3),
-    ]);
+fn starts_at_rest_on_the_target_inputs_at_initialization() {
+    let (wx, wz, wp) = (0.02, -0.01, 0.3);
+    let (mut h, v, status) = fmu(&[("target.x", wx), ("target.z", wz), ("target.pitch", wp)]);
     assert_eq!(status, Status::Ok, "{:?}", h.problems());
-    for (var, x) in [(v.target.a, 0.02), (v.target.b, -0.01), (v.target.c, 0.3)] {
-        h.set(var, x);
-    }
     let (x0, z0, p0) = (h.get(v.ee.a), h.get(v.ee.b), h.get(v.ee.c));
-    assert!((x0 - 0.02).abs() < 1e-12 && (z0 + 0.01).abs() < 1e-12 && (p0 - 0.3).abs() < 1e-12);
+    println!(
+        "start: tip ({x0:.12}, {z0:.12}) m, pitch {p0:.12} rad for the target ({wx}, {wz}), {wp}"
+    );
+    // The plant starts exactly at the IK solution: FK(IK) to rounding.
+    assert!((x0 - wx).abs() < 1e-12 && (z0 - wz).abs() < 1e-12 && (p0 - wp).abs() < 1e-12);
+    for r in [v.ee_rate.a, v.ee_rate.b, v.ee_rate.c] {
+        assert_eq!(h.get(r), 0.0);
+    }
+    for j in &v.joints {
+        assert_eq!(h.get(j.rate), 0.0);
+        // The encoders read it to within half a count.
+        assert!((h.get(j.measured_angle) - h.get(j.angle)).abs() <= 0.5 * 1.54e-3);
+    }
+    assert!(h.get(v.position_error) < 1e-12);
     for _ in 0..1000 {
         h.step(1e-4);
     }
@@ -79,9 +103,221 @@ fn starts_at_rest_on_the_initial_target() {
     );
     assert!(moved < 2e-4, "{moved}");
     assert!(h.get(v.position_error) < 2e-4);
-    // Unloaded: the zeroed sensor reads nothing.
+    // Unloaded: the zeroed sensor reads nothing, and there was no contact.
     for w in [v.wrench.a, v.wrench.b] {
         assert!(h.get(w).abs() < 0.05);
+    }
+    assert!(!boolean(&mut h, v.in_contact));
+    for x in [
+        v.contact_time,
+        v.peak_position_error,
+        v.rms_position_error,
+        v.peak_angle_error,
+        v.rms_angle_error,
+    ] {
+        assert_eq!(h.get(x), 0.0);
+    }
+    // Without target inputs the arm starts at the interface origin, foot hanging.
+    let (mut h, v, status) = fmu(&[]);
+    assert_eq!(status, Status::Ok);
+    assert!(h.get(v.ee.a).abs() < 1e-12 && h.get(v.ee.b).abs() < 1e-12);
+    assert!(h.get(v.ee.c).abs() < 1e-12);
+}
+
+/// An unreachable target at initialization: the arm starts at the nearest reachable
+/// pose, with a warning.
+#[test]
+fn an_unreachable_start_target_is_clamped_with_a_warning() {
+    let (mut h, v, status) = fmu(&[("target.x", 0.5)]);
+    assert_eq!(status, Status::Warning, "{:?}", h.problems());
+    assert!(boolean(&mut h, v.workspace_clamped));
+    assert!(h.get(v.ee.a) < 0.5 && h.get(v.ee.a).is_finite());
+    assert!(h.problems().iter().any(|m| m.contains("at initialization")));
+}
+
+/// The scripted contact episode: contact on at 5 ms (fz 8 N, fx -2 N), a 3 mm target
+/// step down at 15 ms and a 0.1 rad pitch step at 20 ms, contact off at 35 ms, end at
+/// 45 ms. Returns the FMU's statistics and the per-tick values, with steps of `h`.
+struct Episode {
+    contact_time: f64,
+    peak_position: f64,
+    rms_position: f64,
+    peak_angle: f64,
+    rms_angle: f64,
+    in_contact: bool,
+    /// Per tick (h = T only): (in contact from ft.filtered, position error, angle error).
+    ticks: Vec<(bool, f64, f64)>,
+}
+
+fn episode(h_step: f64) -> Episode {
+    const T: f64 = 1e-4;
+    let (mut h, v, status) = fmu(&[]);
+    assert_eq!(status, Status::Ok);
+    let inputs = |t: f64| {
+        let on = (0.005 - 1e-12..0.035 - 1e-12).contains(&t);
+        let z = if t >= 0.015 - 1e-12 { -0.003 } else { 0.0 };
+        let p = if t >= 0.020 - 1e-12 { 0.1 } else { 0.0 };
+        (z, p, if on { (-2.0, 8.0) } else { (0.0, 0.0) })
+    };
+    let per_tick = (h_step - T).abs() < 1e-15;
+    let sample = |h: &mut Harness<Manipulator>, target: (f64, f64)| {
+        let f = h.get(v.ft_filtered.a).hypot(h.get(v.ft_filtered.b));
+        let (ex, ez, ep) = (h.get(v.ee.a), h.get(v.ee.b), h.get(v.ee.c));
+        (
+            f > 0.1,
+            (0.0 - ex).hypot(target.0 - ez),
+            wrap(target.1 - ep),
+        )
+    };
+    let mut ticks = Vec::new();
+    if per_tick {
+        // Tick 0 ran at initialization: its sensor output and the plant there.
+        ticks.push(sample(&mut h, (0.0, 0.0)));
+    }
+    let n = (0.045 / h_step).round() as usize;
+    for k in 0..n {
+        let t = k as f64 * h_step;
+        let (z, p, (fx, fz)) = inputs(t);
+        h.set(v.target.b, z);
+        h.set(v.target.c, p);
+        h.set(v.contact.a, fx);
+        h.set(v.contact.b, fz);
+        // The tick at t (k >= 1) runs at the start of this step, with the plant as
+        // the last step left it (ee.* now) and the sensor output it leaves (after).
+        let (ex, ez, ep) = (h.get(v.ee.a), h.get(v.ee.b), h.get(v.ee.c));
+        h.step(h_step);
+        if per_tick && k >= 1 {
+            let f = h.get(v.ft_filtered.a).hypot(h.get(v.ft_filtered.b));
+            let e = (0.0 - ex).hypot(z - ez);
+            let a = wrap(p - ep);
+            ticks.push((f > 0.1, e, a));
+        }
+    }
+    Episode {
+        contact_time: h.get(v.contact_time),
+        peak_position: h.get(v.peak_position_error),
+        rms_position: h.get(v.rms_position_error),
+        peak_angle: h.get(v.peak_angle_error),
+        rms_angle: h.get(v.rms_angle_error),
+        in_contact: boolean(&mut h, v.in_contact),
+        ticks,
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    manipulator::kinematics::wrap(a)
+}
+
+/// The statistics against an independent accumulation of the per-tick outputs (the
+/// plant pose before each tick, the filtered force after it), and the same episode in
+/// 25 us and 1 ms communication steps.
+#[test]
+fn tracking_statistics_during_contact() {
+    const T: f64 = 1e-4;
+    let e = episode(T);
+    let contact: Vec<_> = e.ticks.iter().filter(|k| k.0).collect();
+    let n = contact.len();
+    let peak_position = contact.iter().map(|k| k.1).fold(0.0, f64::max);
+    let peak_angle = contact.iter().map(|k| k.2.abs()).fold(0.0, f64::max);
+    let rms_position = (contact.iter().map(|k| k.1 * k.1).sum::<f64>() / n as f64).sqrt();
+    let rms_angle = (contact.iter().map(|k| k.2 * k.2).sum::<f64>() / n as f64).sqrt();
+    println!(
+        "{} ticks, {n} in contact: contact time {:.4} ms (FMU {:.4} ms); position error peak {:.4} mm (FMU {:.4}), RMS {:.4} mm (FMU {:.4}); angle error peak {:.3} mrad (FMU {:.3}), RMS {:.3} mrad (FMU {:.3})",
+        e.ticks.len(),
+        n as f64 * T * 1e3,
+        e.contact_time * 1e3,
+        peak_position * 1e3,
+        e.peak_position * 1e3,
+        rms_position * 1e3,
+        e.rms_position * 1e3,
+        peak_angle * 1e3,
+        e.peak_angle * 1e3,
+        rms_angle * 1e3,
+        e.rms_angle * 1e3
+    );
+    assert_eq!(e.ticks.len(), 450);
+    // Contact from the tick after the force appears (the step-invariant filter has no
+    // feed-through: tick 51 at 5.1 ms) to the tick at 35.2 ms, while the filtered
+    // force decays below 0.1 N (s(3T) = 1.008: the third tick after it reads -0.07 N).
+    let first = e.ticks.iter().position(|k| k.0).unwrap();
+    let last = e.ticks.iter().rposition(|k| k.0).unwrap();
+    println!("in contact from tick {first} to tick {last}");
+    assert_eq!((first, last), (51, 352));
+    assert!(e.ticks[first..=last].iter().all(|k| k.0));
+    assert!((e.contact_time - n as f64 * T).abs() < 1e-15);
+    for (fmu, ours) in [
+        (e.peak_position, peak_position),
+        (e.rms_position, rms_position),
+        (e.peak_angle, peak_angle),
+        (e.rms_angle, rms_angle),
+    ] {
+        assert!(
+            (fmu - ours).abs() <= 1e-12 * ours.abs().max(1e-9),
+            "{fmu} vs {ours}"
+        );
+    }
+    // The target steps happen in contact, on top of the yield under the contact (the
+    // wrist's computed-torque stiffness is only Kp I_ee = 1.8 N m/rad, and fx = -2 N
+    // acts 60 mm below it): measured peaks 4.60 mm and 160.4 mrad, RMS 3.76 mm and
+    // 96.0 mrad.
+    assert!(e.peak_position > 0.003 && e.peak_position < 0.006);
+    assert!(e.peak_angle > 0.1 && e.peak_angle < 0.2);
+    assert!(e.rms_position < e.peak_position && e.rms_angle < e.peak_angle);
+    assert!(!e.in_contact);
+    // The statistics come from the control ticks, not the communication steps.
+    for h in [2.5e-5, 1e-3] {
+        let o = episode(h);
+        println!(
+            "h = {h}: contact time {:.4} ms, peak {:.6} mm, RMS {:.6} mm, peak {:.6} mrad, RMS {:.6} mrad",
+            o.contact_time * 1e3,
+            o.peak_position * 1e3,
+            o.rms_position * 1e3,
+            o.peak_angle * 1e3,
+            o.rms_angle * 1e3
+        );
+        assert_eq!(o.contact_time, e.contact_time, "h = {h}");
+        // Only the plant's RK4 segmentation differs (equal substeps filling 25 us or
+        // 100 us): sub-nanometre, and 1e-14 rad in the pitch.
+        for (a, b, tol) in [
+            (o.peak_position, e.peak_position, 2e-9),
+            (o.rms_position, e.rms_position, 2e-9),
+            (o.peak_angle, e.peak_angle, 1e-10),
+            (o.rms_angle, e.rms_angle, 1e-10),
+        ] {
+            println!("  differs by {:e}", a - b);
+            assert!((a - b).abs() < tol, "h = {h}: {a} vs {b}");
+        }
+    }
+}
+
+/// `ft.filter_design = 1` selects the bilinear design; both read a constant contact
+/// wrench to the ADC resolution.
+#[test]
+fn both_filter_designs_read_a_constant_wrench() {
+    for design in [0.0, 1.0] {
+        let (mut h, v, status) = fmu(&[("ft.filter_design", design)]);
+        assert_eq!(status, Status::Ok);
+        h.set(v.contact.a, 1.5);
+        h.set(v.contact.b, 6.0);
+        let mut peak = 0.0f64;
+        for _ in 0..200 {
+            h.step(1e-4);
+            peak = peak.max(h.get(v.ft_filtered.a).hypot(h.get(v.ft_filtered.b)));
+        }
+        let settled = h.get(v.ft_filtered.a).hypot(h.get(v.ft_filtered.b));
+        println!(
+            "design {design}: wrench ({:.4}, {:.4}) N, force peak/settled {:.4}",
+            h.get(v.wrench.a),
+            h.get(v.wrench.b),
+            peak / settled
+        );
+        assert!((h.get(v.wrench.a) - 1.5).abs() < 0.04 && (h.get(v.wrench.b) - 6.0).abs() < 0.04);
+        // The force step's overshoot: the Bessel's (under 1 %) or the bilinear's.
+        if design == 0.0 {
+            assert!(peak / settled < 1.01);
+        } else {
+            assert!(peak / settled > 1.05);
+        }
     }
 }
 
@@ -206,4 +442,12 @@ fn bad_parameters_are_refused_with_a_reason() {
         .unwrap()
         .value_reference;
     assert_eq!(h.instance.set_real(&[vr], &[f64::NAN]), Status::Error);
+    // A filter design that does not exist is refused at the set (its range is 0..1).
+    let vr = h
+        .instance
+        .table()
+        .by_name("ft.filter_design")
+        .unwrap()
+        .value_reference;
+    assert_eq!(h.instance.set_integer(&[vr], &[2]), Status::Error);
 }

@@ -20,6 +20,12 @@ fn hold(q: Vector3<f64>) -> Solution {
     }
 }
 
+/// The interface-frame tip pose at joint angles `q` (the wanted pose of a joint target).
+fn pose_of(rig: &Rig, q: &Vector3<f64>) -> Pose {
+    rig.frame
+        .pose_to_interface(&rig.plant.dynamics.arm.interface_pose(q))
+}
+
 fn run(
     rig: &Rig,
     s: &mut RigState,
@@ -30,8 +36,9 @@ fn run(
     mut each: impl FnMut(f64, &RigState),
 ) {
     let n = (duration / T).round() as u64;
+    let wanted = pose_of(rig, &target.q);
     for _ in 0..n {
-        rig.advance(s, *t, T, target, contact);
+        rig.advance(s, *t, T, target, &wanted, contact);
         *t += T;
         each(*t, s);
     }
@@ -44,7 +51,7 @@ fn holds_a_pose_under_gravity() {
     let rig = rig();
     let start = rig.target(&Pose::new(0.04, -0.03, 0.3), &Pose::default());
     assert!(!start.clamped);
-    let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
+    let mut s = rig.start(&start.q, &pose_of(&rig, &start.q), &Wrench::default(), 0.0);
     let g = rig.controller.model.gravity_torque(&start.q);
     println!(
         "gravity torque at q = {:?} deg: {:?} N m",
@@ -98,7 +105,7 @@ struct StepFigures {
 fn step_figures(rig: &Rig) -> StepFigures {
     let q0 = Vector3::new(0.05, -0.1, -1.4);
     let step = Vector3::new(0.004, 0.004, 0.05);
-    let mut s = rig.start(&q0, &Wrench::default(), 0.0);
+    let mut s = rig.start(&q0, &pose_of(rig, &q0), &Wrench::default(), 0.0);
     let target = hold(q0 + step);
     let mut t = 0.0;
     let mut trace = Vec::new();
@@ -222,11 +229,12 @@ fn communication_steps_of_any_size() {
     let end = 0.05;
     let mut finals = Vec::new();
     for h in [1e-4f64, 3.7e-5, 1e-3] {
-        let mut s = rig.start(&q0, &contact, 0.0);
+        let mut s = rig.start(&q0, &pose_of(&rig, &q0), &contact, 0.0);
+        let wanted = pose_of(&rig, &target.q);
         let mut t = 0.0;
         while t < end - 1e-12 {
             let step = h.min(end - t);
-            rig.advance(&mut s, t, step, &target, &contact);
+            rig.advance(&mut s, t, step, &target, &wanted, &contact);
             t += step;
         }
         assert_eq!(s.next_tick, 500, "h = {h}");
@@ -252,7 +260,7 @@ fn sensed_wrench_matches_the_contact() {
         fz: 12.0,
         my: 0.05,
     };
-    let mut s = rig.start(&start.q, &Wrench::default(), 0.0);
+    let mut s = rig.start(&start.q, &pose_of(&rig, &start.q), &Wrench::default(), 0.0);
     let mut t = 0.0;
     run(&rig, &mut s, &mut t, 0.3, &start, &contact, |_, _| {});
     let w = rig.sensed_wrench(&s);
