@@ -20,9 +20,11 @@ from fmpy.validation import validate_fmu
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = Path(os.environ.get("FMU_DIR", ROOT / "target" / "fmus"))
 
-# Defaults of the FMU (README): control at 10 kHz, PD at wn = 2 pi 30 Hz, links.
+# Defaults of the FMU (README): control at 10 kHz, PD at wn = 2 pi 30 Hz (the wrist
+# 2 pi 100 Hz), links.
 T = 1e-4
 KP = (2 * math.pi * 30.0) ** 2
+KP_WRIST = (2 * math.pi * 100.0) ** 2
 FORCE_LSB = 100.0 / 4096  # 12 bits over +-50 N
 MOMENT_LSB = 4.0 / 4096  # 12 bits over +-2 N m
 STEP = -0.003  # m, target.z at 5 ms
@@ -65,13 +67,14 @@ def simulate():
 
 def elbow_yield():
     """The arm's static yield under FZ at the tip (foot hanging, q0 = q1 = 0, q2 =
-    -90 deg): J^T F = (0, l1 FZ, 0); the wrist row of Kp M dq = J^T F gives dq2 =
-    -dq1 (the pitch does not change), the elbow row dq1 = l1 FZ / (Kp (M11 - I_ee)),
-    M11 - I_ee = I1 + I2 + l2^2 (m3 + m4) + m_ee l1^2; the tip rises l1 dq1."""
+    -90 deg): J^T F = (0, l1 FZ, 0); the wrist row of M Kp dq = J^T F gives
+    Kp_wrist dq2 = -Kp dq1, the elbow row dq1 = l1 FZ / (Kp (M11 - I_ee)),
+    M11 - I_ee = I1 + I2 + l2^2 (m3 + m4) + m_ee l1^2. The tip rises l1 dq1 and the
+    foot turns by dq1 + dq2 = dq1 (1 - Kp / Kp_wrist). Returns (rise, turn)."""
     l1, l2 = 0.25, 0.05
     m = 138e-4 + 43e-4 + l2 ** 2 * (0.0668 + 0.0668) + 0.040 * l1 ** 2
     dq1 = l1 * FZ / (KP * m)
-    return l1 * dq1
+    return l1 * dq1, dq1 * (1 - KP / KP_WRIST)
 
 
 def test_short_run_settles_and_senses_the_contact():
@@ -82,9 +85,9 @@ def test_short_run_settles_and_senses_the_contact():
     # the contact force is already on, so the tip starts there exactly and yields.
     assert abs(r["ee.x"][0]) < 1e-12 and abs(r["ee.z"][0]) < 1e-12
     assert r["ee.vz"][0] == 0.0
-    rise = elbow_yield()
+    rise, turn = elbow_yield()
     final = {k: r[k][-1] for k in ("ee.x", "ee.z", "ee.pitch")}
-    print(f"yield predicted {rise * 1e3:.4f} mm; final tip ({final['ee.x'] * 1e3:.4f}, "
+    print(f"yield predicted {rise * 1e3:.4f} mm, {turn * 1e3:.4f} mrad; final tip ({final['ee.x'] * 1e3:.4f}, "
           f"{final['ee.z'] * 1e3:.4f}) mm, pitch {final['ee.pitch'] * 1e3:.4f} mrad")
     # Settled: 45 ms after the step (1.2 of the rig's 2 % settling time, 37.5 ms) the
     # tip sits on target.z plus the static yield within 50 um (measured 25 um: the
@@ -92,8 +95,10 @@ def test_short_run_settles_and_senses_the_contact():
     # the target, and the encoders: an elbow count moves the tip 13 um, a wrist count
     # 92 um along x) and has stopped moving.
     assert abs(final["ee.z"] - (STEP + rise)) < 50e-6
-    assert abs(final["ee.x"]) < 100e-6
-    assert abs(final["ee.pitch"]) < 2e-3  # about one wrist count (1.5 mrad)
+    # The foot turned by the yield (measured 1.34 of 1.53 mrad), which moves the tip
+    # 60 mm below the wrist along x; within about one wrist count (1.5 mrad).
+    assert abs(final["ee.pitch"] - turn) < 1.5e-3
+    assert abs(final["ee.x"] - 0.060 * final["ee.pitch"]) < 100e-6
     last = t > 0.045
     assert np.ptp(r["ee.z"][last]) < 20e-6
     assert abs(r["ee.vz"][-1]) < 0.01
@@ -119,4 +124,6 @@ def test_short_run_settles_and_senses_the_contact():
     # The peak is the 3 mm step on top of what the tip has yielded (0.10 mm at 5 ms,
     # still rising) under the force: 3.107 mm, a few ticks after the step.
     assert -STEP < peak < -STEP + rise
-    assert r["tracking.peak_angle_error"][-1] < 2e-3
+    # The elbow (30 Hz) and the wrist (100 Hz) answer the step at different speeds,
+    # so the foot turns on the way: measured 7.9 mrad.
+    assert r["tracking.peak_angle_error"][-1] < 10e-3

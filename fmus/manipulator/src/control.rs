@@ -14,17 +14,24 @@ use std::f64::consts::PI;
 
 use crate::dynamics::Dynamics;
 
-/// Default natural frequency of the error dynamics: 30 Hz.
-pub const NATURAL_FREQUENCY: f64 = 30.0;
+/// Default natural frequency of the error dynamics per joint (Hz): 30 Hz for the
+/// shoulder and the elbow, 100 Hz for the wrist. Computed torque makes a joint's
+/// stiffness against an outside load `Kp M_jj`; the wrist carries only the foot
+/// attachment (`I_ee` = 5e-5 kg m2), so at 30 Hz it would be 1.8 N m/rad and the
+/// push-off's contact moment (about 1 N m) would turn the foot by some 30 deg (the
+/// reverse-haptics jump measured 0.5 rad). At 100 Hz it is 20 N m/rad (3 deg per
+/// N m); higher, the loop nears the 250 Hz encoder-velocity filter and the
+/// quantised velocity's noise (at 150 Hz a 0.01 rad step no longer settles to 2 %).
+pub const NATURAL_FREQUENCY: [f64; 3] = [30.0, 30.0, 100.0];
 
-/// Default `Kp = (2 pi 30 Hz)^2` (1/s2).
-pub fn default_kp() -> f64 {
-    (2.0 * PI * NATURAL_FREQUENCY).powi(2)
+/// Default `Kp = (2 pi f_n)^2` (1/s2) of joint `i`.
+pub fn default_kp(i: usize) -> f64 {
+    (2.0 * PI * NATURAL_FREQUENCY[i]).powi(2)
 }
 
-/// Default `Kd = 2 (2 pi 30 Hz)` (1/s): critical damping.
-pub fn default_kd() -> f64 {
-    2.0 * 2.0 * PI * NATURAL_FREQUENCY
+/// Default `Kd = 2 (2 pi f_n)` (1/s) of joint `i`: critical damping.
+pub fn default_kd(i: usize) -> f64 {
+    2.0 * 2.0 * PI * NATURAL_FREQUENCY[i]
 }
 
 /// The controller's constants.

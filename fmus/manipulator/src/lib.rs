@@ -133,11 +133,11 @@ fn declare_joint(t: &mut TableBuilder, i: usize) -> JointVars {
         min_angle: angle_param(t, "min_angle", r.min[i], "Lower end of the joint range"),
         max_angle: angle_param(t, "max_angle", r.max[i], "Upper end of the joint range"),
         kp: t
-            .parameter_real(&format!("{j}.kp"), control::default_kp(), "1/s2", "PD position gain on the commanded acceleration, rad/s2 per rad (default (2 pi 30 Hz)^2)")
+            .parameter_real(&format!("{j}.kp"), control::default_kp(i), "1/s2", "PD position gain on the commanded acceleration, rad/s2 per rad (default (2 pi f)^2, f = 30 Hz; wrist 100 Hz)")
             .min(0.0)
             .handle(),
         kd: t
-            .parameter_real(&format!("{j}.kd"), control::default_kd(), "1/s", "PD rate gain on the commanded acceleration, rad/s2 per rad/s (default 2 (2 pi 30 Hz): critically damped)")
+            .parameter_real(&format!("{j}.kd"), control::default_kd(i), "1/s", "PD rate gain on the commanded acceleration, rad/s2 per rad/s (default 2 (2 pi f): critically damped)")
             .min(0.0)
             .handle(),
         gear_ratio: t

@@ -257,11 +257,11 @@ fn tracking_statistics_during_contact() {
         );
     }
     // The target steps happen in contact, on top of the yield under the contact (the
-    // wrist's computed-torque stiffness is only Kp I_ee = 1.8 N m/rad, and fx = -2 N
-    // acts 60 mm below it): measured peaks 4.60 mm and 160.4 mrad, RMS 3.76 mm and
-    // 96.0 mrad.
+    // wrist's computed-torque stiffness is Kp I_ee = 20 N m/rad at its 100 Hz, and
+    // fx = -2 N acts 60 mm below it): measured peaks 4.29 mm and 97.9 mrad (the
+    // 0.1 rad pitch step), RMS 2.61 mm and 23.3 mrad.
     assert!(e.peak_position > 0.003 && e.peak_position < 0.006);
-    assert!(e.peak_angle > 0.1 && e.peak_angle < 0.2);
+    assert!(e.peak_angle > 0.08 && e.peak_angle < 0.12);
     assert!(e.rms_position < e.peak_position && e.rms_angle < e.peak_angle);
     assert!(!e.in_contact);
     // The statistics come from the control ticks, not the communication steps.

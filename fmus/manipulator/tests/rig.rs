@@ -145,14 +145,14 @@ fn step_figures(rig: &Rig) -> StepFigures {
     f
 }
 
-fn report(what: &str, f: &StepFigures, rise: f64, settle: f64) {
+fn report(what: &str, f: &StepFigures, rise: &[f64; 3], settle: &[f64; 3]) {
     for j in 0..3 {
         println!(
             "{what} joint {j}: rise {:.2} ms ({:+.1} %), settling {:.2} ms ({:+.1} %), overshoot {:.2} %",
             f.rise[j] * 1e3,
-            100.0 * (f.rise[j] / rise - 1.0),
+            100.0 * (f.rise[j] / rise[j] - 1.0),
             f.settling[j] * 1e3,
-            100.0 * (f.settling[j] / settle - 1.0),
+            100.0 * (f.settling[j] / settle[j] - 1.0),
             100.0 * f.overshoot[j]
         );
     }
@@ -163,7 +163,9 @@ fn report(what: &str, f: &StepFigures, rise: f64, settle: f64) {
 /// zero-order hold separate the loop from the continuous law: within 3 %. With the
 /// rig's sensors the 250 Hz velocity low-pass (its lag) and the drag compensation
 /// from quantised, lagging velocity estimates slow it: within 15 % (rise) and 25 %
-/// (settling); measured about +11 % and +21 %.
+/// (settling); measured about +12 % and +21 %. The wrist's loop (100 Hz) is closer
+/// to the velocity filter, whose lag slows it more: within 25 % and 45 %, measured
+/// +20 % and +39 %.
 #[test]
 fn step_response_follows_the_pd_law() {
     let ideal = Manipulator::rig_with(|v, s| {
@@ -171,38 +173,42 @@ fn step_response_follows_the_pd_law() {
         s[v.velocity_cutoff] = 0.0;
     })
     .unwrap();
-    let wn = ideal.controller.kp[0].sqrt();
-    let (rise, settle) = closed_form_times(wn);
-    println!(
-        "closed form: rise {:.2} ms, settling (2 %) {:.2} ms",
-        rise * 1e3,
-        settle * 1e3
-    );
+    // Each joint's own natural frequency (the wrist's is higher).
+    let times = [0, 1, 2].map(|j| closed_form_times(ideal.controller.kp[j].sqrt()));
+    let (rise, settle) = (times.map(|t| t.0), times.map(|t| t.1));
+    for j in 0..3 {
+        println!(
+            "closed form joint {j}: rise {:.2} ms, settling (2 %) {:.2} ms",
+            rise[j] * 1e3,
+            settle[j] * 1e3
+        );
+    }
     let f = step_figures(&ideal);
-    report("ideal sensors", &f, rise, settle);
+    report("ideal sensors", &f, &rise, &settle);
     for j in 0..3 {
         assert!(
-            (f.rise[j] / rise - 1.0).abs() < 0.03,
+            // 3 %, or two 0.1 ms ticks of the trace's resolution (the wrist's 3.6 ms rise).
+            (f.rise[j] - rise[j]).abs() < 0.03 * rise[j] + 2e-4,
             "joint {j} rise {}",
             f.rise[j]
         );
         assert!(
-            (f.settling[j] / settle - 1.0).abs() < 0.03,
+            (f.settling[j] - settle[j]).abs() < 0.03 * settle[j] + 2e-4,
             "joint {j} settling {}",
             f.settling[j]
         );
         assert!(f.overshoot[j] < 1e-3);
     }
     let f = step_figures(&rig());
-    report("rig defaults", &f, rise, settle);
+    report("rig defaults", &f, &rise, &settle);
     for j in 0..3 {
         assert!(
-            (f.rise[j] / rise - 1.0).abs() < 0.15,
+            (f.rise[j] / rise[j] - 1.0).abs() < [0.15, 0.15, 0.25][j],
             "joint {j} rise {}",
             f.rise[j]
         );
         assert!(
-            (f.settling[j] / settle - 1.0).abs() < 0.25,
+            (f.settling[j] / settle[j] - 1.0).abs() < [0.25, 0.25, 0.45][j],
             "joint {j} settling {}",
             f.settling[j]
         );
