@@ -56,6 +56,7 @@ pub fn base_unit(name: &str) -> Option<BaseUnit> {
         "m2" => unit(0, 2, 0, 0),
         "1/s" => unit(0, 0, -1, 0),
         "1/s2" => unit(0, 0, -2, 0),
+        "1/s3" => unit(0, 0, -3, 0),
         "s/m" => unit(0, -1, 1, 0),
         _ => return None,
     })

@@ -2,7 +2,8 @@
 //! torque from the model of §4, divided by the gear ratios at the motors and clipped
 //! to the motor torque limits.
 //!
-//! `qdd_cmd = qdd_target + Kp (q_t - q) + Kd (qd_t - qd)`, `tau = M(q) qdd_cmd + G(q) + D(qd)`
+//! `qdd_cmd = qdd_target + Kp (q_t - q) + Kd (qd_t - qd) + Ki int (q_t - q) dt`,
+//! `tau = M(q) qdd_cmd + G(q) + D(qd)` (`Ki` = 0 by default: the rig's PD law)
 //! with `q`, `qd` the encoder readings and velocity estimate. With the model equal to
 //! the plant and no delay the error obeys `e'' + Kd e' + Kp e = 0`: with
 //! `Kp = wn^2`, `Kd = 2 wn` it is critically damped at `wn`. The interface carries no
@@ -42,6 +43,9 @@ pub struct Controller {
     /// Per joint (1/s2 and 1/s).
     pub kp: Vector3<f64>,
     pub kd: Vector3<f64>,
+    /// Integral gains (1/s3), 0 by default: MODELS.md §4's rig is PD. A quasi-static
+    /// task (the probe) uses them to hold the pose against the load.
+    pub ki: Vector3<f64>,
     /// Gear ratios (30, 30, 1).
     pub gear: Vector3<f64>,
     /// Motor torque limits (N m at the motors, symmetric).
@@ -62,15 +66,19 @@ pub struct Command {
 }
 
 impl Controller {
-    /// The command for measured `q`, `qd` and a target joint state.
+    /// The command for measured `q`, `qd`, a target joint state and the integral of
+    /// the position error (rad s).
     pub fn command(
         &self,
         q: &Vector3<f64>,
         qd: &Vector3<f64>,
         q_target: &Vector3<f64>,
         qd_target: &Vector3<f64>,
+        error_integral: &Vector3<f64>,
     ) -> Command {
-        let qdd = self.kp.component_mul(&(q_target - q)) + self.kd.component_mul(&(qd_target - qd));
+        let qdd = self.kp.component_mul(&(q_target - q))
+            + self.kd.component_mul(&(qd_target - qd))
+            + self.ki.component_mul(error_integral);
         let rest = self.model.mass_matrix(q) * qdd + self.model.gravity_torque(q);
         let joint_torque = rest + self.model.drag.bounded(qd, &rest);
         let wanted = joint_torque.component_div(&self.gear);

@@ -422,6 +422,39 @@ impl Arm {
                 break;
             }
         }
+        self.polish(target, ranges, q, cost)
+    }
+
+    /// Finishes the Newton search with a coordinate search inside the box: a Newton
+    /// step clamped at a bound can stall at a corner that is not the nearest pose
+    /// (a joint held at its bound while the error still falls inwards). Each joint
+    /// tries moves of 1 down to 1e-6 rad both ways, keeps the best that lowers the
+    /// error, until none does.
+    fn polish(&self, target: &Pose, ranges: &JointRanges, mut q: Vector3<f64>, mut cost: f64) -> Vector3<f64> {
+        for _ in 0..1000 {
+            let mut moved = false;
+            for i in 0..3 {
+                let mut best = (cost, q);
+                for step in [1.0, 0.3, 0.1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6] {
+                    for sign in [-1.0, 1.0] {
+                        let mut trial = q;
+                        trial[i] += sign * step;
+                        let trial = ranges.clamp(&trial);
+                        let c = self.pose_error(target, &trial).norm_squared();
+                        if c < best.0 {
+                            best = (c, trial);
+                        }
+                    }
+                }
+                if best.0 < cost {
+                    (cost, q) = best;
+                    moved = true;
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
         q
     }
 

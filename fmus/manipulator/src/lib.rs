@@ -45,6 +45,7 @@ pub struct JointVars {
     pub max_angle: Real,
     pub kp: Real,
     pub kd: Real,
+    pub ki: Real,
     pub gear_ratio: Real,
     pub motor_torque_limit: Real,
     pub angle: Real,
@@ -138,6 +139,10 @@ fn declare_joint(t: &mut TableBuilder, i: usize) -> JointVars {
             .handle(),
         kd: t
             .parameter_real(&format!("{j}.kd"), control::default_kd(i), "1/s", "PD rate gain on the commanded acceleration, rad/s2 per rad/s (default 2 (2 pi f): critically damped)")
+            .min(0.0)
+            .handle(),
+        ki: t
+            .parameter_real(&format!("{j}.ki"), 0.0, "1/s3", "Integral gain on the commanded acceleration, rad/s2 per rad s (default 0: the rig's PD law; stable below kp kd)")
             .min(0.0)
             .handle(),
         gear_ratio: t
@@ -324,6 +329,17 @@ impl Manipulator {
                 "ft.filter_design {design_code} is not a design: 0 step-invariant (the default), 1 bilinear pre-warped at the corner"
             ))
         })?;
+        for (name, jv) in ["shoulder", "elbow", "wrist"].iter().zip(j.iter()) {
+            let (kp, kd, ki) = (s[jv.kp], s[jv.kd], s[jv.ki]);
+            // Routh: s^3 + kd s^2 + kp s + ki is stable only for ki < kp kd.
+            if ki > 0.0 && ki >= kp * kd {
+                return Err(e(format!(
+                    "{name}.ki {ki} 1/s3 makes the joint loop unstable: it must be below {name}.kp x {name}.kd = {} (e.g. 0.1 kp^1.5 = {:.4e})",
+                    kp * kd,
+                    0.1 * kp.powf(1.5)
+                )));
+            }
+        }
         let gear = Vector3::from(j.map(|j| s[j.gear_ratio]));
         let counts = s[v.encoder_counts] as f64;
         let bits = s[v.ft_adc_bits] as u32;
@@ -332,6 +348,7 @@ impl Manipulator {
                 model,
                 kp: Vector3::from(j.map(|j| s[j.kp])),
                 kd: Vector3::from(j.map(|j| s[j.kd])),
+                ki: Vector3::from(j.map(|j| s[j.ki])),
                 gear,
                 motor_limit: Vector3::from(j.map(|j| s[j.motor_torque_limit])),
             },

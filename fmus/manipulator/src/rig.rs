@@ -95,6 +95,9 @@ pub struct RigState {
     /// Encoder readings (rad) and velocity estimates (rad/s) of the last tick.
     pub encoder: Vector3<f64>,
     pub velocity: Vector3<f64>,
+    /// Integral of the joints' position error (rad s), for the optional `Ki`; it
+    /// stops integrating while a motor is at its limit (no wind-up).
+    pub error_integral: Vector3<f64>,
     /// Zeroing offset: the unloaded transducer's ADC reading, per axis.
     pub ft_offset: [f64; 3],
     /// Last sample, zeroed (sensor frame), and the filter's states and outputs.
@@ -150,7 +153,7 @@ impl Rig {
         let velocity = Vector3::zeros();
         let command = self
             .controller
-            .command(&encoder, &velocity, q, &Vector3::zeros());
+            .command(&encoder, &velocity, q, &Vector3::zeros(), &Vector3::zeros());
         let mut s = RigState {
             plant: JointState {
                 q: *q,
@@ -162,6 +165,7 @@ impl Rig {
             command,
             encoder,
             velocity,
+            error_integral: Vector3::zeros(),
             ft_offset: offset,
             ft_raw: raw,
             ft_filter: std::array::from_fn(|i| self.ft_filter.steady(raw[i])),
@@ -209,9 +213,16 @@ impl Rig {
                 .update(s.encoder[i], reading[i], s.velocity[i], t)
         });
         s.encoder = reading;
-        s.command = self
-            .controller
-            .command(&s.encoder, &s.velocity, &target.q, &target.qd);
+        if !s.command.saturated {
+            s.error_integral += (target.q - s.encoder) * t;
+        }
+        s.command = self.controller.command(
+            &s.encoder,
+            &s.velocity,
+            &target.q,
+            &target.qd,
+            &s.error_integral,
+        );
         if s.command.saturated {
             s.saturation_ticks = s.saturation_ticks.saturating_add(1);
         }
@@ -308,6 +319,7 @@ impl RigState {
         w.bool(self.command.saturated);
         write_vector(w, &self.encoder);
         write_vector(w, &self.velocity);
+        write_vector(w, &self.error_integral);
         w.f64_slice(&self.ft_offset);
         w.f64_slice(&self.ft_raw);
         for f in &self.ft_filter {
@@ -339,6 +351,7 @@ impl RigState {
         };
         let encoder = read_vector(r)?;
         let velocity = read_vector(r)?;
+        let error_integral = read_vector(r)?;
         let mut ft_offset = [0.0; 3];
         r.f64_slice_into(&mut ft_offset)?;
         let mut ft_raw = [0.0; 3];
@@ -361,6 +374,7 @@ impl RigState {
             command,
             encoder,
             velocity,
+            error_integral,
             ft_offset,
             ft_raw,
             ft_filter,

@@ -255,3 +255,30 @@ fn model_is_section_4_with_q1_and_q2_mirrored() {
         assert!((d.gravity_torque(&q) - s * section4_g(&mirrored)).norm() < 1e-14);
     }
 }
+
+/// Two targets the property above once found where the clamped Newton search
+/// stalled at a corner of the joint box short of the nearest pose.
+#[test]
+fn clamped_targets_that_stalled_the_newton_search() {
+    let arm = Arm::default();
+    let r = JointRanges::default();
+    for (x, z, rot) in [
+        (0.03887773928953404, -0.36441760880029594, 6.750732640666425),
+        (0.8604567118981049, 1.8619013812888485, -9.333899501074484),
+    ] {
+        let s = arm.inverse(&Pose::new(x, z, rot), &Pose::new(0.0, 0.0, 0.0), &r);
+        assert!(s.clamped);
+        let cost = |q: &Vector3<f64>| {
+            let p = arm.interface_pose(q);
+            (p.x - x).powi(2) + (p.z - z).powi(2) + (ANGLE_SCALE * wrap(p.angle - rot)).powi(2)
+        };
+        let c = cost(&s.q);
+        for i in 0..3 {
+            for h in [-1e-4, 1e-4] {
+                let mut n = s.q;
+                n[i] += h;
+                assert!(cost(&r.clamp(&n)) >= c - 1e-12, "({x}, {z}, {rot}): joint {i} {h:+}");
+            }
+        }
+    }
+}

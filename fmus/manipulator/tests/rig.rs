@@ -309,3 +309,42 @@ fn sensed_wrench_matches_the_contact() {
         assert!((s.ft_raw[i] - s.ft_filtered[i]).abs() < 2.0 * rig.adc[i].lsb());
     }
 }
+
+/// The optional integral term (`<joint>.ki`, 0 by default) removes the static yield
+/// the PD law leaves under a constant contact: with `ki = 0.1 kp^1.5` the joints come
+/// back to the target within two encoder counts in 0.5 s, where the PD law alone
+/// leaves the yield of `sensed_wrench_matches_the_contact`. A gain at or above
+/// `kp kd` (Routh) is refused.
+#[test]
+fn the_integral_term_removes_the_static_yield() {
+    let contact = Wrench {
+        fx: -3.0,
+        fz: 12.0,
+        my: 0.05,
+    };
+    let settle = |rig: &Rig| {
+        let start = rig.target(&Pose::new(0.0, 0.0, 0.6), &Pose::default());
+        let mut s = rig.start(&start.q, &pose_of(rig, &start.q), &Wrench::default(), 0.0);
+        let mut t = 0.0;
+        run(rig, &mut s, &mut t, 0.5, &start, &contact, |_, _| {});
+        (s.plant.q - start.q, s.saturation_ticks)
+    };
+    let (pd, _) = settle(&rig());
+    let pid = Manipulator::rig_with(|v, s| {
+        for j in v.joints {
+            s[j.ki] = 0.1 * s[j.kp].powf(1.5);
+        }
+    })
+    .unwrap();
+    let (with_ki, saturated) = settle(&pid);
+    println!("yield PD {:?} mrad, PID {:?} mrad", pd * 1e3, with_ki * 1e3);
+    assert_eq!(saturated, 0);
+    for i in 0..3 {
+        let res = pid.encoders[i].resolution();
+        assert!(pd[i].abs() > 5.0 * res, "joint {i}: the PD law yields");
+        assert!(with_ki[i].abs() < 2.0 * res, "joint {i}: {} rad left", with_ki[i]);
+    }
+    let unstable = Manipulator::rig_with(|v, s| s[v.joints[2].ki] = s[v.joints[2].kp] * s[v.joints[2].kd]);
+    let message = unstable.unwrap_err().to_string();
+    assert!(message.contains("wrist.ki") && message.contains("unstable"), "{message}");
+}
