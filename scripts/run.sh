@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
 # The main job. The reverse-haptics experiment on the robot emulator needs the
-# manipulator and the hardware adapter, which do not exist yet. Until then it
-# packages every FMU and, with the cosim master:
+# hardware adapter and the emulator, which do not exist yet. Until then it packages
+# every FMU and, with the cosim master:
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
 #     centre of mass, muscle work, energies and the substrate's energy;
-#  2. runs the EMG-driven musculotendon FMU over a gait-like stride
+#  2. runs reverse haptics in simulation (the manipulator FMU between the jumper and
+#     the substrate) at 1 ms, 50 us and slowed down 20x, the same sweep, and the
+#     comparison with the ideal robot (results/rh-comparison.md, rh-com.png);
+#  3. the probe of every substrate (results/probe-curves.png, probe-summary.md);
+#  4. runs the EMG-driven musculotendon FMU over a gait-like stride
 #     (experiments/musculotendon_gait.toml) and its sweep;
 # writing results, run summaries and plots under results/.
 set -euo pipefail
@@ -22,6 +26,26 @@ $cosim run experiments/jump.toml
 $cosim sweep experiments/jump.toml --out results/jump-sweep
 # Per-substrate means of the 5 trials (table) and the four figures.
 .venv/bin/python experiments/jump_report.py results/jump-sweep --out results/jump
+
+# Reverse haptics in simulation: jumper -> manipulator -> substrate -> force sensor
+# -> jumper, at the rig's 1 ms, its 50 us target, and slowed down 20x as the rig ran;
+# side by side with the ideal robot.
+$cosim run experiments/rh_1ms.toml
+for setup in rh_1ms rh_50us rh_slowdown20; do
+  $cosim sweep experiments/$setup.toml --out results/$setup-sweep
+done
+(cd experiments && ../.venv/bin/python rh_report.py --out ../results/rh \
+  ideal=../results/jump-sweep 1ms=../results/rh_1ms-sweep \
+  50us=../results/rh_50us-sweep slowdown20=../results/rh_slowdown20-sweep)
+
+# The probe: the robot's force-depth curve of each substrate against its table.
+probes=""
+for p in "0 5.2 rubber" "1 16.2 cardboard" "2 6.6 foam" "3 26.2 turf" "4 62.2 sponge"; do
+  set -- $p
+  $cosim run experiments/probe.toml -q --set ground.preset=$1 --set stop=$2 -o results/probe-$3.csv
+  probes="$probes results/probe-$3.csv"
+done
+.venv/bin/python experiments/probe_report.py $probes --out results/probe
 
 $cosim run experiments/musculotendon_gait.toml
 .venv/bin/python experiments/plot_results.py results/musculotendon_gait_cosim.csv \
