@@ -792,7 +792,13 @@ fn fmpy_run(fmu: &Path) -> Fmpy {
     let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python");
     let python = std::env::var_os("COSIM_PYTHON")
         .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| if venv.is_file() { venv } else { "python3".into() });
+        .unwrap_or_else(|| {
+            if venv.is_file() {
+                venv
+            } else {
+                "python3".into()
+            }
+        });
     let mut cmd = Command::new(&python);
     cmd.arg("-c")
         .arg(FMPY_SCRIPT)

@@ -17,15 +17,38 @@ const REPEATS: usize = 7;
 
 /// File, `--set` overrides, what it is.
 const CASES: [(&str, &[&str], &str); 5] = [
-    ("jump.toml", &[], "baseline: ideal robot (jumper + substrate, 0.1 ms)"),
-    ("rh_1ms.toml", &[], "robot loop, model exchange 1 ms (robot-substrate 0.1 ms)"),
-    ("rh_50us.toml", &[], "robot loop, exchange 50 us (all at 50 us)"),
-    ("rh_50us.toml", &["jumper.solver=1"], "robot loop, exchange 50 us, jumper RK4 at 10 us"),
-    ("rh_slowdown20.toml", &[], "robot loop, 1 ms rig exchange slowed down 20x"),
+    (
+        "jump.toml",
+        &[],
+        "baseline: ideal robot (jumper + substrate, 0.1 ms)",
+    ),
+    (
+        "rh_1ms.toml",
+        &[],
+        "robot loop, model exchange 1 ms (robot-substrate 0.1 ms)",
+    ),
+    (
+        "rh_50us.toml",
+        &[],
+        "robot loop, exchange 50 us (all at 50 us)",
+    ),
+    (
+        "rh_50us.toml",
+        &["jumper.solver=1"],
+        "robot loop, exchange 50 us, jumper RK4 at 10 us",
+    ),
+    (
+        "rh_slowdown20.toml",
+        &[],
+        "robot loop, 1 ms rig exchange slowed down 20x",
+    ),
 ];
 
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 struct Case {
@@ -41,7 +64,10 @@ fn main() {
     for fmu in ["jumper", "substrate", "manipulator"] {
         let path = root.join(format!("target/fmus/{fmu}.fmu"));
         if !path.exists() {
-            eprintln!("{} is missing: run `cargo run --release -p fmu-package` first", path.display());
+            eprintln!(
+                "{} is missing: run `cargo run --release -p fmu-package` first",
+                path.display()
+            );
             std::process::exit(2);
         }
     }
@@ -55,13 +81,24 @@ fn main() {
             }
             let fmus = LoadedFmus::load(&exp, &cache).unwrap();
             let resolved = fmus.resolve(&exp).unwrap();
-            Case { exp, fmus, resolved, walls: Vec::new(), per_instance: Vec::new() }
+            Case {
+                exp,
+                fmus,
+                resolved,
+                walls: Vec::new(),
+                per_instance: Vec::new(),
+            }
         })
         .collect();
-    let options = RunOptions { cache_dir: cache.clone(), fmi_log: false, fmu_debug_log: false };
+    let options = RunOptions {
+        cache_dir: cache.clone(),
+        fmi_log: false,
+        fmu_debug_log: false,
+    };
     for _ in 0..REPEATS {
         for c in cases.iter_mut() {
-            let mut prepared = runner::prepare(&c.exp, &c.fmus, c.resolved.clone(), &options).unwrap();
+            let mut prepared =
+                runner::prepare(&c.exp, &c.fmus, c.resolved.clone(), &options).unwrap();
             let summary = runner::execute(&mut prepared, &mut []).unwrap();
             c.walls.push(summary.wall);
             c.per_instance = summary.per_instance.clone();
@@ -80,11 +117,22 @@ fn main() {
     for (c, (file, _, what)) in cases.iter().zip(CASES) {
         let wall = median(&c.walls).as_secs_f64();
         let model_time = c.resolved.stop - c.resolved.start;
-        text += &format!("{:<58} {:>10.1} {:>12.2} {:>8.2}\n", what, wall * 1e3, model_time / wall, wall / base);
+        text += &format!(
+            "{:<58} {:>10.1} {:>12.2} {:>8.2}\n",
+            what,
+            wall * 1e3,
+            model_time / wall,
+            wall / base
+        );
         let calls: Vec<String> = c
             .per_instance
             .iter()
-            .map(|(n, d, k)| format!("{n} {:.2} us x {k}", d.as_secs_f64() * 1e6 / (*k).max(1) as f64))
+            .map(|(n, d, k)| {
+                format!(
+                    "{n} {:.2} us x {k}",
+                    d.as_secs_f64() * 1e6 / (*k).max(1) as f64
+                )
+            })
             .collect();
         text += &format!("    ({file}: doStep {})\n", calls.join(", "));
     }

@@ -129,11 +129,15 @@ pub fn run(
         let mut next_record = decimation;
         for n in 0..grid.steps {
             let (from, to) = (n as i64 * grid.step_ticks, (n as i64 + 1) * grid.step_ticks);
-            algorithm.step(system, grid, from, to).map_err(|e| match e {
-                // Name the time of failures that do not carry one (get/set, FMU state).
-                RunError::Slave(s) if s.time.is_none() => RunError::Slave(s.at(grid.at_ticks(from))),
-                other => other,
-            })?;
+            algorithm
+                .step(system, grid, from, to)
+                .map_err(|e| match e {
+                    // Name the time of failures that do not carry one (get/set, FMU state).
+                    RunError::Slave(s) if s.time.is_none() => {
+                        RunError::Slave(s.at(grid.at_ticks(from)))
+                    }
+                    other => other,
+                })?;
             steps = n + 1;
             let due = steps == next_record;
             if due {

@@ -5,16 +5,18 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::algorithm::{self, Adaptive, Algorithm, GaussSeidel, Iterative, Jacobi, Parallel, RunError};
+use crate::algorithm::{
+    self, Adaptive, Algorithm, GaussSeidel, Iterative, Jacobi, Parallel, RunError,
+};
 use crate::description::BaseType;
 use crate::execution::{self, RunFailure, RunSummary};
 use crate::experiment::{self, Experiment, ExperimentError, ResolvedExperiment, Value};
 use crate::fmu::{self, ArchiveError, CallError, Fmi2Instance, LoadedFmu, LogRecord, LogSink};
 use crate::observer::{Column, Observer};
+use crate::scaled::TimeScaled;
 use crate::slave::{FmuSlave, Slave, SlaveError};
 use crate::system::{self, Port, PortType, Probe, System};
 use crate::time::TimeGrid;
-use crate::scaled::TimeScaled;
 use crate::traced::Traced;
 
 /// Why an experiment could not be set up or run.
@@ -23,7 +25,11 @@ pub enum RunnerError {
     #[error("{0}")]
     Experiment(#[from] ExperimentError),
     #[error("instance '{instance}' ({fmu}): {source}")]
-    Fmu { instance: String, fmu: PathBuf, source: ArchiveError },
+    Fmu {
+        instance: String,
+        fmu: PathBuf,
+        source: ArchiveError,
+    },
     #[error("{0}")]
     Instantiate(#[from] CallError),
     #[error("{0}")]
@@ -54,7 +60,11 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { cache_dir: default_cache_dir(), fmi_log: false, fmu_debug_log: false }
+        RunOptions {
+            cache_dir: default_cache_dir(),
+            fmi_log: false,
+            fmu_debug_log: false,
+        }
     }
 }
 
@@ -122,7 +132,9 @@ fn port_type(b: BaseType) -> Result<PortType, RunnerError> {
         BaseType::Real => Ok(PortType::Real),
         BaseType::Integer => Ok(PortType::Integer),
         BaseType::Boolean => Ok(PortType::Boolean),
-        BaseType::String => Err(RunnerError::Setup("String variables cannot be connected or recorded".into())),
+        BaseType::String => Err(RunnerError::Setup(
+            "String variables cannot be connected or recorded".into(),
+        )),
     }
 }
 
@@ -145,7 +157,9 @@ pub fn prepare(
     check_capabilities(fmus, &resolved)?;
     let mut slaves: Vec<Box<dyn Slave>> = Vec::new();
     for inst in &resolved.instances {
-        let fmu = fmus.fmu(&inst.name).ok_or_else(|| RunnerError::Setup(format!("instance '{}' has no FMU", inst.name)))?;
+        let fmu = fmus
+            .fmu(&inst.name)
+            .ok_or_else(|| RunnerError::Setup(format!("instance '{}' has no FMU", inst.name)))?;
         let resources = fmu.resources_dir();
         let instance = Fmi2Instance::instantiate(
             fmu.binary.clone(),
@@ -167,18 +181,36 @@ pub fn prepare(
             );
         }
         let instance = instance?;
-        let can_save = fmu.description.co_simulation.as_ref().is_some_and(|c| c.can_get_and_set_fmu_state);
+        let can_save = fmu
+            .description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.can_get_and_set_fmu_state);
         let slave = FmuSlave::new(instance, can_save);
-        let slave: Box<dyn Slave> = if options.fmi_log { Box::new(Traced::new(slave)) } else { Box::new(slave) };
+        let slave: Box<dyn Slave> = if options.fmi_log {
+            Box::new(Traced::new(slave))
+        } else {
+            Box::new(slave)
+        };
         // The FMU's own time base, if it runs faster or slower than the experiment's.
-        slaves.push(if inst.time_scale != 1.0 { Box::new(TimeScaled::new(slave, inst.time_scale)) } else { slave });
+        slaves.push(if inst.time_scale != 1.0 {
+            Box::new(TimeScaled::new(slave, inst.time_scale))
+        } else {
+            slave
+        });
     }
     let mut connections = Vec::new();
     for c in &resolved.connections {
         let offset = c.transform(0.0);
         connections.push(system::Connection {
-            from: Port { slave: c.from.instance, vr: c.from.vr },
-            to: Port { slave: c.to.instance, vr: c.to.vr },
+            from: Port {
+                slave: c.from.instance,
+                vr: c.from.vr,
+            },
+            to: Port {
+                slave: c.to.instance,
+                vr: c.to.vr,
+            },
             kind: port_type(c.from.base_type)?,
             gain: c.transform(1.0) - offset,
             offset,
@@ -188,7 +220,10 @@ pub fn prepare(
     for s in &resolved.sources {
         let signal = s.signal.clone();
         sources.push(system::Source {
-            to: Port { slave: s.target.instance, vr: s.target.vr },
+            to: Port {
+                slave: s.target.instance,
+                vr: s.target.vr,
+            },
             kind: port_type(s.target.base_type)?,
             signal: Box::new(move |t| signal.value(t)),
         });
@@ -196,8 +231,17 @@ pub fn prepare(
     let mut probes = Vec::new();
     let mut columns = Vec::new();
     for r in &resolved.recorded {
-        probes.push(Probe { port: Port { slave: r.variable.instance, vr: r.variable.vr }, kind: port_type(r.variable.base_type)? });
-        columns.push(Column { name: r.name.clone(), unit: r.unit.clone() });
+        probes.push(Probe {
+            port: Port {
+                slave: r.variable.instance,
+                vr: r.variable.vr,
+            },
+            kind: port_type(r.variable.base_type)?,
+        });
+        columns.push(Column {
+            name: r.name.clone(),
+            unit: r.unit.clone(),
+        });
     }
     let mut system = System::new(slaves, &connections, sources, &probes);
     let multiples: Vec<u64> = resolved.instances.iter().map(|i| i.step_multiple).collect();
@@ -213,25 +257,46 @@ pub fn prepare(
             };
             Box::new(GaussSeidel::new(order))
         }
-        experiment::Algorithm::Iterative { tolerance, max_iterations, .. } => {
-            Box::new(Iterative::new(*tolerance, *max_iterations as usize))
-        }
-        experiment::Algorithm::Adaptive { tolerance, min_step, max_step } => {
-            Box::new(Adaptive::new(*tolerance, *min_step, *max_step))
-        }
+        experiment::Algorithm::Iterative {
+            tolerance,
+            max_iterations,
+            ..
+        } => Box::new(Iterative::new(*tolerance, *max_iterations as usize)),
+        experiment::Algorithm::Adaptive {
+            tolerance,
+            min_step,
+            max_step,
+        } => Box::new(Adaptive::new(*tolerance, *min_step, *max_step)),
     };
-    let grid = TimeGrid::new(resolved.start, resolved.stop, resolved.step).map_err(RunnerError::Setup)?;
+    let grid =
+        TimeGrid::new(resolved.start, resolved.stop, resolved.step).map_err(RunnerError::Setup)?;
     let _ = &mut system;
-    Ok(Prepared { system, algorithm, grid, columns, resolved })
+    Ok(Prepared {
+        system,
+        algorithm,
+        grid,
+        columns,
+        resolved,
+    })
 }
 
 /// Refuses what an FMU's capability flags rule out.
 fn check_capabilities(fmus: &LoadedFmus, resolved: &ResolvedExperiment) -> Result<(), RunnerError> {
     let mut by_fmu: BTreeMap<&Path, Vec<&str>> = BTreeMap::new();
     for inst in &resolved.instances {
-        by_fmu.entry(inst.fmu.as_path()).or_default().push(&inst.name);
-        let Some(cs) = fmus.fmu(&inst.name).and_then(|f| f.description.co_simulation.as_ref()) else { continue };
-        if matches!(resolved.algorithm, experiment::Algorithm::Adaptive { .. }) && !cs.can_handle_variable_communication_step_size {
+        by_fmu
+            .entry(inst.fmu.as_path())
+            .or_default()
+            .push(&inst.name);
+        let Some(cs) = fmus
+            .fmu(&inst.name)
+            .and_then(|f| f.description.co_simulation.as_ref())
+        else {
+            continue;
+        };
+        if matches!(resolved.algorithm, experiment::Algorithm::Adaptive { .. })
+            && !cs.can_handle_variable_communication_step_size
+        {
             return Err(RunnerError::Setup(format!(
                 "instance '{}': its FMU declares canHandleVariableCommunicationStepSize=\"false\", so it cannot run with algorithm \"adaptive\"; use a fixed-step algorithm",
                 inst.name
@@ -248,7 +313,11 @@ fn check_capabilities(fmus: &LoadedFmus, resolved: &ResolvedExperiment) -> Resul
             return Err(RunnerError::Setup(format!(
                 "{} declares canBeInstantiatedOnlyOncePerProcess=\"true\", but instances {} all use it; keep one instance of it per experiment",
                 path.display(),
-                names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ")
+                names
+                    .iter()
+                    .map(|n| format!("'{n}'"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
     }
@@ -256,7 +325,10 @@ fn check_capabilities(fmus: &LoadedFmus, resolved: &ResolvedExperiment) -> Resul
 }
 
 /// Sets every instance's start values (parameters and other settable variables).
-fn apply_start_values(system: &mut System, resolved: &ResolvedExperiment) -> Result<(), SlaveError> {
+fn apply_start_values(
+    system: &mut System,
+    resolved: &ResolvedExperiment,
+) -> Result<(), SlaveError> {
     for (i, inst) in resolved.instances.iter().enumerate() {
         let slave = system.slave(i);
         for sv in &inst.start_values {
@@ -273,16 +345,35 @@ fn apply_start_values(system: &mut System, resolved: &ResolvedExperiment) -> Res
 
 /// Initializes and runs a prepared system, recording to `observers`; terminates
 /// the instances after a successful run.
-pub fn execute(prepared: &mut Prepared, observers: &mut [&mut dyn Observer]) -> Result<RunSummary, RunnerError> {
-    let Prepared { system, algorithm, grid, columns, resolved } = prepared;
-    algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved)).map_err(RunnerError::Initialization)?;
-    let summary = execution::run(system, algorithm.as_mut(), grid, columns, observers, resolved.decimation)
-        .map_err(|f| RunnerError::Run(Box::new(f)))?;
+pub fn execute(
+    prepared: &mut Prepared,
+    observers: &mut [&mut dyn Observer],
+) -> Result<RunSummary, RunnerError> {
+    let Prepared {
+        system,
+        algorithm,
+        grid,
+        columns,
+        resolved,
+    } = prepared;
+    algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved))
+        .map_err(RunnerError::Initialization)?;
+    let summary = execution::run(
+        system,
+        algorithm.as_mut(),
+        grid,
+        columns,
+        observers,
+        resolved.decimation,
+    )
+    .map_err(|f| RunnerError::Run(Box::new(f)))?;
     for i in 0..system.len() {
-        system.slave(i).terminate().map_err(|e| RunnerError::Run(Box::new(RunFailure {
-            error: RunError::Slave(e),
-            summary: summary.clone(),
-        })))?;
+        system.slave(i).terminate().map_err(|e| {
+            RunnerError::Run(Box::new(RunFailure {
+                error: RunError::Slave(e),
+                summary: summary.clone(),
+            }))
+        })?;
     }
     Ok(summary)
 }

@@ -23,8 +23,14 @@ impl Slave for TimeScaled {
     fn name(&self) -> &str {
         self.inner.name()
     }
-    fn setup_experiment(&mut self, start: f64, stop: Option<f64>, tolerance: Option<f64>) -> SlaveResult<()> {
-        self.inner.setup_experiment(start * self.scale, stop.map(|t| t * self.scale), tolerance)
+    fn setup_experiment(
+        &mut self,
+        start: f64,
+        stop: Option<f64>,
+        tolerance: Option<f64>,
+    ) -> SlaveResult<()> {
+        self.inner
+            .setup_experiment(start * self.scale, stop.map(|t| t * self.scale), tolerance)
     }
     fn enter_initialization_mode(&mut self) -> SlaveResult<()> {
         self.inner.enter_initialization_mode()
@@ -56,13 +62,22 @@ impl Slave for TimeScaled {
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         let scale = self.scale;
         // Errors name the experiment's time, as every other instance's do.
-        let outcome = self.inner.do_step(time * scale, step * scale).map_err(|mut e| {
-            e.time = e.time.map(|t| t / scale);
-            e.message = format!("{} (its own time runs {scale} x the experiment's)", e.message);
-            e
-        })?;
+        let outcome = self
+            .inner
+            .do_step(time * scale, step * scale)
+            .map_err(|mut e| {
+                e.time = e.time.map(|t| t / scale);
+                e.message = format!(
+                    "{} (its own time runs {scale} x the experiment's)",
+                    e.message
+                );
+                e
+            })?;
         Ok(match outcome {
-            StepOutcome::Discarded { reached, terminate } => StepOutcome::Discarded { reached: reached / scale, terminate },
+            StepOutcome::Discarded { reached, terminate } => StepOutcome::Discarded {
+                reached: reached / scale,
+                terminate,
+            },
             complete => complete,
         })
     }

@@ -361,7 +361,11 @@ impl System {
     pub fn restore_output_buffers(&mut self, from: &OutputBuffers) {
         let (mut r, mut i, mut b) = (0, 0, 0);
         for p in &mut self.ports {
-            let (nr, ni, nb) = (p.out_real.values.len(), p.out_int.values.len(), p.out_bool.values.len());
+            let (nr, ni, nb) = (
+                p.out_real.values.len(),
+                p.out_int.values.len(),
+                p.out_bool.values.len(),
+            );
             p.out_real.values.copy_from_slice(&from.real[r..r + nr]);
             p.out_int.values.copy_from_slice(&from.int[i..i + ni]);
             p.out_bool.values.copy_from_slice(&from.bool[b..b + nb]);
@@ -374,7 +378,10 @@ impl System {
         let mut k = k;
         for (slave, p) in self.ports.iter().enumerate() {
             if k < p.out_real.vrs.len() {
-                return Some(Port { slave, vr: p.out_real.vrs[k] });
+                return Some(Port {
+                    slave,
+                    vr: p.out_real.vrs[k],
+                });
             }
             k -= p.out_real.vrs.len();
         }
@@ -479,7 +486,12 @@ impl System {
     /// A slave in the middle of a longer step of its own keeps its last recorded
     /// values (its outputs already belong to the end of that step).
     pub fn sample(&mut self, row: &mut Vec<f64>) -> SlaveResult<()> {
-        for ((s, p), &pending) in self.slaves.iter_mut().zip(&mut self.ports).zip(&self.pending) {
+        for ((s, p), &pending) in self
+            .slaves
+            .iter_mut()
+            .zip(&mut self.ports)
+            .zip(&self.pending)
+        {
             if pending {
                 continue;
             }

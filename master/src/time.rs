@@ -38,7 +38,8 @@ impl TimeGrid {
         let n = (stop - start) / step;
         let steps = n.round();
         if (n - steps).abs() > 1e-9 * steps.max(1.0) {
-            let suggested = start + (steps.max(1.0) as i64 * step_ticks) as f64 / TICKS_PER_SECOND as f64;
+            let suggested =
+                start + (steps.max(1.0) as i64 * step_ticks) as f64 / TICKS_PER_SECOND as f64;
             return Err(format!(
                 "(stop - start) / step = {n} is not a whole number of steps; use stop = {suggested} s or a step that divides the interval"
             ));
@@ -62,7 +63,10 @@ impl TimeGrid {
 
     /// Start time and length in seconds of the interval from tick `from` to tick `to`.
     pub fn interval(&self, from: i64, to: i64) -> (f64, f64) {
-        (self.at_ticks(from), (to - from) as f64 / TICKS_PER_SECOND as f64)
+        (
+            self.at_ticks(from),
+            (to - from) as f64 / TICKS_PER_SECOND as f64,
+        )
     }
 
     pub fn step_seconds(&self) -> f64 {

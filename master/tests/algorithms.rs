@@ -172,11 +172,18 @@ fn adaptive_step_doubling_keeps_the_error_under_its_tolerance() {
         let e = max_error(&rec);
         // Every accepted step has a local error estimate below tol (1 + |y|) <= 2 tol,
         // so on this contractive system the global error is below their sum.
-        assert!(e < 2.0 * tol * a.accepted as f64, "tol {tol}: global error {e} over {} steps", a.accepted);
+        assert!(
+            e < 2.0 * tol * a.accepted as f64,
+            "tol {tol}: global error {e} over {} steps",
+            a.accepted
+        );
         if let Some(e_prev) = previous {
             // Local error ~ h^2 with steps ~ sqrt(tol): the global error falls
             // with sqrt(tol), about 3x per decade.
-            assert!(e < e_prev / 2.0, "error {e} vs {e_prev} at a tolerance ten times larger");
+            assert!(
+                e < e_prev / 2.0,
+                "error {e} vs {e_prev} at a tolerance ten times larger"
+            );
         }
         previous = Some(e);
     }
@@ -464,7 +471,15 @@ fn simulate_multirate(multiples: [u64; 2], step: f64) -> MemoryRecorder {
     let grid = TimeGrid::new(0.0, 2.0, step).unwrap();
     algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
     let mut rec = MemoryRecorder::new();
-    execution::run(&mut system, &mut Jacobi::new(Parallel::Never), &grid, &columns(), &mut [&mut rec], 1).unwrap();
+    execution::run(
+        &mut system,
+        &mut Jacobi::new(Parallel::Never),
+        &grid,
+        &columns(),
+        &mut [&mut rec],
+        1,
+    )
+    .unwrap();
     rec
 }
 
@@ -533,19 +548,29 @@ fn a_time_scaled_slave_runs_its_own_clock() {
     }
     let mut out = [0.0];
     s.get_real(&[y], &mut out).unwrap();
-    assert!((out[0] - (-scale * t).exp()).abs() < 1e-12, "{} vs {}", out[0], (-scale * t).exp());
+    assert!(
+        (out[0] - (-scale * t).exp()).abs() < 1e-12,
+        "{} vs {}",
+        out[0],
+        (-scale * t).exp()
+    );
 
     let discarding: Box<dyn Slave> = Box::new(MockSlave::new(
         "d",
         0,
         0,
         vec![],
-        |_, _, t, h| StepOutcome::Discarded { reached: t + h / 2.0, terminate: false },
+        |_, _, t, h| StepOutcome::Discarded {
+            reached: t + h / 2.0,
+            terminate: false,
+        },
         |_, _, _| {},
     ));
     let mut d = TimeScaled::new(discarding, scale);
     match d.do_step(0.5, 0.1).unwrap() {
-        StepOutcome::Discarded { reached, .. } => assert!((reached - 0.55).abs() < 1e-12, "{reached}"),
+        StepOutcome::Discarded { reached, .. } => {
+            assert!((reached - 0.55).abs() < 1e-12, "{reached}")
+        }
         other => panic!("{other:?}"),
     }
 }

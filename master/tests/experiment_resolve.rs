@@ -770,11 +770,7 @@ fn algorithm_options() {
             "algorithm = \"iterative\"",
             1,
         )
-        .replacen(
-            "order = [\"jumper\", \"ground\"]",
-            "max_iterations = 5",
-            1,
-        )
+        .replacen("order = [\"jumper\", \"ground\"]", "max_iterations = 5", 1)
     })
     .unwrap();
     let r = Models::new().resolve(&e).unwrap();
@@ -1112,17 +1108,31 @@ fn complete_example_of_the_format_doc_resolves() {
 #[test]
 fn top_level_metrics_come_first_in_a_sweep() {
     let path = fixture("sweep.toml");
-    let text = std::fs::read_to_string(&path)
-        .unwrap()
-        .replace("[sweep]", "[metrics]\nfinal_force = \"final(ground.contact.fz)\"\n\n[sweep]");
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "[sweep]",
+        "[metrics]\nfinal_force = \"final(ground.contact.fz)\"\n\n[sweep]",
+    );
     let e = Experiment::from_toml(&text, &path).unwrap();
     let r = Models::new().resolve(&e).unwrap();
     assert_eq!(r.metrics.len(), 1);
-    assert_eq!((r.metrics[0].name.as_str(), r.metrics[0].kind), ("final_force", MetricKind::Final));
-    let names: Vec<&str> = r.sweep.as_ref().unwrap().metrics.iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(
+        (r.metrics[0].name.as_str(), r.metrics[0].kind),
+        ("final_force", MetricKind::Final)
+    );
+    let names: Vec<&str> = r
+        .sweep
+        .as_ref()
+        .unwrap()
+        .metrics
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect();
     assert_eq!(names, ["final_force", "peak_force", "impulse", "t_peak"]);
     // A single run of the sweep keeps them.
-    assert_eq!(r.with_run(&r.sweep.as_ref().unwrap().runs[0]).metrics, r.metrics);
+    assert_eq!(
+        r.with_run(&r.sweep.as_ref().unwrap().runs[0]).metrics,
+        r.metrics
+    );
 
     let clash = text.replace("final_force = ", "peak_force = ");
     let e = Experiment::from_toml(&clash, &path).unwrap();
@@ -1144,7 +1154,11 @@ fn top_level_metrics_come_first_in_a_sweep() {
 fn instance_steps_and_time_scales() {
     let jacobi = |text: String| {
         text.replacen("algorithm = \"gauss-seidel\"", "algorithm = \"jacobi\"", 1)
-            .replacen("[algorithm_options]\norder = [\"jumper\", \"ground\"]\n", "", 1)
+            .replacen(
+                "[algorithm_options]\norder = [\"jumper\", \"ground\"]\n",
+                "",
+                1,
+            )
     };
     let e = jump_with(|t| {
         jacobi(t).replacen(
@@ -1155,8 +1169,14 @@ fn instance_steps_and_time_scales() {
     })
     .unwrap();
     let r = Models::new().resolve(&e).unwrap();
-    assert_eq!((r.instances[0].step_multiple, r.instances[0].time_scale), (10, 0.05));
-    assert_eq!((r.instances[1].step_multiple, r.instances[1].time_scale), (1, 1.0));
+    assert_eq!(
+        (r.instances[0].step_multiple, r.instances[0].time_scale),
+        (10, 0.05)
+    );
+    assert_eq!(
+        (r.instances[1].step_multiple, r.instances[1].time_scale),
+        (1, 1.0)
+    );
 
     let with_jumper = |line: &'static str| {
         move |t: String| {
@@ -1175,8 +1195,14 @@ fn instance_steps_and_time_scales() {
         &jump_error(with_jumper("step = 3e-2")),
         "the run's 2000 steps of 0.0001 s are not a whole number of this instance's steps (300 each)",
     );
-    assert_contains(&jump_error(with_jumper("step = -1e-3")), "step = -0.001: it must be a positive number");
-    assert_contains(&jump_error(with_jumper("time_scale = 0")), "time_scale = 0: it must be a positive number");
+    assert_contains(
+        &jump_error(with_jumper("step = -1e-3")),
+        "step = -0.001: it must be a positive number",
+    );
+    assert_contains(
+        &jump_error(with_jumper("time_scale = 0")),
+        "time_scale = 0: it must be a positive number",
+    );
     // Multi-rate needs Jacobi.
     assert_contains(
         &jump_error(replace(

@@ -53,10 +53,17 @@ fn touch_height(preset: Preset, pitch: f64) -> f64 {
 #[test]
 fn the_jump_trials_start_around_barely_touching() {
     let pitch = start_pitch();
-    let touch: Vec<f64> = Preset::ALL.iter().map(|&p| touch_height(p, pitch)).collect();
+    let touch: Vec<f64> = Preset::ALL
+        .iter()
+        .map(|&p| touch_height(p, pitch))
+        .collect();
     let (mut presets, mut heights) = (Vec::new(), Vec::new());
     for (p, &h) in Preset::ALL.iter().zip(&touch) {
-        eprintln!("{}: touching (> {TOUCH_FORCE} N) below tip height {:.4} mm", p.name(), h * 1e3);
+        eprintln!(
+            "{}: touching (> {TOUCH_FORCE} N) below tip height {:.4} mm",
+            p.name(),
+            h * 1e3
+        );
         for d in TRIAL_OFFSETS {
             presets.push(*p as i32);
             heights.push(h + d);
@@ -72,7 +79,10 @@ fn the_jump_trials_start_around_barely_touching() {
     // tip is r (1 - cos(pitch)) above it; it must sink below that to carry 0.1 N,
     // and further into a softer material.
     let first_contact = 0.010 * (1.0 - pitch.cos());
-    assert!(touch.iter().all(|&h| h < first_contact && h > -0.01), "{touch:?}");
+    assert!(
+        touch.iter().all(|&h| h < first_contact && h > -0.01),
+        "{touch:?}"
+    );
     let soft_first = |a: Preset, b: Preset| touch[a as usize] < touch[b as usize];
     assert!(soft_first(Preset::Turf, Preset::Sponge) && soft_first(Preset::Sponge, Preset::Rubber));
 
@@ -95,9 +105,15 @@ fn the_jump_trials_start_around_barely_touching() {
             .collect()
     };
     let (file_presets, file_heights) = (list("ground.preset"), list("jumper.tip_height0"));
-    assert_eq!(file_presets, presets.iter().map(|&p| p as f64).collect::<Vec<_>>());
+    assert_eq!(
+        file_presets,
+        presets.iter().map(|&p| p as f64).collect::<Vec<_>>()
+    );
     for (k, (a, b)) in file_heights.iter().zip(&heights).enumerate() {
-        assert!((a - b).abs() < 1e-8, "trial {k}: jump.toml has {a}, the contact law gives {b}");
+        assert!(
+            (a - b).abs() < 1e-8,
+            "trial {k}: jump.toml has {a}, the contact law gives {b}"
+        );
     }
     assert_eq!(file_heights.len(), heights.len());
 }

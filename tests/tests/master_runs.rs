@@ -49,8 +49,15 @@ fn two_instances_of_one_fmu_wired_match_an_independent_computation() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = musculotendon_fmu();
     for algorithm in ["jacobi", "gauss-seidel"] {
-        let exp = write(dir.path(), &format!("{algorithm}.toml"), &chain_experiment(&fmu, algorithm));
-        let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap(), "--output", "out.csv"]);
+        let exp = write(
+            dir.path(),
+            &format!("{algorithm}.toml"),
+            &chain_experiment(&fmu, algorithm),
+        );
+        let out = run_cosim(
+            dir.path(),
+            &["run", exp.to_str().unwrap(), "--output", "out.csv"],
+        );
         assert!(out.status.success(), "{}", stderr(&out));
         let (header, rows) = read_csv(&dir.path().join("out.csv"));
         let driver = column(&header, &rows, "driver.tibialis_anterior.activation");
@@ -67,12 +74,24 @@ fn two_instances_of_one_fmu_wired_match_an_independent_computation() {
             let input = if algorithm == "jacobi" { ad } else { ad_next };
             af = activation_step(input, af, h);
             ad = ad_next;
-            assert!((driver[n + 1] - ad).abs() < 1e-12, "{algorithm} t={t}: driver {} vs {ad}", driver[n + 1]);
-            assert!((follower[n + 1] - af).abs() < 1e-12, "{algorithm} t={t}: follower {} vs {af}", follower[n + 1]);
+            assert!(
+                (driver[n + 1] - ad).abs() < 1e-12,
+                "{algorithm} t={t}: driver {} vs {ad}",
+                driver[n + 1]
+            );
+            assert!(
+                (follower[n + 1] - af).abs() < 1e-12,
+                "{algorithm} t={t}: follower {} vs {af}",
+                follower[n + 1]
+            );
         }
         // Neutral posture: F = a F0 cos(alpha0), with the overridden F0.
         let expected = af * 500.0 * 5f64.to_radians().cos();
-        assert!((force[300] - expected).abs() < 1e-9 * expected, "{} vs {expected}", force[300]);
+        assert!(
+            (force[300] - expected).abs() < 1e-9 * expected,
+            "{} vs {expected}",
+            force[300]
+        );
         assert!(af > 0.5, "the chain carried the signal");
     }
 }
@@ -82,13 +101,26 @@ fn an_fmu_error_mid_run_stops_the_run_and_keeps_the_results() {
     // The C test FMU with the label "error" returns fmi2Error from t = 0.5 on.
     let dir = tempfile::tempdir().unwrap();
     let fmu = minimal_fmu(dir.path());
-    let exp = write(dir.path(), "err.toml", &minimal_experiment(&fmu, "").replace("label = \"first\"", "label = \"error\""));
-    let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap(), "--output", "err.csv"]);
+    let exp = write(
+        dir.path(),
+        "err.toml",
+        &minimal_experiment(&fmu, "").replace("label = \"first\"", "label = \"error\""),
+    );
+    let out = run_cosim(
+        dir.path(),
+        &["run", exp.to_str().unwrap(), "--output", "err.csv"],
+    );
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let err = stderr(&out);
-    assert!(err.contains("instance 'a'") && err.contains("fmi2DoStep") && err.contains("fmi2Error"), "{err}");
+    assert!(
+        err.contains("instance 'a'") && err.contains("fmi2DoStep") && err.contains("fmi2Error"),
+        "{err}"
+    );
     assert!(err.contains("at t = 0.5 s"), "{err}");
-    assert!(err.contains("deliberate error at t = 0.5"), "the FMU's own message is passed on: {err}");
+    assert!(
+        err.contains("deliberate error at t = 0.5"),
+        "the FMU's own message is passed on: {err}"
+    );
     assert!(err.contains("results up to t = 0.5 s were kept"), "{err}");
     let (header, rows) = read_csv(&dir.path().join("err.csv"));
     let time = column(&header, &rows, "time");
@@ -111,21 +143,41 @@ fn a_guid_mismatch_is_reported_by_validate_and_run() {
         if entry.name() == "modelDescription.xml" {
             let text = String::from_utf8(data).unwrap();
             let start = text.find("guid=\"").unwrap() + 6;
-            data = format!("{}{{00000000-0000-0000-0000-000000000000}}{}", &text[..start], &text[start + 38..]).into_bytes();
+            data = format!(
+                "{}{{00000000-0000-0000-0000-000000000000}}{}",
+                &text[..start],
+                &text[start + 38..]
+            )
+            .into_bytes();
         }
-        zip.start_file(entry.name(), zip::write::SimpleFileOptions::default()).unwrap();
+        zip.start_file(entry.name(), zip::write::SimpleFileOptions::default())
+            .unwrap();
         std::io::Write::write_all(&mut zip, &data).unwrap();
     }
     zip.finish().unwrap();
     let out = run_cosim(dir.path(), &["validate", bad.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("fmi2Instantiate with the modelDescription's GUID {00000000-") && err.contains("GUID mismatch"), "{err}");
-    let exp = write(dir.path(), "e.toml", &format!("stop = 0.1\nstep = 0.01\n[instances.leg]\nfmu = \"{}\"\n", bad.display()));
+    assert!(
+        err.contains("fmi2Instantiate with the modelDescription's GUID {00000000-")
+            && err.contains("GUID mismatch"),
+        "{err}"
+    );
+    let exp = write(
+        dir.path(),
+        "e.toml",
+        &format!(
+            "stop = 0.1\nstep = 0.01\n[instances.leg]\nfmu = \"{}\"\n",
+            bad.display()
+        ),
+    );
     let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("GUID mismatch") && err.contains("{00000000-"), "the FMU's own refusal is passed on: {err}");
+    assert!(
+        err.contains("GUID mismatch") && err.contains("{00000000-"),
+        "the FMU's own refusal is passed on: {err}"
+    );
 }
 
 #[test]
@@ -142,7 +194,10 @@ fn a_typo_in_the_experiment_names_the_nearest_variable() {
     let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("did you mean \"tibialis_anterior.max_isometric_force\""), "{err}");
+    assert!(
+        err.contains("did you mean \"tibialis_anterior.max_isometric_force\""),
+        "{err}"
+    );
 }
 
 fn minimal_experiment(fmu: &Path, extra: &str) -> String {
@@ -179,14 +234,33 @@ fn a_foreign_fmu_with_integer_boolean_and_string_variables_runs() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = minimal_fmu(dir.path());
     let exp = write(dir.path(), "minimal.toml", &minimal_experiment(&fmu, ""));
-    let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap(), "--output", "m.csv", "--fmi-log"]);
+    let out = run_cosim(
+        dir.path(),
+        &[
+            "run",
+            exp.to_str().unwrap(),
+            "--output",
+            "m.csv",
+            "--fmi-log",
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let log = stderr(&out);
-    for call in ["a: fmi2Instantiate(", "b: fmi2SetupExperiment(", "a: fmi2SetString(", "a: fmi2DoStep(currentCommunicationPoint=0.5", "b: fmi2Terminate() -> ok"] {
+    for call in [
+        "a: fmi2Instantiate(",
+        "b: fmi2SetupExperiment(",
+        "a: fmi2SetString(",
+        "a: fmi2DoStep(currentCommunicationPoint=0.5",
+        "b: fmi2Terminate() -> ok",
+    ] {
         assert!(log.contains(call), "--fmi-log alone traces {call}: {log}");
     }
     let (header, rows) = read_csv(&dir.path().join("m.csv"));
-    let (ay, steps, by) = (column(&header, &rows, "a.y"), column(&header, &rows, "a.steps"), column(&header, &rows, "b.y"));
+    let (ay, steps, by) = (
+        column(&header, &rows, "a.y"),
+        column(&header, &rows, "a.steps"),
+        column(&header, &rows, "b.y"),
+    );
     for n in 0..=100 {
         let t = n as f64 * 0.01;
         assert!((ay[n] - 2.0 * t).abs() < 1e-12, "a.y = integral of 2");
@@ -200,10 +274,26 @@ fn a_discard_stops_a_fixed_step_run_with_a_hint() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = minimal_fmu(dir.path());
     let exp = write(dir.path(), "d.toml", &minimal_experiment(&fmu, ""));
-    let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap(), "--set", "b.discard_at=0.355", "--output", "d.csv"]);
+    let out = run_cosim(
+        dir.path(),
+        &[
+            "run",
+            exp.to_str().unwrap(),
+            "--set",
+            "b.discard_at=0.355",
+            "--output",
+            "d.csv",
+        ],
+    );
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     let err = stderr(&out);
-    assert!(err.contains("instance 'b'") && err.contains("fmi2Discard") && err.contains("0.355") && err.contains("adaptive"), "{err}");
+    assert!(
+        err.contains("instance 'b'")
+            && err.contains("fmi2Discard")
+            && err.contains("0.355")
+            && err.contains("adaptive"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -225,21 +315,53 @@ fn a_sweep_loses_only_the_run_whose_fmu_crashes() {
     // "42" must reach the FMU as a String, not be re-read as an Integer.
     let sweep = "[sweep]\n[sweep.list]\n\"a.label\" = [\"fine\", \"crash\", \"error\", \"42\"]\n[sweep.metrics]\nfinal_y = \"final(b.y)\"\npeak = \"max(a.y)\"\n";
     let exp = write(dir.path(), "s.toml", &minimal_experiment(&fmu, sweep));
-    let out = run_cosim(dir.path(), &["sweep", exp.to_str().unwrap(), "--jobs", "2", "--out", "sweep"]);
-    assert_eq!(out.status.code(), Some(3), "some runs failed: {}", stderr(&out));
+    let out = run_cosim(
+        dir.path(),
+        &[
+            "sweep",
+            exp.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--out",
+            "sweep",
+        ],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "some runs failed: {}",
+        stderr(&out)
+    );
     let summary = std::fs::read_to_string(dir.path().join("sweep/summary.csv")).unwrap();
     let lines: Vec<&str> = summary.lines().collect();
     assert_eq!(lines.len(), 5, "{summary}");
-    assert!(lines[0].starts_with("run,replicate,a.label,final_y,peak,status"), "{}", lines[0]);
+    assert!(
+        lines[0].starts_with("run,replicate,a.label,final_y,peak,status"),
+        "{}",
+        lines[0]
+    );
     let ok_row = |line: &str| {
         let f: Vec<&str> = line.split(',').collect();
         assert!(f[2] == "fine" || f[2] == "42", "{line}");
         let (final_y, peak): (f64, f64) = (f[3].parse().unwrap(), f[4].parse().unwrap());
-        assert!((final_y - 4.0).abs() < 1e-12 && (peak - 2.0).abs() < 1e-12 && f[5] == "ok", "{line}");
+        assert!(
+            (final_y - 4.0).abs() < 1e-12 && (peak - 2.0).abs() < 1e-12 && f[5] == "ok",
+            "{line}"
+        );
     };
     ok_row(lines[1]);
-    assert!(lines[2].contains("crash") && lines[2].contains("failed") && lines[2].contains("signal"), "{}", lines[2]);
-    assert!(lines[3].contains("error") && lines[3].contains("failed") && lines[3].contains("exit code 1"), "{}", lines[3]);
+    assert!(
+        lines[2].contains("crash") && lines[2].contains("failed") && lines[2].contains("signal"),
+        "{}",
+        lines[2]
+    );
+    assert!(
+        lines[3].contains("error")
+            && lines[3].contains("failed")
+            && lines[3].contains("exit code 1"),
+        "{}",
+        lines[3]
+    );
     ok_row(lines[4]);
 }
 
@@ -253,17 +375,27 @@ fn capability_flags_are_honoured() {
     let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("canBeInstantiatedOnlyOncePerProcess") && err.contains("'a', 'b'"), "{err}");
+    assert!(
+        err.contains("canBeInstantiatedOnlyOncePerProcess") && err.contains("'a', 'b'"),
+        "{err}"
+    );
 
     let fixed = minimal_fmu_with(dir.path(), "fixed.fmu", |x| {
-        x.replace("canHandleVariableCommunicationStepSize=\"true\"", "canHandleVariableCommunicationStepSize=\"false\"")
+        x.replace(
+            "canHandleVariableCommunicationStepSize=\"true\"",
+            "canHandleVariableCommunicationStepSize=\"false\"",
+        )
     });
-    let text = minimal_experiment(&fixed, "").replace("algorithm = \"jacobi\"", "algorithm = \"adaptive\"");
+    let text = minimal_experiment(&fixed, "")
+        .replace("algorithm = \"jacobi\"", "algorithm = \"adaptive\"");
     let exp = write(dir.path(), "fixed.toml", &text);
     let out = run_cosim(dir.path(), &["run", exp.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("canHandleVariableCommunicationStepSize") && err.contains("adaptive"), "{err}");
+    assert!(
+        err.contains("canHandleVariableCommunicationStepSize") && err.contains("adaptive"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -271,7 +403,11 @@ fn a_mistyped_log_level_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = run_cosim(dir.path(), &["--log-level", "inf", "validate", "x.fmu"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("\"inf\" is not a level"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("\"inf\" is not a level"),
+        "{}",
+        stderr(&out)
+    );
 }
 
 /// The jump experiment as shipped: the jumper, driven by its muscles, leaves the
@@ -295,21 +431,46 @@ fn the_jumper_takes_off_from_rubber() {
         ],
     );
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stderr(&out).contains("metrics:\n  peak_ground_force_N"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("metrics:\n  peak_ground_force_N"),
+        "{}",
+        stderr(&out)
+    );
     let summary = std::fs::read_to_string(&json).unwrap();
     let metric = |name: &str| -> f64 {
         let key = format!("\"{name}\":");
-        let at = summary.find(&key).unwrap_or_else(|| panic!("{name} in {summary}")) + key.len();
-        summary[at..].split([',', '}']).next().unwrap().parse().unwrap()
+        let at = summary
+            .find(&key)
+            .unwrap_or_else(|| panic!("{name} in {summary}"))
+            + key.len();
+        summary[at..]
+            .split([',', '}'])
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
     };
     let (header, rows) = read_csv(&dir.path().join("jump.csv"));
     let fz = column(&header, &rows, "ground.contact.fz");
     let vz = column(&header, &rows, "jumper.com.vz");
     let tip = column(&header, &rows, "jumper.tip.z");
-    let lift_off = (1..fz.len()).find(|&k| fz[k] == 0.0 && fz[k - 1] > 0.0 && k > 600).expect("contact ends");
-    assert!(vz[lift_off] > 1.0, "upward at take-off: {} m/s", vz[lift_off]);
-    assert!(fz[lift_off..].iter().all(|&f| f == 0.0), "airborne after take-off");
-    assert!(*tip.last().unwrap() > 0.03, "the foot left the ground: {} m", tip.last().unwrap());
+    let lift_off = (1..fz.len())
+        .find(|&k| fz[k] == 0.0 && fz[k - 1] > 0.0 && k > 600)
+        .expect("contact ends");
+    assert!(
+        vz[lift_off] > 1.0,
+        "upward at take-off: {} m/s",
+        vz[lift_off]
+    );
+    assert!(
+        fz[lift_off..].iter().all(|&f| f == 0.0),
+        "airborne after take-off"
+    );
+    assert!(
+        *tip.last().unwrap() > 0.03,
+        "the foot left the ground: {} m",
+        tip.last().unwrap()
+    );
     // The metrics: the FMU's take-off is the last step at which the ground force
     // falls to 0.1 N or below (the contact threshold) while the body rises, the peak
     // is the recording's, the height the ballistic apex above the start.
@@ -318,9 +479,15 @@ fn the_jumper_takes_off_from_rubber() {
     let com = column(&header, &rows, "jumper.com.z");
     let apex = column(&header, &rows, "jumper.com.ballistic_apex");
     let touching = |k: usize| fx[k].hypot(fz[k]) > 0.1;
-    let takeoff = (1..fz.len()).rev().find(|&k| touching(k - 1) && !touching(k) && vz[k] > 0.0).unwrap();
+    let takeoff = (1..fz.len())
+        .rev()
+        .find(|&k| touching(k - 1) && !touching(k) && vz[k] > 0.0)
+        .unwrap();
     // Below 0.1 N the foot still brushes the rubber for about 2 ms.
-    assert!(takeoff <= lift_off && lift_off - takeoff < 50, "{takeoff} {lift_off}");
+    assert!(
+        takeoff <= lift_off && lift_off - takeoff < 50,
+        "{takeoff} {lift_off}"
+    );
     assert_eq!(metric("takeoff_time_s"), time[takeoff]);
     assert_eq!(metric("takeoff_velocity_m_s"), vz[takeoff]);
     let peak = fz.iter().copied().fold(0.0, f64::max);
@@ -328,10 +495,17 @@ fn the_jumper_takes_off_from_rubber() {
     assert!((metric("peak_ground_force_bw") - peak / (0.4 * 9.81)).abs() < 1e-12);
     // The last push below the threshold adds 17 um to the apex.
     let height = apex.last().unwrap() - com[0];
-    assert!((metric("jump_height_m") - height).abs() < 1e-4, "{} vs {height}", metric("jump_height_m"));
+    assert!(
+        (metric("jump_height_m") - height).abs() < 1e-4,
+        "{} vs {height}",
+        metric("jump_height_m")
+    );
     assert!(metric("jump_height_m") > 0.1, "{}", metric("jump_height_m"));
     let parts = metric("work_hip_J") + metric("work_knee_J") + metric("work_ankle_J");
-    assert!((parts - metric("work_total_J")).abs() < 1e-12 && parts > 0.5, "{parts}");
+    assert!(
+        (parts - metric("work_total_J")).abs() < 1e-12 && parts > 0.5,
+        "{parts}"
+    );
 }
 
 /// The issue's claim, checked on the shipped sweep: on every substrate and in every
@@ -344,14 +518,32 @@ fn the_jumper_jumps_from_every_substrate_in_every_trial() {
     let dir = tempfile::tempdir().unwrap();
     let exp = workspace_root().join("experiments/jump.toml");
     let out_dir = dir.path().join("sweep");
-    let out = run_cosim(dir.path(), &["sweep", exp.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    let out = run_cosim(
+        dir.path(),
+        &[
+            "sweep",
+            exp.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let text = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{name} in {header:?}"));
-    let (preset, vz, height, takeoffs, status) =
-        (col("ground.preset"), col("takeoff_velocity_m_s"), col("jump_height_m"), col("takeoffs"), col("status"));
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("{name} in {header:?}"))
+    };
+    let (preset, vz, height, takeoffs, status) = (
+        col("ground.preset"),
+        col("takeoff_velocity_m_s"),
+        col("jump_height_m"),
+        col("takeoffs"),
+        col("status"),
+    );
     let mut per_preset = [0; 5];
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
@@ -361,7 +553,11 @@ fn the_jumper_jumps_from_every_substrate_in_every_trial() {
         per_preset[p] += 1;
         assert!(num(takeoffs) >= 1.0, "substrate {p}: no take-off: {line}");
         assert!(num(vz) > 1.2, "substrate {p}: take-off at {} m/s", num(vz));
-        assert!(num(height) > 0.12 && num(height) < 0.25, "substrate {p}: jump height {} m", num(height));
+        assert!(
+            num(height) > 0.12 && num(height) < 0.25,
+            "substrate {p}: jump height {} m",
+            num(height)
+        );
     }
     assert_eq!(per_preset, [5; 5], "5 trials on each of the 5 substrates");
 }
@@ -380,7 +576,10 @@ fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
     let record = text.find("[record]").unwrap();
     let sweep = text.find("[sweep").unwrap();
     let passive = format!("{}{}", &text[..sources], &text[record..sweep])
-        .replace("fmu = \"../target/fmus/", &format!("fmu = \"{}/target/fmus/", workspace_root().display()))
+        .replace(
+            "fmu = \"../target/fmus/",
+            &format!("fmu = \"{}/target/fmus/", workspace_root().display()),
+        )
         .replace("output = \"../results/jump.csv\"\n", "");
     let exp = write(dir.path(), "stand.toml", &passive);
     let weight = 0.400 * 9.81;
@@ -409,8 +608,16 @@ fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
         let last = rows.len() - 1;
         // Over the last tenth of a second the force stays within tolerance of the weight.
         for k in last - 1000..=last {
-            assert!((fz[k] - weight).abs() < tolerance * weight, "preset {preset}: fz {} N at row {k}, weight {weight} N", fz[k]);
+            assert!(
+                (fz[k] - weight).abs() < tolerance * weight,
+                "preset {preset}: fz {} N at row {k}, weight {weight} N",
+                fz[k]
+            );
         }
-        assert!(vz[last].abs() < 0.01, "preset {preset}: still moving at {} m/s", vz[last]);
+        assert!(
+            vz[last].abs() < 0.01,
+            "preset {preset}: still moving at {} m/s",
+            vz[last]
+        );
     }
 }

@@ -26,7 +26,10 @@ fn depth_at(points: &[(f64, f64)], force: f64) -> f64 {
 }
 
 fn table_force(points: &[(f64, f64)], d: f64) -> f64 {
-    let i = points.windows(2).position(|w| d <= w[1].0).unwrap_or(points.len() - 2);
+    let i = points
+        .windows(2)
+        .position(|w| d <= w[1].0)
+        .unwrap_or(points.len() - 2);
     let ((d0, f0), (d1, f1)) = (points[i], points[i + 1]);
     f0 + (d - d0) * (f1 - f0) / (d1 - d0)
 }
@@ -60,10 +63,21 @@ fn the_probe_reproduces_the_substrate_table() {
         );
         assert!(out.status.success(), "{}", stderr(&out));
         let col = columns(&csv);
-        let (z, pitch, force) = (col("robot.ee.z"), col("robot.ee.pitch"), col("robot.wrench.fz"));
+        let (z, pitch, force) = (
+            col("robot.ee.z"),
+            col("robot.ee.pitch"),
+            col("robot.wrench.fz"),
+        );
         let (r, l) = (0.010, 0.040);
-        let depth: Vec<f64> = z.iter().zip(&pitch).map(|(z, p)| -(z + (r + l / 2.0) * p.cos() - r)).collect();
-        let first = force.iter().position(|&f| f > 0.1).expect("the foot reaches the substrate");
+        let depth: Vec<f64> = z
+            .iter()
+            .zip(&pitch)
+            .map(|(z, p)| -(z + (r + l / 2.0) * p.cos() - r))
+            .collect();
+        let first = force
+            .iter()
+            .position(|&f| f > 0.1)
+            .expect("the foot reaches the substrate");
         let table: Vec<(f64, f64)> = preset.points().to_vec();
         let origin = depth_at(&table, 0.1);
         let deepest = table.last().unwrap().0;
@@ -85,10 +99,21 @@ fn the_probe_reproduces_the_substrate_table() {
             deepest * 1e3,
             100.0 * worst / largest
         );
-        assert!(reached > deepest - 0.1e-3, "{}: pressed to {reached} m only", preset.name());
-        assert!(worst < 0.04 * largest, "{}: {worst} N off the table", preset.name());
+        assert!(
+            reached > deepest - 0.1e-3,
+            "{}: pressed to {reached} m only",
+            preset.name()
+        );
+        assert!(
+            worst < 0.04 * largest,
+            "{}: {worst} N off the table",
+            preset.name()
+        );
         // The foot stayed flat: within a few wrist encoder counts (1.5 mrad).
-        let tilt = pitch.iter().map(|p| (p - std::f64::consts::FRAC_PI_2).abs()).fold(0.0, f64::max);
+        let tilt = pitch
+            .iter()
+            .map(|p| (p - std::f64::consts::FRAC_PI_2).abs())
+            .fold(0.0, f64::max);
         assert!(tilt < 5e-3, "{}: the foot tilted {tilt} rad", preset.name());
     }
 }
@@ -114,10 +139,22 @@ fn jump(dir: &std::path::Path, file: &str) -> (f64, f64, f64) {
     let summary = std::fs::read_to_string(&json).unwrap();
     let metric = |name: &str| -> f64 {
         let key = format!("\"{name}\":");
-        let at = summary.find(&key).unwrap_or_else(|| panic!("{name} in {summary}")) + key.len();
-        summary[at..].split([',', '}']).next().unwrap().parse().unwrap()
+        let at = summary
+            .find(&key)
+            .unwrap_or_else(|| panic!("{name} in {summary}"))
+            + key.len();
+        summary[at..]
+            .split([',', '}'])
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
     };
-    (metric("jump_height_m"), metric("peak_ground_force_N"), metric("takeoffs"))
+    (
+        metric("jump_height_m"),
+        metric("peak_ground_force_N"),
+        metric("takeoffs"),
+    )
 }
 
 /// The jump on rubber through the simulated robot: it takes off in every set-up, and
@@ -142,5 +179,9 @@ fn the_jump_through_the_robot_approaches_the_ideal_one_as_the_exchange_gets_fast
         errors.push(error);
     }
     assert!(errors[0] > errors[1] && errors[1] > errors[2], "{errors:?}");
-    assert!(errors[2] < 0.10, "slowed down 20x: {:.1} % off", 100.0 * errors[2]);
+    assert!(
+        errors[2] < 0.10,
+        "slowed down 20x: {:.1} % off",
+        100.0 * errors[2]
+    );
 }

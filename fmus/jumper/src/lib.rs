@@ -15,11 +15,11 @@ pub mod muscles;
 
 use body::{Body, Wrench};
 use dynamics::{Inputs, Jumper as Physics, State};
-use jump::{JumpRecord, Sample, TakeOff};
 use fmu_kit::{
-    Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
-    Boolean, StateReader, StateWriter, StepOutcome, Store, TableBuilder,
+    Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
+    StateReader, StateWriter, StepOutcome, Store, TableBuilder,
 };
+use jump::{JumpRecord, Sample, TakeOff};
 use limits::{LimitLaw, Range};
 use muscle::{Hill, StateDependent};
 use muscles::{Extensor, NAMES};

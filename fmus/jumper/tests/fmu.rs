@@ -348,7 +348,8 @@ fn jump(solver: i32) -> Jump {
     let mut airborne = false;
     let mut energy_residual = 0.0f64;
     let mut smooth_residual = 0.0f64;
-    let (mut takeoff_time, mut takeoff_com_vz, mut takeoff_work, mut peak_fz) = (0.0, 0.0, 0.0, 0.0f64);
+    let (mut takeoff_time, mut takeoff_com_vz, mut takeoff_work, mut peak_fz) =
+        (0.0, 0.0, 0.0, 0.0f64);
     let mut touching = false;
     while t < 0.2 - 1e-9 {
         let (z, vz) = (h.get(v.tip_z), h.get(v.tip_vz));
@@ -364,7 +365,8 @@ fn jump(solver: i32) -> Jump {
         peak_fz = peak_fz.max(fz);
         let now_touching = fx.hypot(fz) > 0.1;
         if touching && !now_touching && h.get(v.com_vz) > 0.0 {
-            (takeoff_time, takeoff_com_vz, takeoff_work) = (t, h.get(v.com_vz), h.get(v.muscle_work));
+            (takeoff_time, takeoff_com_vz, takeoff_work) =
+                (t, h.get(v.com_vz), h.get(v.muscle_work));
         }
         touching = now_touching;
         let u = if t >= 0.05 - 1e-9 { 1.0 } else { 0.0 };
@@ -430,7 +432,11 @@ fn the_jumps_energy_balance_closes() {
             j.smooth_residual, j.energy_residual, j.work
         );
         assert!(j.smooth_residual < smooth * j.work, "{}", j.smooth_residual);
-        assert!(j.energy_residual < overall * j.work, "{}", j.energy_residual);
+        assert!(
+            j.energy_residual < overall * j.work,
+            "{}",
+            j.energy_residual
+        );
     }
 }
 
@@ -442,7 +448,13 @@ fn the_jump_analysis_reports_the_take_off() {
     let g = 9.81;
     eprintln!(
         "take-off at {:.4} s, vz {:.3} m/s, work {:.4} J, height {:.4} m, peak {:.2} N ({:.2} body weights), {} take-off(s)",
-        j.fmu_takeoff_time, j.fmu_takeoff_com_vz, j.fmu_takeoff_work, j.fmu_height, j.fmu_peak, j.fmu_peak_bw, j.fmu_takeoffs
+        j.fmu_takeoff_time,
+        j.fmu_takeoff_com_vz,
+        j.fmu_takeoff_work,
+        j.fmu_height,
+        j.fmu_peak,
+        j.fmu_peak_bw,
+        j.fmu_takeoffs
     );
     assert!(j.fmu_takeoffs >= 1);
     assert!(j.takeoff_time > 0.06, "{}", j.takeoff_time);
@@ -455,7 +467,12 @@ fn the_jump_analysis_reports_the_take_off() {
     assert!((j.fmu_peak_bw - j.peak_fz / (0.4 * g)).abs() < 1e-12);
     // In flight the centre of mass is ballistic: the apex seen during the run is the
     // take-off's projection (the run ends after the apex).
-    assert!((j.fmu_height - (j.apex - j.z_com0)).abs() < 1e-4, "{} vs {}", j.fmu_height, j.apex - j.z_com0);
+    assert!(
+        (j.fmu_height - (j.apex - j.z_com0)).abs() < 1e-4,
+        "{} vs {}",
+        j.fmu_height,
+        j.apex - j.z_com0
+    );
 }
 
 #[test]

@@ -1032,13 +1032,17 @@ impl<M: Model> Instance<M> {
         s.initialized = r.bool()?;
         s.last_successful_time = r.f64()?;
         if !(s.time.is_finite() && s.last_successful_time.is_finite()) {
-            return Err(StateError("serialized state is corrupt: its time is not a finite number".into()));
+            return Err(StateError(
+                "serialized state is corrupt: its time is not a finite number".into(),
+            ));
         }
         s.terminated = r.bool()?;
         r.f64_slice_into(&mut s.store.reals)?;
         // Values the master could have set are held to the rules a set is held to.
         for v in self.meta.table.variables() {
-            if v.base_type == BaseType::Real && matches!(v.causality, Causality::Input | Causality::Parameter) {
+            if v.base_type == BaseType::Real
+                && matches!(v.causality, Causality::Input | Causality::Parameter)
+            {
                 let x = s.store.reals[v.slot as usize];
                 if !x.is_finite() || v.bound_violated(x).is_some() {
                     return Err(StateError(format!(

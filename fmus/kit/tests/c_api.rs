@@ -864,7 +864,14 @@ mod corrupted_states {
 #[test]
 fn the_calling_sequence_follows_the_fmi2_cs_state_table() {
     use std::collections::HashMap;
-    const STATES: [&str; 6] = ["Instantiated", "InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"];
+    const STATES: [&str; 6] = [
+        "Instantiated",
+        "InitializationMode",
+        "StepComplete",
+        "StepFailed",
+        "Terminated",
+        "Error",
+    ];
     let into = |state: &str| -> Fmu {
         let mut f = Fmu::new("table");
         // SAFETY: live component; valid arguments.
@@ -901,19 +908,73 @@ fn the_calling_sequence_follows_the_fmi2_cs_state_table() {
         ("fmi2ExitInitializationMode", &["InitializationMode"]),
         ("fmi2Terminate", &["StepComplete", "StepFailed"]),
         ("fmi2Reset", all),
-        ("fmi2GetReal", &["InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"]),
-        ("fmi2GetInteger", &["InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"]),
-        ("fmi2GetBoolean", &["InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"]),
-        ("fmi2GetString", &["InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error"]),
-        ("fmi2SetReal", &["Instantiated", "InitializationMode", "StepComplete"]),
-        ("fmi2SetInteger", &["Instantiated", "InitializationMode", "StepComplete"]),
-        ("fmi2SetBoolean", &["Instantiated", "InitializationMode", "StepComplete"]),
-        ("fmi2SetString", &["Instantiated", "InitializationMode", "StepComplete"]),
+        (
+            "fmi2GetReal",
+            &[
+                "InitializationMode",
+                "StepComplete",
+                "StepFailed",
+                "Terminated",
+                "Error",
+            ],
+        ),
+        (
+            "fmi2GetInteger",
+            &[
+                "InitializationMode",
+                "StepComplete",
+                "StepFailed",
+                "Terminated",
+                "Error",
+            ],
+        ),
+        (
+            "fmi2GetBoolean",
+            &[
+                "InitializationMode",
+                "StepComplete",
+                "StepFailed",
+                "Terminated",
+                "Error",
+            ],
+        ),
+        (
+            "fmi2GetString",
+            &[
+                "InitializationMode",
+                "StepComplete",
+                "StepFailed",
+                "Terminated",
+                "Error",
+            ],
+        ),
+        (
+            "fmi2SetReal",
+            &["Instantiated", "InitializationMode", "StepComplete"],
+        ),
+        (
+            "fmi2SetInteger",
+            &["Instantiated", "InitializationMode", "StepComplete"],
+        ),
+        (
+            "fmi2SetBoolean",
+            &["Instantiated", "InitializationMode", "StepComplete"],
+        ),
+        (
+            "fmi2SetString",
+            &["Instantiated", "InitializationMode", "StepComplete"],
+        ),
         ("fmi2GetFMUstate", all),
         ("fmi2DoStep", &["StepComplete"]),
         ("fmi2CancelStep", &[]),
-        ("fmi2GetRealStatus", &["StepComplete", "StepFailed", "Terminated"]),
-        ("fmi2GetBooleanStatus", &["StepComplete", "StepFailed", "Terminated"]),
+        (
+            "fmi2GetRealStatus",
+            &["StepComplete", "StepFailed", "Terminated"],
+        ),
+        (
+            "fmi2GetBooleanStatus",
+            &["StepComplete", "StepFailed", "Terminated"],
+        ),
     ];
     let mut failures = Vec::new();
     let mut checked: HashMap<&str, usize> = HashMap::new();
@@ -957,7 +1018,10 @@ fn the_calling_sequence_follows_the_fmi2_cs_state_table() {
             let legal = allowed.contains(&state);
             let refused = status == ERROR && f.last_error().contains("illegal call sequence");
             if legal == refused || (legal && status >= ERROR) {
-                failures.push(format!("{function} in {state}: returned {status} ({})", f.last_error()));
+                failures.push(format!(
+                    "{function} in {state}: returned {status} ({})",
+                    f.last_error()
+                ));
             }
             if !legal {
                 let e = f.last_error();
@@ -976,15 +1040,35 @@ fn the_calling_sequence_follows_the_fmi2_cs_state_table() {
 fn the_logger_gets_the_instance_name_unescaped_and_the_environment() {
     let log = Box::new(Log::default());
     let names = Box::new(Mutex::new(Vec::<String>::new()));
-    extern "C" fn record_name(env: fmi2ComponentEnvironment, name: fmi2String, _s: fmi2Status, _c: fmi2String, _m: fmi2String) {
+    extern "C" fn record_name(
+        env: fmi2ComponentEnvironment,
+        name: fmi2String,
+        _s: fmi2Status,
+        _c: fmi2String,
+        _m: fmi2String,
+    ) {
         // SAFETY: `env` is the names vector below, alive for the test; name is NUL-terminated.
         let (names, name) = unsafe { (&*(env as *const Mutex<Vec<String>>), CStr::from_ptr(name)) };
-        names.lock().unwrap().push(name.to_string_lossy().into_owned());
+        names
+            .lock()
+            .unwrap()
+            .push(name.to_string_lossy().into_owned());
     }
-    type Fixed = extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+    type Fixed =
+        extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
     // SAFETY: as in `callbacks`: called with the five fixed arguments only.
     let logger = unsafe {
-        std::mem::transmute::<Fixed, unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...)>(record_name)
+        std::mem::transmute::<
+            Fixed,
+            unsafe extern "C" fn(
+                fmi2ComponentEnvironment,
+                fmi2String,
+                fmi2Status,
+                fmi2String,
+                fmi2String,
+                ...
+            ),
+        >(record_name)
     };
     let mut cb = callbacks(&log);
     cb.logger = Some(logger);
@@ -992,13 +1076,24 @@ fn the_logger_gets_the_instance_name_unescaped_and_the_environment() {
     let g = guid();
     // SAFETY: valid strings and callbacks; the instance is freed below.
     unsafe {
-        let c = fmi2Instantiate(c"leg 100%d".as_ptr(), fmi2CoSimulation, g.as_ptr(), null(), &cb, 0, 1);
+        let c = fmi2Instantiate(
+            c"leg 100%d".as_ptr(),
+            fmi2CoSimulation,
+            g.as_ptr(),
+            null(),
+            &cb,
+            0,
+            1,
+        );
         assert!(!c.is_null());
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
         fmi2FreeInstance(c);
     }
     let names = names.lock().unwrap();
-    assert!(!names.is_empty() && names.iter().all(|n| n == "leg 100%d"), "{names:?}");
+    assert!(
+        !names.is_empty() && names.iter().all(|n| n == "leg 100%d"),
+        "{names:?}"
+    );
 }
 
 #[test]
@@ -1010,8 +1105,14 @@ fn after_fatal_even_bad_arguments_get_fatal() {
     // SAFETY: deliberately NULL arguments on a fatal instance.
     unsafe {
         assert_eq!(fmi2GetReal(f.c, null(), 1, null_mut()), FATAL);
-        assert_eq!(fmi2SerializedFMUstateSize(f.c, null_mut(), null_mut()), FATAL);
-        assert_eq!(fmi2GetRealStatus(f.c, fmi2LastSuccessfulTime, null_mut()), FATAL);
+        assert_eq!(
+            fmi2SerializedFMUstateSize(f.c, null_mut(), null_mut()),
+            FATAL
+        );
+        assert_eq!(
+            fmi2GetRealStatus(f.c, fmi2LastSuccessfulTime, null_mut()),
+            FATAL
+        );
         assert_eq!(fmi2SetDebugLogging(f.c, 1, 1, null()), FATAL);
     }
 }

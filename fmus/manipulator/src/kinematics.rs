@@ -430,7 +430,13 @@ impl Arm {
     /// (a joint held at its bound while the error still falls inwards). Each joint
     /// tries moves of 1 down to 1e-6 rad both ways, keeps the best that lowers the
     /// error, until none does.
-    fn polish(&self, target: &Pose, ranges: &JointRanges, mut q: Vector3<f64>, mut cost: f64) -> Vector3<f64> {
+    fn polish(
+        &self,
+        target: &Pose,
+        ranges: &JointRanges,
+        mut q: Vector3<f64>,
+        mut cost: f64,
+    ) -> Vector3<f64> {
         for _ in 0..1000 {
             let mut moved = false;
             for i in 0..3 {

@@ -151,9 +151,9 @@ impl Rig {
         let raw = self.ft_sample(q, &contact, &offset);
         let encoder = self.read_encoders(q);
         let velocity = Vector3::zeros();
-        let command = self
-            .controller
-            .command(&encoder, &velocity, q, &Vector3::zeros(), &Vector3::zeros());
+        let command =
+            self.controller
+                .command(&encoder, &velocity, q, &Vector3::zeros(), &Vector3::zeros());
         let mut s = RigState {
             plant: JointState {
                 q: *q,

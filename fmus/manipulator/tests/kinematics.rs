@@ -277,7 +277,10 @@ fn clamped_targets_that_stalled_the_newton_search() {
             for h in [-1e-4, 1e-4] {
                 let mut n = s.q;
                 n[i] += h;
-                assert!(cost(&r.clamp(&n)) >= c - 1e-12, "({x}, {z}, {rot}): joint {i} {h:+}");
+                assert!(
+                    cost(&r.clamp(&n)) >= c - 1e-12,
+                    "({x}, {z}, {rot}): joint {i} {h:+}"
+                );
             }
         }
     }

@@ -342,9 +342,17 @@ fn the_integral_term_removes_the_static_yield() {
     for i in 0..3 {
         let res = pid.encoders[i].resolution();
         assert!(pd[i].abs() > 5.0 * res, "joint {i}: the PD law yields");
-        assert!(with_ki[i].abs() < 2.0 * res, "joint {i}: {} rad left", with_ki[i]);
+        assert!(
+            with_ki[i].abs() < 2.0 * res,
+            "joint {i}: {} rad left",
+            with_ki[i]
+        );
     }
-    let unstable = Manipulator::rig_with(|v, s| s[v.joints[2].ki] = s[v.joints[2].kp] * s[v.joints[2].kd]);
+    let unstable =
+        Manipulator::rig_with(|v, s| s[v.joints[2].ki] = s[v.joints[2].kp] * s[v.joints[2].kd]);
     let message = unstable.unwrap_err().to_string();
-    assert!(message.contains("wrist.ki") && message.contains("unstable"), "{message}");
+    assert!(
+        message.contains("wrist.ki") && message.contains("unstable"),
+        "{message}"
+    );
 }

@@ -329,12 +329,22 @@ impl Model for Musculotendon {
             .max(20.0)
             .handle();
         let passive_strain_at_f0 = t
-            .parameter_real("passive_strain_at_f0", defaults[0].passive_strain_at_f0, "1", "Fibre strain e0 at which the passive element pulls F0")
+            .parameter_real(
+                "passive_strain_at_f0",
+                defaults[0].passive_strain_at_f0,
+                "1",
+                "Fibre strain e0 at which the passive element pulls F0",
+            )
             .min(0.05)
             .max(2.0)
             .handle();
         let tendon_strain_at_f0 = t
-            .parameter_real("tendon_strain_at_f0", defaults[0].tendon_strain_at_f0, "1", "Tendon strain at F0 (elastic tendon)")
+            .parameter_real(
+                "tendon_strain_at_f0",
+                defaults[0].tendon_strain_at_f0,
+                "1",
+                "Tendon strain at F0 (elastic tendon)",
+            )
             .min(0.005)
             .max(0.2)
             .handle();
@@ -488,7 +498,9 @@ impl Model for Musculotendon {
         if self.elastic(s) {
             // A step that is a multiple of internal_step up to rounding (importers
             // pass 0.0010000000000000002 for 1 ms) takes that many substeps, not one more.
-            let substeps = (step / s[self.v.internal_step] * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+            let substeps = (step / s[self.v.internal_step] * (1.0 - 1e-9))
+                .ceil()
+                .max(1.0) as usize;
             let dt = step / substeps as f64;
             for (i, m) in self.v.muscles.iter().enumerate() {
                 let u = s[m.excitation];

@@ -257,7 +257,11 @@ fn bad_parameters_are_refused_with_the_reason() {
     assert_eq!(set(&mut h, v.deactivation_time_constant, 0.005), Status::Ok);
     assert_eq!(h.instance.exit_initialization_mode(), Status::Error);
     let msg = h.problems().last().unwrap().clone();
-    assert!(msg.contains("deactivation_time_constant 0.005 s") && msg.contains("set deactivation_time_constant >="), "{msg}");
+    assert!(
+        msg.contains("deactivation_time_constant 0.005 s")
+            && msg.contains("set deactivation_time_constant >="),
+        "{msg}"
+    );
 }
 
 /// Importers accumulate time in floating point and pass steps such as
@@ -269,7 +273,11 @@ fn a_step_off_by_rounding_takes_the_same_substeps() {
         let v = m.vars();
         m.instance.setup_experiment(None, 0.0, None);
         m.instance.enter_initialization_mode();
-        assert_eq!(m.instance.set_integer(&[v.tendon_model.value_reference()], &[1]), Status::Ok);
+        assert_eq!(
+            m.instance
+                .set_integer(&[v.tendon_model.value_reference()], &[1]),
+            Status::Ok
+        );
         assert_eq!(m.instance.exit_initialization_mode(), Status::Ok);
         m.set(v.muscles[2].excitation, 0.5);
         m.set(v.ankle_angle, 0.1);
@@ -278,7 +286,10 @@ fn a_step_off_by_rounding_takes_the_same_substeps() {
     };
     let exact = force_after(1e-3);
     let rounded = force_after(0.0010000000000000002);
-    assert!((exact - rounded).abs() < 1e-9 * exact, "{exact} vs {rounded}");
+    assert!(
+        (exact - rounded).abs() < 1e-9 * exact,
+        "{exact} vs {rounded}"
+    );
 }
 
 /// A muscle shorter than its tendon's slack length (knee flexed far, ankle
@@ -290,16 +301,28 @@ fn a_slack_muscle_carries_no_force() {
         let v = h.vars();
         h.instance.setup_experiment(None, 0.0, None);
         h.instance.enter_initialization_mode();
-        assert_eq!(h.instance.set_integer(&[v.tendon_model.value_reference()], &[tendon_model]), Status::Ok);
+        assert_eq!(
+            h.instance
+                .set_integer(&[v.tendon_model.value_reference()], &[tendon_model]),
+            Status::Ok
+        );
         h.set(v.ankle_angle, -0.5);
         h.set(v.knee_angle, 2.0);
-        assert_eq!(h.instance.exit_initialization_mode(), Status::Ok, "{:?}", h.problems());
+        assert_eq!(
+            h.instance.exit_initialization_mode(),
+            Status::Ok,
+            "{:?}",
+            h.problems()
+        );
         h.set(v.muscles[1].excitation, 1.0);
         for _ in 0..20 {
             h.step(1e-3);
         }
         let gl = v.muscles[1];
-        assert!(h.get(gl.musculotendon_length) < 0.38, "the posture makes it slack");
+        assert!(
+            h.get(gl.musculotendon_length) < 0.38,
+            "the posture makes it slack"
+        );
         assert_eq!(h.get(gl.force), 0.0, "tendon model {tendon_model}");
         assert!(h.get(gl.activation) > 0.5, "it is activated, yet slack");
         // Back to neutral: force again.
@@ -308,6 +331,10 @@ fn a_slack_muscle_carries_no_force() {
         for _ in 0..50 {
             h.step(1e-3);
         }
-        assert!(h.get(gl.force) > 100.0, "tendon model {tendon_model}: {}", h.get(gl.force));
+        assert!(
+            h.get(gl.force) > 100.0,
+            "tendon model {tendon_model}: {}",
+            h.get(gl.force)
+        );
     }
 }

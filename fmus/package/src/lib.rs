@@ -423,7 +423,11 @@ mod tests {
         fs::create_dir_all(res.join("tables/feet")).unwrap();
         fs::write(res.join("a.csv"), "x").unwrap();
         fs::write(res.join("tables/feet/ar14.csv"), "y").unwrap();
-        let names: Vec<String> = files_below(&res, "resources/").unwrap().into_iter().map(|(n, _)| n).collect();
+        let names: Vec<String> = files_below(&res, "resources/")
+            .unwrap()
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect();
         assert_eq!(names, ["resources/a.csv", "resources/tables/feet/ar14.csv"]);
         std::os::unix::fs::symlink(res.join("a.csv"), res.join("link.csv")).unwrap();
         let err = files_below(&res, "resources/").unwrap_err().to_string();

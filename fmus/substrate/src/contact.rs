@@ -395,8 +395,7 @@ impl ContactModel {
         let material = &self.config.material;
         let c = material.rate_coefficient;
         let l = f.l;
-        let (mut fz, mut fz_static, mut my, mut x_sum, mut energy) =
-            (0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut fz, mut fz_static, mut my, mut x_sum, mut energy) = (0.0, 0.0, 0.0, 0.0, 0.0);
         // Remembered depth of the node's cell, cached: nodes come in order of s.
         let mut cached: Option<(usize, f64)> = None;
         let cuts = self.cuts(&f, sa, sb);

@@ -427,7 +427,14 @@ fn a_sticking_foot_that_rocks_dissipates_nothing() {
         let t = i as f64 * h;
         let (x, z, pitch) = pose(t);
         let (x1, z1, p1) = pose(t + 1e-7);
-        fmu.pose(x, z, pitch, (x1 - x) / 1e-7, (z1 - z) / 1e-7, (p1 - pitch) / 1e-7);
+        fmu.pose(
+            x,
+            z,
+            pitch,
+            (x1 - x) / 1e-7,
+            (z1 - z) / 1e-7,
+            (p1 - pitch) / 1e-7,
+        );
         fmu.step(h);
         assert_eq!(fmu.state(), 1, "step {i}: the foot sticks");
         // From the first step on: that one jumps from the start pose into the rubber.
@@ -441,6 +448,12 @@ fn a_sticking_foot_that_rocks_dissipates_nothing() {
         "rolling foot: |dissipated| <= {worst:.2e} J, peak stored {peak:.3e} J, peak spring extension {peak_u:.2e} m"
     );
     assert!(peak > 1e-4, "{peak}");
-    assert!(peak_u > 1e-5 && peak_u < 3e-5, "the spring follows the slide only: {peak_u}");
-    assert!(worst < 5e-5 * peak, "{worst} J dissipated by a conservative contact");
+    assert!(
+        peak_u > 1e-5 && peak_u < 3e-5,
+        "the spring follows the slide only: {peak_u}"
+    );
+    assert!(
+        worst < 5e-5 * peak,
+        "{worst} J dissipated by a conservative contact"
+    );
 }

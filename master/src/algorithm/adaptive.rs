@@ -9,9 +9,9 @@
 //! The experiment's communication grid is kept: internal steps never cross a grid
 //! point, so results are recorded on the grid.
 
+use super::Checkpoint;
 use super::jacobi::Jacobi;
 use super::{Algorithm, RunError, require_state_support, restore_all, save_all};
-use super::Checkpoint;
 use crate::slave::StepOutcome;
 use crate::system::System;
 use crate::time::{TICKS_PER_SECOND, TimeGrid, to_ticks};
@@ -183,11 +183,18 @@ impl Algorithm for Adaptive {
                 .zip(&self.big)
                 .map(|(s, b)| (s - b).abs() / (self.tolerance * (1.0 + s.abs())))
                 .enumerate()
-                .fold((0, 0.0f64), |acc, (k, e)| if e > acc.1 { (k, e) } else { acc });
+                .fold(
+                    (0, 0.0f64),
+                    |acc, (k, e)| if e > acc.1 { (k, e) } else { acc },
+                );
             // The error of a held-input coupling is O(h^2) in states but O(h) in
             // outputs fed straight through from a held input: scale by the
             // first power, which is right for the latter and cautious for the former.
-            let factor = if error == 0.0 { 2.0 } else { (0.9 / error).clamp(0.2, 2.0) };
+            let factor = if error == 0.0 {
+                2.0
+            } else {
+                (0.9 / error).clamp(0.2, 2.0)
+            };
             if error <= 1.0 {
                 self.accepted += 1;
                 self.worst_accepted_error = self.worst_accepted_error.max(error);

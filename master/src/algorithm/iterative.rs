@@ -6,8 +6,8 @@
 //! Inputs driven by sources are held at their value at `t`, and Integer and
 //! Boolean connections take the outputs at `t`, as in the other algorithms.
 
-use super::{Algorithm, RunError, outcome_error, require_state_support, restore_all, save_all};
 use super::Checkpoint;
+use super::{Algorithm, RunError, outcome_error, require_state_support, restore_all, save_all};
 use crate::system::System;
 use crate::time::TimeGrid;
 

@@ -66,7 +66,10 @@ impl Jacobi {
         to: i64,
     ) -> Result<(), RunError> {
         let (t, _) = grid.interval(from, to);
-        let (n, n_to) = ((from / grid.step_ticks) as u64, (to / grid.step_ticks) as u64);
+        let (n, n_to) = (
+            (from / grid.step_ticks) as u64,
+            (to / grid.step_ticks) as u64,
+        );
         let due = |system: &System, i: usize| n % system.step_multiple(i) == 0;
         for i in 0..system.len() {
             if due(system, i) {

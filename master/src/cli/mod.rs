@@ -21,7 +21,11 @@ pub const EXIT_INVALID_INPUT: u8 = 2;
 pub const EXIT_SWEEP_PARTIAL: u8 = 3;
 
 #[derive(Parser)]
-#[command(name = "cosim", version, about = "Co-simulation master for FMI 2.0 co-simulation FMUs")]
+#[command(
+    name = "cosim",
+    version,
+    about = "Co-simulation master for FMI 2.0 co-simulation FMUs"
+)]
 pub struct Cli {
     /// Log level: error, warn, info, debug or trace (or a tracing filter such as "fmu=debug").
     #[arg(long, global = true, default_value = "warn")]
@@ -59,13 +63,20 @@ pub fn check_log_level(level: &str) -> Result<(), String> {
             ));
         }
     }
-    tracing_subscriber::EnvFilter::try_new(level).map(drop).map_err(|e| format!("--log-level \"{level}\": {e}"))
+    tracing_subscriber::EnvFilter::try_new(level)
+        .map(drop)
+        .map_err(|e| format!("--log-level \"{level}\": {e}"))
 }
 
 /// Sets up logging to stderr at `level` (already checked).
 pub fn init_logging(level: &str) {
-    let filter = tracing_subscriber::EnvFilter::try_new(level).unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(true).try_init();
+    let filter = tracing_subscriber::EnvFilter::try_new(level)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(true)
+        .try_init();
 }
 
 pub fn main() -> ExitCode {
@@ -80,7 +91,10 @@ pub fn main() -> ExitCode {
         _ => cli.log_level.clone(),
     };
     init_logging(&level);
-    let cache = cli.cache.clone().unwrap_or_else(crate::runner::default_cache_dir);
+    let cache = cli
+        .cache
+        .clone()
+        .unwrap_or_else(crate::runner::default_cache_dir);
     let code = match &cli.command {
         Command::Run(a) => run::run(a, &cache),
         Command::Sweep(a) => sweep::run(a, &cache, &cli.log_level),

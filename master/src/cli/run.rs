@@ -36,7 +36,11 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
         Ok(()) => EXIT_OK,
         Err(e) => {
             eprintln!("cosim run: {e}");
-            if e.is_input_error() { EXIT_INVALID_INPUT } else { EXIT_RUN_FAILED }
+            if e.is_input_error() {
+                EXIT_INVALID_INPUT
+            } else {
+                EXIT_RUN_FAILED
+            }
         }
     }
 }
@@ -46,7 +50,11 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
     for spec in &args.set {
         exp.apply_override(spec)?;
     }
-    let options = RunOptions { cache_dir: cache.to_owned(), fmi_log: args.fmi_log, fmu_debug_log: args.fmu_debug };
+    let options = RunOptions {
+        cache_dir: cache.to_owned(),
+        fmi_log: args.fmi_log,
+        fmu_debug_log: args.fmu_debug,
+    };
     let fmus = LoadedFmus::load(&exp, &options.cache_dir)?;
     let resolved = fmus.resolve(&exp)?;
     let output = args
@@ -82,15 +90,25 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
                     eprintln!("  {:width$}  {v:.6}", m.name);
                 }
             }
-            eprintln!("results: {}", std::fs::canonicalize(&output).unwrap_or(output.clone()).display());
+            eprintln!(
+                "results: {}",
+                std::fs::canonicalize(&output)
+                    .unwrap_or(output.clone())
+                    .display()
+            );
         }
         if let Some(path) = &args.summary_json {
             let named: Vec<(&str, f64)> = match &values {
-                Some(v) => metrics.iter().map(|m| m.name.as_str()).zip(v.iter().copied()).collect(),
+                Some(v) => metrics
+                    .iter()
+                    .map(|m| m.name.as_str())
+                    .zip(v.iter().copied())
+                    .collect(),
                 None => Vec::new(),
             };
             let json = summary_json(s, result.as_ref().err(), &named);
-            write_atomically(path, json.as_bytes()).map_err(|e| RunnerError::Setup(format!("{}: {e}", path.display())))?;
+            write_atomically(path, json.as_bytes())
+                .map_err(|e| RunnerError::Setup(format!("{}: {e}", path.display())))?;
         }
     }
     result.map(drop)
@@ -123,16 +141,33 @@ fn json_string(s: &str) -> String {
 
 /// A JSON number; NaN and infinities (not JSON) as null.
 fn json_number(x: f64) -> String {
-    if x.is_finite() { format!("{x:?}") } else { "null".into() }
+    if x.is_finite() {
+        format!("{x:?}")
+    } else {
+        "null".into()
+    }
 }
 
-fn summary_json(s: &crate::execution::RunSummary, error: Option<&RunnerError>, metrics: &[(&str, f64)]) -> String {
+fn summary_json(
+    s: &crate::execution::RunSummary,
+    error: Option<&RunnerError>,
+    metrics: &[(&str, f64)],
+) -> String {
     let instances: Vec<String> = s
         .per_instance
         .iter()
-        .map(|(n, d, c)| format!("{{\"name\":{},\"do_step_s\":{},\"calls\":{c}}}", json_string(n), d.as_secs_f64()))
+        .map(|(n, d, c)| {
+            format!(
+                "{{\"name\":{},\"do_step_s\":{},\"calls\":{c}}}",
+                json_string(n),
+                d.as_secs_f64()
+            )
+        })
         .collect();
-    let metrics: Vec<String> = metrics.iter().map(|(n, v)| format!("{}:{}", json_string(n), json_number(*v))).collect();
+    let metrics: Vec<String> = metrics
+        .iter()
+        .map(|(n, v)| format!("{}:{}", json_string(n), json_number(*v)))
+        .collect();
     format!(
         "{{\"ok\":{},\"error\":{},\"algorithm\":{},\"steps\":{},\"final_time\":{},\"wall_s\":{},\"output_s\":{},\"overhead_s\":{},\"instances\":[{}],\"metrics\":{{{}}}}}\n",
         error.is_none(),

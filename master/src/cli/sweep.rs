@@ -38,8 +38,16 @@ pub struct RunResult {
 pub fn run(args: &Args, cache: &Path, log_level: &str) -> u8 {
     match execute(args, cache, log_level) {
         Ok((summary, failed, total)) => {
-            eprintln!("cosim sweep: {} of {total} runs succeeded; summary: {}", total - failed, summary.display());
-            if failed == 0 { EXIT_OK } else { EXIT_SWEEP_PARTIAL }
+            eprintln!(
+                "cosim sweep: {} of {total} runs succeeded; summary: {}",
+                total - failed,
+                summary.display()
+            );
+            if failed == 0 {
+                EXIT_OK
+            } else {
+                EXIT_SWEEP_PARTIAL
+            }
         }
         Err(e) => {
             eprintln!("cosim sweep: {e}");
@@ -53,7 +61,11 @@ fn override_spec(instance: &str, variable: &str, value: &Value) -> String {
     format!("{instance}.{variable}={value}")
 }
 
-fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize, usize), RunnerError> {
+fn execute(
+    args: &Args,
+    cache: &Path,
+    log_level: &str,
+) -> Result<(PathBuf, usize, usize), RunnerError> {
     let mut exp = experiment::load(&args.experiment)?;
     for spec in &args.set {
         exp.apply_override(spec)?;
@@ -62,21 +74,36 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     let fmus = LoadedFmus::load(&exp, cache)?;
     let resolved = fmus.resolve(&exp)?;
     let sweep = resolved.sweep.clone().ok_or_else(|| {
-        RunnerError::Setup(format!("{} has no [sweep] section; use `cosim run` for a single run", args.experiment.display()))
+        RunnerError::Setup(format!(
+            "{} has no [sweep] section; use `cosim run` for a single run",
+            args.experiment.display()
+        ))
     })?;
     drop(fmus);
     let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args.experiment.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        let stem = args
+            .experiment
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
         args.experiment.with_file_name(format!("{stem}-sweep"))
     });
-    std::fs::create_dir_all(&out).map_err(|e| RunnerError::Setup(format!("{}: {e}", out.display())))?;
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
-    let exe = std::env::current_exe().map_err(|e| RunnerError::Setup(format!("cannot find the cosim executable: {e}")))?;
+    std::fs::create_dir_all(&out)
+        .map_err(|e| RunnerError::Setup(format!("{}: {e}", out.display())))?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let exe = std::env::current_exe()
+        .map_err(|e| RunnerError::Setup(format!("cannot find the cosim executable: {e}")))?;
 
     let bar = indicatif::ProgressBar::new(sweep.runs.len() as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})  {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})  {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut results: Vec<Option<RunResult>> = vec![None; sweep.runs.len()];
     let mut running: Vec<(usize, Child, Instant)> = Vec::new();
@@ -89,17 +116,28 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
             let log = std::fs::File::create(base.with_extension("log"))
                 .map_err(|e| RunnerError::Setup(format!("{}: {e}", base.display())))?;
             let mut cmd = Command::new(&exe);
-            cmd.arg("--cache").arg(cache).arg("--log-level").arg(log_level).arg("run").arg(&args.experiment);
+            cmd.arg("--cache")
+                .arg(cache)
+                .arg("--log-level")
+                .arg(log_level)
+                .arg("run")
+                .arg(&args.experiment);
             for s in &args.set {
                 cmd.arg("--set").arg(s);
             }
             for o in &run.overrides {
-                cmd.arg("--set").arg(override_spec(&o.instance, &o.variable, &o.value));
+                cmd.arg("--set")
+                    .arg(override_spec(&o.instance, &o.variable, &o.value));
             }
             cmd.arg("--output").arg(base.with_extension("csv"));
             cmd.arg("--summary-json").arg(base.with_extension("json"));
-            cmd.arg("--quiet").stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::from(log));
-            let child = cmd.spawn().map_err(|e| RunnerError::Setup(format!("starting a worker ({}): {e}", exe.display())))?;
+            cmd.arg("--quiet")
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::from(log));
+            let child = cmd.spawn().map_err(|e| {
+                RunnerError::Setup(format!("starting a worker ({}): {e}", exe.display()))
+            })?;
             running.push((next, child, Instant::now()));
             next += 1;
         }
@@ -121,7 +159,12 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                 Err(e) => {
                     let (i, _, started) = running.swap_remove(k);
                     failed += 1;
-                    results[i] = Some(RunResult { ok: false, message: format!("waiting for the worker: {e}"), metrics: vec![], wall: started.elapsed() });
+                    results[i] = Some(RunResult {
+                        ok: false,
+                        message: format!("waiting for the worker: {e}"),
+                        metrics: vec![],
+                        wall: started.elapsed(),
+                    });
                     bar.inc(1);
                 }
             }
@@ -131,40 +174,83 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     bar.finish();
     let summary = out.join("summary.csv");
     let text = summary_csv(&sweep.runs, &sweep.metrics, &results);
-    super::run::write_atomically(&summary, text.as_bytes()).map_err(|e| RunnerError::Setup(format!("{}: {e}", summary.display())))?;
+    super::run::write_atomically(&summary, text.as_bytes())
+        .map_err(|e| RunnerError::Setup(format!("{}: {e}", summary.display())))?;
     Ok((summary, failed, sweep.runs.len()))
 }
 
 /// Reads one finished run's files: status from the exit code and log, metrics from its CSV.
 fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[Metric]) -> RunResult {
     let log = std::fs::read_to_string(base.with_extension("log")).unwrap_or_default();
-    let last_line = log.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_owned();
+    let last_line = log
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("")
+        .to_owned();
     let ok = code == Some(0);
     let message = match code {
         Some(0) => String::new(),
         Some(c) => format!("exit code {c}: {last_line}"),
         None => format!("the worker was killed by a signal (a crash in an FMU?): {last_line}"),
     };
-    let values = if ok { metric_values(&base.with_extension("csv"), metrics) } else { Err(String::new()) };
+    let values = if ok {
+        metric_values(&base.with_extension("csv"), metrics)
+    } else {
+        Err(String::new())
+    };
     match values {
-        Ok(metrics) => RunResult { ok, message, metrics, wall },
-        Err(e) if ok => RunResult { ok: false, message: format!("reading results: {e}"), metrics: vec![], wall },
-        Err(_) => RunResult { ok, message, metrics: vec![], wall },
+        Ok(metrics) => RunResult {
+            ok,
+            message,
+            metrics,
+            wall,
+        },
+        Err(e) if ok => RunResult {
+            ok: false,
+            message: format!("reading results: {e}"),
+            metrics: vec![],
+            wall,
+        },
+        Err(_) => RunResult {
+            ok,
+            message,
+            metrics: vec![],
+            wall,
+        },
     }
 }
 
 fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_owned() }
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
 }
 
 fn summary_csv(runs: &[Run], metrics: &[Metric], results: &[Option<RunResult>]) -> String {
     let mut header = vec!["run".to_string(), "replicate".to_string()];
     if let Some(first) = runs.first() {
-        header.extend(first.overrides.iter().map(|o| format!("{}.{}", o.instance, o.variable)));
+        header.extend(
+            first
+                .overrides
+                .iter()
+                .map(|o| format!("{}.{}", o.instance, o.variable)),
+        );
     }
     header.extend(metrics.iter().map(|m| m.name.clone()));
-    header.extend(["status".to_string(), "wall_s".to_string(), "message".to_string()]);
-    let mut s = header.iter().map(|h| field(h)).collect::<Vec<_>>().join(",") + "\n";
+    header.extend([
+        "status".to_string(),
+        "wall_s".to_string(),
+        "message".to_string(),
+    ]);
+    let mut s = header
+        .iter()
+        .map(|h| field(h))
+        .collect::<Vec<_>>()
+        .join(",")
+        + "\n";
     for (run, r) in runs.iter().zip(results) {
         let mut row = vec![run.index.to_string(), run.replicate.to_string()];
         row.extend(run.overrides.iter().map(|o| match &o.value {

@@ -23,7 +23,11 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
             for p in &problems {
                 eprintln!("{p}");
             }
-            eprintln!("cosim validate: {} problem(s) in {}", problems.len(), args.fmu.display());
+            eprintln!(
+                "cosim validate: {} problem(s) in {}",
+                problems.len(),
+                args.fmu.display()
+            );
             EXIT_INVALID_INPUT
         }
     }
@@ -32,8 +36,12 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
 /// Runs the checks; `Ok` holds a one-line summary, `Err` every problem found.
 pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
     let dir = fmu::unpack(path, cache).map_err(|e| vec![e.to_string()])?;
-    let md = description::parse_file(&dir.join("modelDescription.xml")).map_err(|e| vec![e.to_string()])?;
-    let problems: Vec<String> = description::validate(&md).iter().map(|p| p.to_string()).collect();
+    let md = description::parse_file(&dir.join("modelDescription.xml"))
+        .map_err(|e| vec![e.to_string()])?;
+    let problems: Vec<String> = description::validate(&md)
+        .iter()
+        .map(|p| p.to_string())
+        .collect();
     if !problems.is_empty() {
         return Err(problems);
     }
@@ -42,8 +50,20 @@ pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
     let binary = Fmi2Binary::load(&binary_path).map_err(|e| vec![e.to_string()])?;
     let resources = dir.join("resources");
     let resources = resources.is_dir().then_some(resources);
-    Fmi2Instance::instantiate(binary, "cosim-validate", &md.guid, resources.as_deref(), false, crate::runner::tracing_sink())
-        .map_err(|e| vec![format!("fmi2Instantiate with the modelDescription's GUID {} failed: {e}", md.guid)])?;
+    Fmi2Instance::instantiate(
+        binary,
+        "cosim-validate",
+        &md.guid,
+        resources.as_deref(),
+        false,
+        crate::runner::tracing_sink(),
+    )
+    .map_err(|e| {
+        vec![format!(
+            "fmi2Instantiate with the modelDescription's GUID {} failed: {e}",
+            md.guid
+        )]
+    })?;
     Ok(format!(
         "{}: ok ({} \"{}\", FMI {}, {} variables, GUID {})",
         path.display(),

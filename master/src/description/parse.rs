@@ -738,7 +738,13 @@ impl Builder<'_> {
             self.invalid(element, "valueReference", value_reference, EXPECT_UINT, var)
         })?;
         let causality = self
-            .optional(element, "causality", EXPECT_CAUSALITY, var, Causality::from_attribute)?
+            .optional(
+                element,
+                "causality",
+                EXPECT_CAUSALITY,
+                var,
+                Causality::from_attribute,
+            )?
             .unwrap_or(Causality::Local);
         let variability = self
             .optional(
@@ -749,7 +755,13 @@ impl Builder<'_> {
                 Variability::from_attribute,
             )?
             .unwrap_or(Variability::Continuous);
-        let initial = self.optional(element, "initial", EXPECT_INITIAL, var, Initial::from_attribute)?;
+        let initial = self.optional(
+            element,
+            "initial",
+            EXPECT_INITIAL,
+            var,
+            Initial::from_attribute,
+        )?;
         let can_handle_multiple_set_per_time_instant =
             self.boolean(element, "canHandleMultipleSetPerTimeInstant", var)?;
 

@@ -230,7 +230,8 @@ impl Checker<'_> {
             /// The input or parameter of the set, if any: at most one may be set.
             settable: Option<&'v ScalarVariable>,
         }
-        let settable = |v: &ScalarVariable| matches!(v.causality, Causality::Input | Causality::Parameter);
+        let settable =
+            |v: &ScalarVariable| matches!(v.causality, Causality::Input | Causality::Parameter);
         let mut sets: HashMap<(BaseType, u32), AliasSet<'_>> = HashMap::new();
         for variable in &self.md.variables {
             let key = (variable.kind.base_type(), variable.value_reference);

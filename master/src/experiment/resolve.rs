@@ -58,10 +58,7 @@ pub enum Algorithm {
     /// The step repeated from saved FMU states, inputs held at the mean of their
     /// values at the start and end of the step, until no connected value changes by
     /// more than `tolerance`, at most `max_iterations` times.
-    Iterative {
-        tolerance: f64,
-        max_iterations: u32,
-    },
+    Iterative { tolerance: f64, max_iterations: u32 },
     /// Step-size control: internal steps between `min_step` and `max_step` (s) that keep
     /// the error estimate below `tolerance`, never crossing a communication-grid point.
     Adaptive {

@@ -146,19 +146,27 @@ pub fn metric_values(csv: &Path, metrics: &[Metric]) -> Result<Vec<f64>, String>
     let mut columns: Vec<Vec<f64>> = Vec::new();
     for (n, line) in text.lines().enumerate().skip(1) {
         let mut fields = line.split(',');
-        let t: f64 = fields.next().and_then(|f| f.parse().ok()).ok_or_else(|| format!("{}:{}: bad time", csv.display(), n + 1))?;
+        let t: f64 = fields
+            .next()
+            .and_then(|f| f.parse().ok())
+            .ok_or_else(|| format!("{}:{}: bad time", csv.display(), n + 1))?;
         times.push(t);
         for (k, f) in fields.enumerate() {
             if columns.len() <= k {
                 columns.push(Vec::new());
             }
-            columns[k].push(f.parse().map_err(|_| format!("{}:{}: bad value {f:?}", csv.display(), n + 1))?);
+            columns[k].push(
+                f.parse()
+                    .map_err(|_| format!("{}:{}: bad value {f:?}", csv.display(), n + 1))?,
+            );
         }
     }
     metrics
         .iter()
         .map(|m| {
-            let col = columns.get(m.recorded).ok_or_else(|| format!("{}: no column for metric {}", csv.display(), m.name))?;
+            let col = columns
+                .get(m.recorded)
+                .ok_or_else(|| format!("{}: no column for metric {}", csv.display(), m.name))?;
             Ok(m.kind.evaluate(&times, col))
         })
         .collect()

@@ -7,17 +7,26 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// Builds and packages every FMU of ours once per test binary.
 pub fn packaged() -> &'static [PathBuf] {
     static FMUS: OnceLock<Vec<PathBuf>> = OnceLock::new();
-    FMUS.get_or_init(|| fmu_package::package_all(&workspace_root(), true).unwrap_or_else(|e| panic!("{e}")))
+    FMUS.get_or_init(|| {
+        fmu_package::package_all(&workspace_root(), true).unwrap_or_else(|e| panic!("{e}"))
+    })
 }
 
 pub fn musculotendon_fmu() -> PathBuf {
-    packaged().iter().find(|p| p.file_stem().unwrap() == "musculotendon").expect("musculotendon.fmu").clone()
+    packaged()
+        .iter()
+        .find(|p| p.file_stem().unwrap() == "musculotendon")
+        .expect("musculotendon.fmu")
+        .clone()
 }
 
 /// The "foreign" C FMU of the master's tests (Integer/Boolean/String variables,
@@ -37,7 +46,11 @@ pub fn minimal_fmu_with(dir: &Path, name: &str, edit: impl FnOnce(String) -> Str
         .arg(fixtures.join("minimal.c"))
         .output()
         .unwrap_or_else(|e| panic!("running {compiler}: {e}"));
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let fmu = dir.join(name);
     let xml = edit(std::fs::read_to_string(fixtures.join("modelDescription.xml")).unwrap());
     let mut zip = zip::ZipWriter::new(std::fs::File::create(&fmu).unwrap());
@@ -45,7 +58,10 @@ pub fn minimal_fmu_with(dir: &Path, name: &str, edit: impl FnOnce(String) -> Str
     for (name, data) in [
         ("modelDescription.xml", xml.into_bytes()),
         ("binaries/linux64/minimal.so", std::fs::read(&so).unwrap()),
-        ("resources/readme.txt", b"resources of the minimal FMU\n".to_vec()),
+        (
+            "resources/readme.txt",
+            b"resources of the minimal FMU\n".to_vec(),
+        ),
     ] {
         zip.start_file(name, opts).unwrap();
         zip.write_all(&data).unwrap();
@@ -98,7 +114,13 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
         .split(',')
         .map(|h| h.split(" [").next().unwrap().to_owned())
         .collect::<Vec<_>>();
-    let rows = lines.map(|l| l.split(',').map(|f| f.parse().unwrap()).collect::<Vec<f64>>()).collect::<Vec<_>>();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|f| f.parse().unwrap())
+                .collect::<Vec<f64>>()
+        })
+        .collect::<Vec<_>>();
     for r in &rows {
         assert_eq!(r.len(), header.len(), "every row is complete");
     }
@@ -106,6 +128,9 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 pub fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
-    let k = header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    let k = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
     rows.iter().map(|r| r[k]).collect()
 }
