@@ -6,6 +6,8 @@ trials) averaged per substrate, as a table and four figures.
 
 writes
   <out>-summary.csv   one row per substrate: mean and standard deviation over its trials
+                      that took off (a run that failed or never took off is counted in
+                      `failed`, not averaged)
                       of every metric in the sweep's summary.csv (peak ground force in N
                       and body weights, take-off time and velocity, jump height, muscle
                       work per muscle and total at take-off)
@@ -73,7 +75,8 @@ def metric_columns(summary):
 def table(by, metrics):
     rows = []
     for value, runs in by.items():
-        ok = [r for r in runs if r["status"] == "ok"]
+        # A run without a take-off reports zeros for the jump metrics: counted, not averaged.
+        ok = [r for r in runs if r["status"] == "ok" and float(r.get("takeoffs", "1") or 0) >= 1]
         row = OrderedDict(substrate=label(value), trials=len(ok), failed=len(runs) - len(ok))
         for m in metrics:
             xs = np.array([float(r[m]) for r in ok if r[m] != ""])
@@ -94,10 +97,11 @@ def write_tables(rows, metrics, out):
                 w.writerow([r["substrate"], r["trials"], r["failed"]] + [f"{x:.6g}" for m in metrics for x in r[m]])
 
     replace_into(csv_path, write_csv)
-    lines = ["| substrate | trials | " + " | ".join(metrics) + " |", "|---|---|" + "---|" * len(metrics)]
+    lines = ["| substrate | trials that jumped | " + " | ".join(metrics) + " |", "|---|---|" + "---|" * len(metrics)]
     for r in rows:
         cells = [f"{r[m][0]:.4g} ± {r[m][1]:.2g}" for m in metrics]
-        lines.append(f"| {r['substrate']} | {r['trials']} | " + " | ".join(cells) + " |")
+        jumped = f"{r['trials']} of {r['trials'] + r['failed']}"
+        lines.append(f"| {r['substrate']} | {jumped} | " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     replace_into(md_path, lambda tmp: Path(tmp).write_text(text))
     print(text)

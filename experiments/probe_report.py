@@ -5,7 +5,7 @@ against the substrate's loading curve.
         --out results/probe
 
 For each run: the depth of the foot's flat edge from the robot's own pose (its tip
-height and pitch: the edge's lowest line at mid-length, `-(z + (r + L/2) cos(pitch) -
+height and pitch from its encoders, `robot.measured.*`: the edge's lowest line at mid-length, `-(z + (r + L/2) cos(pitch) -
 r)` below the surface at z = 0), the force from its wrist sensor (filtered, interface
 frame), depth 0 where that force first exceeds 0.1 N (MODELS.md §3). The reference is
 the substrate's rate-free loading curve along the same press (its `static_fz` against
@@ -35,7 +35,7 @@ def read(path):
 
 def curve(d):
     r, length = d["ground.foot_radius"][0], d["ground.foot_length"][0]
-    depth = -(d["robot.ee.z"] + (r + length / 2) * np.cos(d["robot.ee.pitch"]) - r)
+    depth = -(d["robot.measured.z"] + (r + length / 2) * np.cos(d["robot.measured.pitch"]) - r)
     force = d["robot.wrench.fz"]
     first = int(np.argmax(force > TOUCH))
     if force[first] <= TOUCH:

@@ -7,10 +7,13 @@ force sensor's filter and the exchange rate change.
         50us=results/rh_50us-sweep slowdown20=results/rh_slowdown20-sweep
 
 The first set-up is the reference. Writes
-  <out>-comparison.md / .csv  per substrate and set-up: trial means (± SD) of the jump
-                              metrics, the change of the jump height and the peak ground
-                              force against the reference, and the robot's peak and RMS
-                              tracking error during contact (set-ups with a robot)
+  <out>-comparison.md / .csv  per substrate and set-up: how many runs took off, trial
+                              means (± SD) over those of the jump metrics (the jump from
+                              the last take-off and from the first, the number of
+                              take-offs, the net work of the force the jumper felt), the
+                              change of the jump height and the peak ground force against
+                              the reference, and the robot's peak and RMS tracking error
+                              during contact and its motor saturation (set-ups with a robot)
   <out>-com.png               centre-of-mass height and the force the jumper feels vs time,
                               one column per substrate, one line per set-up
 Every file is written to a temporary name and renamed.
@@ -26,6 +29,9 @@ from jump_report import groups, label, mean_curves, replace_into
 
 COLUMNS = [
     ("jump_height_m", "jump height (m)", 1.0),
+    ("first_jump_height_m", "from the first take-off (m)", 1.0),
+    ("takeoffs", "take-offs", 1.0),
+    ("contact_work_J", "work of the felt force on the jumper (J)", 1.0),
     ("peak_ground_force_N", "peak force (N)", 1.0),
     ("takeoff_time_s", "take-off (s)", 1.0),
     ("takeoff_velocity_m_s", "take-off velocity (m/s)", 1.0),
@@ -33,11 +39,17 @@ COLUMNS = [
     ("peak_tracking_error_m", "peak tracking error (mm)", 1e3),
     ("rms_tracking_error_m", "RMS tracking error (mm)", 1e3),
     ("peak_angle_error_rad", "peak angle error (deg)", 180 / np.pi),
+    ("motor_saturation_ticks", "control ticks with a motor at its limit", 1.0),
 ]
 
 
+def jumped(r):
+    # A run without a take-off reports zeros for the jump metrics: not a jump.
+    return r["status"] == "ok" and float(r.get("takeoffs", "1") or 0) >= 1
+
+
 def stats(runs, key):
-    xs = np.array([float(r[key]) for r in runs if r["status"] == "ok" and r.get(key, "") != ""])
+    xs = np.array([float(r[key]) for r in runs if jumped(r) and r.get(key, "") != ""])
     if len(xs) == 0:
         return None
     return xs.mean(), (xs.std(ddof=1) if len(xs) > 1 else 0.0)
@@ -58,12 +70,12 @@ def main():
     out.parent.mkdir(parents=True, exist_ok=True)
     ref_name, _, ref = setups[0]
 
-    header = ["substrate", "setup"] + [c[1] for c in COLUMNS] + ["height vs " + ref_name, "peak force vs " + ref_name]
+    header = ["substrate", "setup", "runs that jumped"] + [c[1] for c in COLUMNS] + ["height vs " + ref_name, "peak force vs " + ref_name]
     rows = []
     for value in ref:
         for name, _, by in setups:
             runs = by.get(value, [])
-            row = [label(value), name]
+            row = [label(value), name, f"{sum(jumped(r) for r in runs)} of {len(runs)}"]
             for key, _, scale in COLUMNS:
                 s = stats(runs, key)
                 row.append("" if s is None else f"{s[0] * scale:.4g} ± {s[1] * scale:.2g}")

@@ -194,7 +194,7 @@ pub fn prepare(
         };
         // The FMU's own time base, if it runs faster or slower than the experiment's.
         slaves.push(if inst.time_scale != 1.0 {
-            Box::new(TimeScaled::new(slave, inst.time_scale))
+            Box::new(TimeScaled::new(slave, inst.time_scale).map_err(RunnerError::Setup)?)
         } else {
             slave
         });

@@ -12,10 +12,14 @@ pub struct TimeScaled {
 }
 
 impl TimeScaled {
-    /// `scale` > 0: the slave's time is `scale` x the experiment's.
-    pub fn new(inner: Box<dyn Slave>, scale: f64) -> Self {
-        assert!(scale.is_finite() && scale > 0.0, "time scale {scale}");
-        TimeScaled { inner, scale }
+    /// The slave's time is `scale` x the experiment's; `scale` must be a positive
+    /// number (the experiment loader checks `time_scale` with a message first).
+    pub fn new(inner: Box<dyn Slave>, scale: f64) -> Result<Self, String> {
+        if scale.is_finite() && scale > 0.0 {
+            Ok(TimeScaled { inner, scale })
+        } else {
+            Err(format!("instance '{}': time scale {scale} must be a positive number", inner.name()))
+        }
     }
 }
 

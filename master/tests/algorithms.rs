@@ -536,7 +536,7 @@ fn a_time_scaled_slave_runs_its_own_clock() {
     use cosim::scaled::TimeScaled;
     let scale = 20.0;
     let inner: Box<dyn Slave> = Box::new(lag("robot", 1.0, 0.0, 1.0));
-    let mut s = TimeScaled::new(inner, scale);
+    let mut s = TimeScaled::new(inner, scale).unwrap();
     s.setup_experiment(0.0, Some(1.0), None).unwrap();
     s.enter_initialization_mode().unwrap();
     s.exit_initialization_mode().unwrap();
@@ -566,7 +566,10 @@ fn a_time_scaled_slave_runs_its_own_clock() {
         },
         |_, _, _| {},
     ));
-    let mut d = TimeScaled::new(discarding, scale);
+    let mut d = TimeScaled::new(discarding, scale).unwrap();
+    let refused: Box<dyn Slave> = Box::new(lag("bad", 1.0, 0.0, 1.0));
+    let Err(message) = TimeScaled::new(refused, 0.0) else { panic!("a zero time scale is refused") };
+    assert!(message.contains("time scale 0 must be a positive number"), "{message}");
     match d.do_step(0.5, 0.1).unwrap() {
         StepOutcome::Discarded { reached, .. } => {
             assert!((reached - 0.55).abs() < 1e-12, "{reached}")

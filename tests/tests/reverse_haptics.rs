@@ -36,16 +36,25 @@ fn table_force(points: &[(f64, f64)], d: f64) -> f64 {
 
 /// The probe (MODELS.md §3, §8): the robot presses its foot's flat edge into the
 /// substrate at 0.5 mm/s; the force its wrist sensor measures against the depth of
-/// its foot (from its own pose), with depth 0 where that force first exceeds 0.1 N,
-/// follows the substrate's table (shifted to that origin) within 4 % of the table's
-/// largest force (measured: rubber 2.0 %, cardboard 1.5 %; the rest is the robot's
-/// encoder-limited jitter acting on the rate term and the sensor's ADC).
+/// its foot as it knows it (forward kinematics of its encoders), with depth 0 where
+/// that force first exceeds 0.1 N, follows the substrate's table (shifted to that
+/// origin) within 6 % of the table's largest force on every substrate. What limits
+/// it is the rig's own knowledge of its depth: a wrist encoder count (1.5 mrad)
+/// moves the foot's mid-edge by 46 um, 0.9 N on rubber (measured: rubber 4.3 %,
+/// cardboard 3.8 %, foam 4.8 %, turf 3.1 %, sponge 3.4 %; from the true pose instead,
+/// 0.8-3.5 %, the rest being the jitter on the rate term and the ADC).
 #[test]
 fn the_probe_reproduces_the_substrate_table() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
     let exp = workspace_root().join("experiments/probe.toml");
-    for (preset, stop) in [(Preset::Rubber, "5.2"), (Preset::Cardboard, "16.2")] {
+    for (preset, stop) in [
+        (Preset::Rubber, "5.2"),
+        (Preset::Cardboard, "16.2"),
+        (Preset::Foam, "6.6"),
+        (Preset::Turf, "26.2"),
+        (Preset::Sponge, "62.2"),
+    ] {
         let csv = dir.path().join(format!("probe-{}.csv", preset.name()));
         let out = run_cosim(
             dir.path(),
@@ -64,8 +73,8 @@ fn the_probe_reproduces_the_substrate_table() {
         assert!(out.status.success(), "{}", stderr(&out));
         let col = columns(&csv);
         let (z, pitch, force) = (
-            col("robot.ee.z"),
-            col("robot.ee.pitch"),
+            col("robot.measured.z"),
+            col("robot.measured.pitch"),
             col("robot.wrench.fz"),
         );
         let (r, l) = (0.010, 0.040);
@@ -105,7 +114,7 @@ fn the_probe_reproduces_the_substrate_table() {
             preset.name()
         );
         assert!(
-            worst < 0.04 * largest,
+            worst < 0.06 * largest,
             "{}: {worst} N off the table",
             preset.name()
         );
@@ -159,9 +168,10 @@ fn jump(dir: &std::path::Path, file: &str) -> (f64, f64, f64) {
 
 /// The jump on rubber through the simulated robot: it takes off in every set-up, and
 /// the faster the exchange relative to the rig, the closer it comes to the ideal
-/// robot (measured jump heights: ideal 0.165 m; 1 ms exchange +13 %, 50 us +10 %,
+/// robot (measured jump heights: ideal 0.165 m; 1 ms exchange +20 %, 50 us +10 %,
 /// slowed down 20x +6 %; what remains at 20x is the robot's compliance and the
-/// sensor).
+/// sensor). Not on every material: slowed down, a rate-dependent one (the sponge) is
+/// pressed 20x slower and loses its damping (README).
 #[test]
 fn the_jump_through_the_robot_approaches_the_ideal_one_as_the_exchange_gets_faster() {
     packaged();

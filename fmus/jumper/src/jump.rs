@@ -12,7 +12,9 @@
 //! the step that follows). A *take-off* is a change from contact to no contact while
 //! the centre of mass moves up; it is recorded with the state at that point. When
 //! the foot lands again and leaves again, the later take-off replaces the earlier
-//! one (a bounce is not the jump), and `takeoffs` counts them all.
+//! one (a bounce is not the jump), and `takeoffs` counts them all; the first one is
+//! kept too, since a robot in the loop can touch the foot again after it has left
+//! (its foot lags behind and is still pressed into the substrate).
 
 /// What the analysis reads at one communication point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,6 +65,8 @@ pub struct JumpRecord {
     pub takeoffs: u32,
     /// The last take-off, if any.
     pub last: Option<TakeOff>,
+    /// The first take-off, if any.
+    pub first: Option<TakeOff>,
     /// Largest vertical force on the foot so far (N).
     pub peak_fz: f64,
 }
@@ -81,6 +85,7 @@ impl JumpRecord {
                 com_vz: s.com_vz,
                 work: s.work,
             });
+            self.first = self.first.or(self.last);
         }
         self.in_contact = contact;
     }
@@ -123,6 +128,7 @@ mod tests {
         r.observe(&sample(0.07, 0.0, 0.8), 0.1);
         assert_eq!(r.takeoffs, 2);
         assert_eq!(r.last.unwrap().time, 0.07);
+        assert_eq!(r.first, Some(first));
         assert_eq!(r.peak_fz, 12.0);
         assert!((r.last.unwrap().apex(9.81) - (0.12 + 0.64 / 19.62)).abs() < 1e-15);
     }

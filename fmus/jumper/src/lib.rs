@@ -64,6 +64,10 @@ pub struct JumpVars {
     pub takeoff_com_z: Real,
     pub takeoff_com_vz: Real,
     pub height: Real,
+    pub first_takeoff_time: Real,
+    pub first_height: Real,
+    pub first_com_z: Real,
+    pub first_com_vz: Real,
     pub takeoff_work: Real,
     pub peak_force: Real,
     pub peak_force_bw: Real,
@@ -294,6 +298,26 @@ fn declare_jump(t: &mut TableBuilder) -> JumpVars {
                 "Jump height: ballistic apex of the centre of mass after the last take-off, above its start height (0 before any take-off)",
             )
             .handle(),
+        first_takeoff_time: t
+            .output_real(
+                "jump.first_takeoff_time",
+                "s",
+                "Time of the first take-off (0 before any); differs from jump.takeoff_time when the foot touched again",
+            )
+            .handle(),
+        first_height: t
+            .output_real(
+                "jump.first_height",
+                "m",
+                "Ballistic apex of the centre of mass after the first take-off, above its start height",
+            )
+            .handle(),
+        first_com_z: t
+            .local_real("jump.first_com_z", "m", "Centre-of-mass height at the first take-off")
+            .handle(),
+        first_com_vz: t
+            .local_real("jump.first_com_vz", "m/s", "Centre-of-mass vertical velocity at the first take-off")
+            .handle(),
         takeoff_work: t
             .output_real(
                 "jump.takeoff_work",
@@ -454,6 +478,12 @@ impl Jumper {
                 com_vz: s[j.takeoff_com_vz],
                 work: joints.map(|m| s[m.takeoff_work]),
             }),
+            first: (takeoffs > 0).then(|| TakeOff {
+                time: s[j.first_takeoff_time],
+                com_z: s[j.first_com_z],
+                com_vz: s[j.first_com_vz],
+                work: [0.0; 3],
+            }),
             peak_fz: s[j.peak_force],
         }
     }
@@ -474,6 +504,12 @@ impl Jumper {
             for (m, w) in v.joints.iter().zip(t.work) {
                 s[m.takeoff_work] = w;
             }
+        }
+        if let Some(t) = r.first {
+            s[j.first_takeoff_time] = t.time;
+            s[j.first_com_z] = t.com_z;
+            s[j.first_com_vz] = t.com_vz;
+            s[j.first_height] = t.apex(gravity) - s[j.start_com_z];
         }
     }
 

@@ -234,12 +234,54 @@ pub struct JointState {
     pub qd: Vector3<f64>,
 }
 
+/// How the plant's inertia is modelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantInertia {
+    /// The full Lagrangian of the link table's centres of mass: its mass matrix
+    /// ([`Dynamics::lagrangian_mass_matrix`]) and the Coriolis and centrifugal terms
+    /// that come with it. A physical arm: its energy is conserved when unforced.
+    Lagrangian,
+    /// MODELS.md §4's simplified model, the controller's (no coupling terms, no
+    /// Coriolis): the plant then differs from the controller only by the scale
+    /// parameters, for checking the controller against its closed form.
+    Simplified,
+}
+
 /// The physical arm: its own dynamics (possibly not the controller's), gears.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plant {
     pub dynamics: Dynamics,
     /// Gear ratios (joint speed x ratio = motor speed). Default (30, 30, 1).
     pub gear: Vector3<f64>,
+    pub inertia: PlantInertia,
+}
+
+impl Dynamics {
+    /// Coriolis and centrifugal generalized forces of the Lagrangian mass matrix,
+    /// `c_i = sum_jk (dM_ij/dq_k - dM_jk/dq_i / 2) qd_j qd_k`, with the derivatives of
+    /// the (analytic, smooth) matrix by central differences (step 1e-6 rad: relative
+    /// error about 1e-12).
+    pub fn lagrangian_velocity_product(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector3<f64> {
+        let h = 1e-6;
+        let dm: [Matrix3<f64>; 3] = std::array::from_fn(|k| {
+            let e = Vector3::ith(k, h);
+            (self.lagrangian_mass_matrix(&(q + e)) - self.lagrangian_mass_matrix(&(q - e))) / (2.0 * h)
+        });
+        Vector3::from_fn(|i, _| {
+            let mut c = 0.0;
+            for j in 0..3 {
+                for k in 0..3 {
+                    c += (dm[k][(i, j)] - 0.5 * dm[i][(j, k)]) * qd[j] * qd[k];
+                }
+            }
+            c
+        })
+    }
+
+    /// Kinetic energy with the Lagrangian mass matrix (J).
+    pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
+        0.5 * qd.dot(&(self.lagrangian_mass_matrix(q) * qd))
+    }
 }
 
 impl Plant {
@@ -255,9 +297,16 @@ impl Plant {
         let j = d.arm.jacobian(&x.q);
         let generalized_contact = j.transpose() * Vector3::new(contact.fx, contact.fz, -contact.my);
         let drag = d.drag.torque(&x.qd);
-        let rhs = motor_torque.component_mul(&self.gear) - d.gravity_torque(&x.q) - drag
+        let mut rhs = motor_torque.component_mul(&self.gear) - d.gravity_torque(&x.q) - drag
             + generalized_contact;
-        match d.mass_matrix(&x.q).cholesky() {
+        let m = match self.inertia {
+            PlantInertia::Lagrangian => {
+                rhs -= d.lagrangian_velocity_product(&x.q, &x.qd);
+                d.lagrangian_mass_matrix(&x.q)
+            }
+            PlantInertia::Simplified => d.mass_matrix(&x.q),
+        };
+        match m.cholesky() {
             Some(c) => c.solve(&rhs),
             // Parameters are validated (I_ee > 0), so this cannot happen; NaN makes the
             // caller's finiteness check report it.

@@ -16,7 +16,7 @@ pub mod rig;
 pub mod sensors;
 
 use control::Controller;
-use dynamics::{Dynamics, GearDrag, Plant};
+use dynamics::{Dynamics, GearDrag, Plant, PlantInertia};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
     StateReader, StateWriter, StepOutcome, Store, TableBuilder,
@@ -76,6 +76,7 @@ pub struct Vars {
     pub plant_ee_mass_scale: Real,
     pub plant_ee_inertia_scale: Real,
     pub plant_drag_scale: Real,
+    pub plant_inertia: Integer,
     pub model_drag_scale: Real,
     pub gravity: Real,
     pub control_rate: Real,
@@ -100,6 +101,7 @@ pub struct Vars {
     /// Outputs.
     pub ee: Triple,
     pub ee_rate: Triple,
+    pub measured: Triple,
     pub position_error: Real,
     pub angle_error: Real,
     pub in_contact: Boolean,
@@ -355,6 +357,11 @@ impl Manipulator {
             plant: Plant {
                 dynamics: plant_dynamics,
                 gear,
+                inertia: if s[v.plant_inertia] == 1 {
+                    PlantInertia::Simplified
+                } else {
+                    PlantInertia::Lagrangian
+                },
             },
             ranges,
             frame: FrameMap {
@@ -424,6 +431,10 @@ impl Manipulator {
             s[t.b] = val.z;
             s[t.c] = val.angle;
         }
+        let known = rig.measured_pose(x);
+        s[v.measured.a] = known.x;
+        s[v.measured.b] = known.z;
+        s[v.measured.c] = known.angle;
         let wanted = Self::read(s, &v.target);
         s[v.position_error] = (wanted.x - pose.x).hypot(wanted.z - pose.z);
         s[v.angle_error] = wrap(wanted.angle - pose.angle);
@@ -539,6 +550,15 @@ impl Model for Manipulator {
             "plant.ee_inertia_scale",
             "Plant/model ratio of the EE inertia",
         );
+        let plant_inertia = t
+            .parameter_integer(
+                "plant.inertia",
+                0,
+                "The plant's inertia: 0 the full Lagrangian of the link table (coupled mass matrix, Coriolis and centrifugal terms: a physical arm); 1 MODELS.md section 4's simplified model, the controller's",
+            )
+            .min(0)
+            .max(1)
+            .handle();
         let plant_drag_scale = t
             .parameter_real(
                 "plant.drag_scale",
@@ -724,6 +744,16 @@ impl Model for Manipulator {
                 "Foot pitch, from -z towards +x",
             ],
         );
+        let measured = triple_outputs(
+            t,
+            ["measured.x", "measured.z", "measured.pitch"],
+            POSE_UNITS,
+            [
+                "Foot tip x as the rig knows it: forward kinematics of its encoder readings with the controller's model, interface frame",
+                "Foot tip z as the rig knows it (encoders), interface frame",
+                "Foot pitch as the rig knows it (encoders)",
+            ],
+        );
         let ee_rate = triple_outputs(
             t,
             ["ee.vx", "ee.vz", "ee.pitch_rate"],
@@ -848,6 +878,7 @@ impl Model for Manipulator {
             plant_ee_mass_scale,
             plant_ee_inertia_scale,
             plant_drag_scale,
+            plant_inertia,
             model_drag_scale,
             gravity,
             control_rate,
@@ -869,6 +900,7 @@ impl Model for Manipulator {
             target_rate,
             contact,
             ee,
+            measured,
             ee_rate,
             position_error,
             angle_error,

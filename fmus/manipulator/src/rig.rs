@@ -285,6 +285,13 @@ impl Rig {
     }
 
     /// Interface-frame pose and rate of the interface point.
+    /// The foot tip's pose as the rig knows it: forward kinematics of the encoder
+    /// readings with the controller's model, interface frame.
+    pub fn measured_pose(&self, s: &RigState) -> Pose {
+        let arm = &self.controller.model.arm;
+        self.frame.pose_to_interface(&arm.interface_pose(&s.encoder))
+    }
+
     pub fn interface_pose(&self, s: &RigState) -> (Pose, Pose) {
         let arm = &self.plant.dynamics.arm;
         let p = self

@@ -277,12 +277,13 @@ fn tracking_statistics_during_contact() {
         );
         assert_eq!(o.contact_time, e.contact_time, "h = {h}");
         // Only the plant's RK4 segmentation differs (equal substeps filling 25 us or
-        // 100 us): sub-nanometre, and 1e-14 rad in the pitch.
+        // 100 us): nanometres and nanoradians (the plant's coupled Lagrangian inertia
+        // makes it larger than with a diagonal one).
         for (a, b, tol) in [
-            (o.peak_position, e.peak_position, 2e-9),
-            (o.rms_position, e.rms_position, 2e-9),
-            (o.peak_angle, e.peak_angle, 1e-10),
-            (o.rms_angle, e.rms_angle, 1e-10),
+            (o.peak_position, e.peak_position, 1e-8),
+            (o.rms_position, e.rms_position, 1e-8),
+            (o.peak_angle, e.peak_angle, 1e-8),
+            (o.rms_angle, e.rms_angle, 1e-8),
         ] {
             println!("  differs by {:e}", a - b);
             assert!((a - b).abs() < tol, "h = {h}: {a} vs {b}");
