@@ -1,0 +1,233 @@
+//! The foot's rotation about the ankle: plate inertia plus added inertia, driven by
+//! the torque from the muscle (or motor), loaded by the quasi-steady hydrodynamic
+//! moment, and stopped at a maximum angle (MODELS.md §5.2).
+//!
+//! ```text
+//! (I_plate + I_added) dw/dt = torque - M_qs(theta, w, Vb) + torque_stop(theta, w)
+//! ```
+//!
+//! The added mass acts on the rotation only (its reaction `rho pi c^2/4 r dw/dt` per
+//! length); the terms from the body's own acceleration and from the oncoming flow's
+//! change of direction (`d(Vb sin theta)/dt`) are left out: the aquarium sees the
+//! body velocity as an input held over the step, not its derivative.
+//!
+//! The stop is one-sided: beyond `max_angle` a spring with a parallel damper pushes
+//! back (never pulls). Four work integrals ride along with the state, so the energy
+//! balance `W_torque + W_stop = dKE + W_water` holds to the integrator's accuracy.
+
+use crate::blade::BladeElements;
+
+/// The rotation stop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop {
+    /// Largest foot angle (rad) before the stop pushes back. Default pi (180 deg).
+    pub max_angle: f64,
+    /// Stiffness (N m/rad). Default 1 N m/rad (0.1 deg of overtravel under the
+    /// largest muscle torque, 0.03 N m).
+    pub stiffness: f64,
+    /// Damping time (s): damping = stiffness x damping_time. Default 4 ms (about
+    /// critical damping for the natural foot: 2 sqrt(I/k) = 4.5 ms).
+    pub damping_time: f64,
+}
+
+impl Default for Stop {
+    fn default() -> Self {
+        Stop {
+            max_angle: std::f64::consts::PI,
+            stiffness: 1.0,
+            damping_time: 4e-3,
+        }
+    }
+}
+
+impl Stop {
+    /// Torque of the stop on the foot (N m), negative (towards smaller angles) or 0.
+    pub fn torque(&self, theta: f64, rate: f64) -> f64 {
+        let overtravel = theta - self.max_angle;
+        if overtravel <= 0.0 {
+            return 0.0;
+        }
+        (-self.stiffness * (overtravel + self.damping_time * rate)).min(0.0)
+    }
+}
+
+/// The integrated state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct State {
+    /// Foot angle (rad); the propulsive rotation increases it.
+    pub theta: f64,
+    /// dtheta/dt (rad/s).
+    pub rate: f64,
+    /// Work of the driving torque on the foot (J).
+    pub torque_work: f64,
+    /// Work the foot did on the water through the quasi-steady moment (J).
+    pub water_work: f64,
+    /// Work of the stop on the foot (J, not positive once the stop releases).
+    pub stop_work: f64,
+}
+
+impl State {
+    fn add(&self, d: &State, h: f64) -> State {
+        State {
+            theta: self.theta + h * d.theta,
+            rate: self.rate + h * d.rate,
+            torque_work: self.torque_work + h * d.torque_work,
+            water_work: self.water_work + h * d.water_work,
+            stop_work: self.stop_work + h * d.stop_work,
+        }
+    }
+}
+
+/// What the foot is driven with, held over a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Drive {
+    /// Torque on the foot about the ankle (N m), positive in the propulsive direction.
+    pub torque: f64,
+    /// Body (sled) velocity (m/s), positive forward.
+    pub body_velocity: f64,
+}
+
+/// The loads at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Loads {
+    /// Angular acceleration (rad/s^2).
+    pub acceleration: f64,
+    /// Total normal force of the water on the foot (N), quasi-steady + added mass,
+    /// positive against the propulsive rotation (forward for 0 < theta < pi).
+    pub normal_force: f64,
+    /// Total hydrodynamic moment about the ankle (N m), same sign convention.
+    pub moment: f64,
+    /// Its quasi-steady part (N m).
+    pub quasi_steady_moment: f64,
+    /// Torque of the stop (N m).
+    pub stop_torque: f64,
+}
+
+/// The foot in the water.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Foot {
+    pub blades: BladeElements,
+    /// Moment of inertia of the plate about the ankle (kg m^2). Default 1e-6.
+    pub plate_inertia: f64,
+    pub stop: Stop,
+}
+
+impl Foot {
+    /// Plate plus added inertia (kg m^2).
+    pub fn inertia(&self) -> f64 {
+        self.plate_inertia + self.blades.added.inertia
+    }
+
+    /// Kinetic energy of the foot and its added mass (J).
+    pub fn kinetic_energy(&self, rate: f64) -> f64 {
+        0.5 * self.inertia() * rate * rate
+    }
+
+    pub fn loads(&self, x: &State, drive: &Drive) -> Loads {
+        let qs = self
+            .blades
+            .quasi_steady(x.theta, x.rate, drive.body_velocity);
+        let stop_torque = self.stop.torque(x.theta, x.rate);
+        let acceleration = (drive.torque - qs.moment + stop_torque) / self.inertia();
+        let added = self.blades.added;
+        Loads {
+            acceleration,
+            normal_force: qs.force + added.first_moment * acceleration,
+            moment: qs.moment + added.inertia * acceleration,
+            quasi_steady_moment: qs.moment,
+            stop_torque,
+        }
+    }
+
+    fn derivative(&self, x: &State, drive: &Drive) -> State {
+        let l = self.loads(x, drive);
+        State {
+            theta: x.rate,
+            rate: l.acceleration,
+            torque_work: drive.torque * x.rate,
+            water_work: l.quasi_steady_moment * x.rate,
+            stop_work: l.stop_torque * x.rate,
+        }
+    }
+
+    /// One classic RK4 step of `h` (s) with the drive held.
+    pub fn rk4(&self, x: &State, drive: &Drive, h: f64) -> State {
+        let k1 = self.derivative(x, drive);
+        let k2 = self.derivative(&x.add(&k1, 0.5 * h), drive);
+        let k3 = self.derivative(&x.add(&k2, 0.5 * h), drive);
+        let k4 = self.derivative(&x.add(&k3, h), drive);
+        let mut out = *x;
+        for (k, w) in [(k1, 1.0), (k2, 2.0), (k3, 2.0), (k4, 1.0)] {
+            out = out.add(&k, w * h / 6.0);
+        }
+        out
+    }
+
+    /// Advances `step` (s) in equal RK4 steps no longer than `internal_step`.
+    pub fn advance(&self, x: &State, drive: &Drive, step: f64, internal_step: f64) -> State {
+        let n = substeps(step, internal_step);
+        let h = step / n as f64;
+        (0..n).fold(*x, |x, _| self.rk4(&x, drive, h))
+    }
+}
+
+/// Number of equal sub-steps of at most `internal` in `step` (a hair of rounding
+/// slack so that 1e-4/1e-5 is 10, not 11).
+pub fn substeps(step: f64, internal: f64) -> usize {
+    ((step / internal) * (1.0 - 1e-12)).ceil().max(1.0) as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::blade::Water;
+    use crate::planform::Preset;
+
+    fn natural() -> Foot {
+        Foot {
+            blades: BladeElements::new(Preset::Natural.planform(), Water::default()),
+            plate_inertia: 1e-6,
+            stop: Stop::default(),
+        }
+    }
+
+    #[test]
+    fn substeps_round_sensibly() {
+        assert_eq!(substeps(1e-4, 1e-5), 10);
+        assert_eq!(substeps(1e-4, 1e-4), 1);
+        assert_eq!(substeps(1.37e-4, 1e-5), 14);
+        assert_eq!(substeps(1e-9, 1e-5), 1);
+    }
+
+    #[test]
+    fn the_stop_pushes_back_and_never_pulls() {
+        let s = Stop::default();
+        assert_eq!(s.torque(3.0, 50.0), 0.0);
+        assert!((s.torque(s.max_angle + 0.01, 0.0) + 0.01).abs() < 1e-15);
+        assert!(s.torque(s.max_angle + 0.01, 10.0) < -0.04);
+        assert_eq!(s.torque(s.max_angle + 0.01, -10.0), 0.0);
+    }
+
+    #[test]
+    fn rk4_is_fourth_order() {
+        let f = natural();
+        let x0 = State {
+            theta: 0.8,
+            rate: 5.0,
+            ..State::default()
+        };
+        let d = Drive {
+            torque: 0.02,
+            body_velocity: 0.0,
+        };
+        let reference = f.advance(&x0, &d, 0.02, 1e-6);
+        let errs: Vec<f64> = [1e-3, 5e-4, 2.5e-4]
+            .iter()
+            .map(|&h| (f.advance(&x0, &d, 0.02, h).theta - reference.theta).abs())
+            .collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!((3.6..4.4).contains(&order), "{errs:?}");
+        }
+    }
+}

@@ -1,0 +1,442 @@
+//! Virtual aquarium FMU (MODELS.md §5.2): the frog-swimming rig's water. The foot is
+//! a flat plate rotating about the ankle axis, with a planform from four presets
+//! (equal area 6 cm^2, AR 0.74, 1.4, 2.9, 4.9) or a table; quasi-steady blade
+//! elements with added mass, plate inertia and a rotation stop. Torque and body
+//! velocity in; foot angle, rate, normal force and moment out.
+//!
+//! The equations are in this crate's README.md (packaged as the FMU's
+//! documentation). The physics is plain Rust in [`planform`], [`blade`] and
+//! [`foot`], usable without the FMU (a robot emulator links the same code); this
+//! file is the variable table.
+
+pub mod blade;
+pub mod foot;
+pub mod planform;
+
+use blade::{BladeElements, Water};
+use fmu_kit::{
+    Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StepOutcome, Store,
+    StringVar, TableBuilder,
+};
+use foot::{Drive, Foot, State, Stop};
+use planform::{Planform, Preset};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// `foot.preset` value that takes the planform from `foot.table`.
+pub const PRESET_TABLE: i32 = 4;
+
+#[derive(Debug, Clone, Copy)]
+pub struct Vars {
+    pub preset: Integer,
+    pub table: StringVar,
+    pub plate_inertia: Real,
+    pub initial_angle: Real,
+    pub initial_rate: Real,
+    pub max_angle: Real,
+    pub stop_stiffness: Real,
+    pub stop_damping_time: Real,
+    pub density: Real,
+    pub normal_coefficient: Real,
+    pub internal_step: Real,
+    pub torque: Real,
+    pub body_velocity: Real,
+    pub theta: Real,
+    pub rate: Real,
+    pub normal_force: Real,
+    pub moment: Real,
+    pub acceleration: Real,
+    pub quasi_steady_moment: Real,
+    pub stop_torque: Real,
+    pub toe_normal_velocity: Real,
+    pub thrust_share: Real,
+    pub kinetic_energy: Real,
+    pub torque_work: Real,
+    pub water_work: Real,
+    pub stop_work: Real,
+    pub energy_residual: Real,
+    pub length: Real,
+    pub area: Real,
+    pub aspect_ratio: Real,
+    pub added_inertia: Real,
+}
+
+/// The parameters a [`Foot`] is built from: the cache key.
+#[derive(Debug, Clone, PartialEq)]
+struct FootParameters {
+    preset: i32,
+    table: String,
+    plate_inertia: f64,
+    stop: Stop,
+    water: Water,
+}
+
+/// The model. Its whole state (angle, rate and the work integrals) is in the
+/// store; the foot built from the parameters is a cache.
+#[derive(Debug, Clone)]
+pub struct Aquarium {
+    v: Vars,
+    cache: Option<(FootParameters, Foot)>,
+}
+
+impl Aquarium {
+    fn parameters(&self, s: &Store) -> FootParameters {
+        let v = &self.v;
+        FootParameters {
+            preset: s[v.preset],
+            table: s.string(v.table).to_owned(),
+            plate_inertia: s[v.plate_inertia],
+            stop: Stop {
+                max_angle: s[v.max_angle],
+                stiffness: s[v.stop_stiffness],
+                damping_time: s[v.stop_damping_time],
+            },
+            water: Water {
+                density: s[v.density],
+                normal_coefficient: s[v.normal_coefficient],
+            },
+        }
+    }
+
+    fn foot(&mut self, s: &Store) -> Result<&Foot, ModelError> {
+        let p = self.parameters(s);
+        if self.cache.as_ref().is_none_or(|(k, _)| *k != p) {
+            let planform = match Preset::from_index(p.preset) {
+                Some(preset) => preset.planform(),
+                None => Planform::parse(&p.table).map_err(|e| {
+                    ModelError::new(format!(
+                        "foot.table (used with foot.preset = {PRESET_TABLE}): {e}"
+                    ))
+                })?,
+            };
+            let foot = Foot {
+                blades: BladeElements::new(planform, p.water),
+                plate_inertia: p.plate_inertia,
+                stop: p.stop,
+            };
+            self.cache = Some((p, foot));
+        }
+        Ok(&self.cache.as_ref().expect("just built").1)
+    }
+
+    fn state(&self, s: &Store) -> State {
+        let v = &self.v;
+        State {
+            theta: s[v.theta],
+            rate: s[v.rate],
+            torque_work: s[v.torque_work],
+            water_work: s[v.water_work],
+            stop_work: s[v.stop_work],
+        }
+    }
+
+    fn drive(&self, s: &Store) -> Drive {
+        Drive {
+            torque: s[self.v.torque],
+            body_velocity: s[self.v.body_velocity],
+        }
+    }
+
+    fn write(&mut self, s: &mut Store, x: &State) -> Result<(), ModelError> {
+        let v = self.v;
+        let d = self.drive(s);
+        let foot = self.foot(s)?.clone();
+        let l = foot.loads(x, &d);
+        s[v.theta] = x.theta;
+        s[v.rate] = x.rate;
+        s[v.torque_work] = x.torque_work;
+        s[v.water_work] = x.water_work;
+        s[v.stop_work] = x.stop_work;
+        s[v.normal_force] = l.normal_force;
+        s[v.moment] = l.moment;
+        s[v.acceleration] = l.acceleration;
+        s[v.quasi_steady_moment] = l.quasi_steady_moment;
+        s[v.stop_torque] = l.stop_torque;
+        let length = foot.blades.planform.length();
+        s[v.toe_normal_velocity] =
+            BladeElements::normal_velocity(length, x.theta, x.rate, d.body_velocity);
+        s[v.thrust_share] = l.normal_force * x.theta.sin();
+        let ke = foot.kinetic_energy(x.rate);
+        s[v.kinetic_energy] = ke;
+        // The start's kinetic energy follows from a fixed parameter: no hidden state.
+        let ke0 = foot.kinetic_energy(s[v.initial_rate]);
+        s[v.energy_residual] = x.torque_work + x.stop_work - x.water_work - (ke - ke0);
+        s[v.length] = length;
+        s[v.area] = foot.blades.planform.area();
+        s[v.aspect_ratio] = foot.blades.planform.aspect_ratio();
+        s[v.added_inertia] = foot.blades.added.inertia;
+        Ok(())
+    }
+}
+
+impl Model for Aquarium {
+    type Vars = Vars;
+
+    const INFO: ModelInfo = ModelInfo {
+        model_identifier: "aquarium",
+        model_name: "Virtual aquarium",
+        description: "A frog foot as a flat plate rotating about the ankle in water: planform presets or a table, quasi-steady blade elements with added mass, plate inertia, rotation stop; torque and body velocity in, angle, rate, normal force and moment out",
+        author: "bio-robotics co-simulation toolkit",
+        version: env!("CARGO_PKG_VERSION"),
+        default_experiment: DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 0.25,
+            step_size: 1e-4,
+            tolerance: None,
+        },
+    };
+
+    fn declare(t: &mut TableBuilder) -> Vars {
+        let stop = Stop::default();
+        let water = Water::default();
+        Vars {
+            preset: t
+                .parameter_integer(
+                    "foot.preset",
+                    Preset::Natural as i32,
+                    "Planform: 0 AR 0.74, 1 AR 1.4 (natural Xenopus foot), 2 AR 2.9, 3 AR 4.9 (trapezoids of 6 cm2, toe 3x heel width, heel on the ankle axis), 4 the table foot.table",
+                )
+                .min(0)
+                .max(PRESET_TABLE)
+                .handle(),
+            table: t
+                .parameter_string(
+                    "foot.table",
+                    "0 0.01; 0.03 0.03",
+                    "Planform table used with foot.preset = 4: \"r c; r c; ...\", chord width c (m) at distance r (m) from the ankle, linear in between, r increasing",
+                )
+                .handle(),
+            plate_inertia: t
+                .parameter_real(
+                    "foot.inertia",
+                    1e-6,
+                    "kg.m2",
+                    "Moment of inertia of the plate about the ankle (without added mass)",
+                )
+                .min(1e-12)
+                .handle(),
+            initial_angle: t
+                .parameter_real(
+                    "foot.initial_angle",
+                    45.0 * DEG,
+                    "rad",
+                    "Foot angle at the start (45 deg: pointing anterior-medially)",
+                )
+                .handle(),
+            initial_rate: t
+                .parameter_real("foot.initial_rate", 0.0, "rad/s", "Foot rate at the start")
+                .handle(),
+            max_angle: t
+                .parameter_real(
+                    "stop.max_angle",
+                    stop.max_angle,
+                    "rad",
+                    "Rotation stop: largest foot angle before the stop pushes back",
+                )
+                .handle(),
+            stop_stiffness: t
+                .parameter_real(
+                    "stop.stiffness",
+                    stop.stiffness,
+                    "N.m",
+                    "Rotation stop stiffness, N.m per rad of overtravel",
+                )
+                .min(0.0)
+                .handle(),
+            stop_damping_time: t
+                .parameter_real(
+                    "stop.damping_time",
+                    stop.damping_time,
+                    "s",
+                    "Rotation stop damping time: damping = stiffness * damping_time",
+                )
+                .min(0.0)
+                .handle(),
+            density: t
+                .parameter_real("water.density", water.density, "kg/m3", "Water density rho")
+                .min(0.0)
+                .handle(),
+            normal_coefficient: t
+                .parameter_real(
+                    "water.Cn",
+                    water.normal_coefficient,
+                    "1",
+                    "Normal-force coefficient Cn of the flat plate",
+                )
+                .min(0.0)
+                .handle(),
+            internal_step: t
+                .parameter_real(
+                    "internal_step",
+                    1e-5,
+                    "s",
+                    "Step of the internal fixed-step RK4 integrator (communication steps are split into equal steps no longer than this)",
+                )
+                .min(1e-8)
+                .max(1e-3)
+                .handle(),
+            torque: t
+                .input_real(
+                    "torque",
+                    0.0,
+                    "N.m",
+                    "Torque on the foot about the ankle, positive in the propulsive direction (increasing theta)",
+                )
+                .handle(),
+            body_velocity: t
+                .input_real(
+                    "body_velocity",
+                    0.0,
+                    "m/s",
+                    "Forward velocity of the body (the sled): the oncoming flow",
+                )
+                .handle(),
+            theta: t
+                .output_real(
+                    "theta",
+                    "rad",
+                    "Foot angle from the forward direction; the propulsive rotation increases it",
+                )
+                .handle(),
+            rate: t.output_real("rate", "rad/s", "dtheta/dt").handle(),
+            normal_force: t
+                .output_real(
+                    "F_normal",
+                    "N",
+                    "Normal force of the water on the foot (quasi-steady + added mass), positive against the propulsive rotation: its forward component is F_normal sin(theta)",
+                )
+                .handle(),
+            moment: t
+                .output_real(
+                    "moment",
+                    "N.m",
+                    "Hydrodynamic moment about the ankle (quasi-steady + added mass), positive against the propulsive rotation",
+                )
+                .handle(),
+            acceleration: t
+                .output_real("acceleration", "rad/s2", "d2theta/dt2")
+                .handle(),
+            quasi_steady_moment: t
+                .output_real(
+                    "moment_quasi_steady",
+                    "N.m",
+                    "Quasi-steady (velocity-squared) part of the moment: the one that does work on the water",
+                )
+                .handle(),
+            stop_torque: t
+                .output_real(
+                    "stop.torque",
+                    "N.m",
+                    "Torque of the rotation stop on the foot (0 or negative)",
+                )
+                .handle(),
+            toe_normal_velocity: t
+                .output_real(
+                    "toe_normal_velocity",
+                    "m/s",
+                    "Normal velocity of the toe relative to the water, L_foot rate - Vb sin(theta): the foot outruns the oncoming flow while it is positive",
+                )
+                .handle(),
+            thrust_share: t
+                .output_real(
+                    "thrust_one_foot",
+                    "N",
+                    "Forward force of this foot on the body, F_normal sin(theta)",
+                )
+                .handle(),
+            kinetic_energy: t
+                .output_real(
+                    "energy.kinetic",
+                    "J",
+                    "Kinetic energy of the foot and its added mass, (I + I_added) rate^2/2",
+                )
+                .handle(),
+            torque_work: t
+                .output_real(
+                    "energy.torque_work",
+                    "J",
+                    "Cumulative work of the input torque on the foot",
+                )
+                .handle(),
+            water_work: t
+                .output_real(
+                    "energy.water_work",
+                    "J",
+                    "Cumulative work done on the water by the quasi-steady hydrodynamic moment",
+                )
+                .handle(),
+            stop_work: t
+                .output_real(
+                    "energy.stop_work",
+                    "J",
+                    "Cumulative work of the rotation stop on the foot",
+                )
+                .handle(),
+            energy_residual: t
+                .output_real(
+                    "energy.residual",
+                    "J",
+                    "torque_work + stop_work - water_work - (kinetic - kinetic at the start): 0 up to the integrator's error",
+                )
+                .handle(),
+            length: t
+                .output_real("foot.length", "m", "Distance L_foot of the toe from the ankle axis")
+                .handle(),
+            area: t
+                .output_real("foot.area", "m2", "Planform area")
+                .handle(),
+            aspect_ratio: t
+                .output_real("foot.aspect_ratio", "1", "L_foot^2 / area")
+                .handle(),
+            added_inertia: t
+                .output_real(
+                    "foot.added_inertia",
+                    "kg.m2",
+                    "Added moment of inertia, integral of rho pi c^2/4 r^2 dr",
+                )
+                .handle(),
+        }
+    }
+
+    fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {
+        Ok(Aquarium { v, cache: None })
+    }
+
+    fn initialize(&mut self, s: &mut Store, _: &Context) -> Result<(), ModelError> {
+        let v = self.v;
+        let x = State {
+            theta: s[v.initial_angle],
+            rate: s[v.initial_rate],
+            ..State::default()
+        };
+        if x.theta > s[v.max_angle] {
+            s.warn(format!(
+                "foot.initial_angle {:.2} deg is beyond stop.max_angle {:.2} deg: the stop pushes the foot back at the start",
+                x.theta / DEG,
+                s[v.max_angle] / DEG
+            ));
+        }
+        self.write(s, &x)
+    }
+
+    fn calculate(&mut self, s: &mut Store, _time: f64) -> Result<(), ModelError> {
+        let x = self.state(s);
+        self.write(s, &x)
+    }
+
+    fn do_step(&mut self, s: &mut Store, _time: f64, step: f64) -> Result<StepOutcome, ModelError> {
+        let x = self.state(s);
+        let d = self.drive(s);
+        let internal = s[self.v.internal_step];
+        let next = self.foot(s)?.advance(&x, &d, step, internal);
+        if !(next.theta.is_finite() && next.rate.is_finite()) {
+            return Err(ModelError::new(
+                "the foot's state became non-finite: reduce internal_step (a stiff stop.stiffness needs a step well below 2 sqrt(I/k))",
+            ));
+        }
+        self.write(s, &next)?;
+        Ok(StepOutcome::Complete)
+    }
+}
+
+fmu_kit::export_fmu!(Aquarium);
