@@ -25,8 +25,9 @@ pub struct Stop {
     /// Stiffness (N m/rad). Default 1 N m/rad (0.1 deg of overtravel under the
     /// largest muscle torque, 0.03 N m).
     pub stiffness: f64,
-    /// Damping time (s): damping = stiffness x damping_time. Default 4 ms (about
-    /// critical damping for the natural foot: 2 sqrt(I/k) = 4.5 ms).
+    /// Damping time (s): damping = stiffness x damping_time. Default 20 ms, about
+    /// four times critical for the natural foot (2 sqrt(I/k) = 4.5 ms): the foot
+    /// settles on the stop instead of bouncing off it, as on a padded rig stop.
     pub damping_time: f64,
 }
 
@@ -35,7 +36,7 @@ impl Default for Stop {
         Stop {
             max_angle: std::f64::consts::PI,
             stiffness: 1.0,
-            damping_time: 4e-3,
+            damping_time: 0.02,
         }
     }
 }
