@@ -1,0 +1,230 @@
+//! The aquarium FMU through the kit's instance: the rotating-plate closed form, zero
+//! drive, the thrust/drag sign, the energy balance of a muscle-driven swim, tables,
+//! FMU-state round trips.
+
+use aquarium::planform::{PRESET_AREA, Preset};
+use aquarium::{Aquarium, Vars};
+use fmu_kit::Status;
+use fmu_kit::testing::Harness;
+use muscle::{CosinePulse, Hill, Otten};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+fn fmu(preset: i32, parameters: &[(&str, f64)]) -> (Harness<Aquarium>, Vars) {
+    let mut h = Harness::<Aquarium>::new("water");
+    let v = h.vars();
+    assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
+    assert_eq!(h.instance.set_integer(&[v.preset.value_reference()], &[preset]), Status::Ok);
+    for &(name, x) in parameters {
+        let vr = h.instance.table().by_name(name).unwrap_or_else(|| panic!("no {name}")).value_reference;
+        assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
+    }
+    assert!(h.instance.exit_initialization_mode() <= Status::Warning, "{:?}", h.problems());
+    (h, v)
+}
+
+/// `integral c r^k dr` of a preset trapezoid, from its closed form (c = h (1 + 2r/L),
+/// h = A/(2L)): not from the crate's quadrature.
+fn trapezoid_moment(ar: f64, k: i32) -> f64 {
+    let l = (ar * PRESET_AREA).sqrt();
+    let h = PRESET_AREA / (2.0 * l);
+    let k = k as f64;
+    h * (l.powf(k + 1.0) / (k + 1.0) + 2.0 * l.powf(k + 1.0) / (k + 2.0))
+}
+
+#[test]
+fn a_foot_turning_at_constant_rate_in_still_water_matches_the_closed_form() {
+    // Constant torque, no flow, no stop in reach: the foot settles at the rate where
+    // the quasi-steady moment carries the torque, w^2 = torque/(0.5 rho Cn S3), and
+    // its normal force is then F = 0.5 rho Cn w^2 S2 (S_k = integral c r^k dr).
+    let (rho, cn, torque) = (1000.0, 1.2, 0.01);
+    for p in Preset::ALL {
+        let (s2, s3) = (trapezoid_moment(p.aspect_ratio(), 2), trapezoid_moment(p.aspect_ratio(), 3));
+        let (mut h, v) = fmu(p as i32, &[("stop.max_angle", 1e6)]);
+        h.set(v.torque, torque);
+        for _ in 0..600 {
+            h.step(1e-3);
+        }
+        let w = h.get(v.rate);
+        let w_closed = (torque / (0.5 * rho * cn * s3)).sqrt();
+        assert!((w - w_closed).abs() < 1e-8 * w_closed, "{}: rate {w} vs {w_closed}", p.name());
+        let f_closed = 0.5 * rho * cn * w * w * s2;
+        let f = h.get(v.normal_force);
+        assert!((f - f_closed).abs() < 1e-9 * f_closed, "{}: F {f} vs {f_closed}", p.name());
+        assert!((h.get(v.moment) - torque).abs() < 1e-9 * torque);
+        eprintln!("{}: w = {w:.3} rad/s, F_normal = {f:.5} N (closed form {f_closed:.5} N)", p.name());
+    }
+}
+
+#[test]
+fn zero_drive_nothing_moves() {
+    let (mut h, v) = fmu(1, &[]);
+    for _ in 0..1000 {
+        h.step(1e-4);
+    }
+    assert_eq!(h.get(v.theta), 45.0 * DEG);
+    for x in [v.rate, v.normal_force, v.moment, v.acceleration, v.torque_work, v.water_work, v.kinetic_energy] {
+        assert_eq!(h.get(x), 0.0);
+    }
+}
+
+#[test]
+fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
+    // Foot across the flow (90 deg), body at 0.3 m/s. The toe just keeps pace with
+    // the flow at w = Vb/L: below that every element is slower than the flow (drag,
+    // F_normal < 0); the force grows with the rate and turns into thrust above it.
+    let vb = 0.3;
+    let (mut h, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG)]);
+    h.set(v.body_velocity, vb);
+    let l = h.get(v.length);
+    let mut previous = f64::NEG_INFINITY;
+    let mut sign_change = None;
+    for k in 0..=60 {
+        let w = k as f64 * 0.05 * vb / l;
+        let (mut g, gv) = fmu(1, &[("foot.initial_angle", 90.0 * DEG), ("foot.initial_rate", w)]);
+        g.set(gv.body_velocity, vb);
+        let qs = g.get(gv.quasi_steady_moment);
+        let toe = g.get(gv.toe_normal_velocity);
+        assert!((toe - (l * w - vb)).abs() < 1e-12);
+        if toe <= 0.0 {
+            assert!(qs < 0.0, "w {w}: the toe is slower than the flow, yet moment {qs}");
+        }
+        assert!(qs > previous, "the hydrodynamic moment grows with the rate");
+        previous = qs;
+        if sign_change.is_none() && qs > 0.0 {
+            sign_change = Some(w * l / vb);
+        }
+    }
+    // The moment changes sign where the toe runs at about 1.5 Vb (the inner,
+    // narrower part of the foot is still slower than the flow then).
+    let ratio = sign_change.expect("thrust at high rates");
+    assert!((1.0..=1.6).contains(&ratio), "sign change at toe speed {ratio} Vb");
+    eprintln!("moment turns propulsive at toe speed {ratio:.2} x Vb");
+    let _ = h.get(v.theta);
+}
+
+/// The swim loop of MODELS.md §5 with the frog's muscle written out from the muscle
+/// crate (the frog FMU crate cannot be linked here: each FMU crate exports the fmi2
+/// symbols) and the body at a constant velocity, exchanged every 0.1 ms.
+fn muscle_driven_swim(preset: i32, vb: f64) -> (Harness<Aquarium>, Vars, f64) {
+    let (mut h, v) = fmu(preset, &[]);
+    let (fv, fl, a3) = (Hill::plantaris(), Otten::default(), CosinePulse { t_on: 0.01, ..CosinePulse::default() });
+    let (r, lo, dt) = (5.25e-3, 0.02, 1e-4);
+    h.set(v.body_velocity, vb);
+    let mut muscle_work = 0.0;
+    for k in 0..2500 {
+        let t = k as f64 * dt;
+        let (theta, rate) = (h.get(v.theta), h.get(v.rate));
+        let l = 1.072 - r * (theta - 45.0 * DEG) / lo;
+        let force = a3.value(t) * fv.gain(r * rate / lo) * fl.gain(l);
+        h.set(v.torque, r * force);
+        h.step(dt);
+        // The frog's account: power from the rate it was sent, held over the step.
+        muscle_work += r * force * rate * dt;
+    }
+    (h, v, muscle_work)
+}
+
+#[test]
+fn energy_balance_of_a_muscle_driven_swim() {
+    for (preset, vb) in [(1, 0.0), (1, 0.3), (3, 0.3)] {
+        let (mut h, v, muscle_work) = muscle_driven_swim(preset, vb);
+        let (w_in, w_water, w_stop, ke) =
+            (h.get(v.torque_work), h.get(v.water_work), h.get(v.stop_work), h.get(v.kinetic_energy));
+        // Inside the aquarium: torque work + stop work = kinetic energy + water work,
+        // to the RK4 error, which the stop's impact dominates (RK4 is first order
+        // across the stop's kinks: measured 8e-6 of the work when the stop is hit).
+        let residual = w_in + w_stop - ke - w_water;
+        assert!(residual.abs() < 5e-5 * w_in, "{w_in} {w_stop} {ke} {w_water}");
+        assert!((h.get(v.energy_residual) - residual).abs() < 1e-15);
+        eprintln!("residual {:.1e} of the work", residual / w_in);
+        // Across the 0.1 ms exchange: the muscle's work (computed from the rate it saw)
+        // matches the work the foot received within 1 % (measured 0.4-0.6 %).
+        let rel = (muscle_work - w_in).abs() / w_in;
+        assert!(rel < 0.01, "preset {preset}, vb {vb}: muscle {muscle_work} J vs torque {w_in} J");
+        // The balance the issue asks for: muscle work = dKE (added mass included) + water
+        // work - stop work, within the same 1 %.
+        let rel = (muscle_work - (ke + w_water - w_stop)).abs() / muscle_work;
+        assert!(rel < 0.01, "preset {preset} vb {vb}: {rel}");
+        eprintln!(
+            "preset {preset}, Vb {vb}: muscle {muscle_work:.6} J, torque {w_in:.6} J, water {w_water:.6} J, KE {ke:.2e} J, stop {w_stop:.2e} J ({:.2} %)",
+            100.0 * rel
+        );
+    }
+}
+
+#[test]
+fn a_table_equal_to_a_preset_is_that_preset() {
+    let p = Preset::Ar29.planform();
+    let text = p.points().iter().map(|(r, c)| format!("{r:.17e} {c:.17e}")).collect::<Vec<_>>().join("; ");
+    let (mut a, va) = fmu(2, &[]);
+    let mut b = Harness::<Aquarium>::new("table");
+    let vb = b.vars();
+    b.instance.setup_experiment(None, 0.0, None);
+    b.instance.enter_initialization_mode();
+    b.instance.set_integer(&[vb.preset.value_reference()], &[aquarium::PRESET_TABLE]);
+    assert_eq!(b.instance.set_string(&[vb.table.value_reference()], &[Some(text.as_str())]), Status::Ok);
+    assert_eq!(b.instance.exit_initialization_mode(), Status::Ok);
+    for h in [&mut a, &mut b] {
+        let v = h.vars();
+        h.set(v.torque, 0.02);
+        h.set(v.body_velocity, 0.2);
+        for _ in 0..200 {
+            h.step(1e-4);
+        }
+    }
+    assert!((a.get(va.theta) - b.get(vb.theta)).abs() < 1e-12);
+    assert!((a.get(va.normal_force) - b.get(vb.normal_force)).abs() < 1e-12);
+    assert!((b.get(vb.aspect_ratio) - 2.9).abs() < 1e-12);
+}
+
+#[test]
+fn a_bad_table_fails_initialization_with_the_reason() {
+    let mut h = Harness::<Aquarium>::new("table");
+    let v = h.vars();
+    h.instance.setup_experiment(None, 0.0, None);
+    h.instance.enter_initialization_mode();
+    h.instance.set_integer(&[v.preset.value_reference()], &[aquarium::PRESET_TABLE]);
+    h.instance.set_string(&[v.table.value_reference()], &[Some("0 0.01; 0.02")]);
+    assert!(h.instance.exit_initialization_mode() >= Status::Error);
+    assert!(h.problems().iter().any(|m| m.contains("foot.table") && m.contains("two numbers")), "{:?}", h.problems());
+}
+
+fn snapshot(h: &mut Harness<Aquarium>) -> Vec<u64> {
+    let vrs: Vec<u32> = h
+        .instance
+        .table()
+        .variables()
+        .iter()
+        .filter(|x| x.base_type == fmu_kit::variables::BaseType::Real)
+        .map(|x| x.value_reference)
+        .collect();
+    let mut out = vec![0.0; vrs.len()];
+    assert_eq!(h.instance.get_real(&vrs, &mut out), Status::Ok);
+    out.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn rollback_repeats_a_step_bit_for_bit() {
+    let (mut h, v) = fmu(1, &[]);
+    h.set(v.torque, 0.02);
+    h.set(v.body_velocity, 0.1);
+    for _ in 0..50 {
+        h.step(1.37e-4);
+    }
+    let state = h.instance.get_fmu_state().unwrap();
+    let bytes = h.instance.serialize_fmu_state("fmi2SerializeFMUstate", &state).unwrap();
+    let run = |h: &mut Harness<Aquarium>| {
+        h.set(v.torque, 0.015);
+        h.step(1.37e-4);
+        h.step(2.9e-4);
+        snapshot(h)
+    };
+    let first = run(&mut h);
+    assert_eq!(h.instance.set_fmu_state(&state), Status::Ok);
+    assert_eq!(run(&mut h), first, "rollback through fmi2SetFMUstate");
+    let restored = h.instance.deserialize_fmu_state(&bytes).unwrap();
+    assert_eq!(h.instance.set_fmu_state(&restored), Status::Ok);
+    assert_eq!(run(&mut h), first, "rollback through a serialized state");
+}
