@@ -10,7 +10,9 @@
 #     the substrate) at 1 ms, 50 us and slowed down 20x, the same sweep, and the
 #     comparison with the ideal robot (results/rh-comparison.md, rh-com.png);
 #  3. the probe of every substrate (results/probe-curves.png, probe-summary.md);
-#  4. runs the EMG-driven musculotendon FMU over a gait-like stride
+#  4. the swim protocol with the frog and aquarium FMUs for four feet and the
+#     partial muscle models (results/swim-summary.md, swim-*.png);
+#  5. runs the EMG-driven musculotendon FMU over a gait-like stride
 #     (experiments/musculotendon_gait.toml) and its sweep;
 # writing results, run summaries and plots under results/.
 set -euo pipefail
@@ -46,6 +48,13 @@ for p in "0 5.2 rubber" "1 16.2 cardboard" "2 6.6 foam" "3 26.2 turf" "4 62.2 sp
   probes="$probes results/probe-$3.csv"
 done
 .venv/bin/python experiments/probe_report.py $probes --out results/probe
+
+# Bio-robotic swimming in simulation: the frog (plantaris + virtual body) and the
+# virtual aquarium, four feet x 3 trials and the partial muscle models.
+$cosim run experiments/swim.toml
+$cosim sweep experiments/swim.toml --out results/swim-sweep
+$cosim sweep experiments/swim_partial.toml --out results/swim-partial
+.venv/bin/python experiments/swim_report.py results/swim-sweep --partial results/swim-partial --out results/swim
 
 $cosim run experiments/musculotendon_gait.toml
 .venv/bin/python experiments/plot_results.py results/musculotendon_gait_cosim.csv \
