@@ -108,7 +108,11 @@ impl Pulses {
     pub fn excitation(&self, t: f64) -> [f64; 2] {
         let on = |t0: f64, d: f64| t >= t0 && t < t0 + d;
         [
-            if on(self.start, self.d1) { self.a1 } else { 0.0 },
+            if on(self.start, self.d1) {
+                self.a1
+            } else {
+                0.0
+            },
             if on(self.start + self.t2, self.d2) {
                 self.a2
             } else {
@@ -130,7 +134,10 @@ mod tests {
 
     #[test]
     fn lambda_excitation_is_the_clamped_stretch_beyond_threshold() {
-        let m = Lambda { gain: 10.0, mu: 0.05 };
+        let m = Lambda {
+            gain: 10.0,
+            mu: 0.05,
+        };
         // 1 cm beyond a 0.1 m threshold with l0 = 0.12 m: 10 * 0.01/0.12.
         assert!((m.excitation(0.11, 0.0, 0.10, 0.12) - 10.0 * 0.01 / 0.12).abs() < 1e-14);
         assert_eq!(m.excitation(0.09, 0.0, 0.10, 0.12), 0.0);
@@ -143,7 +150,14 @@ mod tests {
 
     #[test]
     fn pulses_are_half_open_intervals() {
-        let p = Pulses { start: 0.0, a1: 0.6, d1: 0.3, a2: 0.4, d2: 0.2, t2: 0.25 };
+        let p = Pulses {
+            start: 0.0,
+            a1: 0.6,
+            d1: 0.3,
+            a2: 0.4,
+            d2: 0.2,
+            t2: 0.25,
+        };
         assert_eq!(p.excitation(0.0), [0.6, 0.0]);
         assert_eq!(p.excitation(0.26), [0.6, 0.4]);
         assert_eq!(p.excitation(0.3), [0.0, 0.4]);

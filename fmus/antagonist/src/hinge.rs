@@ -220,7 +220,8 @@ impl Hinge {
         State {
             q: x.qd,
             qd: e.acceleration,
-            activation: [0, 1].map(|i| self.activation.derivative(e.excitation[i], x.activation[i])),
+            activation: [0, 1]
+                .map(|i| self.activation.derivative(e.excitation[i], x.activation[i])),
             active_work: [cf.active_power, ce.active_power],
             external_work: input.torque * x.qd,
             passive_work: cf.passive_power + ce.passive_power,
@@ -231,7 +232,10 @@ impl Hinge {
 
     /// One classic RK4 step of `dt` (s); activations are kept in [0, 1].
     pub fn rk4_step(&self, x: &State, input: &Inputs, pulse: [f64; 2], dt: f64) -> State {
-        let f = |y: &[f64; N]| self.derivative(&State::from_array(y), input, pulse).to_array();
+        let f = |y: &[f64; N]| {
+            self.derivative(&State::from_array(y), input, pulse)
+                .to_array()
+        };
         let axpy = |y: &[f64; N], k: &[f64; N], h: f64| -> [f64; N] {
             std::array::from_fn(|i| y[i] + h * k[i])
         };

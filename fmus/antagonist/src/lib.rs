@@ -62,7 +62,9 @@ pub struct ReachVars {
     pub tolerance: Real,
     pub rate_tolerance: Real,
     pub penalty: Real,
+    pub range: Real,
     pub in_band: Boolean,
+    pub left_range: Boolean,
     pub settled: Integer,
     pub settle_time: Real,
     pub error: Real,
@@ -250,8 +252,20 @@ fn declare_reach(t: &mut TableBuilder) -> ReachVars {
                 "reach.settle_time while the joint has not settled in the band",
             )
             .handle(),
+        range: t
+            .parameter_real(
+                "reach.range",
+                c.range,
+                "rad",
+                "Joint range of the score: a run that ever has |angle| > reach.range fails",
+            )
+            .min(0.0)
+            .handle(),
         in_band: t
             .output_boolean("reach.in_band", "|angle - reach.target| <= reach.tolerance")
+            .handle(),
+        left_range: t
+            .output_boolean("reach.left_range", "|angle| has exceeded reach.range (the run failed)")
             .handle(),
         settled: t
             .output_integer(
@@ -432,6 +446,7 @@ impl Antagonist {
             tolerance: s[r.tolerance],
             rate_tolerance: s[r.rate_tolerance],
             penalty: s[r.penalty],
+            range: s[r.range],
         }
     }
 
@@ -439,6 +454,7 @@ impl Antagonist {
         let r = &self.v.reach;
         ReachRecord {
             entry_time: s[r.in_band].then(|| s[r.entry_time]),
+            left_range: s[r.left_range],
         }
     }
 
@@ -502,6 +518,7 @@ impl Antagonist {
         let mut rec = self.reach_record(s);
         let status = rec.observe(&self.reach_criteria(s), time, x.q, x.qd);
         s[r.in_band] = rec.entry_time.is_some();
+        s[r.left_range] = rec.left_range;
         s[r.entry_time] = rec.entry_time.unwrap_or(0.0);
         s[r.settled] = status.settled as i32;
         s[r.settle_time] = status.settle_time;
@@ -583,11 +600,21 @@ impl Model for Antagonist {
             )
             .handle();
         let inertia = t
-            .parameter_real("inertia", seg.inertia, "kg.m2", "Moment of inertia about the joint")
+            .parameter_real(
+                "inertia",
+                seg.inertia,
+                "kg.m2",
+                "Moment of inertia about the joint",
+            )
             .min(1e-9)
             .handle();
         let mass = t
-            .parameter_real("segment.mass", seg.mass, "kg", "Segment mass (gravity only)")
+            .parameter_real(
+                "segment.mass",
+                seg.mass,
+                "kg",
+                "Segment mass (gravity only)",
+            )
             .min(0.0)
             .handle();
         let com_distance = t
@@ -615,7 +642,12 @@ impl Model for Antagonist {
             .parameter_real("initial.rate", 0.0, "rad/s", "Joint rate at the start")
             .handle();
         let vmax = t
-            .parameter_real("muscle.vmax", fv.vmax, "1/s", "FV3 maximum shortening velocity, l0/s")
+            .parameter_real(
+                "muscle.vmax",
+                fv.vmax,
+                "1/s",
+                "FV3 maximum shortening velocity, l0/s",
+            )
             .min(1e-3)
             .handle();
         let af = t
@@ -640,7 +672,12 @@ impl Model for Antagonist {
             .min(0.0)
             .handle();
         let pe_k = t
-            .parameter_real("muscle.pe_k", pe.k_pe, "1", "PE exponential shape factor k_pe")
+            .parameter_real(
+                "muscle.pe_k",
+                pe.k_pe,
+                "1",
+                "PE exponential shape factor k_pe",
+            )
             .min(0.0)
             .handle();
         let pe_strain = t
@@ -690,7 +727,12 @@ impl Model for Antagonist {
             .handle();
         let p = h.pulses;
         let pulse_start = t
-            .parameter_real("pulse.start", p.start, "s", "Start of the agonist (flexor) pulse")
+            .parameter_real(
+                "pulse.start",
+                p.start,
+                "s",
+                "Start of the agonist (flexor) pulse",
+            )
             .handle();
         let a1 = t
             .parameter_real("pulse.a1", p.a1, "1", "Agonist (flexor) pulse amplitude")
@@ -702,7 +744,12 @@ impl Model for Antagonist {
             .min(0.0)
             .handle();
         let a2 = t
-            .parameter_real("pulse.a2", p.a2, "1", "Antagonist (extensor) pulse amplitude")
+            .parameter_real(
+                "pulse.a2",
+                p.a2,
+                "1",
+                "Antagonist (extensor) pulse amplitude",
+            )
             .min(0.0)
             .max(1.0)
             .handle();
@@ -739,7 +786,11 @@ impl Model for Antagonist {
             )
             .handle();
         let angle = t
-            .output_real("angle", "rad", "Joint angle, 0 mid-range, positive in flexion")
+            .output_real(
+                "angle",
+                "rad",
+                "Joint angle, 0 mid-range, positive in flexion",
+            )
             .handle();
         let rate = t.output_real("rate", "rad/s", "Joint rate").handle();
         let acceleration = t
@@ -772,16 +823,28 @@ impl Model for Antagonist {
             .output_real("energy.kinetic", "J", "I rate^2 / 2")
             .handle();
         let elastic = t
-            .output_real("energy.elastic", "J", "Passive elastic energy of both muscles")
+            .output_real(
+                "energy.elastic",
+                "J",
+                "Passive elastic energy of both muscles",
+            )
             .handle();
         let gravitational = t
             .output_real("energy.gravitational", "J", "m g c sin(angle)")
             .handle();
         let mechanical = t
-            .output_real("energy.mechanical", "J", "Kinetic + elastic + gravitational")
+            .output_real(
+                "energy.mechanical",
+                "J",
+                "Kinetic + elastic + gravitational",
+            )
             .handle();
         let work_active = t
-            .output_real("work.active", "J", "Work of both active forces on the joint")
+            .output_real(
+                "work.active",
+                "J",
+                "Work of both active forces on the joint",
+            )
             .handle();
         let work_external = t
             .output_real("work.external", "J", "Work of torque_ext")
@@ -817,7 +880,11 @@ impl Model for Antagonist {
         let reach = declare_reach(t);
         let perturbation = declare_perturbation(t);
         let initial_mechanical = t
-            .local_real("energy.initial_mechanical", "J", "energy.mechanical at the start")
+            .local_real(
+                "energy.initial_mechanical",
+                "J",
+                "energy.mechanical at the start",
+            )
             .handle();
         Vars {
             control_mode,
@@ -887,6 +954,7 @@ impl Model for Antagonist {
         };
         s[v.initial_mechanical] = h.energies(&x).mechanical();
         s[v.reach.in_band] = false;
+        s[v.reach.left_range] = false;
         self.write_perturbation(s, &PerturbationRecord::default());
         s[v.perturbation.rest_angle] = x.q;
         let input = self.inputs(s);

@@ -265,13 +265,20 @@ mod tests {
                 m.length(-DEFAULT_HALF_RANGE) / m.l0,
             ];
             let (lo, hi) = (ends[0].min(ends[1]), ends[0].max(ends[1]));
-            assert!((lo - 0.6).abs() < 1e-12 && (hi - 1.1).abs() < 1e-12, "{lo} {hi}");
+            assert!(
+                (lo - 0.6).abs() < 1e-12 && (hi - 1.1).abs() < 1e-12,
+                "{lo} {hi}"
+            );
             assert!((m.length(0.0) / m.l0 - 0.85).abs() < 1e-15);
         }
         // Slack (l = 1) is reached at 0.15/0.25 of the half range: 48 deg.
         let e = Muscle::default_for(Side::Extensor);
         assert!((e.length(48.0 * DEG) / e.l0 - 1.0).abs() < 1e-12);
-        assert!((e.moment_arm - 0.021_485_9).abs() < 1e-7, "{}", e.moment_arm);
+        assert!(
+            (e.moment_arm - 0.021_485_9).abs() < 1e-7,
+            "{}",
+            e.moment_arm
+        );
     }
 
     #[test]
@@ -285,7 +292,10 @@ mod tests {
         assert!((c.fl_slope(0.85) - 1.2).abs() < 1e-15);
         // PE: 0 below slack, (e^(4 x/0.6) - 1)/(e^4 - 1) above; PE(1.6) = 1.
         assert_eq!(c.pe.force(0.99), 0.0);
-        assert!((c.pe.force(1.1) - ((4.0f64 * 0.1 / 0.6).exp() - 1.0) / (4.0f64.exp() - 1.0)).abs() < 1e-15);
+        assert!(
+            (c.pe.force(1.1) - ((4.0f64 * 0.1 / 0.6).exp() - 1.0) / (4.0f64.exp() - 1.0)).abs()
+                < 1e-15
+        );
         assert!((c.pe.force(1.1) - 0.017_682).abs() < 1e-6);
         assert!((c.pe.force(1.6) - 1.0).abs() < 1e-12);
         // FV3: 1 at 0, 0 at vmax, Hill's hyperbola at vmax/2, the plateau 1.4.
@@ -307,7 +317,10 @@ mod tests {
             let fd = (c.pe.force(l + d) - c.pe.force(l - d)) / (2.0 * d);
             assert!((c.pe_slope(l) - fd).abs() < 1e-7, "PE' at {l}");
         }
-        let g = Curves { fl: ActiveForceLength::gaussian(), ..c };
+        let g = Curves {
+            fl: ActiveForceLength::gaussian(),
+            ..c
+        };
         let fd = (g.fl.gain(0.8 + d) - g.fl.gain(0.8 - d)) / (2.0 * d);
         assert!((g.fl_slope(0.8) - fd).abs() < 1e-8);
         let (conc, ecc) = c.fv_slopes_at_zero();

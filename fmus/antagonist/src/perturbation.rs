@@ -73,7 +73,11 @@ impl PerturbationRecord {
     /// else 0.
     pub fn measured_stiffness(&self, torque: f64, q: f64) -> f64 {
         let d = self.deflection(q);
-        if torque != 0.0 && d != 0.0 { torque / d } else { 0.0 }
+        if torque != 0.0 && d != 0.0 {
+            torque / d
+        } else {
+            0.0
+        }
     }
 }
 
@@ -88,7 +92,10 @@ mod tests {
         p.observe_angle(0.2, 1e-3);
         assert_eq!((p.onsets, p.rest_angle, p.deflection(0.3)), (0, None, 0.0));
         p.observe_step_start(0.5, 0.02, 4.0);
-        assert_eq!((p.onsets, p.rest_angle, p.rest_stiffness), (1, Some(0.02), 4.0));
+        assert_eq!(
+            (p.onsets, p.rest_angle, p.rest_stiffness),
+            (1, Some(0.02), 4.0)
+        );
         assert!((p.measured_stiffness(0.5, 0.12) - 5.0).abs() < 1e-12);
         // Deflected, released, back within the band from above: no crossing.
         for q in [0.1, 0.12, 0.05, 0.0205, 0.0199] {

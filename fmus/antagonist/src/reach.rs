@@ -20,10 +20,12 @@ pub struct ReachCriteria {
     pub target: f64,
     /// Half-width of the band (rad). Default 2 deg.
     pub tolerance: f64,
-    /// Largest rate that counts as stopped (rad/s). Default 1 deg/s.
+    /// Largest rate that counts as stopped (rad/s). Default 2 deg/s.
     pub rate_tolerance: f64,
     /// Settle time reported while not settled (s). Default 10 s.
     pub penalty: f64,
+    /// Half-width of the joint range (rad). Default 80 deg.
+    pub range: f64,
 }
 
 impl Default for ReachCriteria {
@@ -32,8 +34,9 @@ impl Default for ReachCriteria {
         ReachCriteria {
             target: 45.0 * deg,
             tolerance: 2.0 * deg,
-            rate_tolerance: 1.0 * deg,
+            rate_tolerance: 2.0 * deg,
             penalty: 10.0,
+            range: crate::muscles::DEFAULT_HALF_RANGE,
         }
     }
 }
@@ -42,6 +45,8 @@ impl Default for ReachCriteria {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ReachRecord {
     pub entry_time: Option<f64>,
+    /// Whether the joint has been outside the range.
+    pub left_range: bool,
 }
 
 /// What a communication point shows.
@@ -55,6 +60,7 @@ pub struct ReachStatus {
 impl ReachRecord {
     /// Reads the state at one communication point.
     pub fn observe(&mut self, c: &ReachCriteria, time: f64, q: f64, qd: f64) -> ReachStatus {
+        self.left_range |= q.abs() > c.range;
         let in_band = (q - c.target).abs() <= c.tolerance;
         if !in_band {
             self.entry_time = None;
@@ -62,7 +68,7 @@ impl ReachRecord {
             self.entry_time = Some(time);
         }
         match self.entry_time {
-            Some(t) if qd.abs() <= c.rate_tolerance => ReachStatus {
+            Some(t) if qd.abs() <= c.rate_tolerance && !self.left_range => ReachStatus {
                 settled: true,
                 settle_time: t,
             },
@@ -94,5 +100,9 @@ mod tests {
         let s = r.observe(&c, 0.4, t + 0.1 * c.tolerance, 0.001);
         assert!(s.settled);
         assert_eq!(s.settle_time, 0.3);
+        // Once out of the joint range, never settled.
+        r.observe(&c, 0.5, -1.5, 0.0);
+        let s = r.observe(&c, 0.6, t, 0.0);
+        assert!(r.left_range && !s.settled && s.settle_time == 10.0);
     }
 }

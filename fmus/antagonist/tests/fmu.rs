@@ -11,16 +11,30 @@ fn fmu(mode: i32, viscosity: bool, parameters: &[(&str, f64)]) -> (Harness<Antag
     let v = h.vars();
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
-    assert_eq!(h.instance.set_integer(&[v.control_mode.value_reference()], &[mode]), Status::Ok);
     assert_eq!(
-        h.instance.set_boolean(&[v.viscosity.value_reference()], &[viscosity as i32]),
+        h.instance
+            .set_integer(&[v.control_mode.value_reference()], &[mode]),
+        Status::Ok
+    );
+    assert_eq!(
+        h.instance
+            .set_boolean(&[v.viscosity.value_reference()], &[viscosity as i32]),
         Status::Ok
     );
     for &(name, x) in parameters {
-        let vr = h.instance.table().by_name(name).unwrap_or_else(|| panic!("no {name}")).value_reference;
+        let vr = h
+            .instance
+            .table()
+            .by_name(name)
+            .unwrap_or_else(|| panic!("no {name}"))
+            .value_reference;
         assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
     }
-    assert!(h.instance.exit_initialization_mode() <= Status::Warning, "{:?}", h.problems());
+    assert!(
+        h.instance.exit_initialization_mode() <= Status::Warning,
+        "{:?}",
+        h.problems()
+    );
     (h, v)
 }
 
@@ -44,7 +58,10 @@ fn a_small_torque_step_measures_the_analytic_stiffness() {
     assert_eq!(h.get(v.perturbation.rest_angle), 0.0);
     assert_eq!(h.get(v.perturbation.rest_stiffness), analytic);
     let measured = h.get(v.perturbation.stiffness);
-    assert!((measured / analytic - 1.0).abs() < 2e-3, "{measured} vs {analytic}");
+    assert!(
+        (measured / analytic - 1.0).abs() < 2e-3,
+        "{measured} vs {analytic}"
+    );
     assert!(h.get(v.perturbation.deflection) > 0.0);
     assert_eq!(integer(&mut h, v.perturbation.crossings), 0);
     assert!(h.get(v.damping_ratio) > 1.0, "{}", h.get(v.damping_ratio));
@@ -54,7 +71,12 @@ fn a_small_torque_step_measures_the_analytic_stiffness() {
 #[test]
 fn holding_the_co_activation_reaches_and_stops_at_45_degrees() {
     // The optimisation's fastest strategy (experiments/antagonist_optimise.toml).
-    let p = [("pulse.d1", 2.0), ("pulse.t2", 0.05), ("pulse.d2", 2.0), ("reach.rate_tolerance", 0.0349)];
+    let p = [
+        ("pulse.d1", 2.0),
+        ("pulse.t2", 0.05),
+        ("pulse.d2", 2.0),
+        ("reach.rate_tolerance", 0.0349),
+    ];
     let (mut h, v) = fmu(MODE_PULSES, true, &p);
     for _ in 0..2000 {
         h.step(1e-3);
@@ -75,23 +97,36 @@ fn holding_the_co_activation_reaches_and_stops_at_45_degrees() {
 fn snapshot(h: &mut Harness<Antagonist>) -> Vec<u64> {
     let n = h.instance.table().variables().len() as u32;
     let vrs: Vec<u32> = (0..n)
-        .filter(|&vr| h.instance.table().get(vr).unwrap().base_type == fmu_kit::variables::BaseType::Real)
+        .filter(|&vr| {
+            h.instance.table().get(vr).unwrap().base_type == fmu_kit::variables::BaseType::Real
+        })
         .collect();
     let mut out = vec![0.0; vrs.len()];
     assert_eq!(h.instance.get_real(&vrs, &mut out), Status::Ok);
     let mut ints = [0; 4];
     let ivrs: Vec<u32> = (0..n)
-        .filter(|&vr| h.instance.table().get(vr).unwrap().base_type == fmu_kit::variables::BaseType::Integer)
+        .filter(|&vr| {
+            h.instance.table().get(vr).unwrap().base_type == fmu_kit::variables::BaseType::Integer
+        })
         .collect();
-    assert_eq!(h.instance.get_integer(&ivrs, &mut ints[..ivrs.len()]), Status::Ok);
-    out.iter().map(|x| x.to_bits()).chain(ints.iter().map(|&i| i as u64)).collect()
+    assert_eq!(
+        h.instance.get_integer(&ivrs, &mut ints[..ivrs.len()]),
+        Status::Ok
+    );
+    out.iter()
+        .map(|x| x.to_bits())
+        .chain(ints.iter().map(|&i| i as u64))
+        .collect()
 }
 
 fn drive(h: &mut Harness<Antagonist>, v: &Vars, from: usize, to: usize) -> Vec<Vec<u64>> {
     (from..to)
         .map(|k| {
             // A load pulse from step 250 to 300 (the analyses see onsets).
-            h.set(v.torque_ext, if (250..300).contains(&k) { 0.4 } else { 0.0 });
+            h.set(
+                v.torque_ext,
+                if (250..300).contains(&k) { 0.4 } else { 0.0 },
+            );
             h.step(1e-3);
             snapshot(h)
         })
@@ -100,10 +135,17 @@ fn drive(h: &mut Harness<Antagonist>, v: &Vars, from: usize, to: usize) -> Vec<V
 
 #[test]
 fn fmu_state_round_trips_continue_identically() {
-    let (mut h, v) = fmu(MODE_PULSES, true, &[("pulse.d1", 0.25), ("pulse.t2", 0.12), ("pulse.d2", 0.3)]);
+    let (mut h, v) = fmu(
+        MODE_PULSES,
+        true,
+        &[("pulse.d1", 0.25), ("pulse.t2", 0.12), ("pulse.d2", 0.3)],
+    );
     drive(&mut h, &v, 0, 200);
     let state = h.instance.get_fmu_state().unwrap();
-    let bytes = h.instance.serialize_fmu_state("fmi2SerializeFMUstate", &state).unwrap();
+    let bytes = h
+        .instance
+        .serialize_fmu_state("fmi2SerializeFMUstate", &state)
+        .unwrap();
     let first = drive(&mut h, &v, 200, 400);
     assert_eq!(h.instance.set_fmu_state(&state), Status::Ok);
     assert_eq!(drive(&mut h, &v, 200, 400), first, "in memory");
@@ -118,6 +160,14 @@ fn a_bad_parameter_is_refused_with_its_name() {
     let v = h.vars();
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
-    assert_eq!(h.instance.set_real(&[v.muscles[1].l0.value_reference()], &[0.0]), Status::Error);
-    assert!(h.problems().iter().any(|m| m.contains("extensor.l0")), "{:?}", h.problems());
+    assert_eq!(
+        h.instance
+            .set_real(&[v.muscles[1].l0.value_reference()], &[0.0]),
+        Status::Error
+    );
+    assert!(
+        h.problems().iter().any(|m| m.contains("extensor.l0")),
+        "{:?}",
+        h.problems()
+    );
 }

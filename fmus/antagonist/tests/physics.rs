@@ -65,14 +65,20 @@ fn passive_unactivated_mid_range_the_joint_is_free() {
 fn activation_follows_the_exact_a2_solution() {
     let h = Hinge::default();
     let a2 = Bilinear::default();
-    let tr = run(&h, State::default(), 0.3, 1e-3, |t| co(if t < 0.15 { 0.7 } else { 0.0 }));
+    let tr = run(&h, State::default(), 0.3, 1e-3, |t| {
+        co(if t < 0.15 { 0.7 } else { 0.0 })
+    });
     for (t, x) in &tr {
         let exact = if *t <= 0.15 + 1e-12 {
             a2.exact(0.7, 0.0, *t)
         } else {
             a2.exact(0.0, a2.exact(0.7, 0.0, 0.15), t - 0.15)
         };
-        assert!((x.activation[0] - exact).abs() < 1e-10, "t {t}: {} vs {exact}", x.activation[0]);
+        assert!(
+            (x.activation[0] - exact).abs() < 1e-10,
+            "t {t}: {} vs {exact}",
+            x.activation[0]
+        );
         assert_eq!(x.activation[0], x.activation[1]);
         // Symmetric co-activation: the joint does not move at all.
         assert_eq!(x.q, 0.0);
@@ -122,13 +128,21 @@ fn co_activation_keeps_the_equilibrium_and_raises_the_stiffness_measured_by_a_sm
 /// where the muscle torque at rest vanishes, by bisection.
 fn static_equilibrium(h: &Hinge, af: f64, ae: f64) -> f64 {
     let torque = |q: f64| {
-        let x = State { q, activation: [af, ae], ..State::default() };
+        let x = State {
+            q,
+            activation: [af, ae],
+            ..State::default()
+        };
         h.evaluate(&x, &Inputs::default(), [0.0; 2]).muscle_torque
     };
     let (mut lo, mut hi) = (-79.0 * DEG, 79.0 * DEG);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if torque(mid) > 0.0 { lo = mid } else { hi = mid }
+        if torque(mid) > 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     0.5 * (lo + hi)
 }
@@ -143,7 +157,12 @@ fn differential_activation_moves_the_equilibrium() {
         });
         let x = tr.last().unwrap().1;
         let expected = static_equilibrium(&h, af, ae);
-        assert!((x.q - expected).abs() < 1e-6, "{af} {ae}: {} vs {} deg", x.q / DEG, expected / DEG);
+        assert!(
+            (x.q - expected).abs() < 1e-6,
+            "{af} {ae}: {} vs {} deg",
+            x.q / DEG,
+            expected / DEG
+        );
         assert!(expected.abs() > 10.0 * DEG);
     }
     // 0.6 : 0.4 holds the joint at 44.4 deg: the optimisation's co-active posture.
@@ -156,13 +175,21 @@ fn differential_activation_moves_the_equilibrium() {
 fn transient_load(h: &Hinge, a: f64) -> (f64, f64, u32) {
     let tr = run(h, State::default(), 5.0, 1e-3, |t| Inputs {
         u: [a, a],
-        torque: if (0.5 - 1e-9..0.7 - 1e-9).contains(&t) { 0.5 } else { 0.0 },
+        torque: if (0.5 - 1e-9..0.7 - 1e-9).contains(&t) {
+            0.5
+        } else {
+            0.0
+        },
         ..Inputs::default()
     });
     let mut p = antagonist::perturbation::PerturbationRecord::default();
     let (mut max, mut min) = (0.0f64, 0.0f64);
     for (t, x) in &tr {
-        let torque = if (0.5 - 1e-9..0.7 - 1e-9).contains(t) { 0.5 } else { 0.0 };
+        let torque = if (0.5 - 1e-9..0.7 - 1e-9).contains(t) {
+            0.5
+        } else {
+            0.0
+        };
         p.observe_step_start(torque, x.q, 0.0);
         p.observe_angle(x.q, 1e-4);
         max = max.max(p.deflection(x.q));
@@ -191,8 +218,10 @@ fn with_viscosity_a_transient_load_is_rejected_without_oscillation() {
 /// Lambda step from the mid-range posture (co-activation 0.3) to thresholds that
 /// put the equilibrium near 45 deg, at t = 0.2 s.
 fn lambda_step(mu: f64) -> Vec<(f64, State)> {
-    let mut h = Hinge::default();
-    h.mode = ControlMode::Lambda;
+    let mut h = Hinge {
+        mode: ControlMode::Lambda,
+        ..Hinge::default()
+    };
     h.lambda.mu = mu;
     let [f, e] = h.muscles;
     let c = 0.3 * f.l0 / h.lambda.gain;
@@ -215,7 +244,11 @@ fn lambda_model_step_moves_fast_and_brakes_before_overshoot() {
     // Measured: 43.1 deg final, peak 8.3 rad/s, no overshoot.
     assert!((end.q / DEG - 43.1).abs() < 0.5, "{}", end.q / DEG);
     assert!(peak_rate > 6.0, "{peak_rate}");
-    assert!(max - end.q < 0.05 * DEG, "overshoot {} deg", (max - end.q) / DEG);
+    assert!(
+        max - end.q < 0.05 * DEG,
+        "overshoot {} deg",
+        (max - end.q) / DEG
+    );
     // 90 % of the way within 0.25 s of the command.
     let t90 = tr.iter().find(|p| p.1.q > 0.9 * end.q).unwrap().0;
     assert!(t90 < 0.45, "{t90}");
@@ -227,8 +260,10 @@ fn lambda_model_step_moves_fast_and_brakes_before_overshoot() {
 
 #[test]
 fn energy_balance_closes_with_gravity_passive_forces_and_an_external_torque() {
-    let mut h = Hinge::default();
-    h.mode = ControlMode::Pulses;
+    let mut h = Hinge {
+        mode: ControlMode::Pulses,
+        ..Hinge::default()
+    };
     h.segment.gravity = 9.81;
     h.pulses = antagonist::control::Pulses {
         start: 0.05,
@@ -263,17 +298,29 @@ fn energy_balance_closes_with_gravity_passive_forces_and_an_external_torque() {
 
 #[test]
 fn pulse_edges_make_the_result_independent_of_the_communication_step() {
-    let mut h = Hinge::default();
-    h.mode = ControlMode::Pulses;
+    let mut h = Hinge {
+        mode: ControlMode::Pulses,
+        ..Hinge::default()
+    };
     h.pulses.d1 = 0.1234;
     h.pulses.t2 = 0.0567;
     h.pulses.d2 = 0.2;
-    let a = run(&h, State::default(), 0.5, 1e-3, |_| Inputs::default()).last().unwrap().1;
-    let b = run(&h, State::default(), 0.5, 0.05, |_| Inputs::default()).last().unwrap().1;
+    let a = run(&h, State::default(), 0.5, 1e-3, |_| Inputs::default())
+        .last()
+        .unwrap()
+        .1;
+    let b = run(&h, State::default(), 0.5, 0.05, |_| Inputs::default())
+        .last()
+        .unwrap()
+        .1;
     assert!((a.q - b.q).abs() < 1e-9, "{} {}", a.q, b.q);
     assert!((a.effort - b.effort).abs() < 1e-9);
     // The effort is the integral of the activations: about the pulses' areas
     // (A2 rises faster than it decays, so the tail adds more than the rise lags).
     let area = 0.6 * 0.1234 + 0.4 * 0.2;
-    assert!(a.effort > 0.9 * area && a.effort < 1.5 * area, "{} vs {area}", a.effort);
+    assert!(
+        a.effort > 0.9 * area && a.effort < 1.5 * area,
+        "{} vs {area}",
+        a.effort
+    );
 }
