@@ -509,6 +509,9 @@ impl Antagonist {
         s[v.effort] = x.effort;
         s[v.reach.error] = x.q - s[v.reach.target];
         let p = self.perturbation_record(s);
+        if p.rest_angle.is_none() {
+            s[v.perturbation.rest_angle] = x.q;
+        }
         s[v.perturbation.deflection] = p.deflection(x.q);
         s[v.perturbation.stiffness] = p.measured_stiffness(input.torque, x.q);
     }

@@ -80,6 +80,9 @@ fn holding_the_co_activation_reaches_and_stops_at_45_degrees() {
     let (mut h, v) = fmu(MODE_PULSES, true, &p);
     for _ in 0..2000 {
         h.step(1e-3);
+        // No load ever: the rest angle follows the joint, no deflection.
+        assert_eq!(h.get(v.perturbation.rest_angle), h.get(v.angle));
+        assert_eq!(h.get(v.perturbation.deflection), 0.0);
     }
     assert_eq!(integer(&mut h, v.reach.settled), 1);
     let t = h.get(v.reach.settle_time);
