@@ -114,7 +114,7 @@ fn co_activation_keeps_the_equilibrium_and_raises_the_stiffness_measured_by_a_sm
         let measured = 0.05 / deflection;
         // The symmetric pair's stiffness has no first-order change with the angle,
         // so the secant stiffness differs from the tangent one at second order
-        // (measured 0.01 % at a = 0.1, where the deflection is 3.1 deg).
+        // (measured: 3e-8 relative at a = 0.1, where the deflection is 3.1 deg).
         assert!(
             (measured / analytic - 1.0).abs() < 2e-3,
             "a {a}: measured {measured} analytic {analytic}"
