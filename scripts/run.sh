@@ -12,7 +12,8 @@
 #  3. the probe of every substrate (results/probe-curves.png, probe-summary.md);
 #  4. the swim protocol with the frog and aquarium FMUs for four feet and the
 #     partial muscle models (results/swim-summary.md, swim-*.png);
-#  5. runs the EMG-driven musculotendon FMU over a gait-like stride
+#  5. the antagonist hinge's studies (results/antagonist-summary.md, antagonist-*.png);
+#  6. runs the EMG-driven musculotendon FMU over a gait-like stride
 #     (experiments/musculotendon_gait.toml) and its sweep;
 # writing results, run summaries and plots under results/.
 set -euo pipefail
@@ -55,6 +56,12 @@ $cosim run experiments/swim.toml
 $cosim sweep experiments/swim.toml --out results/swim-sweep
 $cosim sweep experiments/swim_partial.toml --out results/swim-partial
 .venv/bin/python experiments/swim_report.py results/swim-sweep --partial results/swim-partial --out results/swim
+
+# The antagonist hinge: stiffness, perturbation, lambda model, pulse optimisation.
+for study in stiffness perturbation lambda optimise; do
+  $cosim sweep experiments/antagonist_$study.toml --jobs 2 --out results/antagonist-$study
+done
+.venv/bin/python experiments/antagonist_report.py --results results
 
 $cosim run experiments/musculotendon_gait.toml
 .venv/bin/python experiments/plot_results.py results/musculotendon_gait_cosim.csv \
