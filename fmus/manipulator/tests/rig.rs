@@ -398,3 +398,47 @@ fn the_unforced_plant_conserves_energy() {
     assert!(full < 1e-8 * swing, "{full}");
     assert!(simplified > 1e3 * full, "{simplified}");
 }
+
+/// A plant heavier than the controller's model (`plant.mass_scale` = 2): the
+/// computed torque under-compensates gravity, and the arm droops to where the PD law
+/// makes up the difference, `M_model Kp e = G_plant - G_model` (no drag at rest),
+/// within two encoder counts per joint (measured: elbow 0.756 mrad for 0.760
+/// predicted; the wrist within a count); with the integral term it comes back.
+#[test]
+fn a_heavier_plant_droops_as_the_pd_law_predicts() {
+    let heavier = |ki: bool| {
+        Manipulator::rig_with(move |v, s| {
+            s[v.plant_mass_scale] = 2.0;
+            if ki {
+                for j in v.joints {
+                    s[j.ki] = 0.1 * s[j.kp].powf(1.5);
+                }
+            }
+        })
+        .unwrap()
+    };
+    let rig = heavier(false);
+    let start = rig.target(&Pose::new(0.04, -0.03, 0.3), &Pose::default());
+    let settle = |rig: &Rig| {
+        let mut s = rig.start(&start.q, &pose_of(rig, &start.q), &Wrench::default(), 0.0);
+        let mut t = 0.0;
+        run(rig, &mut s, &mut t, 1.0, &start, &Wrench::default(), |_, _| {});
+        s.plant.q - start.q
+    };
+    let droop = settle(&rig);
+    let q = start.q + droop;
+    let dg = rig.plant.dynamics.gravity_torque(&q) - rig.controller.model.gravity_torque(&q);
+    let stiffness = rig.controller.model.mass_matrix(&q) * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
+    // e = q_t - q: the arm sits below the target by the predicted amount.
+    let predicted = -stiffness.lu().solve(&dg).unwrap();
+    println!("droop {:?} mrad, predicted {:?} mrad", droop * 1e3, predicted * 1e3);
+    for i in 0..3 {
+        let res = rig.encoders[i].resolution();
+        assert!((droop[i] - predicted[i]).abs() < 2.0 * res + 0.02 * predicted[i].abs(), "joint {i}");
+    }
+    assert!(droop[1].abs() > 5.0 * rig.encoders[1].resolution(), "the mismatch shows: {droop}");
+    let held = settle(&heavier(true));
+    for i in 0..3 {
+        assert!(held[i].abs() < 2.0 * rig.encoders[i].resolution(), "joint {i} with ki: {}", held[i]);
+    }
+}
