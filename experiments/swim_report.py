@@ -12,7 +12,9 @@ writes
                      (computed inside the frog FMU, see fmus/frog/README.md): muscle
                      impulse (N s), peak shortening velocity (Lo/s), net muscle work
                      (J/kg muscle), thrust impulse (mN s), peak swimming velocity
-                     (m/s), distance travelled (mm), muscle-propulsive efficiency
+                     (m/s), distance travelled (mm), muscle-propulsive efficiency;
+                     and the stop's share of the muscle work over the whole run (%,
+                     -water.energy.stop_work / frog.muscle.work)
   <out>-summary.md   the same as Markdown tables (printed too)
   <out>-feet.png     muscle force, shortening velocity, thrust and body velocity vs
                      time, the four feet
@@ -48,7 +50,19 @@ METRICS = [
     ("peak_velocity_m_s", "peak velocity (m/s)", 1.0),
     ("distance_m", "distance (mm)", 1e3),
     ("efficiency", "efficiency", 1.0),
+    ("stop_share", "stop's share of the muscle work (%)", 100.0),
 ]
+
+
+def metric_value(run, col):
+    """A metric of one run from summary.csv, SI; the stop's share derived from two."""
+    if col == "stop_share":
+        stop, work = run.get("stop_work_J", ""), run.get("muscle_work_J", "")
+        if stop == "" or work == "" or float(work) == 0.0:
+            return None
+        return -float(stop) / float(work)
+    x = run.get(col, "")
+    return None if x == "" else float(x)
 
 
 def read_run(path):
@@ -89,7 +103,7 @@ def table(by, label):
         ok = [r for r in runs if r["status"] == "ok"]
         row = OrderedDict(group=label(value), trials=len(ok), failed=len(runs) - len(ok))
         for col, _, factor in METRICS:
-            xs = np.array([float(r[col]) * factor for r in ok if r.get(col, "") != ""])
+            xs = np.array([metric_value(r, col) * factor for r in ok if metric_value(r, col) is not None])
             row[col] = (xs.mean(), xs.std(ddof=1) if len(xs) > 1 else 0.0) if len(xs) else (math.nan, math.nan)
         rows.append(row)
     return rows

@@ -100,6 +100,9 @@ pub struct Loads {
     pub moment: f64,
     /// Its quasi-steady part (N m).
     pub quasi_steady_moment: f64,
+    /// The normal force's quasi-steady part (N): thrust (times sin theta) while
+    /// positive, i.e. while `integral c r u_n |u_n| dr > 0`.
+    pub quasi_steady_force: f64,
     /// Torque of the stop (N m).
     pub stop_torque: f64,
 }
@@ -136,6 +139,7 @@ impl Foot {
             normal_force: qs.force + added.first_moment * acceleration,
             moment: qs.moment + added.inertia * acceleration,
             quasi_steady_moment: qs.moment,
+            quasi_steady_force: qs.force,
             stop_torque,
         }
     }

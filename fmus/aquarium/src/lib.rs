@@ -26,6 +26,9 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 /// `foot.preset` value that takes the planform from `foot.table`.
 pub const PRESET_TABLE: i32 = 4;
 
+/// `foot.table`'s start value (a placeholder: used only with `foot.preset = 4`).
+pub const DEFAULT_TABLE: &str = "0 0.01; 0.03 0.03";
+
 #[derive(Debug, Clone, Copy)]
 pub struct Vars {
     pub preset: Integer,
@@ -47,6 +50,7 @@ pub struct Vars {
     pub moment: Real,
     pub acceleration: Real,
     pub quasi_steady_moment: Real,
+    pub quasi_steady_force: Real,
     pub stop_torque: Real,
     pub toe_normal_velocity: Real,
     pub thrust_share: Real,
@@ -151,6 +155,7 @@ impl Aquarium {
         s[v.moment] = l.moment;
         s[v.acceleration] = l.acceleration;
         s[v.quasi_steady_moment] = l.quasi_steady_moment;
+        s[v.quasi_steady_force] = l.quasi_steady_force;
         s[v.stop_torque] = l.stop_torque;
         let length = foot.blades.planform.length();
         s[v.toe_normal_velocity] =
@@ -202,7 +207,7 @@ impl Model for Aquarium {
             table: t
                 .parameter_string(
                     "foot.table",
-                    "0 0.01; 0.03 0.03",
+                    DEFAULT_TABLE,
                     "Planform table used with foot.preset = 4: \"r c; r c; ...\", chord width c (m) at distance r (m) from the ankle, linear in between, r increasing",
                 )
                 .handle(),
@@ -323,6 +328,13 @@ impl Model for Aquarium {
                     "Quasi-steady (velocity-squared) part of the moment: the one that does work on the water",
                 )
                 .handle(),
+            quasi_steady_force: t
+                .output_real(
+                    "F_normal_quasi_steady",
+                    "N",
+                    "Quasi-steady (velocity-squared) part of F_normal, without the added mass's reaction: positive (thrust for 0 < theta < pi) while the foot outruns the oncoming flow enough that integral c r u_n |u_n| dr > 0",
+                )
+                .handle(),
             stop_torque: t
                 .output_real(
                     "stop.torque",
@@ -409,6 +421,12 @@ impl Model for Aquarium {
             rate: s[v.initial_rate],
             ..State::default()
         };
+        if s[v.preset] != PRESET_TABLE && s.string(v.table).trim() != DEFAULT_TABLE {
+            s.warn(format!(
+                "foot.table is set but ignored: foot.preset = {} uses a preset planform; set foot.preset = {PRESET_TABLE} to use the table",
+                s[v.preset]
+            ));
+        }
         if x.theta > s[v.max_angle] {
             s.warn(format!(
                 "foot.initial_angle {:.2} deg is beyond stop.max_angle {:.2} deg: the stop pushes the foot back at the start",

@@ -34,7 +34,38 @@ fn trapezoid_moment(ar: f64, k: i32) -> f64 {
 }
 
 #[test]
-fn a_foot_turning_at_constant_rate_in_still_water_matches_the_closed_form() {
+fn a_foot_turned_at_a_prescribed_rate_in_still_water_gives_the_closed_form() {
+    // The rate is prescribed: the foot starts at w and is driven by the torque that
+    // holds it there, 0.5 rho Cn w^2 S3 (the quasi-steady moment's closed form), so it
+    // turns at w with no acceleration (no added-mass force) and its normal force is
+    // F = 0.5 rho Cn w^2 S2: proportional to w^2 and to the planform's second moment.
+    let (rho, cn) = (1000.0, 1.2);
+    for p in Preset::ALL {
+        let (s2, s3) = (trapezoid_moment(p.aspect_ratio(), 2), trapezoid_moment(p.aspect_ratio(), 3));
+        let mut per_w2 = Vec::new();
+        for w in [5.0, 10.0, 20.0, 40.0, 80.0] {
+            let (mut h, v) = fmu(p as i32, &[("stop.max_angle", 1e6), ("foot.initial_rate", w)]);
+            h.set(v.torque, 0.5 * rho * cn * w * w * s3);
+            for _ in 0..100 {
+                h.step(1e-4);
+            }
+            let rate = h.get(v.rate);
+            assert!((rate - w).abs() < 1e-10 * w, "{}: rate {rate} drifted from {w}", p.name());
+            let (f, f_closed) = (h.get(v.normal_force), 0.5 * rho * cn * w * w * s2);
+            assert!((f - f_closed).abs() < 1e-9 * f_closed, "{} w {w}: F {f} vs {f_closed}", p.name());
+            assert!((h.get(v.theta) - (45.0 * DEG + w * 0.01)).abs() < 1e-9);
+            per_w2.push(f / (w * w));
+        }
+        // F/w^2 is the same at every rate: F proportional to w^2.
+        for k in &per_w2 {
+            assert!((k - 0.5 * rho * cn * s2).abs() < 1e-9 * k, "{}: {per_w2:?}", p.name());
+        }
+        eprintln!("{}: F/w^2 = {:.4e} N s^2 at 5-80 rad/s (0.5 rho Cn S2 = {:.4e})", p.name(), per_w2[0], 0.5 * rho * cn * s2);
+    }
+}
+
+#[test]
+fn a_constant_torque_in_still_water_gives_the_closed_form_terminal_rate() {
     // Constant torque, no flow, no stop in reach: the foot settles at the rate where
     // the quasi-steady moment carries the torque, w^2 = torque/(0.5 rho Cn S3), and
     // its normal force is then F = 0.5 rho Cn w^2 S2 (S_k = integral c r^k dr).
@@ -69,46 +100,95 @@ fn zero_drive_nothing_moves() {
     }
 }
 
-#[test]
-fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
-    // Foot across the flow (90 deg), body at 0.3 m/s. The toe just keeps pace with
-    // the flow at w = Vb/L: below that every element is slower than the flow (drag,
-    // F_normal < 0); the force grows with the rate and turns into thrust above it.
-    let vb = 0.3;
-    let (mut h, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG)]);
-    h.set(v.body_velocity, vb);
-    let l = h.get(v.length);
-    let mut previous = f64::NEG_INFINITY;
-    let mut sign_change = None;
-    for k in 0..=60 {
-        let w = k as f64 * 0.05 * vb / l;
-        let (mut g, gv) = fmu(1, &[("foot.initial_angle", 90.0 * DEG), ("foot.initial_rate", w)]);
-        g.set(gv.body_velocity, vb);
-        let qs = g.get(gv.quasi_steady_moment);
-        let toe = g.get(gv.toe_normal_velocity);
-        assert!((toe - (l * w - vb)).abs() < 1e-12);
-        if toe <= 0.0 {
-            assert!(qs < 0.0, "w {w}: the toe is slower than the flow, yet moment {qs}");
-        }
-        assert!(qs > previous, "the hydrodynamic moment grows with the rate");
-        previous = qs;
-        if sign_change.is_none() && qs > 0.0 {
-            sign_change = Some(w * l / vb);
+/// `integral c r^k u_n |u_n| dr` (k = 0: the normal force's, k = 1: the moment's
+/// quasi-steady integrand over 0.5 rho Cn) of a preset at 90 deg, by a fine midpoint
+/// sum with the trapezoid's chord written out: not from the crate's quadrature.
+fn integral_u_n_squared(ar: f64, w: f64, vb: f64, k: i32) -> f64 {
+    let n = 100_000;
+    let l = (ar * PRESET_AREA).sqrt();
+    let h = PRESET_AREA / (2.0 * l);
+    let dr = l / n as f64;
+    (0..n)
+        .map(|i| {
+            let r = (i as f64 + 0.5) * dr;
+            let u = r * w - vb;
+            h * (1.0 + 2.0 * r / l) * r.powi(k) * u * u.abs() * dr
+        })
+        .sum()
+}
+
+/// The toe speed (in Vb) where `integral c r^k u_n |u_n| dr` changes sign, by bisection.
+fn toe_speed_at_zero(ar: f64, vb: f64, k: i32) -> f64 {
+    let l = (ar * PRESET_AREA).sqrt();
+    let (mut lo, mut hi) = (1.0, 4.0);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if integral_u_n_squared(ar, mid * vb / l, vb, k) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
         }
     }
-    // The moment changes sign where the toe runs at about 1.5 Vb (the inner,
-    // narrower part of the foot is still slower than the flow then).
-    let ratio = sign_change.expect("thrust at high rates");
-    assert!((1.0..=1.6).contains(&ratio), "sign change at toe speed {ratio} Vb");
-    eprintln!("moment turns propulsive at toe speed {ratio:.2} x Vb");
-    let _ = h.get(v.theta);
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
+    // Foot across the flow (90 deg), body at 0.3 m/s, the rate prescribed (the torque
+    // is set to the quasi-steady moment, so there is no acceleration and no
+    // added-mass force): F_normal and this foot's thrust F_normal sin(theta) are the
+    // quasi-steady force. Until the toe keeps pace with the flow (L w = Vb) every
+    // element is slower than the flow: drag. The force grows with the rate and turns
+    // into thrust where integral c r u_n |u_n| dr = 0: at toe speed 1.77 Vb, later than
+    // the moment (1.47 Vb), which weights the fast outer elements by r.
+    let vb = 0.3;
+    let (force_zero, moment_zero) = (toe_speed_at_zero(1.4, vb, 0), toe_speed_at_zero(1.4, vb, 1));
+    assert!((force_zero - 1.772).abs() < 1e-3 && (moment_zero - 1.465).abs() < 1e-3, "{force_zero} {moment_zero}");
+    let mut previous = f64::NEG_INFINITY;
+    let (mut thrust_from, mut moment_from) = (None, None);
+    for k in 0..=300 {
+        let ratio = k as f64 * 0.01;
+        let (mut g, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG)]);
+        let l = g.get(v.length);
+        let w = ratio * vb / l;
+        let (mut g, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG), ("foot.initial_rate", w)]);
+        g.set(v.body_velocity, vb);
+        let qs = g.get(v.quasi_steady_moment);
+        g.set(v.torque, qs);
+        assert!(g.get(v.acceleration).abs() < 1e-9, "the rate is held");
+        let (f, thrust, toe) = (g.get(v.normal_force), g.get(v.thrust_share), g.get(v.toe_normal_velocity));
+        assert!((toe - (l * w - vb)).abs() < 1e-12);
+        assert!((thrust - f).abs() < 1e-15, "sin 90 deg = 1");
+        assert!((g.get(v.quasi_steady_force) - f).abs() < 1e-12, "no added-mass force at a held rate");
+        let independent = 0.5 * 1000.0 * 1.2 * integral_u_n_squared(1.4, w, vb, 0);
+        assert!((f - independent).abs() < 1e-6 * independent.abs().max(1e-3), "toe {ratio} Vb: F {f} vs {independent}");
+        if toe <= 0.0 {
+            assert!(thrust < 0.0 && qs < 0.0, "toe {ratio} Vb, slower than the flow, yet thrust {thrust}, moment {qs}");
+        }
+        assert!(thrust > previous, "the force grows with the rate");
+        previous = thrust;
+        if thrust_from.is_none() && thrust > 0.0 {
+            thrust_from = Some(ratio);
+        }
+        if moment_from.is_none() && qs > 0.0 {
+            moment_from = Some(ratio);
+        }
+    }
+    let (thrust_from, moment_from) = (thrust_from.expect("thrust at high rates"), moment_from.unwrap());
+    assert!(thrust_from >= force_zero && thrust_from - force_zero < 0.01, "thrust from toe speed {thrust_from} Vb");
+    assert!(moment_from >= moment_zero && moment_from - moment_zero < 0.01, "moment > 0 from {moment_from} Vb");
+    eprintln!("thrust from toe speed {thrust_from:.2} Vb (zero of the force integral {force_zero:.3}), moment > 0 from {moment_from:.2} Vb ({moment_zero:.3})");
 }
 
 /// The swim loop of MODELS.md §5 with the frog's muscle written out from the muscle
 /// crate (the frog FMU crate cannot be linked here: each FMU crate exports the fmi2
 /// symbols) and the body at a constant velocity, exchanged every 0.1 ms.
 fn muscle_driven_swim(preset: i32, vb: f64) -> (Harness<Aquarium>, Vars, f64) {
-    let (mut h, v) = fmu(preset, &[]);
+    muscle_driven_swim_with(preset, vb, &[])
+}
+
+fn muscle_driven_swim_with(preset: i32, vb: f64, parameters: &[(&str, f64)]) -> (Harness<Aquarium>, Vars, f64) {
+    let (mut h, v) = fmu(preset, parameters);
     let (fv, fl, a3) = (Hill::plantaris(), Otten::default(), CosinePulse { t_on: 0.01, ..CosinePulse::default() });
     let (r, lo, dt) = (5.25e-3, 0.02, 1e-4);
     h.set(v.body_velocity, vb);
@@ -140,7 +220,7 @@ fn energy_balance_of_a_muscle_driven_swim() {
         assert!((h.get(v.energy_residual) - residual).abs() < 1e-15);
         eprintln!("residual {:.1e} of the work", residual / w_in);
         // Across the 0.1 ms exchange: the muscle's work (computed from the rate it saw)
-        // matches the work the foot received within 1 % (measured 0.4-0.6 %).
+        // matches the work the foot received within 1 % (measured 0.07-0.13 %).
         let rel = (muscle_work - w_in).abs() / w_in;
         assert!(rel < 0.01, "preset {preset}, vb {vb}: muscle {muscle_work} J vs torque {w_in} J");
         // The balance the issue asks for: muscle work = dKE (added mass included) + water
@@ -152,6 +232,62 @@ fn energy_balance_of_a_muscle_driven_swim() {
             100.0 * rel
         );
     }
+}
+
+#[test]
+fn energy_balance_of_a_swim_that_never_reaches_the_stop() {
+    // The balance as the issue states it, with no stop term: the stop moved out of
+    // reach (1e6 rad), so the foot sweeps past 180 deg (the muscle's FL1 ends the
+    // force near there) and the water alone brakes it. Muscle work = dKE of the foot
+    // with its added mass + work done on the water by the hydrodynamic moment, within
+    // 0.5 % (measured 0.07-0.13 %: the 0.1 ms exchange; inside the aquarium the
+    // residual is at RK4's 1e-10 of the work without the stop's kinks).
+    for (preset, vb) in [(0, 0.0), (1, 0.0), (1, 0.3), (2, 0.3), (3, 0.3)] {
+        let (mut h, v, muscle_work) = muscle_driven_swim_with(preset, vb, &[("stop.max_angle", 1e6)]);
+        assert_eq!(h.get(v.stop_work), 0.0, "the stop never acts");
+        let (ke, w_water) = (h.get(v.kinetic_energy), h.get(v.water_work));
+        let rel = (muscle_work - (ke + w_water)).abs() / muscle_work;
+        assert!(rel < 5e-3, "preset {preset} vb {vb}: muscle {muscle_work} J vs dKE + water {} J", ke + w_water);
+        let w_in = h.get(v.torque_work);
+        assert!((w_in - ke - w_water).abs() < 1e-8 * w_in, "inside the aquarium: {}", h.get(v.energy_residual));
+        eprintln!(
+            "no stop, preset {preset}, Vb {vb}: theta end {:.1} deg, muscle {muscle_work:.6} J = KE {ke:.2e} + water {w_water:.6} J ({:.3} %)",
+            h.get(v.theta) / DEG,
+            100.0 * rel
+        );
+    }
+}
+
+#[test]
+fn the_stop_takes_this_share_of_the_muscle_work() {
+    // With the stop at 180 deg (the rig's), its work is what the muscle's work minus
+    // dKE and the water's work leaves: the stop's share per foot, still water and
+    // Vb = 0.3 m/s (reported in the README).
+    for preset in 0..4 {
+        for vb in [0.0, 0.3] {
+            let (mut h, v, muscle_work) = muscle_driven_swim(preset, vb);
+            let share = -h.get(v.stop_work) / muscle_work;
+            assert!((0.0..0.8).contains(&share), "preset {preset}: {share}");
+            eprintln!("stop share, preset {preset}, Vb {vb}: {:.1} % of {muscle_work:.6} J", 100.0 * share);
+        }
+    }
+}
+
+#[test]
+fn a_table_with_a_preset_is_ignored_with_a_warning() {
+    let mut h = Harness::<Aquarium>::new("table");
+    let v = h.vars();
+    h.instance.setup_experiment(None, 0.0, None);
+    h.instance.enter_initialization_mode();
+    h.instance.set_string(&[v.table.value_reference()], &[Some("0 0.02; 0.02 0.02")]);
+    assert_eq!(h.instance.exit_initialization_mode(), Status::Warning);
+    assert!(h.problems().iter().any(|m| m.contains("foot.table is set but ignored")), "{:?}", h.problems());
+    assert!((h.get(v.aspect_ratio) - 1.4).abs() < 1e-12, "the preset's foot");
+    let (_, _) = fmu(1, &[]);
+    let mut quiet = Harness::<Aquarium>::new("preset");
+    quiet.instance.setup_experiment(None, 0.0, None);
+    quiet.instance.enter_initialization_mode();
+    assert_eq!(quiet.instance.exit_initialization_mode(), Status::Ok, "no warning with the default table");
 }
 
 #[test]

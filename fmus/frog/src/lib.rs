@@ -57,6 +57,7 @@ pub struct BodyVars {
     pub frontal_area: Real,
     pub density: Real,
     pub feet: Integer,
+    pub initial_velocity: Real,
     pub thrust: Real,
     pub distance: Real,
     pub kinetic_energy: Real,
@@ -69,6 +70,7 @@ pub struct BodyVars {
 #[derive(Debug, Clone, Copy)]
 pub struct SwimVars {
     pub threshold: Real,
+    pub reference_force: Real,
     pub active: Boolean,
     pub active_steps: Integer,
     pub start_time: Real,
@@ -363,6 +365,14 @@ fn declare_body(t: &mut TableBuilder) -> BodyVars {
             .min(1)
             .max(4)
             .handle(),
+        initial_velocity: t
+            .parameter_real(
+                "body.initial_velocity",
+                0.0,
+                "m/s",
+                "Body velocity Vb at the start (0: the protocol's body at rest; a body already swimming meets the oncoming flow from the start)",
+            )
+            .handle(),
         thrust: t
             .output_real("body.thrust", "N", "Thrust of the feet, feet sin(theta) F_normal (negative: drag of the feet)")
             .handle(),
@@ -385,21 +395,30 @@ fn declare_body(t: &mut TableBuilder) -> BodyVars {
 }
 
 fn declare_swim(t: &mut TableBuilder) -> SwimVars {
-    let d = "over the period of active muscle force (steps with activation above swim.threshold)";
+    let d = "over the period of active muscle force (steps with the muscle force above swim.threshold x swim.Po)";
     SwimVars {
         threshold: t
             .parameter_real(
                 "swim.threshold",
-                0.057,
+                0.01,
+                "1",
+                "Active muscle force: a step counts while the muscle force exceeds this fraction of swim.Po (1 %)",
+            )
+            .min(0.0)
+            .handle(),
+        reference_force: t
+            .parameter_real(
+                "swim.Po",
+                5.7,
                 "N",
-                "Active muscle force: a step counts while the activation exceeds this (1 % of Po)",
+                "Reference force of the activity threshold: Po, the maximal isometric force (the S Po of the A3 pulse)",
             )
             .min(0.0)
             .handle(),
         active: t
             .output_boolean(
                 "swim.active",
-                "The activation exceeded swim.threshold over the last step",
+                "The muscle force exceeded swim.threshold x swim.Po over the last step",
             )
             .handle(),
         active_steps: t
@@ -573,7 +592,10 @@ impl Model for Frog {
         let v = self.v;
         let m = self.muscle_now(s)?;
         let body = self.body(s);
-        let x = State::default();
+        let x = State {
+            velocity: s[v.body.initial_velocity],
+            ..State::default()
+        };
         s[v.muscle.work] = 0.0;
         s[v.muscle.impulse] = 0.0;
         s[v.body.thrust_impulse] = 0.0;
@@ -613,7 +635,6 @@ impl Model for Frog {
         let sample = StepSample {
             time,
             step,
-            activation: s[v.activation],
             force: m.force,
             shortening_velocity: m.shortening_velocity,
             work,
@@ -622,9 +643,9 @@ impl Model for Frog {
             com_work: next.com_work - x.com_work,
             velocity: (x.velocity, next.velocity),
         };
-        let threshold = s[v.swim.threshold];
+        let threshold = s[v.swim.threshold] * s[v.swim.reference_force];
         summary.observe(&sample, threshold);
-        s[v.swim.active] = sample.activation > threshold;
+        s[v.swim.active] = SwimSummary::is_active(sample.force, threshold);
         self.write_summary(s, &summary, body.feet);
         self.write(s, &m, &body, &next);
         Ok(StepOutcome::Complete)

@@ -1,11 +1,13 @@
 //! Swim analysis (MODELS.md §5.1, issue 6): the summary of a swim over the period of
 //! active muscle force, computed inside the FMU from what it sees and integrates.
 //!
-//! A communication step is *active* when the activation input `A` held over it
-//! exceeds `swim.threshold` (default 0.057 N, 1 % of Po = 5.7 N: the cosine pulse's
-//! first and last 2.4 ms are left out, where the force is within noise of a rig's
-//! force transducer). The summary sums the increments of the active steps, so one
-//! pulse gives its own period and a pulse train the union of its pulses.
+//! A communication step is *active* when the muscle force `F` held over it exceeds
+//! the threshold `swim.threshold x swim.Po` (default 1 % of Po = 5.7 N, 0.057 N: a
+//! force within a rig force transducer's noise does not count). It is the force, not
+//! the activation: once the foot has swept to the stop the muscle is at 0.45 Lo, FL1
+//! is below 0.001 and the force has ended although the activation has not. The
+//! summary sums the increments of the active steps, so one pulse gives its own
+//! period and a pulse train the union of its pulses.
 //!
 //! * muscle impulse `integral F dt` (N s); net muscle work `integral F r dtheta/dt dt`
 //!   (J, and J per kg of muscle); thrust impulse `integral thrust dt` (N s);
@@ -24,9 +26,7 @@ pub struct StepSample {
     pub time: f64,
     /// Step length (s).
     pub step: f64,
-    /// Activation held over the step (N).
-    pub activation: f64,
-    /// Muscle force, shortening velocity (Lo/s) held over the step.
+    /// Muscle force (N) and shortening velocity (Lo/s) held over the step.
     pub force: f64,
     pub shortening_velocity: f64,
     /// Increments over the step: muscle work (J), thrust impulse (N s), distance (m),
@@ -57,9 +57,14 @@ pub struct SwimSummary {
 }
 
 impl SwimSummary {
-    /// Adds one step if its activation exceeds `threshold` (N).
+    /// Whether a step of muscle force `force` (N) is active: above `threshold` (N).
+    pub fn is_active(force: f64, threshold: f64) -> bool {
+        force > threshold
+    }
+
+    /// Adds one step if its muscle force exceeds `threshold` (N).
     pub fn observe(&mut self, s: &StepSample, threshold: f64) {
-        if s.activation <= threshold {
+        if !Self::is_active(s.force, threshold) {
             return;
         }
         if self.active_steps == 0 {
@@ -92,12 +97,11 @@ impl SwimSummary {
 mod tests {
     use super::*;
 
-    fn sample(time: f64, activation: f64) -> StepSample {
+    fn sample(time: f64, force: f64) -> StepSample {
         StepSample {
             time,
             step: 1e-3,
-            activation,
-            force: activation,
+            force,
             shortening_velocity: 10.0 * time,
             work: 1e-4,
             thrust_impulse: 2e-5,
@@ -124,5 +128,32 @@ mod tests {
         assert!((s.net_work - 1e-3).abs() < 1e-15);
         assert!((s.efficiency(2.0) - 0.05).abs() < 1e-12);
         assert_eq!(SwimSummary::default().efficiency(2.0), 0.0);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        /// Any force sequence: the summary is the sums over the steps whose force is
+        /// above the threshold, its window from the first to the end of the last.
+        #[test]
+        fn the_summary_is_the_sum_over_the_steps_above_the_threshold(
+            forces in proptest::collection::vec(0.0..0.2f64, 1..60),
+            threshold in 0.0..0.2f64,
+        ) {
+            let mut s = SwimSummary::default();
+            for (k, &f) in forces.iter().enumerate() {
+                s.observe(&sample(k as f64 * 1e-3, f), threshold);
+            }
+            let active: Vec<usize> = (0..forces.len()).filter(|&k| forces[k] > threshold).collect();
+            proptest::prop_assert_eq!(s.active_steps as usize, active.len());
+            let impulse: f64 = active.iter().map(|&k| forces[k] * 1e-3).sum();
+            proptest::prop_assert!((s.muscle_impulse - impulse).abs() < 1e-15);
+            proptest::prop_assert!((s.net_work - 1e-4 * active.len() as f64).abs() < 1e-15);
+            if let (Some(&first), Some(&last)) = (active.first(), active.last()) {
+                proptest::prop_assert_eq!(s.start_time, first as f64 * 1e-3);
+                proptest::prop_assert_eq!(s.end_time, last as f64 * 1e-3 + 1e-3);
+            } else {
+                proptest::prop_assert_eq!(s, SwimSummary::default());
+            }
+        }
     }
 }

@@ -9,11 +9,19 @@ use muscle::{CosinePulse, Otten};
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 fn fmu(model: i32) -> (Harness<Frog>, Vars) {
+    fmu_with(model, &[])
+}
+
+fn fmu_with(model: i32, parameters: &[(&str, f64)]) -> (Harness<Frog>, Vars) {
     let mut h = Harness::<Frog>::new("frog");
     let v = h.vars();
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
     assert_eq!(h.instance.set_integer(&[v.muscle.model.value_reference()], &[model]), Status::Ok);
+    for &(name, x) in parameters {
+        let vr = h.instance.table().by_name(name).unwrap_or_else(|| panic!("no {name}")).value_reference;
+        assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
+    }
     assert_eq!(h.instance.exit_initialization_mode(), Status::Ok, "{:?}", h.problems());
     (h, v)
 }
@@ -56,12 +64,46 @@ fn isometric_pulse_gives_the_a3_integral_times_fl1() {
         assert!((peak - 5.7 * gain).abs() < 1e-9, "model {model}: peak {peak}");
         assert!((h.get(v.torque) - 0.0).abs() < 1e-12);
         assert_eq!(h.get(v.muscle.work), 0.0, "no work without motion");
-        // The summary window: A above 0.057 N from t_on + 4.8 ms to t_on + dur - 4.8 ms.
-        assert!((h.get(v.swim.start_time) - 0.0148).abs() < 1e-9);
-        assert!((h.get(v.swim.end_time) - 0.1553).abs() < 1e-9);
-        let inside = a3.integral(0.0148, 0.1553);
+        // The summary window: the muscle force A gain above 1 % of Po (0.057 N), for
+        // the steps t_k = k 0.1 ms at which the force is held.
+        let active: Vec<f64> = (0..2000)
+            .map(|k| k as f64 * 1e-4)
+            .filter(|&t| a3.value(t) * gain > 0.057)
+            .collect();
+        let (t0, t1) = (active[0], active[active.len() - 1] + 1e-4);
+        assert!((h.get(v.swim.start_time) - t0).abs() < 1e-9, "model {model}");
+        assert!((h.get(v.swim.end_time) - t1).abs() < 1e-9, "model {model}");
+        assert_eq!(h.get_integer(v.swim.active_steps) as usize, active.len());
+        // FL1(1.072) = 0.904 narrows the window: 0.0151-0.1550 s instead of 0.0148-0.1553 s.
+        let expected = if gain < 1.0 { (0.0151, 0.1550) } else { (0.0148, 0.1553) };
+        assert!((t0 - expected.0).abs() < 1e-9 && (t1 - expected.1).abs() < 1e-9, "{t0} {t1}");
+        let inside = a3.integral(t0, t1);
         assert!((h.get(v.swim.muscle_impulse) - inside * gain).abs() < 1e-6);
     }
+}
+
+#[test]
+fn the_active_period_follows_the_force_not_the_activation() {
+    // Full activation with the foot on the 180 deg stop: the muscle is at
+    // 1.072 - 0.2625 (3 pi/4) = 0.454 Lo, FL1 below 0.001, the force under 1 % of Po:
+    // no step counts. Lowering the threshold's reference force counts them.
+    let (mut h, v) = fmu(0);
+    h.set(v.activation, 5.7);
+    h.set(v.theta, 180.0 * DEG);
+    for _ in 0..10 {
+        h.step(1e-4);
+    }
+    let f = h.get(v.muscle.force);
+    assert!(f > 0.0 && f < 0.057 && h.get(v.muscle.fl) < 1e-3, "force {f}");
+    assert_eq!(h.get_integer(v.swim.active_steps), 0);
+    let (mut g, gv) = fmu_with(0, &[("swim.Po", 0.5 * f / 0.01)]);
+    g.set(gv.activation, 5.7);
+    g.set(gv.theta, 180.0 * DEG);
+    assert!((g.get(gv.swim.threshold) - 0.01).abs() < 1e-15);
+    for _ in 0..10 {
+        g.step(1e-4);
+    }
+    assert_eq!(g.get_integer(gv.swim.active_steps), 10);
 }
 
 #[test]
