@@ -17,9 +17,8 @@ reads results/antagonist-{stiffness,perturbation,lambda,optimise}/ and writes
                                 ramp commands, per reflex damping gain mu
   antagonist-landscape-viscous.png, antagonist-landscape-nonviscous.png
                                 fitness landscape slices: one panel per agonist duration
-                                d1, antagonist delay t2 x duration d2; colour = settle
-                                time where the run reached and stopped at 45 deg, grey
-                                shade = end-state error where it did not
+                                d1, antagonist delay t2 x duration d2; colour = mean
+                                |angle - 45 deg| over the last 0.5 s, stars = settled
   antagonist-good-region.png    size of the good region with and without viscosity, for
                                 the FMU's criterion and looser end-state tolerances
   antagonist-summary.md         the stiffness table, the fastest and the least-energy
@@ -36,10 +35,14 @@ from pathlib import Path
 import numpy as np
 
 DEG = math.pi / 180
-# End-state tolerances (deg, deg/s) for the good-region comparison; the first is
-# the FMU's own criterion (which also asks the joint to stay in band until 2 s).
-# Every criterion fails a run that left the joint range (+-80 deg).
-TOLERANCES = [(2, 2), (5, 10), (10, 20), (20, 50)]
+# The optimisation's amplitudes (experiments/antagonist_optimise.toml).
+A1, A2 = 0.6, 0.4
+# The continuous fitness: mean |angle - target| over the last FIT_WINDOW s of the
+# run; the graded good regions: fitness at most each of FIT_TOLERANCES (deg), and
+# never beyond the joint range (+-80 deg). The FMU's own criterion (settled) is
+# counted too.
+FIT_WINDOW = 0.5
+FIT_TOLERANCES = [1, 2, 5, 10]
 
 
 def replace_into(out, write):
@@ -144,10 +147,12 @@ def perturbation_study(sweep, out):
     ax[1].set_xlabel("time (s)")
     fig.tight_layout()
     save(fig, out / "antagonist-perturbation.png")
-    lines = ["| viscosity | co-activation | peak deflection (deg) | overshoot past rest (deg) | crossings of rest | deflection at 4 s (deg) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["Damping ratio at mid-range 3.39 sqrt(a) (viscous): overdamped above a = 0.087.", "",
+             "| viscosity | co-activation | zeta | peak deflection (deg) | overshoot past rest (deg) | crossings of rest | deflection at 4 s (deg) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['hinge.viscosity']} | {r['hinge.u_flexor']} | {f(r, 'peak_deflection_rad') / DEG:.2f} | "
+        zeta = 3.39 * math.sqrt(f(r, "hinge.u_flexor")) if r["hinge.viscosity"] == "true" else 0.0
+        lines.append(f"| {r['hinge.viscosity']} | {r['hinge.u_flexor']} | {zeta:.2f} | {f(r, 'peak_deflection_rad') / DEG:.2f} | "
                      f"{max(0.0, -f(r, 'return_overshoot_rad')) / DEG:.2f} | {int(f(r, 'crossings'))} | "
                      f"{f(r, 'final_deflection_rad') / DEG:.3f} |")
     return lines
@@ -187,29 +192,42 @@ def lambda_study(sweep, out):
     return lines
 
 
-def landscape(rows, viscous, out):
+def fitness(sweep, rows):
+    """The continuous fitness of each run: mean |angle - target| over the last
+    FIT_WINDOW s (deg, from the recorded hinge.reach.error), keyed by run."""
+    out = {}
+    for r in rows:
+        d = read_run(sweep, r["run"])
+        last = d["time"] >= d["time"][-1] - FIT_WINDOW - 1e-9
+        out[r["run"]] = float(np.mean(np.abs(d["hinge.reach.error"][last]))) / DEG
+    return out
+
+
+def timed(r):
+    return f(r, "hinge.pulse.d1") <= 0.5 and f(r, "hinge.pulse.d2") <= 0.5
+
+
+def landscape(rows, fit, viscous, out):
     plt = pyplot()
     sel = [r for r in rows if r["hinge.viscosity"] == ("true" if viscous else "false")]
     d1s = sorted({f(r, "hinge.pulse.d1") for r in sel})
     t2s = sorted({f(r, "hinge.pulse.t2") for r in sel})
     d2s = sorted({f(r, "hinge.pulse.d2") for r in sel})
-    ncol = 4
+    ncol = 5
     nrow = math.ceil(len(d1s) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(3.3 * ncol, 3.0 * nrow), squeeze=False)
-    cmap = plt.get_cmap("viridis_r")
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.0 * ncol, 2.8 * nrow), squeeze=False)
     for k, d1 in enumerate(d1s):
         ax = axes[k // ncol, k % ncol]
-        err = np.full((len(t2s), len(d2s)), np.nan)
-        good = np.full((len(t2s), len(d2s)), np.nan)
+        j_map = np.full((len(t2s), len(d2s)), np.nan)
         for r in sel:
             if f(r, "hinge.pulse.d1") != d1:
                 continue
             i, j = t2s.index(f(r, "hinge.pulse.t2")), d2s.index(f(r, "hinge.pulse.d2"))
-            err[i, j] = abs(f(r, "final_error_rad")) / DEG
+            j_map[i, j] = fit[r["run"]]
             if f(r, "settled") == 1:
-                good[i, j] = f(r, "settle_time_s")
-        ax.imshow(np.log10(np.maximum(err, 0.1)), origin="lower", cmap="Greys", vmin=-1, vmax=2.5, aspect="auto")
-        im = ax.imshow(good, origin="lower", cmap=cmap, vmin=0, vmax=2, aspect="auto")
+                ax.plot(j, i, "r*", ms=7)
+        im = ax.imshow(np.log10(np.maximum(j_map, 0.1)), origin="lower", cmap="viridis", vmin=-1, vmax=2.2,
+                       aspect="auto")
         ax.set_xticks(range(len(d2s)), [f"{x:g}" for x in d2s], fontsize=6, rotation=90)
         ax.set_yticks(range(len(t2s)), [f"{x:g}" for x in t2s], fontsize=6)
         ax.set_title(f"d1 = {d1:g} s", fontsize=9)
@@ -219,60 +237,77 @@ def landscape(rows, viscous, out):
             ax.set_xlabel("antagonist duration d2 (s)", fontsize=8)
     for k in range(len(d1s), nrow * ncol):
         axes[k // ncol, k % ncol].axis("off")
-    fig.colorbar(im, ax=axes, shrink=0.6, label="settle time (s), where reached and stopped")
+    cb = fig.colorbar(im, ax=axes, shrink=0.6)
+    cb.set_label(f"log10 mean |angle - 45 deg| over the last {FIT_WINDOW:g} s (deg)")
     kind = "viscous (FV3)" if viscous else "non-viscous (FV = 1)"
-    fig.suptitle(f"Fitness landscape, {kind} muscles: a1 = 0.6, a2 = 0.4, target 45 deg within 2 s\n"
-                 "grey: |angle - 45 deg| at 2 s, darker = larger (log scale); colour: settle time of the good runs",
+    fig.suptitle(f"Fitness landscape, {kind} muscles: a1 = {A1}, a2 = {A2}, target 45 deg within 2 s\n"
+                 "colour: mean |error| over 1.5-2 s (darker = better); red star: settled (±2 deg, <2 deg/s to 2 s)",
                  fontsize=10)
     save(fig, out / f"antagonist-landscape-{'viscous' if viscous else 'nonviscous'}.png")
 
 
+def strategy(label, r, fit):
+    return (f"* {label}: d1 = {r['hinge.pulse.d1']} s, t2 = {r['hinge.pulse.t2']} s, d2 = {r['hinge.pulse.d2']} s: "
+            f"settled from {f(r, 'settle_time_s'):.3f} s, effort {f(r, 'effort_s'):.3f} s, "
+            f"peak {f(r, 'peak_angle_rad') / DEG:.1f} deg, error at 2 s {f(r, 'final_error_rad') / DEG:+.2f} deg, "
+            f"mean |error| over the last {FIT_WINDOW:g} s {fit[r['run']]:.2f} deg")
+
+
 def optimise_study(sweep, out):
     rows = summary(sweep)
-    landscape(rows, True, out)
-    landscape(rows, False, out)
+    fit = fitness(sweep, rows)
+    landscape(rows, fit, True, out)
+    landscape(rows, fit, False, out)
     sizes = {}
-    lines = []
+    lines = [f"Continuous fitness: mean |angle - 45 deg| over the last {FIT_WINDOW:g} s (deg). "
+             "Settled: in ±2 deg and slower than 2 deg/s from the settle time to 2 s, never beyond ±80 deg. "
+             "Fastest: least settle time, ties broken by the fitness, then the effort; least effort: least "
+             "effort among the settled, ties broken by the settle time. Effort = integral (a_f + a_e) dt, a proxy "
+             "for the metabolic energy (the net active work is 0 from rest to rest, minus what the viscosity "
+             "absorbed). Timed: both pulses at most 0.5 s (grid d1 <= 0.15 s, d2 <= 0.25 s); held: d1 or d2 = 2 s.", ""]
     for viscous in ["true", "false"]:
         sel = [r for r in rows if r["hinge.viscosity"] == viscous]
         good = [r for r in sel if f(r, "settled") == 1]
-        counts = [len(good)]
-        for tol, rate in TOLERANCES[1:]:
-            counts.append(sum(1 for r in sel if f(r, "left_range") == 0 and abs(f(r, "final_error_rad")) <= tol * DEG
-                              and abs(f(r, "final_rate_rad_s")) <= rate * DEG))
+        counts = [len(good)] + [sum(1 for r in sel if f(r, "left_range") == 0 and fit[r["run"]] <= tol)
+                                for tol in FIT_TOLERANCES]
         sizes[viscous] = (counts, len(sel))
         name = "viscous (FV3)" if viscous == "true" else "non-viscous (FV = 1)"
+        tg = [r for r in good if timed(r)]
+        left = sum(1 for r in sel if f(r, "left_range") == 1)
         lines.append(f"**{name}**: {len(good)} of {len(sel)} grid points reach and stop at 45 deg "
-                     f"({100 * len(good) / len(sel):.1f} %).")
+                     f"({100 * len(good) / len(sel):.1f} %), {len(tg)} of them timed; {left} leave the ±80 deg range.")
         if good:
-            fast = min(good, key=lambda r: (f(r, "settle_time_s"), f(r, "effort_s")))
+            key_fast = lambda r: (f(r, "settle_time_s"), fit[r["run"]], f(r, "effort_s"))
+            fast = min(good, key=key_fast)
+            ties = sum(1 for r in good if f(r, "settle_time_s") == f(fast, "settle_time_s"))
             cheap = min(good, key=lambda r: (f(r, "effort_s"), f(r, "settle_time_s")))
-            for label, r in [("fastest", fast), ("least effort", cheap)]:
-                lines.append(f"* {label}: d1 = {r['hinge.pulse.d1']} s, t2 = {r['hinge.pulse.t2']} s, "
-                             f"d2 = {r['hinge.pulse.d2']} s: settled at {f(r, 'settle_time_s'):.3f} s, "
-                             f"effort {f(r, 'effort_s'):.3f} s, "
-                             f"peak {f(r, 'peak_angle_rad') / DEG:.1f} deg, error at 2 s {f(r, 'final_error_rad') / DEG:+.2f} deg")
+            lines.append(strategy(f"fastest ({ties} tied on the settle time)", fast, fit))
+            lines.append(strategy("least effort", cheap, fit))
+        for group, pool in [("timed", [r for r in sel if timed(r)]), ("held", [r for r in sel if not timed(r)])]:
+            best = min(pool, key=lambda r: (fit[r["run"]], f(r, "effort_s")))
+            lines.append(strategy(f"best fitness, {group}", best, fit))
         if good:
             lines += ["", "| d1 (s) | t2 (s) | d2 (s) | settle time (s) | effort (s) | peak (deg) | error at 2 s (deg) |",
                       "|---|---|---|---|---|---|---|"]
-            for r in sorted(good, key=lambda r: (f(r, "settle_time_s"), f(r, "effort_s"))):
+            for r in sorted(good, key=lambda r: (f(r, "settle_time_s"), fit[r["run"]], f(r, "effort_s")))[:12]:
                 lines.append(f"| {r['hinge.pulse.d1']} | {r['hinge.pulse.t2']} | {r['hinge.pulse.d2']} | "
                              f"{f(r, 'settle_time_s'):.3f} | {f(r, 'effort_s'):.3f} | {f(r, 'peak_angle_rad') / DEG:.1f} | "
                              f"{f(r, 'final_error_rad') / DEG:+.2f} |")
         lines.append("")
-    lines.append("| criterion at 2 s | viscous | non-viscous |")
+    lines.append("| criterion | viscous | non-viscous |")
     lines.append("|---|---|---|")
-    for k, (tol, rate) in enumerate(TOLERANCES):
-        name = f"in band ±{tol} deg since the settle time, < {rate} deg/s (the FMU's)" if k == 0 else f"±{tol} deg, < {rate} deg/s"
+    names = ["settled (±2 deg, < 2 deg/s from the settle time to 2 s)"] + \
+        [f"mean abs error over the last {FIT_WINDOW:g} s <= {t:g} deg" for t in FIT_TOLERANCES]
+    for k, name in enumerate(names):
         cells = [f"{sizes[v][0][k]} ({100 * sizes[v][0][k] / sizes[v][1]:.1f} %)" for v in ["true", "false"]]
         lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.8))
-    x = np.arange(len(TOLERANCES))
+    x = np.arange(len(names))
     for off, v, label in [(-0.2, "true", "viscous (FV3)"), (0.2, "false", "non-viscous (FV = 1)")]:
         counts, n = sizes[v]
         ax.bar(x + off, [100 * c / n for c in counts], width=0.4, label=label)
-    ax.set_xticks(x, [f"±{t} deg\n<{r} deg/s" for t, r in TOLERANCES], fontsize=8)
+    ax.set_xticks(x, ["settled"] + [f"<= {t:g} deg" for t in FIT_TOLERANCES], fontsize=8)
     ax.set_ylabel("good region (% of the grid)")
     ax.set_title("Reaching 45 deg and stopping by 2 s: size of the good region", fontsize=10)
     ax.legend()
@@ -295,7 +330,7 @@ def main():
     text += perturbation_study(out / "antagonist-perturbation", out)
     text += ["", "## Lambda model: step and ramp to 45 deg", ""]
     text += lambda_study(out / "antagonist-lambda", out)
-    text += ["", "## Control-signal optimisation (square pulses, a1 = 0.6, a2 = 0.4)", ""]
+    text += ["", f"## Control-signal optimisation (square pulses, a1 = {A1}, a2 = {A2})", ""]
     text += optimise_study(out / "antagonist-optimise", out)
     body = "\n".join(text) + "\n"
     md = out / "antagonist-summary.md"

@@ -64,20 +64,27 @@ fn co_activation_stiffens_without_moving_the_equilibrium_differential_activation
 }
 
 #[test]
-fn viscous_muscles_reject_a_transient_load_without_oscillation() {
+fn viscous_muscles_reject_a_transient_load_without_oscillation_above_the_critical_co_activation() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
     let rows = sweep(dir.path(), "antagonist_perturbation");
-    assert_eq!(rows.len(), 6);
+    assert_eq!(rows.len(), 10);
     for r in &rows {
+        let a = num(r, "hinge.u_flexor");
         let peak = num(r, "peak_deflection_rad");
         let overshoot = -num(r, "return_overshoot_rad");
         let crossings = num(r, "crossings");
         if r["hinge.viscosity"] == "true" {
-            assert_eq!(crossings, 0.0, "{r:?}");
-            assert!(overshoot <= 0.0, "{r:?}");
-            assert!(num(r, "final_deflection_rad").abs() < 0.02 * peak);
-        } else {
+            // zeta = 3.39 sqrt(a): critically damped at a = 0.087.
+            if a > 0.087 {
+                assert_eq!(crossings, 0.0, "{r:?}");
+                assert!(overshoot <= 0.0, "{r:?}");
+                assert!(num(r, "final_deflection_rad").abs() < 0.02 * peak);
+            } else {
+                // Underdamped: 0.71 deg past rest at 0.05, 7.7 deg at 0.02.
+                assert!(crossings >= 1.0 && overshoot > 0.5 * DEG, "{r:?}");
+            }
+        } else if a >= 0.1 {
             // Nothing dissipates: it swings as far past rest as the load pushed it.
             assert!(crossings >= 4.0, "{r:?}");
             assert!((overshoot / peak - 1.0).abs() < 1e-3, "{r:?}");
@@ -97,10 +104,10 @@ fn lambda_commands_move_fast_and_brake_before_overshoot() {
         assert!((fin / DEG - 43.14).abs() < 0.05, "{inst}: {}", fin / DEG);
         assert!(peak - fin < 1e-3 * DEG, "{inst}: overshoot {}", (peak - fin) / DEG);
     }
-    // The step peaks at 8.3 rad/s 84 ms after the command.
+    // The step peaks at 8.35 rad/s 74 ms after the command.
     assert!(num(r, "step_peak_rate_rad_s") > 8.0);
     assert!(num(r, "step_time_of_peak_rate_s") < 0.3);
-    // Without reflex damping the same step overshoots by 59 deg.
+    // Without reflex damping the same step overshoots (by 16 deg, to 72 deg).
     let r0 = with_mu("0.0");
     assert!(num(r0, "step_peak_rad") - num(r, "step_final_rad") > 25.0 * DEG);
 }
@@ -127,17 +134,21 @@ fn optimise_run(dir: &Path, sets: &[&str]) -> HashMap<String, f64> {
 }
 
 #[test]
-fn the_cheapest_fast_strategy_needs_viscosity_to_stop() {
+fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
-    let best = ["hinge.pulse.d1=1.0", "hinge.pulse.t2=0.05", "hinge.pulse.d2=0.95"];
+    let best = ["hinge.pulse.d1=2.0", "hinge.pulse.t2=0.06", "hinge.pulse.d2=2.0"];
     let m = optimise_run(dir.path(), &best);
     assert_eq!(m["settled"], 1.0, "{m:?}");
-    assert!((m["settle_time_s"] - 0.336).abs() < 1e-9, "{m:?}");
-    assert!((m["effort_s"] - 1.016).abs() < 1e-3, "{m:?}");
-    assert!(m["final_error_rad"].abs() < 0.5 * DEG);
+    assert!((m["settle_time_s"] - 0.681).abs() < 1e-9, "{m:?}");
+    assert!((m["effort_s"] - 1.960).abs() < 1e-3, "{m:?}");
+    assert!(m["final_error_rad"].abs() < 1.0 * DEG);
     let mut nv = best.to_vec();
     nv.push("hinge.viscosity=false");
     let m = optimise_run(dir.path(), &nv);
     assert_eq!((m["settled"], m["settle_time_s"]), (0.0, 10.0), "{m:?}");
+    // A timed strategy (both muscles off by 0.15 s) misses: the released joint is
+    // free and drifts.
+    let m = optimise_run(dir.path(), &["hinge.pulse.d1=0.03", "hinge.pulse.t2=0.1", "hinge.pulse.d2=0.025"]);
+    assert_eq!(m["settled"], 0.0, "{m:?}");
 }

@@ -1,21 +1,23 @@
 //! The hinge and its integration: one rotational degree of freedom driven by the
 //! pair, optional gravity and an external torque.
 //!
-//! `I q'' = tau_flexor + tau_extensor + tau_gravity + tau_ext`,
+//! `I q'' = tau_flexor + tau_extensor + tau_gravity + tau_stops + tau_ext`,
 //! `tau_gravity = -m g c cos q` (the segment is horizontal at `q = 0` and flexion
 //! lifts it; potential `m g c sin q`), and per muscle the bilinear activation A2,
 //! `a' = (u c1 + c2)(u - a)`, driven by the excitation of the control mode
-//! ([`crate::control`]).
+//! ([`crate::control`]); `tau_stops` the end stops of the joint range
+//! ([`crate::limits`]).
 //!
-//! State (10 numbers): `q`, `q'`, the two activations, and the integrated accounts
+//! State (11 numbers): `q`, `q'`, the two activations, and the integrated accounts
 //! of [`crate::energy`]: active work per muscle, work of the external torque, of the
-//! passive forces and of gravity, and the effort `integral (a_f + a_e) dt`. They are
+//! passive forces, of gravity and of the end stops, and the effort `integral (a_f + a_e) dt`. They are
 //! integrated with the motion so that the balance holds to the integrator's
 //! accuracy.
 //!
 //! Integration: classic RK4 with a fixed internal step (default 0.1 ms; the fastest
-//! time constants are the activation's 15 ms and the viscous one `I/B` of about
-//! 12 ms at full co-activation, so the step is a hundredth of them), a
+//! time constants are the activation's 10 ms, the viscous one `I/B` of about
+//! 12 ms at full co-activation and the end stops' period of 36 ms, so the step is
+//! about a hundredth of them), a
 //! communication step being split into equal steps no longer than it. In pulse
 //! mode the integration also stops at every pulse edge, so the result does not
 //! depend on where the communication points fall.
@@ -23,10 +25,11 @@
 use muscle::Bilinear;
 
 use crate::control::{ControlMode, Lambda, Pulses};
+use crate::limits::Stops;
 use crate::muscles::{Contraction, Curves, Muscle, SIDES, Side};
 
 /// Number of scalar states.
-pub const N: usize = 10;
+pub const N: usize = 11;
 
 /// The rigid segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,9 +74,11 @@ pub struct Hinge {
     /// `[flexor, extensor]`.
     pub muscles: [Muscle; 2],
     pub curves: Curves,
-    /// A2 (defaults 15 ms / 60 ms).
+    /// A2 (defaults 10 ms / 40 ms, MODELS.md §1.1).
     pub activation: Bilinear,
     pub segment: Segment,
+    /// End stops of the joint range.
+    pub stops: Stops,
     pub mode: ControlMode,
     pub lambda: Lambda,
     pub pulses: Pulses,
@@ -84,12 +89,22 @@ impl Default for Hinge {
         Hinge {
             muscles: SIDES.map(Muscle::default_for),
             curves: Curves::default(),
-            activation: Bilinear::default(),
+            activation: default_activation(),
             segment: Segment::default(),
+            stops: Stops::default(),
             mode: ControlMode::Direct,
             lambda: Lambda::default(),
             pulses: Pulses::default(),
         }
+    }
+}
+
+/// A2 with MODELS.md §1.1's time constants, `tau_act = 10 ms`, `tau_deact = 40 ms`
+/// (the muscle crate's own default is 15/60 ms).
+pub fn default_activation() -> Bilinear {
+    Bilinear {
+        tau_act: 0.01,
+        tau_deact: 0.04,
     }
 }
 
@@ -110,6 +125,9 @@ pub struct State {
     pub passive_work: f64,
     /// Work of gravity (J): minus the change of the potential energy.
     pub gravity_work: f64,
+    /// Work of the end stops on the joint (J): minus their stored energy and what
+    /// their dampers dissipated.
+    pub limit_work: f64,
     /// `integral (a_f + a_e) dt` (s): the effort of the control.
     pub effort: f64,
 }
@@ -127,6 +145,7 @@ impl State {
             self.passive_work,
             self.gravity_work,
             self.effort,
+            self.limit_work,
         ]
     }
     fn from_array(x: &[f64; N]) -> State {
@@ -139,6 +158,7 @@ impl State {
             passive_work: x[7],
             gravity_work: x[8],
             effort: x[9],
+            limit_work: x[10],
         }
     }
     /// Whether every number is finite.
@@ -167,6 +187,8 @@ pub struct Evaluation {
     /// `tau_flexor + tau_extensor` (N.m).
     pub muscle_torque: f64,
     pub gravity_torque: f64,
+    /// Torque of the end stops (N.m).
+    pub limit_torque: f64,
     /// Sum of all torques (N.m).
     pub net_torque: f64,
     /// `q''` (rad/s2).
@@ -202,12 +224,14 @@ impl Hinge {
             [0, 1].map(|i| self.muscles[i].contraction(&self.curves, x.activation[i], x.q, x.qd));
         let muscle_torque = contraction[0].torque + contraction[1].torque;
         let gravity_torque = self.segment.gravity_torque(x.q);
-        let net_torque = muscle_torque + gravity_torque + input.torque;
+        let limit_torque = self.stops.torque(x.q, x.qd);
+        let net_torque = muscle_torque + gravity_torque + limit_torque + input.torque;
         Evaluation {
             contraction,
             excitation: self.excitation(x, input, pulse),
             muscle_torque,
             gravity_torque,
+            limit_torque,
             net_torque,
             acceleration: net_torque / self.segment.inertia,
         }
@@ -227,6 +251,7 @@ impl Hinge {
             passive_work: cf.passive_power + ce.passive_power,
             gravity_work: e.gravity_torque * x.qd,
             effort: x.activation[0].clamp(0.0, 1.0) + x.activation[1].clamp(0.0, 1.0),
+            limit_work: e.limit_torque * x.qd,
         }
     }
 
@@ -290,7 +315,8 @@ impl Hinge {
 
     /// Static joint stiffness `-d(net torque)/dq` (N.m/rad) at rest in state `x`:
     /// both muscles' shares (active force-length slope, passive slope, and in lambda
-    /// mode the reflex recruitment) plus gravity's `-m g c sin q`. At rest FV = 1.
+    /// mode the reflex recruitment), the end stop's `k` beyond a stop, plus
+    /// gravity's `-m g c sin q`. At rest FV = 1.
     pub fn stiffness(&self, x: &State, input: &Inputs) -> f64 {
         let muscles: f64 = (0..2)
             .map(|i| {
@@ -305,16 +331,42 @@ impl Hinge {
             })
             .sum();
         let s = &self.segment;
-        muscles - s.mass * s.gravity * s.com_distance * x.q.sin()
+        muscles + self.stops.static_stiffness(x.q) - s.mass * s.gravity * s.com_distance * x.q.sin()
     }
 
-    /// Viscous damping of the muscles (N.m.s/rad) for small motions about state `x`
-    /// in flexion and in extension (FV slopes at 0; 0 without viscosity).
-    pub fn damping(&self, x: &State) -> (f64, f64) {
+    /// Damping (N.m.s/rad) for small motions about state `x` in flexion and in
+    /// extension: the muscles' viscosity (FV slopes at 0; 0 without viscosity), in
+    /// lambda mode plus the reflex damping of each muscle whose excitation is not
+    /// clamped, `r^2 F0 FL(l) k mu / l0` (the `mu dL/dt` term recruits the muscle
+    /// that is being stretched; quasi-static: the activation's lag is neglected),
+    /// and the damper `k t_d` of an engaged end stop.
+    pub fn damping(&self, x: &State, input: &Inputs) -> (f64, f64) {
+        let reflex: f64 = if self.mode == ControlMode::Lambda {
+            (0..2)
+                .map(|i| {
+                    let m = &self.muscles[i];
+                    let k = self
+                        .lambda
+                        .excitation_slope(m.length(x.q), input.lambda[i], m.l0);
+                    let l = m.length(x.q) / m.l0;
+                    m.moment_arm * m.moment_arm * m.f0 * self.curves.fl.gain(l) * k * self.lambda.mu
+                        / m.l0
+                })
+                .sum()
+        } else {
+            0.0
+        };
+        let stop = if self.stops.engaged(x.q) {
+            self.stops.stiffness * self.stops.damping_time
+        } else {
+            0.0
+        };
         let d = |flexing| -> f64 {
             (0..2)
                 .map(|i| self.muscles[i].damping(&self.curves, x.activation[i], x.q, flexing))
-                .sum()
+                .sum::<f64>()
+                + reflex
+                + stop
         };
         (d(true), d(false))
     }
@@ -323,7 +375,7 @@ impl Hinge {
     /// of the flexing and extending dampings; 0 where `K <= 0` (no oscillation to
     /// damp: the joint is free or unstable there).
     pub fn damping_ratio(&self, x: &State, input: &Inputs) -> f64 {
-        let (bf, be) = self.damping(x);
+        let (bf, be) = self.damping(x, input);
         let b = 0.5 * (bf + be);
         let k = self.stiffness(x, input);
         if k > 0.0 {

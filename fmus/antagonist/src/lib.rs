@@ -1,12 +1,13 @@
 //! Antagonist hinge FMU (MODELS.md §6): a hinge joint driven by a flexor and an
 //! extensor, full Hill muscles (FL2, PE, FV3 with its eccentric branch, A2
-//! activation) of constant moment arms, optional gravity and an external torque;
+//! activation) of constant moment arms, end stops at the joint range, optional
+//! gravity and an external torque;
 //! direct, lambda-model or square-pulse control; perturbation and reaching analyses
 //! and energy bookkeeping.
 //!
 //! The equations are in this crate's README.md (packaged as the FMU's
 //! documentation). The physics is plain Rust in [`muscles`], [`hinge`],
-//! [`control`] and [`energy`], the analyses in [`reach`] and [`perturbation`]; this
+//! [`control`], [`limits`] and [`energy`], the analyses in [`reach`] and [`perturbation`]; this
 //! file is the variable table.
 
 #![forbid(unsafe_code)]
@@ -14,6 +15,7 @@
 pub mod control;
 pub mod energy;
 pub mod hinge;
+pub mod limits;
 pub mod muscles;
 pub mod perturbation;
 pub mod reach;
@@ -24,6 +26,7 @@ use fmu_kit::{
     Store, TableBuilder,
 };
 use hinge::{Hinge, Inputs, Segment, State};
+use limits::Stops;
 use muscle::{ActiveForceLength, Bilinear, PassiveElastic, Thelen2003};
 use muscles::{Curves, Muscle, SIDES, Side};
 use perturbation::PerturbationRecord;
@@ -68,7 +71,7 @@ pub struct ReachVars {
     pub settled: Integer,
     pub settle_time: Real,
     pub error: Real,
-    pub entry_time: Real,
+    pub settled_since: Real,
 }
 
 /// Handles of the perturbation analysis ([`perturbation`]).
@@ -113,6 +116,10 @@ pub struct Vars {
     pub d2: Real,
     pub t2: Real,
     pub internal_step: Real,
+    pub limit_min: Real,
+    pub limit_max: Real,
+    pub limit_stiffness: Real,
+    pub limit_damping_time: Real,
     pub muscles: [MuscleVars; 2],
     pub torque_ext: Real,
     pub angle: Real,
@@ -120,6 +127,7 @@ pub struct Vars {
     pub acceleration: Real,
     pub muscle_torque: Real,
     pub gravity_torque: Real,
+    pub limit_torque: Real,
     pub net_torque: Real,
     pub stiffness: Real,
     pub damping_ratio: Real,
@@ -127,10 +135,13 @@ pub struct Vars {
     pub elastic: Real,
     pub gravitational: Real,
     pub mechanical: Real,
+    pub stop_energy: Real,
+    pub stop_dissipated: Real,
     pub work_active: Real,
     pub work_external: Real,
     pub work_passive: Real,
     pub work_gravity: Real,
+    pub work_limit: Real,
     pub balance_error: Real,
     pub effort: Real,
     pub reach: ReachVars,
@@ -270,21 +281,25 @@ fn declare_reach(t: &mut TableBuilder) -> ReachVars {
         settled: t
             .output_integer(
                 "reach.settled",
-                "1 when in band since reach.settle_time and slower than reach.rate_tolerance, else 0",
+                "1 when in band and slower than reach.rate_tolerance (and never out of reach.range), else 0",
             )
             .handle(),
         settle_time: t
             .output_real(
                 "reach.settle_time",
                 "s",
-                "Entry time of the current stay in band once settled, else reach.penalty: the fitness (final value)",
+                "First communication point after the last violation of the band or rate criterion while settled, else reach.penalty: the fitness (final value)",
             )
             .handle(),
         error: t
             .output_real("reach.error", "rad", "angle - reach.target")
             .handle(),
-        entry_time: t
-            .local_real("reach.entry_time", "s", "Entry time into the band (valid while reach.in_band)")
+        settled_since: t
+            .local_real(
+                "reach.settled_since",
+                "s",
+                "First communication point after the last violation of the band or rate criterion (valid while reach.settled = 1)",
+            )
             .handle(),
     }
 }
@@ -400,6 +415,12 @@ impl Antagonist {
                 com_distance: s[v.com_distance],
                 gravity: s[v.gravity],
             },
+            stops: Stops {
+                min: s[v.limit_min],
+                max: s[v.limit_max],
+                stiffness: s[v.limit_stiffness],
+                damping_time: s[v.limit_damping_time],
+            },
             mode: ControlMode::from_value(s[v.control_mode]),
             lambda: Lambda {
                 gain: s[v.lambda_gain],
@@ -427,6 +448,7 @@ impl Antagonist {
             passive_work: s[v.work_passive],
             gravity_work: s[v.work_gravity],
             effort: s[v.effort],
+            limit_work: s[v.work_limit],
         }
     }
 
@@ -453,7 +475,7 @@ impl Antagonist {
     fn reach_record(&self, s: &Store) -> ReachRecord {
         let r = &self.v.reach;
         ReachRecord {
-            entry_time: s[r.in_band].then(|| s[r.entry_time]),
+            settled_since: (s[r.settled] == 1).then(|| s[r.settled_since]),
             left_range: s[r.left_range],
         }
     }
@@ -493,6 +515,7 @@ impl Antagonist {
         s[v.acceleration] = e.acceleration;
         s[v.muscle_torque] = e.muscle_torque;
         s[v.gravity_torque] = e.gravity_torque;
+        s[v.limit_torque] = e.limit_torque;
         s[v.net_torque] = e.net_torque;
         s[v.stiffness] = h.stiffness(x, input);
         s[v.damping_ratio] = h.damping_ratio(x, input);
@@ -501,10 +524,13 @@ impl Antagonist {
         s[v.elastic] = en.elastic;
         s[v.gravitational] = en.gravitational;
         s[v.mechanical] = en.mechanical();
+        s[v.stop_energy] = en.stops;
+        s[v.stop_dissipated] = h.stop_dissipation(x);
         s[v.work_active] = x.active_work[0] + x.active_work[1];
         s[v.work_external] = x.external_work;
         s[v.work_passive] = x.passive_work;
         s[v.work_gravity] = x.gravity_work;
+        s[v.work_limit] = x.limit_work;
         s[v.balance_error] = h.balance_error(x, s[v.initial_mechanical]);
         s[v.effort] = x.effort;
         s[v.reach.error] = x.q - s[v.reach.target];
@@ -520,9 +546,9 @@ impl Antagonist {
         let r = self.v.reach;
         let mut rec = self.reach_record(s);
         let status = rec.observe(&self.reach_criteria(s), time, x.q, x.qd);
-        s[r.in_band] = rec.entry_time.is_some();
+        s[r.in_band] = status.in_band;
         s[r.left_range] = rec.left_range;
-        s[r.entry_time] = rec.entry_time.unwrap_or(0.0);
+        s[r.settled_since] = rec.settled_since.unwrap_or(0.0);
         s[r.settled] = status.settled as i32;
         s[r.settle_time] = status.settle_time;
     }
@@ -554,6 +580,9 @@ impl Antagonist {
             return Err(ModelError::new(
                 "activation.tau_act and activation.tau_deact must be positive",
             ));
+        }
+        if s[v.limit_min] >= s[v.limit_max] {
+            return Err(ModelError::new("limit.min must be below limit.max"));
         }
         if s[v.viscosity] && (s[v.vmax] <= 0.0 || s[v.af] <= 0.0 || s[v.flen] < 1.0) {
             return Err(ModelError::new(
@@ -779,6 +808,41 @@ impl Model for Antagonist {
             .min(1e-7)
             .max(1e-2)
             .handle();
+        let stops = Stops::default();
+        let limit_min = t
+            .parameter_real(
+                "limit.min",
+                stops.min,
+                "rad",
+                "Lower end stop (extension) of the joint range",
+            )
+            .handle();
+        let limit_max = t
+            .parameter_real(
+                "limit.max",
+                stops.max,
+                "rad",
+                "Upper end stop (flexion) of the joint range",
+            )
+            .handle();
+        let limit_stiffness = t
+            .parameter_real(
+                "limit.stiffness",
+                stops.stiffness,
+                "N.m",
+                "End-stop stiffness k (N.m per rad); 0 removes the stops",
+            )
+            .min(0.0)
+            .handle();
+        let limit_damping_time = t
+            .parameter_real(
+                "limit.damping_time",
+                stops.damping_time,
+                "s",
+                "End-stop damping time t_d: damping k t_d; the stop pushes k max(0, e + t_d de/dt), never pulls",
+            )
+            .min(0.0)
+            .handle();
         let muscles = SIDES.map(|side| declare_muscle(t, side));
         let torque_ext = t
             .input_real(
@@ -805,21 +869,24 @@ impl Model for Antagonist {
         let gravity_torque = t
             .output_real("gravity_torque", "N.m", "-m g c cos(angle)")
             .handle();
+        let limit_torque = t
+            .output_real("limit_torque", "N.m", "Torque of the end stops (0 inside the range)")
+            .handle();
         let net_torque = t
-            .output_real("net_torque", "N.m", "Muscles + gravity + torque_ext")
+            .output_real("net_torque", "N.m", "Muscles + gravity + end stops + torque_ext")
             .handle();
         let stiffness = t
             .output_real(
                 "stiffness",
                 "N.m",
-                "Analytic static joint stiffness -d(torque)/d(angle) at rest, N.m per rad",
+                "Analytic static joint stiffness -d(torque)/d(angle) at rest, N.m per rad (muscles incl. the lambda reflex, end stop, gravity)",
             )
             .handle();
         let damping_ratio = t
             .output_real(
                 "damping_ratio",
                 "1",
-                "B / (2 sqrt(K I)) of small motions (B: muscle viscosity at rest; 0 where K <= 0)",
+                "B / (2 sqrt(K I)) of small motions (B: muscle viscosity at rest, plus the reflex damping k mu in lambda mode and an engaged stop's damper; 0 where K <= 0)",
             )
             .handle();
         let kinetic = t
@@ -840,6 +907,20 @@ impl Model for Antagonist {
                 "energy.mechanical",
                 "J",
                 "Kinetic + elastic + gravitational",
+            )
+            .handle();
+        let stop_energy = t
+            .output_real(
+                "energy.stops",
+                "J",
+                "Elastic energy held by the end stops (not in energy.mechanical)",
+            )
+            .handle();
+        let stop_dissipated = t
+            .output_real(
+                "energy.stops_dissipated",
+                "J",
+                "Energy dissipated by the end stops' dampers: -work.limit - energy.stops",
             )
             .handle();
         let work_active = t
@@ -866,18 +947,25 @@ impl Model for Antagonist {
                 "Work of gravity (integrated): minus the change of energy.gravitational",
             )
             .handle();
+        let work_limit = t
+            .output_real(
+                "work.limit",
+                "J",
+                "Work of the end stops on the joint (integrated)",
+            )
+            .handle();
         let balance_error = t
             .output_real(
                 "energy.balance_error",
                 "J",
-                "Change of energy.mechanical minus work.active minus work.external: 0 up to the integration error",
+                "Change of energy.mechanical minus work.active, work.external and work.limit: 0 up to the integration error",
             )
             .handle();
         let effort = t
             .output_real(
                 "effort",
                 "s",
-                "Integral of the summed activations (the optimisation's energy cost)",
+                "Integral of the summed activations (the optimisation's energy cost: a proxy for metabolic energy)",
             )
             .handle();
         let reach = declare_reach(t);
@@ -916,6 +1004,10 @@ impl Model for Antagonist {
             d2,
             t2,
             internal_step,
+            limit_min,
+            limit_max,
+            limit_stiffness,
+            limit_damping_time,
             muscles,
             torque_ext,
             angle,
@@ -923,6 +1015,7 @@ impl Model for Antagonist {
             acceleration,
             muscle_torque,
             gravity_torque,
+            limit_torque,
             net_torque,
             stiffness,
             damping_ratio,
@@ -930,10 +1023,13 @@ impl Model for Antagonist {
             elastic,
             gravitational,
             mechanical,
+            stop_energy,
+            stop_dissipated,
             work_active,
             work_external,
             work_passive,
             work_gravity,
+            work_limit,
             balance_error,
             effort,
             reach,

@@ -64,7 +64,8 @@ fn passive_unactivated_mid_range_the_joint_is_free() {
 #[test]
 fn activation_follows_the_exact_a2_solution() {
     let h = Hinge::default();
-    let a2 = Bilinear::default();
+    let a2 = h.activation;
+    assert_eq!(a2, Bilinear { tau_act: 0.01, tau_deact: 0.04 });
     let tr = run(&h, State::default(), 0.3, 1e-3, |t| {
         co(if t < 0.15 { 0.7 } else { 0.0 })
     });
@@ -285,7 +286,10 @@ fn energy_balance_closes_with_gravity_passive_forces_and_an_external_torque() {
         reached = reached.max(x.q.abs());
         scale = scale.max(x.active_work[0].abs());
         let err = h.balance_error(x, e0);
-        assert!(err.abs() < 1e-7, "balance {err}");
+        // 1e-7 J until the joint hits the +80 deg stop; the stop's damper engages
+        // with a force jump at contact, which RK4 integrates to first order over
+        // that step (measured 3.2e-5 J over three impacts, of works above 1 J).
+        assert!(err.abs() < 1e-4, "balance {err}");
         let en = h.energies(x);
         assert!((x.passive_work + en.elastic).abs() < 1e-7);
         assert!((x.gravity_work + en.gravitational).abs() < 1e-9);
@@ -294,6 +298,48 @@ fn energy_balance_closes_with_gravity_passive_forces_and_an_external_torque() {
     assert!(reached > 60.0 * DEG, "{}", reached / DEG);
     assert!(scale > 1.0, "{scale}");
     assert!(tr.iter().any(|p| h.energies(&p.1).elastic > 0.05));
+}
+
+#[test]
+fn the_end_stops_hold_the_joint_in_its_range_and_the_balance_closes() {
+    // Full flexor for 0.4 s drives the joint into the +80 deg stop (without the
+    // stops it went to 238 deg); stops and energy accounts against closed forms.
+    let mut h = Hinge {
+        mode: ControlMode::Pulses,
+        ..Hinge::default()
+    };
+    h.pulses = antagonist::control::Pulses {
+        start: 0.0,
+        a1: 1.0,
+        d1: 0.4,
+        a2: 0.0,
+        d2: 0.0,
+        t2: 0.0,
+    };
+    let x0 = State::default();
+    let e0 = h.energies(&x0).mechanical();
+    let tr = run(&h, x0, 1.5, 1e-3, |_| Inputs::default());
+    let max = tr.iter().map(|p| p.1.q).fold(f64::MIN, f64::max);
+    let stop = h.stops.max;
+    // Measured: 3.5 deg deep at the impact (about 10 rad/s against 2000 N m/rad).
+    assert!(max > stop && max < stop + 5.0 * DEG, "{}", max / DEG);
+    for (_, x) in &tr {
+        assert!(h.balance_error(x, e0).abs() < 1e-4, "{}", h.balance_error(x, e0));
+        assert!(h.stop_dissipation(x) > -1e-9);
+    }
+    let end = tr.last().unwrap().1;
+    // The impact dissipated energy and the joint rebounded: the released (free)
+    // joint drifts back into the range.
+    assert!(h.stop_dissipation(&end) > 0.1, "{}", h.stop_dissipation(&end));
+    assert!(end.q < stop && end.qd < 0.0, "{} {}", end.q / DEG, end.qd);
+    // Statically, the held flexor at full activation sinks it k^-1 tau deep.
+    let mut held = h;
+    held.pulses.d1 = 10.0;
+    let end = run(&held, x0, 1.5, 1e-3, |_| Inputs::default()).last().unwrap().1;
+    let e = held.evaluate(&end, &Inputs::default(), [1.0, 0.0]);
+    assert!(end.qd.abs() < 1e-3, "{}", end.qd);
+    assert!((end.q - stop - e.muscle_torque / h.stops.stiffness).abs() < 1e-4, "{}", end.q / DEG);
+    assert!(end.q - stop < 1.0 * DEG);
 }
 
 #[test]
