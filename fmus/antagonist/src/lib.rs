@@ -870,10 +870,18 @@ impl Model for Antagonist {
             .output_real("gravity_torque", "N.m", "-m g c cos(angle)")
             .handle();
         let limit_torque = t
-            .output_real("limit_torque", "N.m", "Torque of the end stops (0 inside the range)")
+            .output_real(
+                "limit_torque",
+                "N.m",
+                "Torque of the end stops (0 inside the range)",
+            )
             .handle();
         let net_torque = t
-            .output_real("net_torque", "N.m", "Muscles + gravity + end stops + torque_ext")
+            .output_real(
+                "net_torque",
+                "N.m",
+                "Muscles + gravity + end stops + torque_ext",
+            )
             .handle();
         let stiffness = t
             .output_real(

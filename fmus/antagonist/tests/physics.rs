@@ -65,7 +65,13 @@ fn passive_unactivated_mid_range_the_joint_is_free() {
 fn activation_follows_the_exact_a2_solution() {
     let h = Hinge::default();
     let a2 = h.activation;
-    assert_eq!(a2, Bilinear { tau_act: 0.01, tau_deact: 0.04 });
+    assert_eq!(
+        a2,
+        Bilinear {
+            tau_act: 0.01,
+            tau_deact: 0.04
+        }
+    );
     let tr = run(&h, State::default(), 0.3, 1e-3, |t| {
         co(if t < 0.15 { 0.7 } else { 0.0 })
     });
@@ -324,21 +330,36 @@ fn the_end_stops_hold_the_joint_in_its_range_and_the_balance_closes() {
     // Measured: 3.5 deg deep at the impact (about 10 rad/s against 2000 N m/rad).
     assert!(max > stop && max < stop + 5.0 * DEG, "{}", max / DEG);
     for (_, x) in &tr {
-        assert!(h.balance_error(x, e0).abs() < 1e-4, "{}", h.balance_error(x, e0));
+        assert!(
+            h.balance_error(x, e0).abs() < 1e-4,
+            "{}",
+            h.balance_error(x, e0)
+        );
         assert!(h.stop_dissipation(x) > -1e-9);
     }
     let end = tr.last().unwrap().1;
     // The impact dissipated energy and the joint rebounded: the released (free)
     // joint drifts back into the range.
-    assert!(h.stop_dissipation(&end) > 0.1, "{}", h.stop_dissipation(&end));
+    assert!(
+        h.stop_dissipation(&end) > 0.1,
+        "{}",
+        h.stop_dissipation(&end)
+    );
     assert!(end.q < stop && end.qd < 0.0, "{} {}", end.q / DEG, end.qd);
     // Statically, the held flexor at full activation sinks it k^-1 tau deep.
     let mut held = h;
     held.pulses.d1 = 10.0;
-    let end = run(&held, x0, 1.5, 1e-3, |_| Inputs::default()).last().unwrap().1;
+    let end = run(&held, x0, 1.5, 1e-3, |_| Inputs::default())
+        .last()
+        .unwrap()
+        .1;
     let e = held.evaluate(&end, &Inputs::default(), [1.0, 0.0]);
     assert!(end.qd.abs() < 1e-3, "{}", end.qd);
-    assert!((end.q - stop - e.muscle_torque / h.stops.stiffness).abs() < 1e-4, "{}", end.q / DEG);
+    assert!(
+        (end.q - stop - e.muscle_torque / h.stops.stiffness).abs() < 1e-4,
+        "{}",
+        end.q / DEG
+    );
     assert!(end.q - stop < 1.0 * DEG);
 }
 
