@@ -1,0 +1,130 @@
+//! The highest sustained exchange rate with a robot on loopback, and the round-trip
+//! percentiles (`cargo bench -p hardware-adapter --bench exchange`). The robot is a
+//! [`RobotEndpoint`] in its own thread answering every command at once; the master
+//! is a [`RobotLink`] sending the next command as soon as a reply is in (so the rate
+//! is 1 / mean round trip). Baseline in the same run: a bare UDP ping-pong of
+//! 128-byte datagrams between two sockets, no protocol, the receiver spinning
+//! (what the OS and the loopback cost on their own). See docs/benchmarks.md.
+
+use std::net::UdpSocket;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use hardware_adapter::link::{Exchange, LossLimits, RobotEndpoint, RobotLink, RobotSide, Waiting};
+use hardware_adapter::protocol::{SLOTS, Status};
+use hardware_adapter::rigs::MANIPULATOR;
+
+const EXCHANGES: usize = 50_000;
+
+struct Echo;
+impl RobotSide for Echo {
+    fn command(&mut self, v: &[f64; SLOTS]) -> (Status, [f64; SLOTS]) {
+        (Status(Status::OK), *v)
+    }
+    fn stop(&mut self) {}
+}
+
+fn percentiles(mut us: Vec<f64>) -> (f64, f64, f64, f64, f64) {
+    us.sort_by(f64::total_cmp);
+    let at = |p: f64| us[((us.len() as f64 - 1.0) * p).round() as usize];
+    let mean = us.iter().sum::<f64>() / us.len() as f64;
+    (mean, at(0.5), at(0.99), at(0.999), *us.last().unwrap())
+}
+
+fn baseline() -> Vec<f64> {
+    let a = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let b = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (aa, ba) = (a.local_addr().unwrap(), b.local_addr().unwrap());
+    let quit = Arc::new(AtomicBool::new(false));
+    let q = quit.clone();
+    b.set_nonblocking(true).unwrap();
+    let echo = thread::spawn(move || {
+        let mut buf = [0u8; 256];
+        while !q.load(Ordering::Relaxed) {
+            if let Ok((n, _)) = b.recv_from(&mut buf) {
+                b.send_to(&buf[..n], aa).unwrap();
+            }
+        }
+    });
+    a.set_nonblocking(true).unwrap();
+    let msg = [7u8; 128];
+    let mut buf = [0u8; 256];
+    let mut rtt = Vec::with_capacity(EXCHANGES);
+    for _ in 0..EXCHANGES {
+        let t = Instant::now();
+        a.send_to(&msg, ba).unwrap();
+        while a.recv_from(&mut buf).is_err() {
+            std::hint::spin_loop();
+        }
+        rtt.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    quit.store(true, Ordering::Relaxed);
+    echo.join().unwrap();
+    rtt
+}
+
+fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
+    let mut ep = RobotEndpoint::bind("127.0.0.1:0".parse().unwrap(), MANIPULATOR, 1e4, 2e4, Duration::from_secs(5)).unwrap();
+    ep.busy_poll = robot_busy_poll;
+    let addr = ep.local_addr().unwrap();
+    let quit = Arc::new(AtomicBool::new(false));
+    let q = quit.clone();
+    let robot = thread::spawn(move || {
+        let mut side = Echo;
+        while !q.load(Ordering::Relaxed) {
+            if !ep.serve(&mut side, Instant::now() + Duration::from_millis(5)).unwrap() {
+                break;
+            }
+        }
+    });
+    let (mut link, _) = RobotLink::connect(
+        "127.0.0.1:0".parse().unwrap(),
+        addr,
+        &MANIPULATOR,
+        5e-5,
+        1.0,
+        Duration::from_secs(1),
+        LossLimits { consecutive: 1000, window: 100, window_limit: 100 },
+    )
+    .unwrap();
+    let waiting = Waiting { timeout: Duration::from_millis(5), busy_poll };
+    let mut rtt = Vec::with_capacity(EXCHANGES);
+    let v = [0.5; SLOTS];
+    for _ in 0..EXCHANGES {
+        if let Exchange::Reply { round_trip, .. } = link.exchange(&v, waiting).unwrap() {
+            rtt.push(round_trip.as_secs_f64() * 1e6);
+        }
+    }
+    link.bye().unwrap();
+    quit.store(true, Ordering::Relaxed);
+    robot.join().unwrap();
+    (rtt, link.counters.lost)
+}
+
+fn main() {
+    let started = Instant::now();
+    let base = percentiles(baseline());
+    let mut text = format!(
+        "loopback exchanges, {EXCHANGES} each; round trip in us; ratio = mean / baseline mean\n{:<52} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>6} {:>6}\n",
+        "", "mean", "p50", "p99", "p99.9", "max", "rate Hz", "ratio", "lost"
+    );
+    let mut row = |name: &str, p: (f64, f64, f64, f64, f64), lost: u64| {
+        text += &format!(
+            "{:<52} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>6.2} {:>6}\n",
+            name, p.0, p.1, p.2, p.3, p.4, 1e6 / p.0, p.0 / base.0, lost
+        );
+    };
+    row("baseline: bare UDP ping-pong (spinning receiver)", base, 0);
+    for (master, robot, name) in [
+        (true, true, "protocol: both sides busy-poll"),
+        (true, false, "protocol: master busy-polls, robot blocks"),
+        (false, false, "protocol: both sides block"),
+    ] {
+        let (rtt, lost) = protocol_run(master, robot);
+        row(name, percentiles(rtt), lost);
+    }
+    text += &format!("aim: >= 20 kHz sustained with p99 < 50 us ({:.1} s)\n", started.elapsed().as_secs_f64());
+    print!("{text}");
+}

@@ -1,0 +1,636 @@
+//! The two ends of the protocol over UDP (PROTOCOL.md, "Session" and "Receiving"):
+//! [`RobotLink`], the master's side (the hardware adapter FMU uses it), and
+//! [`RobotEndpoint`], the robot's side (the robot emulator uses it, and a real
+//! controller does the same in C or on an FPGA).
+//!
+//! The master's exchange sends one command and waits for the reply that echoes it:
+//! it drains everything waiting on the socket and keeps the newest on-time reply; a
+//! reply to an older command is late, a datagram from another address is ignored,
+//! and every kind of refused datagram is counted. A step without an on-time reply
+//! is a loss; losses are bounded in a row and in a sliding window.
+
+use std::collections::VecDeque;
+use std::io;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use crate::protocol::{self, DecodeError, Direction, FRAME_LEN, Frame, Message, SLOTS, Status, VERSION};
+use crate::rigs::Rig;
+
+/// What went wrong on the link, with what to do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("network: {what}: {source}")]
+    Io { what: String, source: io::Error },
+    #[error("the robot at {robot} did not answer the hello within {timeout:?}: is it running, at that address and port, and is the port open?")]
+    NoAnswer { robot: SocketAddr, timeout: Duration },
+    #[error("the robot speaks protocol version {robot}, this master version {ours}: update one side")]
+    Version { robot: u16, ours: u16 },
+    #[error("the robot refused the session: {0}")]
+    Rejected(String),
+    #[error("the robot is a {robot} rig, the experiment expects a {expected} rig")]
+    WrongRig { robot: String, expected: String },
+    #[error("the robot's channels differ from the {rig} rig's: {difference}")]
+    Channels { rig: String, difference: String },
+    #[error("{consecutive} replies lost in a row (limit {limit}): the link or the robot stopped; last success rate {rate:.0} % over the last {window} exchanges")]
+    ConsecutiveLosses { consecutive: u32, limit: u32, rate: f64, window: usize },
+    #[error("{losses} of the last {window} exchanges lost (limit {limit}): the link is too unreliable for this exchange rate")]
+    WindowLosses { losses: u32, window: usize, limit: u32 },
+}
+
+fn io_error(what: &str) -> impl FnOnce(io::Error) -> LinkError + '_ {
+    move |source| LinkError::Io { what: what.to_owned(), source }
+}
+
+/// Counts of everything a receiver refused or found wrong, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub sent: u64,
+    pub on_time: u64,
+    pub lost: u64,
+    pub late: u64,
+    pub duplicated: u64,
+    pub reordered: u64,
+    pub foreign: u64,
+    pub corrupted: u64,
+    pub wrong_version: u64,
+    pub unexpected: u64,
+}
+
+/// Bounds on losses: at most `consecutive` in a row and `window_limit` within the
+/// last `window` exchanges.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LossLimits {
+    pub consecutive: u32,
+    pub window: usize,
+    pub window_limit: u32,
+}
+
+impl Default for LossLimits {
+    fn default() -> Self {
+        LossLimits { consecutive: 10, window: 100, window_limit: 20 }
+    }
+}
+
+/// How long to wait for a reply, and how.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waiting {
+    /// At most this long after sending (the caller keeps it between one exchange
+    /// period and a hard bound).
+    pub timeout: Duration,
+    /// Spin on a non-blocking socket instead of sleeping in `recv` (a blocking
+    /// receive costs tens of microseconds of wake-up on this class of machine).
+    pub busy_poll: bool,
+}
+
+/// One exchange's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exchange {
+    Reply { status: Status, values: [f64; SLOTS], round_trip: Duration },
+    Lost,
+}
+
+/// A decoded datagram and where it came from.
+fn receive(socket: &UdpSocket, buf: &mut [u8; FRAME_LEN + 1]) -> io::Result<(usize, SocketAddr)> {
+    socket.recv_from(buf)
+}
+
+/// The master's end.
+pub struct RobotLink {
+    socket: UdpSocket,
+    robot: SocketAddr,
+    sequence: u32,
+    newest_peer_sequence: Option<u32>,
+    started: Instant,
+    pub counters: Counters,
+    limits: LossLimits,
+    consecutive: u32,
+    recent: VecDeque<bool>,
+    nonblocking: bool,
+}
+
+/// What the robot said in its welcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Welcome {
+    pub rig: String,
+    pub control_rate: f64,
+    pub max_exchange_rate: f64,
+    pub watchdog: f64,
+}
+
+impl RobotLink {
+    /// Binds `local`, says hello to `robot` for `rig`, and checks the welcome and the
+    /// channels against the rig's table.
+    pub fn connect(
+        local: SocketAddr,
+        robot: SocketAddr,
+        rig: &Rig,
+        exchange_period: f64,
+        slowdown: f64,
+        timeout: Duration,
+        limits: LossLimits,
+    ) -> Result<(RobotLink, Welcome), LinkError> {
+        let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
+        let mut link = RobotLink {
+            socket,
+            robot,
+            sequence: 0,
+            newest_peer_sequence: None,
+            started: Instant::now(),
+            counters: Counters::default(),
+            limits,
+            consecutive: 0,
+            recent: VecDeque::with_capacity(limits.window + 1),
+            nonblocking: false,
+        };
+        let hello = link.send(Message::Hello { rig: rig.name.into(), exchange_period, slowdown })?;
+        let deadline = Instant::now() + timeout;
+        let mut welcome = None;
+        let mut channels = Vec::new();
+        loop {
+            let Some(frame) = link.next_frame(deadline)? else {
+                return Err(LinkError::NoAnswer { robot, timeout });
+            };
+            match frame.message {
+                Message::Reject { robot_version, reason } if frame.echo == hello => {
+                    if robot_version != VERSION {
+                        return Err(LinkError::Version { robot: robot_version, ours: VERSION });
+                    }
+                    return Err(LinkError::Rejected(reason));
+                }
+                Message::Welcome { rig: name, control_rate, max_exchange_rate, watchdog, channels: n } if frame.echo == hello => {
+                    if name != rig.name {
+                        return Err(LinkError::WrongRig { robot: name, expected: rig.name.into() });
+                    }
+                    welcome = Some((Welcome { rig: name, control_rate, max_exchange_rate, watchdog }, n));
+                }
+                Message::Channel { index, direction, slot, name, unit } => channels.push((index, direction, slot, name, unit)),
+                _ => link.counters.unexpected += 1,
+            }
+            if let Some((w, n)) = &welcome
+                && channels.len() as u32 >= *n
+            {
+                check_channels(rig, &channels)?;
+                let w = w.clone();
+                return Ok((link, w));
+            }
+        }
+    }
+
+    fn send(&mut self, message: Message) -> Result<u32, LinkError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let frame = Frame {
+            sequence: self.sequence,
+            echo: 0,
+            timestamp_ns: self.started.elapsed().as_nanos() as u64,
+            message,
+        };
+        let bytes = protocol::encode(&frame).map_err(|e| LinkError::Io {
+            what: "encoding a frame".into(),
+            source: io::Error::new(io::ErrorKind::InvalidInput, e.0),
+        })?;
+        self.socket.send_to(&bytes, self.robot).map_err(io_error("sending to the robot"))?;
+        self.counters.sent += 1;
+        Ok(self.sequence)
+    }
+
+    /// The next valid frame from the robot before `deadline` (blocking), counting
+    /// and skipping anything else.
+    fn next_frame(&mut self, deadline: Instant) -> Result<Option<Frame>, LinkError> {
+        let mut buf = [0u8; FRAME_LEN + 1];
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            self.set_blocking(deadline - now)?;
+            match receive(&self.socket, &mut buf) {
+                Ok((n, from)) => {
+                    if let Some(f) = self.accept(&buf[..n], from) {
+                        return Ok(Some(f));
+                    }
+                }
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => return Ok(None),
+                Err(e) => return Err(io_error("receiving from the robot")(e)),
+            }
+        }
+    }
+
+    fn set_blocking(&mut self, wait: Duration) -> Result<(), LinkError> {
+        if self.nonblocking {
+            self.socket.set_nonblocking(false).map_err(io_error("socket mode"))?;
+            self.nonblocking = false;
+        }
+        self.socket
+            .set_read_timeout(Some(wait.max(Duration::from_micros(1))))
+            .map_err(io_error("socket timeout"))
+    }
+
+    /// Decodes and checks a datagram; counts what it refuses.
+    fn accept(&mut self, bytes: &[u8], from: SocketAddr) -> Option<Frame> {
+        if from != self.robot {
+            self.counters.foreign += 1;
+            return None;
+        }
+        match protocol::decode(bytes) {
+            Ok(f) => {
+                if let Some(newest) = self.newest_peer_sequence {
+                    // Sequence numbers wrap: compare the signed difference.
+                    let d = f.sequence.wrapping_sub(newest) as i32;
+                    if d == 0 {
+                        self.counters.duplicated += 1;
+                        return None;
+                    }
+                    if d < 0 {
+                        self.counters.reordered += 1;
+                        return None;
+                    }
+                }
+                self.newest_peer_sequence = Some(f.sequence);
+                Some(f)
+            }
+            Err(DecodeError::Version { .. }) => {
+                self.counters.wrong_version += 1;
+                None
+            }
+            Err(_) => {
+                self.counters.corrupted += 1;
+                None
+            }
+        }
+    }
+
+    /// Sends `values` as a command and waits for its reply.
+    pub fn exchange(&mut self, values: &[f64; SLOTS], waiting: Waiting) -> Result<Exchange, LinkError> {
+        let sent_at = Instant::now();
+        let seq = self.send(Message::Command { values: *values })?;
+        let deadline = sent_at + waiting.timeout;
+        let mut answer = None;
+        let mut buf = [0u8; FRAME_LEN + 1];
+        if waiting.busy_poll {
+            if !self.nonblocking {
+                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+                self.nonblocking = true;
+            }
+            // Spin until the reply or the deadline, then drain what else is waiting.
+            loop {
+                match receive(&self.socket, &mut buf) {
+                    Ok((n, from)) => {
+                        if let Some(f) = self.accept(&buf[..n], from) {
+                            self.take(f, seq, sent_at, &mut answer);
+                        }
+                        if answer.is_some() {
+                            self.drain(seq, sent_at, &mut answer)?;
+                            break;
+                        }
+                    }
+                    Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                        if Instant::now() >= deadline {
+                            break;
+                        }
+                        std::hint::spin_loop();
+                    }
+                    Err(e) => return Err(io_error("receiving from the robot")(e)),
+                }
+            }
+        } else {
+            while answer.is_none() {
+                let Some(f) = self.next_frame(deadline)? else { break };
+                self.take(f, seq, sent_at, &mut answer);
+            }
+            if answer.is_some() {
+                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+                self.nonblocking = true;
+                self.drain(seq, sent_at, &mut answer)?;
+            }
+        }
+        self.account(answer.is_some())?;
+        Ok(answer.unwrap_or(Exchange::Lost))
+    }
+
+    /// Reads everything else waiting, newest on-time reply wins.
+    fn drain(&mut self, seq: u32, sent_at: Instant, answer: &mut Option<Exchange>) -> Result<(), LinkError> {
+        let mut buf = [0u8; FRAME_LEN + 1];
+        loop {
+            match receive(&self.socket, &mut buf) {
+                Ok((n, from)) => {
+                    if let Some(f) = self.accept(&buf[..n], from) {
+                        self.take(f, seq, sent_at, answer);
+                    }
+                }
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => return Ok(()),
+                Err(e) => return Err(io_error("receiving from the robot")(e)),
+            }
+        }
+    }
+
+    fn take(&mut self, f: Frame, seq: u32, sent_at: Instant, answer: &mut Option<Exchange>) {
+        match f.message {
+            Message::Reply { status, values } if f.echo == seq => {
+                if answer.is_some() {
+                    self.counters.duplicated += 1;
+                }
+                *answer = Some(Exchange::Reply { status, values, round_trip: sent_at.elapsed() });
+            }
+            Message::Reply { .. } => self.counters.late += 1,
+            Message::Heartbeat => {}
+            _ => self.counters.unexpected += 1,
+        }
+    }
+
+    fn account(&mut self, on_time: bool) -> Result<(), LinkError> {
+        if on_time {
+            self.counters.on_time += 1;
+            self.consecutive = 0;
+        } else {
+            self.counters.lost += 1;
+            self.consecutive += 1;
+        }
+        self.recent.push_back(on_time);
+        if self.recent.len() > self.limits.window {
+            self.recent.pop_front();
+        }
+        if self.consecutive > self.limits.consecutive {
+            return Err(LinkError::ConsecutiveLosses {
+                consecutive: self.consecutive,
+                limit: self.limits.consecutive,
+                rate: 100.0 * self.success_rate(),
+                window: self.recent.len(),
+            });
+        }
+        let losses = self.recent.iter().filter(|ok| !**ok).count() as u32;
+        if losses > self.limits.window_limit {
+            return Err(LinkError::WindowLosses { losses, window: self.limits.window, limit: self.limits.window_limit });
+        }
+        Ok(())
+    }
+
+    /// Share of on-time replies over the last `window` exchanges (1 before any).
+    pub fn success_rate(&self) -> f64 {
+        if self.recent.is_empty() {
+            return 1.0;
+        }
+        self.recent.iter().filter(|ok| **ok).count() as f64 / self.recent.len() as f64
+    }
+
+    /// Ends the session.
+    pub fn bye(&mut self) -> Result<(), LinkError> {
+        self.send(Message::Bye).map(drop)
+    }
+
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+}
+
+fn check_channels(rig: &Rig, got: &[(u32, Direction, u8, String, String)]) -> Result<(), LinkError> {
+    let differ = |difference: String| Err(LinkError::Channels { rig: rig.name.into(), difference });
+    if got.len() != rig.channels.len() {
+        return differ(format!("{} channels announced, the rig has {}", got.len(), rig.channels.len()));
+    }
+    for (i, want) in rig.channels.iter().enumerate() {
+        let Some(c) = got.iter().find(|c| c.0 as usize == i) else {
+            return differ(format!("channel {i} was not announced"));
+        };
+        if (c.1, c.2, c.3.as_str(), c.4.as_str()) != (want.direction, want.slot, want.name, want.unit) {
+            return differ(format!(
+                "channel {i} is {} ({}, {:?}, slot {}), expected {} ({}, {:?}, slot {})",
+                c.3, c.4, c.1, c.2, want.name, want.unit, want.direction, want.slot
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Faults the robot's side injects into its replies, for tests.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Faults {
+    /// Probability of dropping a reply.
+    pub loss: f64,
+    /// Probability of sending a reply twice.
+    pub duplicate: f64,
+    /// Probability of holding a reply back and sending it after the next one.
+    pub reorder: f64,
+    /// Delay before replying, and its uniform jitter (both s).
+    pub delay: f64,
+    pub jitter: f64,
+}
+
+/// A small deterministic generator (xorshift64*), so fault patterns repeat.
+#[derive(Debug, Clone)]
+pub struct Dice(u64);
+
+impl Dice {
+    pub fn new(seed: u64) -> Self {
+        Dice(seed.max(1))
+    }
+    /// Uniform in [0, 1).
+    pub fn roll(&mut self) -> f64 {
+        let mut x = self.0;
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        self.0 = x;
+        (x.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// What the robot's model does with a command.
+pub trait RobotSide {
+    /// The command's values (by slot); returns the status and the reply's values.
+    fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]);
+    /// The watchdog fired: stop (hold, zero torque).
+    fn stop(&mut self);
+}
+
+/// The robot's end: answers hellos for its rig and commands through a [`RobotSide`].
+pub struct RobotEndpoint {
+    socket: UdpSocket,
+    rig: Rig,
+    control_rate: f64,
+    max_exchange_rate: f64,
+    watchdog: Duration,
+    master: Option<SocketAddr>,
+    sequence: u32,
+    started: Instant,
+    last_command: Option<Instant>,
+    stopped: bool,
+    pub faults: Faults,
+    dice: Dice,
+    held: Option<(Vec<u8>, SocketAddr)>,
+    pub counters: Counters,
+    /// Spin on a non-blocking socket instead of sleeping in `recv` (a few us of
+    /// response instead of tens).
+    pub busy_poll: bool,
+}
+
+impl RobotEndpoint {
+    pub fn bind(local: SocketAddr, rig: Rig, control_rate: f64, max_exchange_rate: f64, watchdog: Duration) -> Result<Self, LinkError> {
+        let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
+        Ok(RobotEndpoint {
+            socket,
+            rig,
+            control_rate,
+            max_exchange_rate,
+            watchdog,
+            master: None,
+            sequence: 0,
+            started: Instant::now(),
+            last_command: None,
+            stopped: false,
+            faults: Faults::default(),
+            dice: Dice::new(0x5eed),
+            held: None,
+            counters: Counters::default(),
+            busy_poll: false,
+        })
+    }
+
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// Whether the watchdog has stopped the robot (until the next command).
+    pub fn watchdog_stopped(&self) -> bool {
+        self.stopped
+    }
+
+    fn frame(&mut self, echo: u32, message: Message) -> Vec<u8> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let f = Frame { sequence: self.sequence, echo, timestamp_ns: self.started.elapsed().as_nanos() as u64, message };
+        protocol::encode(&f).expect("the robot's own frames encode").to_vec()
+    }
+
+    fn send(&mut self, bytes: &[u8], to: SocketAddr) {
+        if self.socket.send_to(bytes, to).is_ok() {
+            self.counters.sent += 1;
+        }
+    }
+
+    /// Serves until `until` has passed (or a bye): one call per slice of the robot's
+    /// own loop. Returns false once the master said bye.
+    pub fn serve(&mut self, side: &mut dyn RobotSide, until: Instant) -> Result<bool, LinkError> {
+        let mut buf = [0u8; FRAME_LEN + 1];
+        loop {
+            let now = Instant::now();
+            if let Some(t) = self.last_command
+                && !self.stopped
+                && now.duration_since(t) > self.watchdog
+            {
+                self.stopped = true;
+                side.stop();
+            }
+            if now >= until {
+                return Ok(true);
+            }
+            if self.busy_poll {
+                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+            } else {
+                self.socket.set_nonblocking(false).map_err(io_error("socket mode"))?;
+                self.socket
+                    .set_read_timeout(Some((until - now).max(Duration::from_micros(1))))
+                    .map_err(io_error("socket timeout"))?;
+            }
+            let (n, from) = match self.socket.recv_from(&mut buf) {
+                Ok(x) => x,
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+                    if self.busy_poll {
+                        std::hint::spin_loop();
+                    }
+                    continue;
+                }
+                Err(e) => return Err(io_error("receiving")(e)),
+            };
+            if self.master.is_some_and(|m| m != from) {
+                self.counters.foreign += 1;
+                continue;
+            }
+            let frame = match protocol::decode(&buf[..n]) {
+                Ok(f) => f,
+                Err(DecodeError::Version { frame, .. }) => {
+                    // Answer a hello of another version with our version, so the
+                    // master can name both.
+                    self.counters.wrong_version += 1;
+                    if buf[6] == protocol::Kind::Hello as u8 {
+                        let seq = u32::from_le_bytes(buf[8..12].try_into().expect("4 bytes"));
+                        let reason = format!("this robot speaks protocol version {VERSION}, the hello version {frame}");
+                        let bytes = self.frame(seq, Message::Reject { robot_version: VERSION, reason });
+                        self.send(&bytes, from);
+                    }
+                    continue;
+                }
+                Err(_) => {
+                    self.counters.corrupted += 1;
+                    continue;
+                }
+            };
+            match frame.message {
+                Message::Hello { rig, .. } => {
+                    if rig != self.rig.name {
+                        let reason = format!("this robot is a {} rig, the hello asks for {rig}", self.rig.name);
+                        let bytes = self.frame(frame.sequence, Message::Reject { robot_version: VERSION, reason });
+                        self.send(&bytes, from);
+                        continue;
+                    }
+                    self.master = Some(from);
+                    let welcome = Message::Welcome {
+                        rig: self.rig.name.into(),
+                        control_rate: self.control_rate,
+                        max_exchange_rate: self.max_exchange_rate,
+                        watchdog: self.watchdog.as_secs_f64(),
+                        channels: self.rig.channels.len() as u32,
+                    };
+                    let bytes = self.frame(frame.sequence, welcome);
+                    self.send(&bytes, from);
+                    for (i, c) in self.rig.channels.iter().enumerate() {
+                        let m = Message::Channel { index: i as u32, direction: c.direction, slot: c.slot, name: c.name.into(), unit: c.unit.into() };
+                        let bytes = self.frame(0, m);
+                        self.send(&bytes, from);
+                    }
+                }
+                Message::Command { values } => {
+                    self.last_command = Some(Instant::now());
+                    self.stopped = false;
+                    self.counters.on_time += 1;
+                    let (mut status, reply) = side.command(&values);
+                    if self.stopped {
+                        status.0 |= Status::WATCHDOG;
+                    }
+                    let bytes = self.frame(frame.sequence, Message::Reply { status, values: reply });
+                    self.reply_with_faults(bytes, from);
+                }
+                Message::Bye => {
+                    self.master = None;
+                    self.last_command = None;
+                    side.stop();
+                    return Ok(false);
+                }
+                Message::Heartbeat => {}
+                _ => self.counters.unexpected += 1,
+            }
+        }
+    }
+
+    fn reply_with_faults(&mut self, bytes: Vec<u8>, to: SocketAddr) {
+        let f = self.faults;
+        let delay = f.delay + f.jitter * self.dice.roll();
+        if delay > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(delay));
+        }
+        if self.dice.roll() < f.loss {
+            self.counters.lost += 1;
+            return;
+        }
+        if self.dice.roll() < f.reorder && self.held.is_none() {
+            self.held = Some((bytes, to));
+            return;
+        }
+        self.send(&bytes, to);
+        if self.dice.roll() < f.duplicate {
+            self.send(&bytes, to);
+        }
+        if let Some((held, to)) = self.held.take() {
+            self.send(&held, to);
+        }
+    }
+}
