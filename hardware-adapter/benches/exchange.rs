@@ -66,7 +66,14 @@ fn baseline() -> Vec<f64> {
 }
 
 fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
-    let mut ep = RobotEndpoint::bind("127.0.0.1:0".parse().unwrap(), MANIPULATOR, 1e4, 2e4, Duration::from_secs(5)).unwrap();
+    let mut ep = RobotEndpoint::bind(
+        "127.0.0.1:0".parse().unwrap(),
+        MANIPULATOR,
+        1e4,
+        2e4,
+        Duration::from_secs(5),
+    )
+    .unwrap();
     ep.busy_poll = robot_busy_poll;
     let addr = ep.local_addr().unwrap();
     let quit = Arc::new(AtomicBool::new(false));
@@ -74,7 +81,10 @@ fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
     let robot = thread::spawn(move || {
         let mut side = Echo;
         while !q.load(Ordering::Relaxed) {
-            if !ep.serve(&mut side, Instant::now() + Duration::from_millis(5)).unwrap() {
+            if !ep
+                .serve(&mut side, Instant::now() + Duration::from_millis(5))
+                .unwrap()
+            {
                 break;
             }
         }
@@ -86,10 +96,17 @@ fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
         5e-5,
         1.0,
         Duration::from_secs(1),
-        LossLimits { consecutive: 1000, window: 100, window_limit: 100 },
+        LossLimits {
+            consecutive: 1000,
+            window: 100,
+            window_limit: 100,
+        },
     )
     .unwrap();
-    let waiting = Waiting { timeout: Duration::from_millis(5), busy_poll };
+    let waiting = Waiting {
+        timeout: Duration::from_millis(5),
+        busy_poll,
+    };
     let mut rtt = Vec::with_capacity(EXCHANGES);
     let v = [0.5; SLOTS];
     for _ in 0..EXCHANGES {
@@ -113,7 +130,15 @@ fn main() {
     let mut row = |name: &str, p: (f64, f64, f64, f64, f64), lost: u64| {
         text += &format!(
             "{:<52} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>6.2} {:>6}\n",
-            name, p.0, p.1, p.2, p.3, p.4, 1e6 / p.0, p.0 / base.0, lost
+            name,
+            p.0,
+            p.1,
+            p.2,
+            p.3,
+            p.4,
+            1e6 / p.0,
+            p.0 / base.0,
+            lost
         );
     };
     row("baseline: bare UDP ping-pong (spinning receiver)", base, 0);
@@ -125,6 +150,9 @@ fn main() {
         let (rtt, lost) = protocol_run(master, robot);
         row(name, percentiles(rtt), lost);
     }
-    text += &format!("aim: >= 20 kHz sustained with p99 < 50 us ({:.1} s)\n", started.elapsed().as_secs_f64());
+    text += &format!(
+        "aim: >= 20 kHz sustained with p99 < 50 us ({:.1} s)\n",
+        started.elapsed().as_secs_f64()
+    );
     print!("{text}");
 }

@@ -14,7 +14,9 @@ use std::io;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use crate::protocol::{self, DecodeError, Direction, FRAME_LEN, Frame, Message, SLOTS, Status, VERSION};
+use crate::protocol::{
+    self, DecodeError, Direction, FRAME_LEN, Frame, Message, SLOTS, Status, VERSION,
+};
 use crate::rigs::Rig;
 
 /// What went wrong on the link, with what to do about it.
@@ -22,9 +24,16 @@ use crate::rigs::Rig;
 pub enum LinkError {
     #[error("network: {what}: {source}")]
     Io { what: String, source: io::Error },
-    #[error("the robot at {robot} did not answer the hello within {timeout:?}: is it running, at that address and port, and is the port open?")]
-    NoAnswer { robot: SocketAddr, timeout: Duration },
-    #[error("the robot speaks protocol version {robot}, this master version {ours}: update one side")]
+    #[error(
+        "the robot at {robot} did not answer the hello within {timeout:?}: is it running, at that address and port, and is the port open?"
+    )]
+    NoAnswer {
+        robot: SocketAddr,
+        timeout: Duration,
+    },
+    #[error(
+        "the robot speaks protocol version {robot}, this master version {ours}: update one side"
+    )]
     Version { robot: u16, ours: u16 },
     #[error("the robot refused the session: {0}")]
     Rejected(String),
@@ -32,14 +41,30 @@ pub enum LinkError {
     WrongRig { robot: String, expected: String },
     #[error("the robot's channels differ from the {rig} rig's: {difference}")]
     Channels { rig: String, difference: String },
-    #[error("{consecutive} replies lost in a row (limit {limit}): the link or the robot stopped; last success rate {rate:.0} % over the last {window} exchanges")]
-    ConsecutiveLosses { consecutive: u32, limit: u32, rate: f64, window: usize },
-    #[error("{losses} of the last {window} exchanges lost (limit {limit}): the link is too unreliable for this exchange rate")]
-    WindowLosses { losses: u32, window: usize, limit: u32 },
+    #[error(
+        "{consecutive} replies lost in a row (limit {limit}): the link or the robot stopped; last success rate {rate:.0} % over the last {window} exchanges"
+    )]
+    ConsecutiveLosses {
+        consecutive: u32,
+        limit: u32,
+        rate: f64,
+        window: usize,
+    },
+    #[error(
+        "{losses} of the last {window} exchanges lost (limit {limit}): the link is too unreliable for this exchange rate"
+    )]
+    WindowLosses {
+        losses: u32,
+        window: usize,
+        limit: u32,
+    },
 }
 
 fn io_error(what: &str) -> impl FnOnce(io::Error) -> LinkError + '_ {
-    move |source| LinkError::Io { what: what.to_owned(), source }
+    move |source| LinkError::Io {
+        what: what.to_owned(),
+        source,
+    }
 }
 
 /// Counts of everything a receiver refused or found wrong, by kind.
@@ -68,7 +93,11 @@ pub struct LossLimits {
 
 impl Default for LossLimits {
     fn default() -> Self {
-        LossLimits { consecutive: 10, window: 100, window_limit: 20 }
+        LossLimits {
+            consecutive: 10,
+            window: 100,
+            window_limit: 20,
+        }
     }
 }
 
@@ -86,7 +115,11 @@ pub struct Waiting {
 /// One exchange's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Exchange {
-    Reply { status: Status, values: [f64; SLOTS], round_trip: Duration },
+    Reply {
+        status: Status,
+        values: [f64; SLOTS],
+        round_trip: Duration,
+    },
     Lost,
 }
 
@@ -143,7 +176,11 @@ impl RobotLink {
             recent: VecDeque::with_capacity(limits.window + 1),
             nonblocking: false,
         };
-        let hello = link.send(Message::Hello { rig: rig.name.into(), exchange_period, slowdown })?;
+        let hello = link.send(Message::Hello {
+            rig: rig.name.into(),
+            exchange_period,
+            slowdown,
+        })?;
         let deadline = Instant::now() + timeout;
         let mut welcome = None;
         let mut channels = Vec::new();
@@ -152,19 +189,48 @@ impl RobotLink {
                 return Err(LinkError::NoAnswer { robot, timeout });
             };
             match frame.message {
-                Message::Reject { robot_version, reason } if frame.echo == hello => {
+                Message::Reject {
+                    robot_version,
+                    reason,
+                } if frame.echo == hello => {
                     if robot_version != VERSION {
-                        return Err(LinkError::Version { robot: robot_version, ours: VERSION });
+                        return Err(LinkError::Version {
+                            robot: robot_version,
+                            ours: VERSION,
+                        });
                     }
                     return Err(LinkError::Rejected(reason));
                 }
-                Message::Welcome { rig: name, control_rate, max_exchange_rate, watchdog, channels: n } if frame.echo == hello => {
+                Message::Welcome {
+                    rig: name,
+                    control_rate,
+                    max_exchange_rate,
+                    watchdog,
+                    channels: n,
+                } if frame.echo == hello => {
                     if name != rig.name {
-                        return Err(LinkError::WrongRig { robot: name, expected: rig.name.into() });
+                        return Err(LinkError::WrongRig {
+                            robot: name,
+                            expected: rig.name.into(),
+                        });
                     }
-                    welcome = Some((Welcome { rig: name, control_rate, max_exchange_rate, watchdog }, n));
+                    welcome = Some((
+                        Welcome {
+                            rig: name,
+                            control_rate,
+                            max_exchange_rate,
+                            watchdog,
+                        },
+                        n,
+                    ));
                 }
-                Message::Channel { index, direction, slot, name, unit } => channels.push((index, direction, slot, name, unit)),
+                Message::Channel {
+                    index,
+                    direction,
+                    slot,
+                    name,
+                    unit,
+                } => channels.push((index, direction, slot, name, unit)),
                 _ => link.counters.unexpected += 1,
             }
             if let Some((w, n)) = &welcome
@@ -189,7 +255,9 @@ impl RobotLink {
             what: "encoding a frame".into(),
             source: io::Error::new(io::ErrorKind::InvalidInput, e.0),
         })?;
-        self.socket.send_to(&bytes, self.robot).map_err(io_error("sending to the robot"))?;
+        self.socket
+            .send_to(&bytes, self.robot)
+            .map_err(io_error("sending to the robot"))?;
         self.counters.sent += 1;
         Ok(self.sequence)
     }
@@ -210,7 +278,14 @@ impl RobotLink {
                         return Ok(Some(f));
                     }
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => return Ok(None),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(None);
+                }
                 Err(e) => return Err(io_error("receiving from the robot")(e)),
             }
         }
@@ -218,7 +293,9 @@ impl RobotLink {
 
     fn set_blocking(&mut self, wait: Duration) -> Result<(), LinkError> {
         if self.nonblocking {
-            self.socket.set_nonblocking(false).map_err(io_error("socket mode"))?;
+            self.socket
+                .set_nonblocking(false)
+                .map_err(io_error("socket mode"))?;
             self.nonblocking = false;
         }
         self.socket
@@ -261,7 +338,11 @@ impl RobotLink {
     }
 
     /// Sends `values` as a command and waits for its reply.
-    pub fn exchange(&mut self, values: &[f64; SLOTS], waiting: Waiting) -> Result<Exchange, LinkError> {
+    pub fn exchange(
+        &mut self,
+        values: &[f64; SLOTS],
+        waiting: Waiting,
+    ) -> Result<Exchange, LinkError> {
         let sent_at = Instant::now();
         let seq = self.send(Message::Command { values: *values })?;
         let deadline = sent_at + waiting.timeout;
@@ -269,7 +350,9 @@ impl RobotLink {
         let mut buf = [0u8; FRAME_LEN + 1];
         if waiting.busy_poll {
             if !self.nonblocking {
-                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+                self.socket
+                    .set_nonblocking(true)
+                    .map_err(io_error("socket mode"))?;
                 self.nonblocking = true;
             }
             // Spin until the reply or the deadline, then drain what else is waiting.
@@ -295,11 +378,15 @@ impl RobotLink {
             }
         } else {
             while answer.is_none() {
-                let Some(f) = self.next_frame(deadline)? else { break };
+                let Some(f) = self.next_frame(deadline)? else {
+                    break;
+                };
                 self.take(f, seq, sent_at, &mut answer);
             }
             if answer.is_some() {
-                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+                self.socket
+                    .set_nonblocking(true)
+                    .map_err(io_error("socket mode"))?;
                 self.nonblocking = true;
                 self.drain(seq, sent_at, &mut answer)?;
             }
@@ -309,7 +396,12 @@ impl RobotLink {
     }
 
     /// Reads everything else waiting, newest on-time reply wins.
-    fn drain(&mut self, seq: u32, sent_at: Instant, answer: &mut Option<Exchange>) -> Result<(), LinkError> {
+    fn drain(
+        &mut self,
+        seq: u32,
+        sent_at: Instant,
+        answer: &mut Option<Exchange>,
+    ) -> Result<(), LinkError> {
         let mut buf = [0u8; FRAME_LEN + 1];
         loop {
             match receive(&self.socket, &mut buf) {
@@ -318,7 +410,14 @@ impl RobotLink {
                         self.take(f, seq, sent_at, answer);
                     }
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => return Ok(()),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(());
+                }
                 Err(e) => return Err(io_error("receiving from the robot")(e)),
             }
         }
@@ -330,7 +429,11 @@ impl RobotLink {
                 if answer.is_some() {
                     self.counters.duplicated += 1;
                 }
-                *answer = Some(Exchange::Reply { status, values, round_trip: sent_at.elapsed() });
+                *answer = Some(Exchange::Reply {
+                    status,
+                    values,
+                    round_trip: sent_at.elapsed(),
+                });
             }
             Message::Reply { .. } => self.counters.late += 1,
             Message::Heartbeat => {}
@@ -360,7 +463,11 @@ impl RobotLink {
         }
         let losses = self.recent.iter().filter(|ok| !**ok).count() as u32;
         if losses > self.limits.window_limit {
-            return Err(LinkError::WindowLosses { losses, window: self.limits.window, limit: self.limits.window_limit });
+            return Err(LinkError::WindowLosses {
+                losses,
+                window: self.limits.window,
+                limit: self.limits.window_limit,
+            });
         }
         Ok(())
     }
@@ -383,16 +490,30 @@ impl RobotLink {
     }
 }
 
-fn check_channels(rig: &Rig, got: &[(u32, Direction, u8, String, String)]) -> Result<(), LinkError> {
-    let differ = |difference: String| Err(LinkError::Channels { rig: rig.name.into(), difference });
+fn check_channels(
+    rig: &Rig,
+    got: &[(u32, Direction, u8, String, String)],
+) -> Result<(), LinkError> {
+    let differ = |difference: String| {
+        Err(LinkError::Channels {
+            rig: rig.name.into(),
+            difference,
+        })
+    };
     if got.len() != rig.channels.len() {
-        return differ(format!("{} channels announced, the rig has {}", got.len(), rig.channels.len()));
+        return differ(format!(
+            "{} channels announced, the rig has {}",
+            got.len(),
+            rig.channels.len()
+        ));
     }
     for (i, want) in rig.channels.iter().enumerate() {
         let Some(c) = got.iter().find(|c| c.0 as usize == i) else {
             return differ(format!("channel {i} was not announced"));
         };
-        if (c.1, c.2, c.3.as_str(), c.4.as_str()) != (want.direction, want.slot, want.name, want.unit) {
+        if (c.1, c.2, c.3.as_str(), c.4.as_str())
+            != (want.direction, want.slot, want.name, want.unit)
+        {
             return differ(format!(
                 "channel {i} is {} ({}, {:?}, slot {}), expected {} ({}, {:?}, slot {})",
                 c.3, c.4, c.1, c.2, want.name, want.unit, want.direction, want.slot
@@ -437,6 +558,8 @@ impl Dice {
 
 /// What the robot's model does with a command.
 pub trait RobotSide {
+    /// A master opened a session with this exchange period (s, physical) and slow-down.
+    fn hello(&mut self, _exchange_period: f64, _slowdown: f64) {}
     /// The command's values (by slot); returns the status and the reply's values.
     fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]);
     /// The watchdog fired: stop (hold, zero torque).
@@ -465,7 +588,13 @@ pub struct RobotEndpoint {
 }
 
 impl RobotEndpoint {
-    pub fn bind(local: SocketAddr, rig: Rig, control_rate: f64, max_exchange_rate: f64, watchdog: Duration) -> Result<Self, LinkError> {
+    pub fn bind(
+        local: SocketAddr,
+        rig: Rig,
+        control_rate: f64,
+        max_exchange_rate: f64,
+        watchdog: Duration,
+    ) -> Result<Self, LinkError> {
         let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
         Ok(RobotEndpoint {
             socket,
@@ -497,8 +626,15 @@ impl RobotEndpoint {
 
     fn frame(&mut self, echo: u32, message: Message) -> Vec<u8> {
         self.sequence = self.sequence.wrapping_add(1);
-        let f = Frame { sequence: self.sequence, echo, timestamp_ns: self.started.elapsed().as_nanos() as u64, message };
-        protocol::encode(&f).expect("the robot's own frames encode").to_vec()
+        let f = Frame {
+            sequence: self.sequence,
+            echo,
+            timestamp_ns: self.started.elapsed().as_nanos() as u64,
+            message,
+        };
+        protocol::encode(&f)
+            .expect("the robot's own frames encode")
+            .to_vec()
     }
 
     fn send(&mut self, bytes: &[u8], to: SocketAddr) {
@@ -524,16 +660,25 @@ impl RobotEndpoint {
                 return Ok(true);
             }
             if self.busy_poll {
-                self.socket.set_nonblocking(true).map_err(io_error("socket mode"))?;
+                self.socket
+                    .set_nonblocking(true)
+                    .map_err(io_error("socket mode"))?;
             } else {
-                self.socket.set_nonblocking(false).map_err(io_error("socket mode"))?;
+                self.socket
+                    .set_nonblocking(false)
+                    .map_err(io_error("socket mode"))?;
                 self.socket
                     .set_read_timeout(Some((until - now).max(Duration::from_micros(1))))
                     .map_err(io_error("socket timeout"))?;
             }
             let (n, from) = match self.socket.recv_from(&mut buf) {
                 Ok(x) => x,
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) =>
+                {
                     if self.busy_poll {
                         std::hint::spin_loop();
                     }
@@ -553,8 +698,16 @@ impl RobotEndpoint {
                     self.counters.wrong_version += 1;
                     if buf[6] == protocol::Kind::Hello as u8 {
                         let seq = u32::from_le_bytes(buf[8..12].try_into().expect("4 bytes"));
-                        let reason = format!("this robot speaks protocol version {VERSION}, the hello version {frame}");
-                        let bytes = self.frame(seq, Message::Reject { robot_version: VERSION, reason });
+                        let reason = format!(
+                            "this robot speaks protocol version {VERSION}, the hello version {frame}"
+                        );
+                        let bytes = self.frame(
+                            seq,
+                            Message::Reject {
+                                robot_version: VERSION,
+                                reason,
+                            },
+                        );
                         self.send(&bytes, from);
                     }
                     continue;
@@ -565,14 +718,28 @@ impl RobotEndpoint {
                 }
             };
             match frame.message {
-                Message::Hello { rig, .. } => {
+                Message::Hello {
+                    rig,
+                    exchange_period,
+                    slowdown,
+                } => {
                     if rig != self.rig.name {
-                        let reason = format!("this robot is a {} rig, the hello asks for {rig}", self.rig.name);
-                        let bytes = self.frame(frame.sequence, Message::Reject { robot_version: VERSION, reason });
+                        let reason = format!(
+                            "this robot is a {} rig, the hello asks for {rig}",
+                            self.rig.name
+                        );
+                        let bytes = self.frame(
+                            frame.sequence,
+                            Message::Reject {
+                                robot_version: VERSION,
+                                reason,
+                            },
+                        );
                         self.send(&bytes, from);
                         continue;
                     }
                     self.master = Some(from);
+                    side.hello(exchange_period, slowdown);
                     let welcome = Message::Welcome {
                         rig: self.rig.name.into(),
                         control_rate: self.control_rate,
@@ -583,7 +750,13 @@ impl RobotEndpoint {
                     let bytes = self.frame(frame.sequence, welcome);
                     self.send(&bytes, from);
                     for (i, c) in self.rig.channels.iter().enumerate() {
-                        let m = Message::Channel { index: i as u32, direction: c.direction, slot: c.slot, name: c.name.into(), unit: c.unit.into() };
+                        let m = Message::Channel {
+                            index: i as u32,
+                            direction: c.direction,
+                            slot: c.slot,
+                            name: c.name.into(),
+                            unit: c.unit.into(),
+                        };
                         let bytes = self.frame(0, m);
                         self.send(&bytes, from);
                     }
@@ -596,7 +769,13 @@ impl RobotEndpoint {
                     if self.stopped {
                         status.0 |= Status::WATCHDOG;
                     }
-                    let bytes = self.frame(frame.sequence, Message::Reply { status, values: reply });
+                    let bytes = self.frame(
+                        frame.sequence,
+                        Message::Reply {
+                            status,
+                            values: reply,
+                        },
+                    );
                     self.reply_with_faults(bytes, from);
                 }
                 Message::Bye => {

@@ -345,6 +345,13 @@ fn apply_start_values(
 
 /// Initializes and runs a prepared system, recording to `observers`; terminates
 /// the instances after a successful run.
+/// FMI initialization of a prepared system with the experiment's start values, for
+/// a caller that steps it itself (the robot emulator).
+pub fn initialize(prepared: &mut Prepared) -> Result<(), RunnerError> {
+    let Prepared { system, grid, resolved, .. } = prepared;
+    algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved)).map_err(RunnerError::Initialization)
+}
+
 pub fn execute(
     prepared: &mut Prepared,
     observers: &mut [&mut dyn Observer],

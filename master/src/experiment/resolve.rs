@@ -702,7 +702,7 @@ impl<'a> Resolver<'a> {
         }
         let m = whole as u64;
         let total = ((exp.stop - exp.start) / exp.step).round() as u64;
-        if total % m != 0 {
+        if !total.is_multiple_of(m) {
             return Err(self.err(format!(
                 "{context} step = {step}: the run's {total} steps of {} s are not a whole number of this instance's steps ({m} each); change stop or the step",
                 exp.step
