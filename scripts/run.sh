@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The main job. The reverse-haptics experiment on the robot emulator needs the
-# hardware adapter and the emulator, which do not exist yet. Until then it packages
-# every FMU and, with the cosim master:
+# The main job. It packages every FMU and, with the cosim master:
+#  0. runs a reverse-haptics jump through the hardware adapter FMU against the robot
+#     emulator on loopback (experiments/rh_emulator.toml: results, summary, plot);
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
@@ -19,9 +19,23 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo build -q --release -p cosim
+cargo build -q --release -p cosim -p robot-emulator
 cargo run -q --release -p fmu-package
 cosim=./target/release/cosim
+mkdir -p results
+
+# The main job: a reverse-haptics jump on rubber through the hardware path, the
+# hardware adapter FMU talking UDP on loopback to the built-in robot emulator (the
+# manipulator and substrate models); against a real robot, change robot.host/port.
+port=${ROBOT_PORT:-50100}
+./target/release/robot-emulator --fmus target/fmus --bind 127.0.0.1:$port --once &
+emulator=$!
+sleep 0.5
+$cosim run experiments/rh_emulator.toml --set robot.robot.port=$port \
+  --summary-json results/rh_emulator-summary.json
+wait $emulator
+.venv/bin/python experiments/plot_results.py results/rh_emulator.csv \
+  --out results/rh_emulator.png --title "Reverse-haptics jump through the robot emulator (UDP, 1 ms)"
 
 $cosim run experiments/jump.toml
 .venv/bin/python experiments/plot_results.py results/jump.csv \
