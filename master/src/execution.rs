@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use crate::algorithm::{Algorithm, RunError};
 use crate::observer::{Column, Observer};
+use crate::realtime::{FreeRunning, Pacer, PacingSummary};
 use crate::system::System;
 use crate::time::TimeGrid;
 
@@ -25,6 +26,8 @@ pub struct RunSummary {
     pub output: Duration,
     /// Everything else: exchanging values, the algorithm's own work, get/set calls.
     pub overhead: Duration,
+    /// A paced (real-time) run's deadlines, lateness and step times.
+    pub pacing: Option<PacingSummary>,
 }
 
 impl RunSummary {
@@ -58,6 +61,9 @@ impl RunSummary {
             self.overhead.as_secs_f64() * 1e3,
             pct(self.overhead)
         );
+        if let Some(p) = &self.pacing {
+            s += &p.report();
+        }
         s
     }
 }
@@ -91,6 +97,27 @@ pub fn run(
     columns: &[Column],
     observers: &mut [&mut dyn Observer],
     decimation: u64,
+) -> Result<RunSummary, RunFailure> {
+    run_paced(
+        system,
+        algorithm,
+        grid,
+        columns,
+        observers,
+        decimation,
+        &mut FreeRunning,
+    )
+}
+
+/// [`run`] with every step held by `pacer` (real time).
+pub fn run_paced(
+    system: &mut System,
+    algorithm: &mut dyn Algorithm,
+    grid: &TimeGrid,
+    columns: &[Column],
+    observers: &mut [&mut dyn Observer],
+    decimation: u64,
+    pacer: &mut dyn Pacer,
 ) -> Result<RunSummary, RunFailure> {
     let decimation = decimation.max(1);
     let start = Instant::now();
@@ -127,8 +154,10 @@ pub fn run(
         record(system, observers, grid.start, &mut output, &mut row)?;
         // The next multiple of `decimation` (counting up instead of a division per step).
         let mut next_record = decimation;
+        pacer.start(grid.steps);
         for n in 0..grid.steps {
             let (from, to) = (n as i64 * grid.step_ticks, (n as i64 + 1) * grid.step_ticks);
+            pacer.before_step(n)?;
             algorithm
                 .step(system, grid, from, to)
                 .map_err(|e| match e {
@@ -138,6 +167,7 @@ pub fn run(
                     }
                     other => other,
                 })?;
+            pacer.after_step(n);
             steps = n + 1;
             let due = steps == next_record;
             if due {
@@ -166,6 +196,7 @@ pub fn run(
         per_instance,
         output,
         overhead: wall.saturating_sub(in_steps).saturating_sub(output),
+        pacing: pacer.summary(),
     };
     match result.and(finish.map_err(RunError::from)) {
         Ok(()) => Ok(summary),

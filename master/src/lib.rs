@@ -24,6 +24,7 @@ pub mod experiment;
 pub mod fmu;
 pub mod mock;
 pub mod observer;
+pub mod realtime;
 pub mod runner;
 pub mod scaled;
 pub mod slave;

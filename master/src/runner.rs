@@ -13,6 +13,7 @@ use crate::execution::{self, RunFailure, RunSummary};
 use crate::experiment::{self, Experiment, ExperimentError, ResolvedExperiment, Value};
 use crate::fmu::{self, ArchiveError, CallError, Fmi2Instance, LoadedFmu, LogRecord, LogSink};
 use crate::observer::{Column, Observer};
+use crate::realtime::{FreeRunning, Paced, Pacer};
 use crate::scaled::TimeScaled;
 use crate::slave::{FmuSlave, Slave, SlaveError};
 use crate::system::{self, Port, PortType, Probe, System};
@@ -348,8 +349,14 @@ fn apply_start_values(
 /// FMI initialization of a prepared system with the experiment's start values, for
 /// a caller that steps it itself (the robot emulator).
 pub fn initialize(prepared: &mut Prepared) -> Result<(), RunnerError> {
-    let Prepared { system, grid, resolved, .. } = prepared;
-    algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved)).map_err(RunnerError::Initialization)
+    let Prepared {
+        system,
+        grid,
+        resolved,
+        ..
+    } = prepared;
+    algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved))
+        .map_err(RunnerError::Initialization)
 }
 
 pub fn execute(
@@ -365,13 +372,24 @@ pub fn execute(
     } = prepared;
     algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved))
         .map_err(RunnerError::Initialization)?;
-    let summary = execution::run(
+    let mut pacer: Box<dyn Pacer> = match resolved.realtime {
+        None => Box::new(FreeRunning),
+        Some(r) => Box::new(Paced::new(
+            grid.step_seconds(),
+            r.slowdown,
+            std::time::Duration::from_secs_f64(r.busy_wait),
+            r.on_missed,
+            std::time::Duration::from_secs_f64(r.tolerance),
+        )),
+    };
+    let summary = execution::run_paced(
         system,
         algorithm.as_mut(),
         grid,
         columns,
         observers,
         resolved.decimation,
+        pacer.as_mut(),
     )
     .map_err(|f| RunnerError::Run(Box::new(f)))?;
     for i in 0..system.len() {

@@ -18,7 +18,10 @@ impl TimeScaled {
         if scale.is_finite() && scale > 0.0 {
             Ok(TimeScaled { inner, scale })
         } else {
-            Err(format!("instance '{}': time scale {scale} must be a positive number", inner.name()))
+            Err(format!(
+                "instance '{}': time scale {scale} must be a positive number",
+                inner.name()
+            ))
         }
     }
 }

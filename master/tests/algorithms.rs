@@ -568,12 +568,88 @@ fn a_time_scaled_slave_runs_its_own_clock() {
     ));
     let mut d = TimeScaled::new(discarding, scale).unwrap();
     let refused: Box<dyn Slave> = Box::new(lag("bad", 1.0, 0.0, 1.0));
-    let Err(message) = TimeScaled::new(refused, 0.0) else { panic!("a zero time scale is refused") };
-    assert!(message.contains("time scale 0 must be a positive number"), "{message}");
+    let Err(message) = TimeScaled::new(refused, 0.0) else {
+        panic!("a zero time scale is refused")
+    };
+    assert!(
+        message.contains("time scale 0 must be a positive number"),
+        "{message}"
+    );
     match d.do_step(0.5, 0.1).unwrap() {
         StepOutcome::Discarded { reached, .. } => {
             assert!((reached - 0.55).abs() < 1e-12, "{reached}")
         }
         other => panic!("{other:?}"),
     }
+}
+
+/// Paced (real-time) runs: step n starts no earlier than its absolute deadline
+/// `t0 + n h slowdown`, so a run of 200 steps of 1 ms takes at least 0.2 s; a slave
+/// slower than the period makes deadlines pass: counted under "warn", the schedule
+/// moved under "skip", the run stopped under "abort".
+#[test]
+fn paced_runs_hold_deadlines_and_apply_the_missed_deadline_policy() {
+    use cosim::realtime::{MissedDeadline, Paced};
+    use std::time::Duration;
+    let run = |sleep: Duration, policy: MissedDeadline| {
+        let slow = MockSlave::new(
+            "slow",
+            1,
+            1,
+            vec![0.0],
+            move |_, _, _, _| {
+                std::thread::sleep(sleep);
+                StepOutcome::Complete
+            },
+            |x, _u, y| y[0] = x[0],
+        );
+        let mut system = System::new(vec![Box::new(slow)], &[], Vec::new(), &[]);
+        let grid = TimeGrid::new(0.0, 0.2, 1e-3).unwrap();
+        algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
+        let mut pacer = Paced::new(
+            1e-3,
+            1.0,
+            Duration::from_micros(200),
+            policy,
+            Duration::from_micros(500),
+        );
+        let started = std::time::Instant::now();
+        let r = execution::run_paced(
+            &mut system,
+            &mut Jacobi::new(Parallel::Never),
+            &grid,
+            &[],
+            &mut [],
+            1,
+            &mut pacer,
+        );
+        (r, started.elapsed())
+    };
+    let (r, wall) = run(Duration::ZERO, MissedDeadline::Warn);
+    let s = r.unwrap();
+    let p = s.pacing.unwrap();
+    println!("{}", p.report());
+    assert!(
+        wall >= Duration::from_millis(199),
+        "{wall:?}: deadlines held"
+    );
+    assert_eq!(s.steps, 200);
+    // On an idle machine none is missed; a shared, loaded one (CI) oversleeps now
+    // and then, so this only asserts that most steps are on time (the benchmark
+    // measures misses over a minute).
+    assert!(p.missed < 50, "{p:?}");
+    assert!(p.lateness.p50 < 1e-3, "{:?}", p.lateness);
+    // 2 ms per step against a 1 ms period.
+    let (r, _) = run(Duration::from_millis(2), MissedDeadline::Warn);
+    let p = r.unwrap().pacing.unwrap();
+    assert!(p.missed > 150, "{}", p.missed);
+    let (r, _) = run(Duration::from_millis(2), MissedDeadline::Skip);
+    let p = r.unwrap().pacing.unwrap();
+    assert!(p.skipped >= p.missed && p.missed > 50, "{p:?}");
+    let (r, _) = run(Duration::from_millis(2), MissedDeadline::Abort);
+    let e = r.unwrap_err().error.to_string();
+    assert!(
+        e.contains("after its deadline") && e.contains("abort"),
+        "{e}"
+    );
 }

@@ -1212,3 +1212,24 @@ fn instance_steps_and_time_scales() {
         "an instance with its own step (multi-rate) needs algorithm = \"jacobi\"",
     );
 }
+
+#[test]
+fn realtime_settings_are_checked() {
+    let e = jump_with(append(
+        "\n[realtime]\nslowdown = 20.0\non_missed = \"skip\"\n",
+    ))
+    .unwrap();
+    let r = Models::new().resolve(&e).unwrap().realtime.unwrap();
+    assert_eq!(
+        (r.slowdown, r.on_missed.name(), r.busy_wait),
+        (20.0, "skip", 200e-6)
+    );
+    assert_contains(
+        &jump_error(append("\n[realtime]\non_missed = \"ignore\"\n")),
+        "[realtime] on_missed = \"ignore\": it must be \"warn\", \"skip\" or \"abort\"",
+    );
+    assert_contains(
+        &jump_error(append("\n[realtime]\nslowdown = 0.0\n")),
+        "[realtime] slowdown = 0: it must be a positive number",
+    );
+}

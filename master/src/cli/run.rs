@@ -168,8 +168,31 @@ fn summary_json(
         .iter()
         .map(|(n, v)| format!("{}:{}", json_string(n), json_number(*v)))
         .collect();
+    let pacing = match &s.pacing {
+        None => "null".to_string(),
+        Some(p) => {
+            let pct = |q: &crate::realtime::Percentiles| {
+                format!(
+                    "{{\"p50\":{},\"p99\":{},\"p999\":{},\"max\":{}}}",
+                    json_number(q.p50),
+                    json_number(q.p99),
+                    json_number(q.p999),
+                    json_number(q.max)
+                )
+            };
+            format!(
+                "{{\"slowdown\":{},\"on_missed\":{},\"missed\":{},\"skipped\":{},\"lateness_s\":{},\"step_wall_s\":{}}}",
+                json_number(p.slowdown),
+                json_string(p.policy.name()),
+                p.missed,
+                p.skipped,
+                pct(&p.lateness),
+                pct(&p.step_wall)
+            )
+        }
+    };
     format!(
-        "{{\"ok\":{},\"error\":{},\"algorithm\":{},\"steps\":{},\"final_time\":{},\"wall_s\":{},\"output_s\":{},\"overhead_s\":{},\"instances\":[{}],\"metrics\":{{{}}}}}\n",
+        "{{\"ok\":{},\"error\":{},\"algorithm\":{},\"steps\":{},\"final_time\":{},\"wall_s\":{},\"output_s\":{},\"overhead_s\":{},\"instances\":[{}],\"metrics\":{{{}}},\"pacing\":{}}}\n",
         error.is_none(),
         error.map_or("null".to_string(), |e| json_string(&e.to_string())),
         json_string(s.algorithm),
@@ -179,6 +202,7 @@ fn summary_json(
         s.output.as_secs_f64(),
         s.overhead.as_secs_f64(),
         instances.join(","),
-        metrics.join(",")
+        metrics.join(","),
+        pacing
     )
 }

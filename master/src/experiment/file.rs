@@ -45,6 +45,9 @@ pub struct Experiment {
     /// recording after every run (`cosim run` prints them; a sweep tabulates them).
     #[serde(default)]
     pub metrics: OrderedMap<String>,
+    /// `[realtime]`: pace the run against the wall clock.
+    #[serde(default)]
+    pub realtime: Option<RealTimeSpec>,
     #[serde(default)]
     pub sweep: Option<SweepSpec>,
     /// The experiment file (absolute).
@@ -222,6 +225,33 @@ pub struct RecordSpec {
 
 fn one_u64() -> u64 {
     1
+}
+
+/// `[realtime]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealTimeSpec {
+    /// Wall time per simulated time (a rig slowed down 20 x: 20). Default 1.
+    #[serde(default = "one")]
+    pub slowdown: f64,
+    /// Busy-wait this long (s) before each deadline instead of sleeping. Default 200 us
+    /// (Linux wakes a sleeping thread some 50-100 us late: its timer slack).
+    #[serde(default = "default_busy_wait")]
+    pub busy_wait: f64,
+    /// "warn" (default), "skip" or "abort" when a step's deadline has passed.
+    #[serde(default = "default_on_missed")]
+    pub on_missed: String,
+    /// A step later than this (s) counts as missed. Default 0.
+    #[serde(default)]
+    pub tolerance: f64,
+}
+
+fn default_busy_wait() -> f64 {
+    200e-6
+}
+
+fn default_on_missed() -> String {
+    "warn".into()
 }
 
 /// `[sweep]`.

@@ -40,8 +40,8 @@ pub use file::{
 };
 pub use resolve::{
     Algorithm, Connection, Conversion, DEFAULT_MAX_ITERATIONS, DEFAULT_MIN_STEP_FRACTION,
-    DEFAULT_TOLERANCE, RecordedVariable, ResolvedExperiment, ResolvedInstance, Source, StartValue,
-    VariableRef,
+    DEFAULT_TOLERANCE, RealTime, RecordedVariable, ResolvedExperiment, ResolvedInstance, Source,
+    StartValue, VariableRef,
 };
 pub use signal::{Signal, Table, TableError};
 pub use sweep::{Metric, MetricKind, Run, Sweep, SweepOverride, metric_values};

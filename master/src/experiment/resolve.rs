@@ -45,6 +45,8 @@ pub struct ResolvedExperiment {
     pub output: Option<PathBuf>,
     /// `[metrics]`, in file order: computed from the recording after a run.
     pub metrics: Vec<Metric>,
+    /// `[realtime]`: the run is paced against the wall clock.
+    pub realtime: Option<RealTime>,
     pub sweep: Option<Sweep>,
 }
 
@@ -91,6 +93,15 @@ pub const DEFAULT_MAX_ITERATIONS: u32 = 20;
 /// Adaptive `min_step` default: this fraction of the communication step (`max_step`
 /// defaults to the communication step).
 pub const DEFAULT_MIN_STEP_FRACTION: f64 = 1e-3;
+
+/// A paced run's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealTime {
+    pub slowdown: f64,
+    pub busy_wait: f64,
+    pub on_missed: crate::realtime::MissedDeadline,
+    pub tolerance: f64,
+}
 
 /// One instance of an FMU.
 #[derive(Debug, Clone, PartialEq)]
@@ -492,6 +503,40 @@ impl<'a> Resolver<'a> {
             metrics.push(self.metric("[metrics]", name, text, &recorded)?);
         }
         let sweep = self.sweep(&recorded, &metrics)?;
+        let realtime = match &exp.realtime {
+            None => None,
+            Some(r) => {
+                let on_missed = crate::realtime::MissedDeadline::from_name(&r.on_missed)
+                    .ok_or_else(|| {
+                        self.err(format!(
+                        "[realtime] on_missed = \"{}\": it must be \"warn\", \"skip\" or \"abort\"",
+                        r.on_missed
+                    ))
+                    })?;
+                for (name, x) in [
+                    ("slowdown", r.slowdown),
+                    ("busy_wait", r.busy_wait),
+                    ("tolerance", r.tolerance),
+                ] {
+                    if !x.is_finite() || x < 0.0 || (name == "slowdown" && x <= 0.0) {
+                        return Err(self.err(format!(
+                            "[realtime] {name} = {x}: it must be a {} number",
+                            if name == "slowdown" {
+                                "positive"
+                            } else {
+                                "non-negative"
+                            }
+                        )));
+                    }
+                }
+                Some(RealTime {
+                    slowdown: r.slowdown,
+                    busy_wait: r.busy_wait,
+                    on_missed,
+                    tolerance: r.tolerance,
+                })
+            }
+        };
         Ok(ResolvedExperiment {
             name: exp.name.clone(),
             file: exp.file.clone(),
@@ -507,6 +552,7 @@ impl<'a> Resolver<'a> {
             decimation,
             output,
             metrics,
+            realtime,
             sweep,
         })
     }

@@ -1,0 +1,107 @@
+//! Paced execution at 1 kHz (`cargo bench -p cosim --bench realtime`; `REALTIME_SECONDS`
+//! sets the length, default 60 s as the issue asks): a two-slave mock system
+//! stepped against absolute deadlines with the default 200 us busy-wait; the deadlines
+//! missed (tolerance 100 us) and the lateness percentiles. Baseline in the same
+//! run: a bare loop of `thread::sleep` to the same absolute deadlines without
+//! busy-waiting (what the OS's sleep alone gives). See docs/benchmarks.md.
+
+use std::time::{Duration, Instant};
+
+use cosim::algorithm::{self, Jacobi, Parallel};
+use cosim::execution;
+use cosim::mock::MockSlave;
+use cosim::realtime::{MissedDeadline, Paced, Percentiles};
+use cosim::slave::{Slave, StepOutcome};
+use cosim::system::System;
+use cosim::time::TimeGrid;
+
+fn main() {
+    let seconds: f64 = std::env::var("REALTIME_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60.0);
+    let h = 1e-3;
+    // Baseline: sleep to absolute deadlines, no busy-wait.
+    let n = (seconds * 1000.0 / 10.0).max(100.0) as u64; // a tenth of the length
+    let t0 = Instant::now();
+    let mut base: Vec<f64> = Vec::with_capacity(n as usize);
+    for k in 1..=n {
+        let deadline = t0 + Duration::from_secs_f64(k as f64 * h);
+        let now = Instant::now();
+        if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+        base.push((Instant::now() - deadline).as_secs_f64());
+    }
+    let base_missed = base.iter().filter(|&&l| l > 100e-6).count();
+    let b = Percentiles::of(&mut base);
+
+    let lag = |name: &str| {
+        MockSlave::new(
+            name,
+            1,
+            1,
+            vec![1.0],
+            |x, u, _t, h| {
+                x[0] += (u[0] - x[0]) * h;
+                StepOutcome::Complete
+            },
+            |x, _u, y| y[0] = x[0],
+        )
+    };
+    let slaves: Vec<Box<dyn Slave>> = vec![Box::new(lag("a")), Box::new(lag("b"))];
+    let mut system = System::new(slaves, &[], Vec::new(), &[]);
+    let grid = TimeGrid::new(0.0, seconds, h).unwrap();
+    algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
+    let mut pacer = Paced::new(
+        h,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::from_micros(100),
+    );
+    let started = Instant::now();
+    let s = execution::run_paced(
+        &mut system,
+        &mut Jacobi::new(Parallel::Never),
+        &grid,
+        &[],
+        &mut [],
+        1,
+        &mut pacer,
+    )
+    .unwrap();
+    let p = s.pacing.unwrap();
+    let us = |q: &Percentiles| {
+        format!(
+            "p50 {:7.1}  p99 {:7.1}  p99.9 {:7.1}  max {:8.1} us",
+            q.p50 * 1e6,
+            q.p99 * 1e6,
+            q.p999 * 1e6,
+            q.max * 1e6
+        )
+    };
+    println!(
+        "paced execution at 1 kHz for {seconds} s ({} steps, wall {:.2} s)",
+        s.steps,
+        started.elapsed().as_secs_f64()
+    );
+    println!(
+        "  baseline, sleep only ({n} periods): lateness {}; late > 100 us: {base_missed}",
+        us(&b)
+    );
+    println!(
+        "  paced (200 us busy-wait):          lateness {}; missed (> 100 us): {}",
+        us(&p.lateness),
+        p.missed
+    );
+    println!("  step wall time: {}", us(&p.step_wall));
+    println!(
+        "  ratio of p99 lateness, paced / baseline: {:.3}",
+        p.lateness.p99 / b.p99.max(1e-9)
+    );
+    println!(
+        "aim: zero missed deadlines at 1 kHz over a minute: {}",
+        if p.missed == 0 { "met" } else { "not met" }
+    );
+}
