@@ -37,10 +37,38 @@ def test_fmpy_validate_finds_no_problem(fmu):
     assert cli.returncode == 0 and "No problems found" in cli.stdout, cli.stdout + cli.stderr
 
 
+def robot_emulator():
+    """The robot emulator on a free loopback port, for the hardware adapter FMU."""
+    import socket
+    exe = ROOT / "target" / "debug" / "robot-emulator"
+    if not exe.exists():
+        pytest.fail(f"{exe} missing; run `cargo build --workspace --all-targets` first")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([str(exe), "--fmus", str(FMU_DIR), "--bind", f"127.0.0.1:{port}", "--once"],
+                            stderr=subprocess.PIPE, text=True)
+    line = proc.stderr.readline()
+    assert f"on 127.0.0.1:{port}" in line, line
+    return proc, port
+
+
 @pytest.mark.parametrize("fmu", FMUS, ids=lambda p: p.stem)
 def test_default_experiment_simulates(fmu):
     md = read_model_description(str(fmu))
-    result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", validate=True)
+    start_values, emulator = {}, None
+    if fmu.stem == "robot_adapter":
+        # The hardware adapter needs a robot: the emulator on loopback.
+        emulator, port = robot_emulator()
+        start_values = {"robot.port": port}
+    try:
+        result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", validate=True, start_values=start_values)
+    finally:
+        if emulator is not None:
+            try:
+                emulator.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                emulator.kill()
     stop = float(md.defaultExperiment.stopTime)
     assert result["time"][-1] == pytest.approx(stop)
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
