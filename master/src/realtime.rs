@@ -189,8 +189,9 @@ impl Paced {
 
 impl Pacer for Paced {
     fn start(&mut self, steps: u64) {
-        // Allocated once: nothing is allocated per step.
-        let n = usize::try_from(steps).unwrap_or(usize::MAX).min(1 << 26);
+        // Allocated once: nothing is allocated per step. At most 2^22 steps are kept
+        // (7 minutes at 10 kHz, 64 MB); the percentiles are over those.
+        let n = usize::try_from(steps).unwrap_or(usize::MAX).min(1 << 22);
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         self.t0 = Instant::now();
