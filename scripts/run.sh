@@ -27,13 +27,8 @@ mkdir -p results
 # The main job: a reverse-haptics jump on rubber through the hardware path, the
 # hardware adapter FMU talking UDP on loopback to the built-in robot emulator (the
 # manipulator and substrate models); against a real robot, change robot.host/port.
-port=${ROBOT_PORT:-50100}
-./target/release/robot-emulator --fmus target/fmus --bind 127.0.0.1:$port --once &
-emulator=$!
-sleep 0.5
-$cosim run experiments/rh_emulator.toml --set robot.robot.port=$port \
-  --summary-json results/rh_emulator-summary.json
-wait $emulator
+# The experiment starts the emulator itself ([[companions]]).
+$cosim run experiments/rh_emulator.toml --summary-json results/rh_emulator-summary.json
 .venv/bin/python experiments/plot_results.py results/rh_emulator.csv \
   --out results/rh_emulator.png --title "Reverse-haptics jump through the robot emulator (UDP, 1 ms)"
 

@@ -18,6 +18,7 @@
 
 pub mod algorithm;
 pub mod cli;
+pub mod companion;
 pub mod description;
 pub mod execution;
 pub mod experiment;

@@ -55,6 +55,12 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
         fmi_log: args.fmi_log,
         fmu_debug_log: args.fmu_debug,
     };
+    // Programs the experiment needs beside its FMUs (a robot emulator), first.
+    let mut companions = Vec::new();
+    for spec in &exp.companions {
+        companions
+            .push(crate::companion::Companion::start(spec, exp.dir()).map_err(RunnerError::Setup)?);
+    }
     let fmus = LoadedFmus::load(&exp, &options.cache_dir)?;
     let resolved = fmus.resolve(&exp)?;
     let output = args
@@ -67,6 +73,13 @@ fn execute(args: &Args, cache: &Path) -> Result<(), RunnerError> {
     let mut csv = CsvWriter::create(&output).map_err(|e| RunnerError::Setup(e.to_string()))?;
     let result = runner::execute(&mut prepared, &mut [&mut csv as &mut dyn Observer]);
     drop(csv);
+    // Free the instances (a hardware adapter says bye), then let the companions end.
+    drop(prepared);
+    for c in companions {
+        if let Err(e) = c.finish(std::time::Duration::from_secs(5)) {
+            eprintln!("cosim run: {e}");
+        }
+    }
     // The metrics of a completed run, from the recording just written.
     let values = match (&result, metrics.is_empty()) {
         (Ok(_), false) => Some(

@@ -48,6 +48,9 @@ pub struct Experiment {
     /// `[realtime]`: pace the run against the wall clock.
     #[serde(default)]
     pub realtime: Option<RealTimeSpec>,
+    /// `[[companions]]`: programs `cosim run` starts beside the FMUs (a robot emulator).
+    #[serde(default)]
+    pub companions: Vec<CompanionSpec>,
     #[serde(default)]
     pub sweep: Option<SweepSpec>,
     /// The experiment file (absolute).
@@ -225,6 +228,25 @@ pub struct RecordSpec {
 
 fn one_u64() -> u64 {
     1
+}
+
+/// `[[companions]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompanionSpec {
+    /// The program (relative to the experiment file when it has a `/`) and its arguments.
+    pub command: Vec<String>,
+    /// Text of the line on its standard error that says it is ready; without it the
+    /// run starts at once.
+    #[serde(default)]
+    pub ready: Option<String>,
+    /// How long to wait for that line (s). Default 10.
+    #[serde(default = "ten")]
+    pub timeout: f64,
+}
+
+fn ten() -> f64 {
+    10.0
 }
 
 /// `[realtime]`.

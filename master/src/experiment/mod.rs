@@ -35,8 +35,8 @@ mod value;
 
 pub use error::ExperimentError;
 pub use file::{
-    AlgorithmName, AlgorithmOptions, ConnectionSpec, ConversionSpec, Experiment, InstanceSpec,
-    RecordSpec, SignalSpec, SourceSpec, SweepSpec, load,
+    AlgorithmName, AlgorithmOptions, CompanionSpec, ConnectionSpec, ConversionSpec, Experiment,
+    InstanceSpec, RecordSpec, SignalSpec, SourceSpec, SweepSpec, load,
 };
 pub use resolve::{
     Algorithm, Connection, Conversion, DEFAULT_MAX_ITERATIONS, DEFAULT_MIN_STEP_FRACTION,
