@@ -157,3 +157,47 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
         "every row complete"
     );
 }
+
+/// The master dies mid-run (here: a link that stops sending without a bye): the
+/// emulator's watchdog stops the robot within its set time (50 ms, plus the 10 ms
+/// slices of its loop) and says so.
+#[test]
+fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
+    use hardware_adapter::link::{LossLimits, RobotLink, Waiting};
+    use hardware_adapter::rigs::MANIPULATOR;
+    packaged();
+    let (mut child, port) = emulator(&["--watchdog", "0.05"]);
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send((std::time::Instant::now(), line));
+        }
+    });
+    let robot: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    let (mut link, _) = RobotLink::connect(
+        "127.0.0.1:0".parse().unwrap(),
+        robot,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        std::time::Duration::from_secs(5),
+        LossLimits::default(),
+    )
+    .unwrap();
+    let waiting = Waiting { timeout: std::time::Duration::from_secs(1), busy_poll: false };
+    for _ in 0..20 {
+        assert!(matches!(link.exchange(&[0.0; 12], waiting).unwrap(), hardware_adapter::link::Exchange::Reply { .. }));
+    }
+    let silent = std::time::Instant::now();
+    std::mem::forget(link); // no bye: the master is gone
+    let (at, line) = rx
+        .iter()
+        .find(|(_, l)| l.contains("watchdog"))
+        .expect("the emulator reports its watchdog");
+    let after = at.duration_since(silent);
+    eprintln!("{line} ({after:?} after the last command)");
+    assert!(after >= std::time::Duration::from_millis(50) && after < std::time::Duration::from_millis(150), "{after:?}");
+    let _ = child.kill();
+    let _ = child.wait();
+}
