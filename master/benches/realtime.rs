@@ -53,13 +53,18 @@ fn main() {
     let mut system = System::new(slaves, &[], Vec::new(), &[]);
     let grid = TimeGrid::new(0.0, seconds, h).unwrap();
     algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
+    // Pinning and SCHED_FIFO as a paced experiment asks for (REALTIME_OS=0: without).
+    let os = std::env::var("REALTIME_OS")
+        .map(|v| v != "0")
+        .unwrap_or(true);
     let mut pacer = Paced::new(
         h,
         1.0,
         Duration::from_micros(200),
         MissedDeadline::Warn,
         Duration::from_micros(100),
-    );
+    )
+    .with_os_scheduling(os, os);
     let started = Instant::now();
     let s = execution::run_paced(
         &mut system,
@@ -96,6 +101,7 @@ fn main() {
         p.missed
     );
     println!("  step wall time: {}", us(&p.step_wall));
+    println!("  scheduling: {}", p.scheduling);
     println!(
         "  ratio of p99 lateness, paced / baseline: {:.3}",
         p.lateness.p99 / b.p99.max(1e-9)

@@ -80,6 +80,8 @@ pub struct PacingSummary {
     pub lateness: Percentiles,
     /// Wall time of each step (the algorithm's exchange and all do_steps).
     pub step_wall: Percentiles,
+    /// What the OS granted: CPU pinning and scheduling class.
+    pub scheduling: String,
 }
 
 impl PacingSummary {
@@ -94,7 +96,7 @@ impl PacingSummary {
             )
         };
         format!(
-            "  real time: paced at {} x real time; {} deadlines missed ({} policy{})\n    step wall time: {}\n    lateness:       {}\n",
+            "  real time: paced at {} x real time; {} deadlines missed ({} policy{}); {}\n    step wall time: {}\n    lateness:       {}\n",
             1.0 / self.slowdown,
             self.missed,
             self.policy.name(),
@@ -103,6 +105,7 @@ impl PacingSummary {
             } else {
                 String::new()
             },
+            self.scheduling,
             us(&self.step_wall),
             us(&self.lateness),
         )
@@ -154,9 +157,62 @@ pub struct Paced {
     skipped: u64,
     lateness: Vec<f64>,
     step_wall: Vec<f64>,
+    /// Pin the loop's thread to a core and ask for a real-time scheduling class.
+    pin: bool,
+    realtime_class: bool,
+    scheduling: String,
+}
+
+/// Pins the current thread to the last core and asks for SCHED_FIFO (at its lowest
+/// priority, so it preempts ordinary threads without starving the kernel's); says
+/// what was granted. Neither is required: a system that refuses (no privilege, a
+/// container) gets one warning and the run carries on.
+fn os_scheduling(pin: bool, realtime_class: bool) -> String {
+    let mut parts = Vec::new();
+    if pin {
+        match core_affinity::get_core_ids().and_then(|ids| ids.last().copied()) {
+            Some(core) if core_affinity::set_for_current(core) => {
+                parts.push(format!("pinned to CPU {}", core.id))
+            }
+            _ => {
+                tracing::warn!("real time: could not pin the loop to a CPU; carrying on unpinned");
+                parts.push("not pinned".to_string());
+            }
+        }
+    }
+    if realtime_class {
+        use thread_priority::ThreadPriority;
+        use thread_priority::unix::{
+            RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+            thread_native_id,
+        };
+        let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+        match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
+            Ok(()) => parts.push("SCHED_FIFO".to_string()),
+            Err(e) => {
+                tracing::warn!(
+                    "real time: the system refused a real-time scheduling class ({e:?}); carrying on with normal scheduling"
+                );
+                parts.push("normal scheduling (real-time class refused)".to_string());
+            }
+        }
+    }
+    if parts.is_empty() {
+        "no pinning, normal scheduling".into()
+    } else {
+        parts.join(", ")
+    }
 }
 
 impl Paced {
+    /// Also pin the loop's thread to a core and ask for a real-time scheduling class
+    /// when the run starts (what the experiment's `[realtime]` does by default).
+    pub fn with_os_scheduling(mut self, pin: bool, realtime_class: bool) -> Paced {
+        self.pin = pin;
+        self.realtime_class = realtime_class;
+        self
+    }
+
     /// `step` is the communication step (s); wall time runs `slowdown` x slower.
     pub fn new(
         step: f64,
@@ -179,6 +235,9 @@ impl Paced {
             skipped: 0,
             lateness: Vec::new(),
             step_wall: Vec::new(),
+            pin: false,
+            realtime_class: false,
+            scheduling: "no pinning, normal scheduling".into(),
         }
     }
 
@@ -194,6 +253,9 @@ impl Pacer for Paced {
         let n = usize::try_from(steps).unwrap_or(usize::MAX).min(1 << 22);
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
+        if self.pin || self.realtime_class {
+            self.scheduling = os_scheduling(self.pin, self.realtime_class);
+        }
         self.t0 = Instant::now();
     }
 
@@ -263,6 +325,7 @@ impl Pacer for Paced {
             skipped: self.skipped,
             lateness: Percentiles::of(&mut self.lateness),
             step_wall: Percentiles::of(&mut self.step_wall),
+            scheduling: self.scheduling.clone(),
         })
     }
 }

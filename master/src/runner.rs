@@ -374,13 +374,16 @@ pub fn execute(
         .map_err(RunnerError::Initialization)?;
     let mut pacer: Box<dyn Pacer> = match resolved.realtime {
         None => Box::new(FreeRunning),
-        Some(r) => Box::new(Paced::new(
-            grid.step_seconds(),
-            r.slowdown,
-            std::time::Duration::from_secs_f64(r.busy_wait),
-            r.on_missed,
-            std::time::Duration::from_secs_f64(r.tolerance),
-        )),
+        Some(r) => Box::new(
+            Paced::new(
+                grid.step_seconds(),
+                r.slowdown,
+                std::time::Duration::from_secs_f64(r.busy_wait),
+                r.on_missed,
+                std::time::Duration::from_secs_f64(r.tolerance),
+            )
+            .with_os_scheduling(r.pin_cpu, r.realtime_class),
+        ),
     };
     let summary = execution::run_paced(
         system,

@@ -194,9 +194,10 @@ fn summary_json(
                 )
             };
             format!(
-                "{{\"slowdown\":{},\"on_missed\":{},\"missed\":{},\"skipped\":{},\"lateness_s\":{},\"step_wall_s\":{}}}",
+                "{{\"slowdown\":{},\"on_missed\":{},\"scheduling\":{},\"missed\":{},\"skipped\":{},\"lateness_s\":{},\"step_wall_s\":{}}}",
                 json_number(p.slowdown),
                 json_string(p.policy.name()),
+                json_string(&p.scheduling),
                 p.missed,
                 p.skipped,
                 pct(&p.lateness),

@@ -266,6 +266,16 @@ pub struct RealTimeSpec {
     /// A step later than this (s) counts as missed. Default 0.
     #[serde(default)]
     pub tolerance: f64,
+    /// Pin the loop to a CPU, and ask for a real-time scheduling class. Default true
+    /// (when the system refuses, the run warns once and carries on).
+    #[serde(default = "yes")]
+    pub pin_cpu: bool,
+    #[serde(default = "yes")]
+    pub realtime_class: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_busy_wait() -> f64 {

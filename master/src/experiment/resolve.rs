@@ -101,6 +101,8 @@ pub struct RealTime {
     pub busy_wait: f64,
     pub on_missed: crate::realtime::MissedDeadline,
     pub tolerance: f64,
+    pub pin_cpu: bool,
+    pub realtime_class: bool,
 }
 
 /// One instance of an FMU.
@@ -534,6 +536,8 @@ impl<'a> Resolver<'a> {
                     busy_wait: r.busy_wait,
                     on_missed,
                     tolerance: r.tolerance,
+                    pin_cpu: r.pin_cpu,
+                    realtime_class: r.realtime_class,
                 })
             }
         };
