@@ -79,7 +79,6 @@ struct ManipulatorRig {
     reply_vrs: Vec<u32>,
     /// Exchange period (s of robot time), from the hello.
     period: f64,
-    held: [f64; SLOTS],
 }
 
 fn rig_experiment(fmus: &std::path::Path, substrate: i32, step: f64) -> String {
@@ -142,7 +141,6 @@ impl ManipulatorRig {
             target_vrs,
             reply_vrs,
             period: 1e-3,
-            held: [0.0; SLOTS],
         })
     }
 
@@ -213,10 +211,7 @@ impl RobotSide for Side {
                 .and_then(|_| self.rig.advance(values))
         };
         match result {
-            Ok(reply) => {
-                self.rig.held = *values;
-                (Status(Status::OK), reply)
-            }
+            Ok(reply) => (Status(Status::OK), reply),
             Err(e) => {
                 eprintln!("robot-emulator: the rig failed: {e}");
                 self.error = Some(e);

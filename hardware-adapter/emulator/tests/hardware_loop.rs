@@ -185,9 +185,15 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
         LossLimits::default(),
     )
     .unwrap();
-    let waiting = Waiting { timeout: std::time::Duration::from_secs(1), busy_poll: false };
+    let waiting = Waiting {
+        timeout: std::time::Duration::from_secs(1),
+        busy_poll: false,
+    };
     for _ in 0..20 {
-        assert!(matches!(link.exchange(&[0.0; 12], waiting).unwrap(), hardware_adapter::link::Exchange::Reply { .. }));
+        assert!(matches!(
+            link.exchange(&[0.0; 12], waiting).unwrap(),
+            hardware_adapter::link::Exchange::Reply { .. }
+        ));
     }
     let silent = std::time::Instant::now();
     std::mem::forget(link); // no bye: the master is gone
@@ -197,7 +203,11 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
         .expect("the emulator reports its watchdog");
     let after = at.duration_since(silent);
     eprintln!("{line} ({after:?} after the last command)");
-    assert!(after >= std::time::Duration::from_millis(50) && after < std::time::Duration::from_millis(150), "{after:?}");
+    assert!(
+        after >= std::time::Duration::from_millis(50)
+            && after < std::time::Duration::from_millis(150),
+        "{after:?}"
+    );
     let _ = child.kill();
     let _ = child.wait();
 }

@@ -75,14 +75,6 @@ impl Drop for RobotAdapter {
     }
 }
 
-fn unit_of(name: &str) -> &'static str {
-    MANIPULATOR
-        .channels
-        .iter()
-        .find(|c| c.name == name)
-        .map_or("1", |c| c.unit)
-}
-
 impl RobotAdapter {
     fn robot_address(&self, s: &Store) -> Result<SocketAddr, ModelError> {
         let (host, port) = (s.string(self.v.robot_host).to_owned(), s[self.v.robot_port]);
@@ -223,7 +215,7 @@ impl Model for RobotAdapter {
             t.input_real(
                 c.name,
                 0.0,
-                unit_of(c.name),
+                c.unit,
                 "Command channel to the robot (interface frame)",
             )
             .handle()
@@ -235,7 +227,7 @@ impl Model for RobotAdapter {
                 .expect("9 reply channels");
             t.output_real(
                 c.name,
-                unit_of(c.name),
+                c.unit,
                 "Reply channel from the robot (interface frame)",
             )
             .handle()
