@@ -119,6 +119,8 @@ pub enum Exchange {
         status: Status,
         values: [f64; SLOTS],
         round_trip: Duration,
+        /// The reply's sender timestamp: the robot's clock (ns), not the master's.
+        robot_time_ns: u64,
     },
     Lost,
 }
@@ -433,6 +435,7 @@ impl RobotLink {
                     status,
                     values,
                     round_trip: sent_at.elapsed(),
+                    robot_time_ns: f.timestamp_ns,
                 });
             }
             Message::Reply { .. } => self.counters.late += 1,
@@ -532,6 +535,8 @@ pub struct Faults {
     pub duplicate: f64,
     /// Probability of holding a reply back and sending it after the next one.
     pub reorder: f64,
+    /// Probability of flipping one random bit of a reply (its CRC then fails).
+    pub corrupt: f64,
     /// Delay before replying, and its uniform jitter (both s).
     pub delay: f64,
     pub jitter: f64,
@@ -799,6 +804,11 @@ impl RobotEndpoint {
         if self.dice.roll() < f.loss {
             self.counters.lost += 1;
             return;
+        }
+        let mut bytes = bytes;
+        if self.dice.roll() < f.corrupt {
+            let bit = (self.dice.roll() * (bytes.len() * 8) as f64) as usize;
+            bytes[bit / 8] ^= 1 << (bit % 8);
         }
         if self.dice.roll() < f.reorder && self.held.is_none() {
             self.held = Some((bytes, to));

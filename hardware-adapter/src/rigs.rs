@@ -5,13 +5,49 @@
 
 use crate::protocol::Direction;
 
-/// One channel: its name (as in the FMUs' variables), unit, direction and slot.
+/// What the adapter outputs for a reply channel at a step whose reply was lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LossPolicy {
+    /// The last received value.
+    Hold,
+    /// The line through the last two received values, continued to the step's end
+    /// (the first value of a session is held).
+    Extrapolate,
+    /// The last output times exp(-h / decay time): to zero, for forces (a force held
+    /// stale feeds energy into the loop).
+    Decay,
+}
+
+impl LossPolicy {
+    pub const ALL: [LossPolicy; 3] = [LossPolicy::Hold, LossPolicy::Extrapolate, LossPolicy::Decay];
+
+    /// Its number in the adapter FMU's `loss.<channel>` parameters.
+    pub fn code(self) -> i32 {
+        self as i32
+    }
+
+    pub fn from_code(code: i32) -> Option<LossPolicy> {
+        Self::ALL.into_iter().find(|p| p.code() == code)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LossPolicy::Hold => "hold",
+            LossPolicy::Extrapolate => "extrapolate",
+            LossPolicy::Decay => "decay",
+        }
+    }
+}
+
+/// One channel: its name (as in the FMUs' variables), unit, direction and slot;
+/// a reply channel also has the loss policy its adapter uses by default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ChannelSpec {
     pub name: &'static str,
     pub unit: &'static str,
     pub direction: Direction,
     pub slot: u8,
+    pub loss_policy: LossPolicy,
 }
 
 const fn command(name: &'static str, unit: &'static str, slot: u8) -> ChannelSpec {
@@ -20,15 +56,24 @@ const fn command(name: &'static str, unit: &'static str, slot: u8) -> ChannelSpe
         unit,
         direction: Direction::Command,
         slot,
+        loss_policy: LossPolicy::Hold,
     }
 }
 
+/// A reply channel; forces and moments decay when a reply is lost, everything else
+/// is extrapolated.
 const fn reply(name: &'static str, unit: &'static str, slot: u8) -> ChannelSpec {
+    let force = matches!(unit.as_bytes(), b"N" | b"N.m");
     ChannelSpec {
         name,
         unit,
         direction: Direction::Reply,
         slot,
+        loss_policy: if force {
+            LossPolicy::Decay
+        } else {
+            LossPolicy::Extrapolate
+        },
     }
 }
 
@@ -65,16 +110,17 @@ pub const MANIPULATOR: Rig = Rig {
 
 /// The swimming rig: the muscle's torque on the foot and the virtual body's velocity
 /// (the sled's) go to the robot; the foot's angle, rate, normal force and
-/// hydrodynamic moment come back.
+/// hydrodynamic moment come back. The names are the aquarium FMU's, so an experiment
+/// swaps the virtual aquarium for the real one by changing the instance's FMU.
 pub const AQUARIUM: Rig = Rig {
     name: "aquarium",
     channels: &[
-        command("foot.torque", "N.m", 0),
-        command("body.velocity", "m/s", 1),
-        reply("foot.angle", "rad", 0),
-        reply("foot.rate", "rad/s", 1),
-        reply("foot.normal_force", "N", 2),
-        reply("foot.moment", "N.m", 3),
+        command("torque", "N.m", 0),
+        command("body_velocity", "m/s", 1),
+        reply("theta", "rad", 0),
+        reply("rate", "rad/s", 1),
+        reply("F_normal", "N", 2),
+        reply("moment", "N.m", 3),
     ],
 };
 
@@ -114,5 +160,25 @@ mod tests {
             assert_eq!(Rig::by_name(rig.name), Some(rig));
         }
         assert_eq!(Rig::by_name("crane"), None);
+    }
+
+    #[test]
+    fn forces_decay_and_kinematics_extrapolate_by_default() {
+        let policy = |rig: Rig, name: &str| {
+            rig.channels
+                .iter()
+                .find(|c| c.name == name)
+                .unwrap()
+                .loss_policy
+        };
+        assert_eq!(policy(MANIPULATOR, "wrench.fz"), LossPolicy::Decay);
+        assert_eq!(policy(MANIPULATOR, "wrench.my"), LossPolicy::Decay);
+        assert_eq!(policy(MANIPULATOR, "ee.x"), LossPolicy::Extrapolate);
+        assert_eq!(policy(AQUARIUM, "F_normal"), LossPolicy::Decay);
+        assert_eq!(policy(AQUARIUM, "theta"), LossPolicy::Extrapolate);
+        for p in LossPolicy::ALL {
+            assert_eq!(LossPolicy::from_code(p.code()), Some(p));
+        }
+        assert_eq!(LossPolicy::from_code(3), None);
     }
 }

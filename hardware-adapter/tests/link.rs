@@ -132,6 +132,7 @@ fn a_session_exchanges_commands_and_replies() {
                 status,
                 values,
                 round_trip,
+                ..
             } => {
                 assert!(status.has(Status::OK));
                 assert_eq!(values[0], 2.0 * k as f64, "the reply answers this command");

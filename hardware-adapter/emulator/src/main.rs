@@ -1,51 +1,102 @@
-//! `robot-emulator`: answers the rig protocol as the reverse-haptics rig would. The
-//! robot is the manipulator FMU (its 10 kHz control loop, sensors and filter inside)
-//! pressing the substrate FMU (the real material's stand-in), loaded and coupled by
-//! the cosim library every `--step` of robot time (0.1 ms by default, as in
-//! `experiments/rh_*.toml`). Each command from the master sets the robot's target and
-//! advances the rig by the exchange period announced in the hello (lock-step: the
-//! emulator's time is the master's, so runs are deterministic); the reply carries the
-//! robot's filtered wrench and its foot's pose and rates.
+//! `robot-emulator`: answers the rig protocol (`hardware-adapter/PROTOCOL.md`) as
+//! the real rigs would, on loopback by default, so every hardware path is tested
+//! without hardware.
+//!
+//! * `--rig manipulator`: the reverse-haptics robot, the manipulator FMU (its 10 kHz
+//!   control loop, encoders, force sensor and filter inside) pressing the substrate
+//!   FMU (the real material's stand-in), coupled by the cosim library every `--step`
+//!   of robot time (0.1 ms by default). Commands set the foot-tip target; replies
+//!   carry the filtered wrench, the pose from the encoders and the rates.
+//! * `--rig aquarium`: the swimming rig, the aquarium FMU (the foot on its servo,
+//!   the water, the sled's velocity). Commands set the torque on the foot and the
+//!   sled's velocity; replies carry the foot's angle, rate, normal force and moment.
+//!
+//! Two clocks: `--clock lockstep` (default) advances the rig by the exchange period
+//! announced in the hello at every command, so the emulator's time is the master's
+//! and runs are deterministic; `--clock realtime` runs the rig's own loop, one
+//! `--step` per `--step` of wall time (absolute deadlines, busy-polling the socket
+//! in between), as a real controller does: a command sets the target for the next
+//! ticks and its reply is the newest state.
+//!
+//! Safety as on a real robot: a watchdog (`--watchdog`) stops the robot when
+//! commands stop (the manipulator holds its pose, the foot servo gives zero
+//! torque) and reports it in the status; workspace and torque limits clip the
+//! command and set the limit bit; a force beyond `--force-limit` engages the
+//! emergency stop, latched until the next session (the robot holds; the adapter
+//! fails its step with the reason); `--emergency-stop-after N` engages it after N
+//! commands, as the button would. Fault injection for tests: `--loss`,
+//! `--duplicate`, `--reorder`, `--corrupt`, `--delay`, `--jitter`.
 //!
 //!     robot-emulator --fmus target/fmus --bind 127.0.0.1:50100 --substrate 0
-//!
-//! Safety as on a real robot: a watchdog (`--watchdog`) stops the robot (it holds
-//! its pose: the target stops moving) when commands stop, and reports it in the
-//! status. Fault injection for tests: `--loss`, `--duplicate`, `--reorder`, `--delay`,
-//! `--jitter`.
+//!     robot-emulator --rig aquarium --foot 1 --clock realtime
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use clap::Parser;
-use cosim::experiment::Experiment;
+use clap::{Parser, ValueEnum};
+use cosim::experiment::{Experiment, ResolvedExperiment};
 use cosim::runner::{self, LoadedFmus, Prepared, RunOptions};
 use hardware_adapter::link::{Faults, RobotEndpoint, RobotSide};
 use hardware_adapter::protocol::{Direction, SLOTS, Status};
-use hardware_adapter::rigs::MANIPULATOR;
+use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RigName {
+    Manipulator,
+    Aquarium,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Clock {
+    /// Advance by the announced exchange period at every command (deterministic).
+    Lockstep,
+    /// The rig's own loop on the wall clock, one --step per --step of wall time.
+    Realtime,
+}
 
 #[derive(Parser, Debug)]
 #[command(
     version,
-    about = "A robot that speaks the rig protocol on loopback (the manipulator rig, from its FMUs)"
+    about = "A robot that speaks the rig protocol on loopback: the manipulator rig (robot + substrate) or the aquarium rig, from their FMUs"
 )]
 struct Args {
-    /// Where manipulator.fmu and substrate.fmu are.
+    /// Which rig to be.
+    #[arg(long, value_enum, default_value_t = RigName::Manipulator)]
+    rig: RigName,
+    /// Lock-step with the master, or the rig's own real-time loop.
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    clock: Clock,
+    /// Where the rig's FMUs are (manipulator.fmu and substrate.fmu, or aquarium.fmu).
     #[arg(long, default_value = "target/fmus")]
     fmus: PathBuf,
     /// Address to answer on (loopback by default).
     #[arg(long, default_value = "127.0.0.1:50100")]
     bind: SocketAddr,
-    /// The substrate preset (0 rubber, 1 cardboard, 2 foam, 3 turf, 4 sponge).
+    /// Manipulator rig: the substrate preset (0 rubber, 1 cardboard, 2 foam, 3 turf, 4 sponge).
     #[arg(long, default_value_t = 0)]
     substrate: i32,
-    /// The robot-substrate coupling step (s of robot time).
+    /// Aquarium rig: the foot preset (0-3: aspect ratio 0.74, 1.4, 2.9, 4.9).
+    #[arg(long, default_value_t = 1)]
+    foot: i32,
+    /// The rig's step (s of robot time): its control loop period.
     #[arg(long, default_value_t = 1e-4)]
     step: f64,
     /// Stop the robot when commands stop for this long (s).
     #[arg(long, default_value_t = 0.1)]
     watchdog: f64,
+    /// Manipulator rig: the target's workspace box in the interface frame (m): xmin,xmax,zmin,zmax.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = [-0.25, 0.25, -0.05, 0.35])]
+    workspace: Vec<f64>,
+    /// Aquarium rig: the foot servo's torque limit (N m).
+    #[arg(long, default_value_t = 0.05)]
+    torque_limit: f64,
+    /// Emergency stop when the measured force exceeds this (N): the wrench's |(fx, fz)|, or the foot's |normal force|.
+    #[arg(long, default_value_t = 100.0)]
+    force_limit: f64,
+    /// Engage the emergency stop after this many commands of a session (as its button would).
+    #[arg(long)]
+    emergency_stop_after: Option<u64>,
     /// Fault injection: probability of dropping, duplicating, holding back a reply.
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
@@ -53,12 +104,15 @@ struct Args {
     duplicate: f64,
     #[arg(long, default_value_t = 0.0)]
     reorder: f64,
+    /// Fault injection: probability of flipping one bit of a reply.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt: f64,
     /// Fault injection: delay before replying, and its uniform jitter (s).
     #[arg(long, default_value_t = 0.0)]
     delay: f64,
     #[arg(long, default_value_t = 0.0)]
     jitter: f64,
-    /// Spin on the socket instead of sleeping in recv.
+    /// Spin on the socket instead of sleeping in recv (always, with --clock realtime).
     #[arg(long)]
     busy_poll: bool,
     /// Serve one session, then exit (tests).
@@ -66,179 +120,465 @@ struct Args {
     once: bool,
 }
 
-/// The rig: the robot and the substrate as one co-simulation the emulator steps.
-struct ManipulatorRig {
+/// How one rig maps the protocol's channels onto its FMUs.
+struct RigPlan {
+    rig: Rig,
+    /// The co-simulation the emulator steps (instance 0 takes the commands and gives
+    /// the replies).
+    experiment: String,
+    /// Instance 0's variables for the command channels and the reply channels, by slot.
+    command_vars: Vec<&'static str>,
+    reply_vars: Vec<&'static str>,
+}
+
+fn plan(args: &Args) -> RigPlan {
+    let fmu = |n: &str| args.fmus.join(format!("{n}.fmu")).display().to_string();
+    let step = args.step;
+    match args.rig {
+        RigName::Manipulator => {
+            let mut s = format!(
+                "name = \"robot emulator: manipulator rig\"\nstop = 1e6\nstep = {step:e}\nalgorithm = \"jacobi\"\n\
+                 [instances.robot]\nfmu = {:?}\n[instances.ground]\nfmu = {:?}\n[instances.ground.parameters]\npreset = {}\n",
+                fmu("manipulator"),
+                fmu("substrate"),
+                args.substrate
+            );
+            for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
+                s += &format!("[[connections]]\nfrom = \"robot.ee.{a}\"\nto = \"ground.foot.{a}\"\n");
+            }
+            for a in ["fx", "fz", "my"] {
+                s += &format!(
+                    "[[connections]]\nfrom = \"ground.contact.{a}\"\nto = \"robot.contact.{a}\"\n"
+                );
+            }
+            RigPlan {
+                rig: MANIPULATOR,
+                experiment: s + "[record]\nvariables = []\n",
+                command_vars: MANIPULATOR
+                    .channels(Direction::Command)
+                    .map(|c| c.name)
+                    .collect(),
+                // The pose as the rig knows it (its encoders); the rates as the FMU has them.
+                reply_vars: vec![
+                    "wrench.fx",
+                    "wrench.fz",
+                    "wrench.my",
+                    "measured.x",
+                    "measured.z",
+                    "measured.pitch",
+                    "ee.vx",
+                    "ee.vz",
+                    "ee.pitch_rate",
+                    "workspace_clamped",
+                ],
+            }
+        }
+        RigName::Aquarium => RigPlan {
+            rig: AQUARIUM,
+            experiment: format!(
+                "name = \"robot emulator: aquarium rig\"\nstop = 1e6\nstep = {step:e}\nalgorithm = \"jacobi\"\n\
+                 [instances.water]\nfmu = {:?}\n[instances.water.parameters]\n\"foot.preset\" = {}\n[record]\nvariables = []\n",
+                fmu("aquarium"),
+                args.foot
+            ),
+            command_vars: AQUARIUM.channels(Direction::Command).map(|c| c.name).collect(),
+            reply_vars: AQUARIUM.channels(Direction::Reply).map(|c| c.name).collect(),
+        },
+    }
+}
+
+/// The rig's safety: what it clips, when it stops.
+#[derive(Debug, Clone)]
+struct Safety {
+    rig: RigName,
+    workspace: [f64; 4],
+    torque_limit: f64,
+    force_limit: f64,
+    emergency_stop_after: Option<u64>,
+}
+
+impl Safety {
+    /// Clips a command into the rig's limits; true if it clipped.
+    fn clip(&self, c: &mut [f64; SLOTS]) -> bool {
+        let before = *c;
+        match self.rig {
+            RigName::Manipulator => {
+                let [x0, x1, z0, z1] = self.workspace;
+                c[0] = c[0].clamp(x0, x1);
+                c[1] = c[1].clamp(z0, z1);
+            }
+            RigName::Aquarium => c[0] = c[0].clamp(-self.torque_limit, self.torque_limit),
+        }
+        before != *c
+    }
+
+    /// The measured force a reply carries, against the limit.
+    fn force(&self, reply: &[f64; SLOTS]) -> f64 {
+        match self.rig {
+            RigName::Manipulator => reply[0].hypot(reply[1]),
+            RigName::Aquarium => reply[2].abs(),
+        }
+    }
+
+    /// The command that stops the robot from its last reply: the manipulator holds
+    /// its measured pose, the foot servo gives no torque and the sled stops.
+    fn stopped_command(&self, last_reply: &[f64; SLOTS]) -> [f64; SLOTS] {
+        let mut c = [0.0; SLOTS];
+        if self.rig == RigName::Manipulator {
+            c[..3].copy_from_slice(&last_reply[3..6]);
+        }
+        c
+    }
+}
+
+/// The rig as one co-simulation the emulator steps.
+struct RigSim {
     exp: Experiment,
     fmus: LoadedFmus,
-    resolved: cosim::experiment::ResolvedExperiment,
+    resolved: ResolvedExperiment,
     options: RunOptions,
-    /// The rig of the current session (instantiated at its first command).
+    /// The rig of the current session (instantiated at its hello, initialized at
+    /// its first command).
     prepared: Option<Prepared>,
+    initialized: bool,
     tick: i64,
-    target_vrs: Vec<u32>,
+    command_vrs: Vec<u32>,
     reply_vrs: Vec<u32>,
-    /// Exchange period (s of robot time), from the hello.
-    period: f64,
+    /// Instance 0's limit flag (the manipulator's workspace_clamped), if it has one.
+    limit_vr: Option<u32>,
 }
 
-fn rig_experiment(fmus: &std::path::Path, substrate: i32, step: f64) -> String {
-    let fmu = |n: &str| fmus.join(format!("{n}.fmu")).display().to_string();
-    let mut s = format!(
-        "name = \"robot emulator: manipulator rig\"\nstop = 100000.0\nstep = {step:e}\nalgorithm = \"jacobi\"\n\
-         [instances.robot]\nfmu = {:?}\n[instances.ground]\nfmu = {:?}\n[instances.ground.parameters]\npreset = {substrate}\n",
-        fmu("manipulator"),
-        fmu("substrate")
-    );
-    for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
-        s += &format!("[[connections]]\nfrom = \"robot.ee.{a}\"\nto = \"ground.foot.{a}\"\n");
-    }
-    for a in ["fx", "fz", "my"] {
-        s += &format!(
-            "[[connections]]\nfrom = \"ground.contact.{a}\"\nto = \"robot.contact.{a}\"\n"
-        );
-    }
-    s + "[record]\nvariables = []\n"
-}
-
-impl ManipulatorRig {
-    fn load(args: &Args) -> Result<Self, String> {
-        let text = rig_experiment(&args.fmus, args.substrate, args.step);
+impl RigSim {
+    fn load(plan: &RigPlan) -> Result<Self, String> {
         let here = std::env::current_dir()
             .map_err(|e| e.to_string())?
             .join("robot-emulator.toml");
-        let exp = Experiment::from_toml(&text, &here).map_err(|e| e.to_string())?;
+        let exp = Experiment::from_toml(&plan.experiment, &here).map_err(|e| e.to_string())?;
         let cache = std::env::temp_dir().join("robot-emulator-cache");
         let fmus = LoadedFmus::load(&exp, &cache).map_err(|e| e.to_string())?;
-        let robot = fmus.fmu("robot").ok_or("no robot FMU")?;
-        let vr = |name: &str| {
-            robot
-                .description
-                .variable(name)
+        let name = exp.instances.keys().next().map(str::to_owned).ok_or("no instance")?;
+        let fmu = fmus.fmu(&name).ok_or("no FMU")?;
+        let vr = |v: &str| {
+            fmu.description
+                .variable(v)
                 .map(|v| v.value_reference)
-                .ok_or_else(|| format!("manipulator.fmu has no variable {name}"))
+                .ok_or_else(|| format!("the {name} FMU has no variable {v}"))
         };
-        let target_vrs = MANIPULATOR
-            .channels(Direction::Command)
-            .map(|c| vr(c.name))
+        let command_vrs = plan
+            .command_vars
+            .iter()
+            .map(|v| vr(v))
             .collect::<Result<_, _>>()?;
-        let reply_vrs = MANIPULATOR
-            .channels(Direction::Reply)
-            .map(|c| vr(c.name))
+        let n = plan.rig.channels(Direction::Reply).count();
+        let reply_vrs = plan.reply_vars[..n]
+            .iter()
+            .map(|v| vr(v))
             .collect::<Result<_, _>>()?;
+        let limit_vr = plan.reply_vars.get(n).map(|v| vr(v)).transpose()?;
         let resolved = fmus.resolve(&exp).map_err(|e| e.to_string())?;
         let options = RunOptions {
             cache_dir: cache,
             fmi_log: false,
             fmu_debug_log: false,
         };
-        Ok(ManipulatorRig {
+        Ok(RigSim {
             exp,
             fmus,
             resolved,
             options,
             prepared: None,
+            initialized: false,
             tick: 0,
-            target_vrs,
+            command_vrs,
             reply_vrs,
-            period: 1e-3,
+            limit_vr,
         })
     }
 
-    /// Starts the session: the robot at rest at the first target (its IK), as the
-    /// manipulator FMU starts at its target inputs.
-    fn start(&mut self, target: &[f64; SLOTS]) -> Result<(), String> {
-        // Fresh instances for every session.
-        let mut p = runner::prepare(&self.exp, &self.fmus, self.resolved.clone(), &self.options)
+    /// Fresh instances for a new session.
+    fn instantiate(&mut self) -> Result<(), String> {
+        self.prepared = None;
+        let p = runner::prepare(&self.exp, &self.fmus, self.resolved.clone(), &self.options)
             .map_err(|e| e.to_string())?;
-        let n = self.target_vrs.len();
-        p.system
-            .slave(0)
-            .set_real(&self.target_vrs, &target[..n])
-            .map_err(|e| e.to_string())?;
-        runner::initialize(&mut p).map_err(|e| e.to_string())?;
+        let first = self.exp.instances.keys().next().unwrap_or_default();
+        if p.system.name(0) != first {
+            return Err(format!(
+                "the rig's first instance is {}, expected {first}",
+                p.system.name(0)
+            ));
+        }
         self.prepared = Some(p);
+        self.initialized = false;
         self.tick = 0;
         Ok(())
     }
 
-    fn advance(&mut self, target: &[f64; SLOTS]) -> Result<[f64; SLOTS], String> {
+    fn set_command(&mut self, command: &[f64; SLOTS]) -> Result<(), String> {
         let p = self.prepared.as_mut().ok_or("no session")?;
-        let n = self.target_vrs.len();
+        let n = self.command_vrs.len();
         p.system
             .slave(0)
-            .set_real(&self.target_vrs, &target[..n])
-            .map_err(|e| e.to_string())?;
-        let steps = (self.period / p.grid.step_seconds()).round().max(1.0) as i64;
-        for _ in 0..steps {
-            let (from, to) = (
-                self.tick * p.grid.step_ticks,
-                (self.tick + 1) * p.grid.step_ticks,
-            );
-            p.algorithm
-                .step(&mut p.system, &p.grid, from, to)
-                .map_err(|e| e.to_string())?;
-            self.tick += 1;
+            .set_real(&self.command_vrs, &command[..n])
+            .map_err(|e| e.to_string())
+    }
+
+    /// The first command: the rig starts at rest there (the manipulator at its
+    /// target's IK, as the manipulator FMU starts at its target inputs).
+    fn initialize(&mut self, command: &[f64; SLOTS]) -> Result<(), String> {
+        if self.prepared.is_none() {
+            self.instantiate()?;
         }
+        self.set_command(command)?;
+        runner::initialize(self.prepared.as_mut().expect("instantiated"))
+            .map_err(|e| e.to_string())?;
+        self.initialized = true;
+        Ok(())
+    }
+
+    /// One step of the rig.
+    fn step(&mut self) -> Result<(), String> {
+        let p = self.prepared.as_mut().ok_or("no session")?;
+        let (from, to) = (
+            self.tick * p.grid.step_ticks,
+            (self.tick + 1) * p.grid.step_ticks,
+        );
+        p.algorithm
+            .step(&mut p.system, &p.grid, from, to)
+            .map_err(|e| e.to_string())?;
+        self.tick += 1;
+        Ok(())
+    }
+
+    fn step_seconds(&self) -> f64 {
+        self.prepared
+            .as_ref()
+            .map_or(1e-4, |p| p.grid.step_seconds())
+    }
+
+    /// The reply channels now, and whether the rig flags a limit.
+    fn reply(&mut self) -> Result<([f64; SLOTS], bool), String> {
+        let p = self.prepared.as_mut().ok_or("no session")?;
         let mut out = [0.0; SLOTS];
         let m = self.reply_vrs.len();
         p.system
             .slave(0)
             .get_real(&self.reply_vrs, &mut out[..m])
             .map_err(|e| e.to_string())?;
-        Ok(out)
+        let mut limit = [false];
+        if let Some(vr) = self.limit_vr {
+            p.system
+                .slave(0)
+                .get_boolean(&[vr], &mut limit)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok((out, limit[0]))
     }
 }
 
+/// The robot's side of the protocol: the rig, its clock and its safety.
 struct Side {
-    rig: ManipulatorRig,
-    started: bool,
+    sim: RigSim,
+    clock: Clock,
+    safety: Safety,
+    /// Exchange period (s of robot time), from the hello.
+    period: f64,
+    /// The command the rig is following, and whether it was clipped.
+    command: [f64; SLOTS],
+    clipped: bool,
+    last_reply: [f64; SLOTS],
+    commands: u64,
+    emergency_stop: bool,
+    watchdog_stopped: bool,
+    /// Real-time clock: ticks run, and ticks that started more than a step late.
+    ticks: u64,
+    overruns: u64,
+    /// Times the loop fell more than its catch-up allowance behind and restarted.
+    lost_ticks: u64,
     error: Option<String>,
+}
+
+impl Side {
+    fn fail(&mut self, e: String) -> (Status, [f64; SLOTS]) {
+        eprintln!("robot-emulator: the rig failed: {e}");
+        self.error = Some(e);
+        self.emergency_stop = true;
+        (Status(Status::EMERGENCY_STOP), [0.0; SLOTS])
+    }
+
+    /// The command the rig follows now: the master's, or the stop command.
+    fn effective_command(&self) -> [f64; SLOTS] {
+        if self.emergency_stop || self.watchdog_stopped {
+            self.safety.stopped_command(&self.last_reply)
+        } else {
+            self.command
+        }
+    }
+
+    /// One tick of the rig's own loop (real-time clock).
+    fn tick(&mut self) {
+        if !self.sim.initialized || self.error.is_some() {
+            return;
+        }
+        let c = self.effective_command();
+        let r = self
+            .sim
+            .set_command(&c)
+            .and_then(|_| self.sim.step())
+            .and_then(|_| self.sim.reply());
+        match r {
+            Ok((reply, _)) => {
+                self.last_reply = reply;
+                self.check_force();
+            }
+            Err(e) => {
+                self.fail(e);
+            }
+        }
+        self.ticks += 1;
+    }
+
+    fn check_force(&mut self) {
+        let f = self.safety.force(&self.last_reply);
+        if f > self.safety.force_limit && !self.emergency_stop {
+            eprintln!(
+                "robot-emulator: emergency stop: measured force {f:.2} N beyond the limit {} N",
+                self.safety.force_limit
+            );
+            self.emergency_stop = true;
+        }
+    }
+
+    fn status(&self, limit: bool) -> Status {
+        let mut s = Status::OK;
+        if limit || self.clipped {
+            s |= Status::LIMIT;
+        }
+        if self.emergency_stop {
+            s = Status::EMERGENCY_STOP;
+        }
+        Status(s)
+    }
 }
 
 impl RobotSide for Side {
     fn hello(&mut self, exchange_period: f64, _slowdown: f64) {
-        // A new session: the robot starts again at the first target.
-        self.rig.period = exchange_period;
-        self.started = false;
-    }
-    fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]) {
-        let result = if self.started {
-            self.rig.advance(values)
-        } else {
-            self.started = true;
-            self.rig
-                .start(values)
-                .and_then(|_| self.rig.advance(values))
-        };
-        match result {
-            Ok(reply) => (Status(Status::OK), reply),
-            Err(e) => {
-                eprintln!("robot-emulator: the rig failed: {e}");
-                self.error = Some(e);
-                (Status(Status::EMERGENCY_STOP), [0.0; SLOTS])
-            }
+        // A new session: fresh instances; the rig starts again at the first command.
+        self.period = exchange_period;
+        self.commands = 0;
+        self.emergency_stop = false;
+        self.watchdog_stopped = false;
+        self.clipped = false;
+        if self.error.is_none()
+            && let Err(e) = self.sim.instantiate()
+        {
+            self.fail(e);
         }
     }
-    fn stop(&mut self) {
-        eprintln!(
-            "robot-emulator: watchdog: no command for the watchdog time, the robot holds its pose"
-        );
+
+    fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]) {
+        if self.error.is_some() {
+            return (Status(Status::EMERGENCY_STOP), [0.0; SLOTS]);
+        }
+        self.commands += 1;
+        self.watchdog_stopped = false;
+        if self
+            .safety
+            .emergency_stop_after
+            .is_some_and(|n| self.commands > n)
+            && !self.emergency_stop
+        {
+            eprintln!(
+                "robot-emulator: emergency stop engaged after {} commands",
+                self.commands - 1
+            );
+            self.emergency_stop = true;
+        }
+        let mut c = *values;
+        self.clipped = self.safety.clip(&mut c);
+        self.command = c;
+        if !self.sim.initialized {
+            if let Err(e) = self.sim.initialize(&c) {
+                return self.fail(e);
+            }
+            if let Ok((r, _)) = self.sim.reply() {
+                self.last_reply = r;
+            }
+        }
+        let result = match self.clock {
+            Clock::Lockstep => {
+                // Advance by the exchange period with this command held.
+                let steps = (self.period / self.sim.step_seconds()).round().max(1.0) as u64;
+                let c = self.effective_command();
+                let mut r = self.sim.set_command(&c);
+                for _ in 0..steps {
+                    r = r.and_then(|_| self.sim.step());
+                }
+                r.and_then(|_| self.sim.reply())
+            }
+            // The newest state; the rig's loop applies the command from its next tick.
+            Clock::Realtime => self.sim.reply(),
+        };
+        match result {
+            Ok((reply, limit)) => {
+                self.last_reply = reply;
+                self.check_force();
+                (self.status(limit), reply)
+            }
+            Err(e) => self.fail(e),
+        }
     }
+
+    fn stop(&mut self) {
+        if self.sim.initialized && !self.watchdog_stopped {
+            eprintln!(
+                "robot-emulator: watchdog: no command for the watchdog time; the robot stops (holds its pose / zero torque)"
+            );
+        }
+        self.watchdog_stopped = true;
+    }
+}
+
+/// Pins the emulator to the first CPU (the master's paced loop pins itself to the
+/// last) and asks for SCHED_FIFO; says what was granted. Neither is required.
+fn os_scheduling() -> String {
+    use thread_priority::ThreadPriority;
+    use thread_priority::unix::{
+        RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    let pinned = match core_affinity::get_core_ids().and_then(|ids| ids.first().copied()) {
+        Some(core) if core_affinity::set_for_current(core) => format!("pinned to CPU {}", core.id),
+        _ => "not pinned".into(),
+    };
+    let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+    let class = match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
+        Ok(()) => "SCHED_FIFO".to_string(),
+        Err(e) => format!("normal scheduling (real-time class refused: {e:?})"),
+    };
+    format!("{pinned}, {class}")
 }
 
 fn main() {
     let args = Args::parse();
-    let rig = match ManipulatorRig::load(&args) {
+    let plan = plan(&args);
+    if !(args.step.is_finite() && args.step > 0.0) {
+        eprintln!("robot-emulator: --step {} must be a positive time (s)", args.step);
+        std::process::exit(2);
+    }
+    let sim = match RigSim::load(&plan) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("robot-emulator: {e}");
+            eprintln!(
+                "robot-emulator: {e} (are the rig's FMUs in {}? `cargo run -p fmu-package` writes them)",
+                Path::new(&args.fmus).display()
+            );
             std::process::exit(2);
         }
     };
     let mut ep = match RobotEndpoint::bind(
         args.bind,
-        MANIPULATOR,
-        1.0 / 1e-4,
+        plan.rig,
+        1.0 / args.step,
         20_000.0,
         Duration::from_secs_f64(args.watchdog),
     ) {
@@ -248,32 +588,85 @@ fn main() {
             std::process::exit(2);
         }
     };
-    ep.busy_poll = args.busy_poll;
+    ep.busy_poll = args.busy_poll || args.clock == Clock::Realtime;
     ep.faults = Faults {
         loss: args.loss,
         duplicate: args.duplicate,
         reorder: args.reorder,
+        corrupt: args.corrupt,
         delay: args.delay,
         jitter: args.jitter,
     };
+    let what = match args.rig {
+        RigName::Manipulator => format!("manipulator rig (substrate preset {})", args.substrate),
+        RigName::Aquarium => format!("aquarium rig (foot preset {})", args.foot),
+    };
     eprintln!(
-        "robot-emulator: manipulator rig (substrate preset {}) on {}",
-        args.substrate,
+        "robot-emulator: {what}, {:?} clock, on {}",
+        args.clock,
         ep.local_addr().map(|a| a.to_string()).unwrap_or_default()
     );
+    let workspace: Result<[f64; 4], _> = args.workspace.clone().try_into();
+    let workspace = match workspace {
+        Ok(w @ [x0, x1, z0, z1]) if x0 < x1 && z0 < z1 => w,
+        _ => {
+            eprintln!(
+                "robot-emulator: --workspace {:?} must be xmin,xmax,zmin,zmax (m) with min < max",
+                args.workspace
+            );
+            std::process::exit(2);
+        }
+    };
     let mut side = Side {
-        rig,
-        started: false,
+        sim,
+        clock: args.clock,
+        safety: Safety {
+            rig: args.rig,
+            workspace,
+            torque_limit: args.torque_limit,
+            force_limit: args.force_limit,
+            emergency_stop_after: args.emergency_stop_after,
+        },
+        period: 1e-3,
+        command: [0.0; SLOTS],
+        clipped: false,
+        last_reply: [0.0; SLOTS],
+        commands: 0,
+        emergency_stop: false,
+        watchdog_stopped: false,
+        ticks: 0,
+        overruns: 0,
+        lost_ticks: 0,
         error: None,
     };
+    if args.clock == Clock::Realtime {
+        eprintln!("robot-emulator: real-time loop: {}", os_scheduling());
+    }
+    let step = Duration::from_secs_f64(args.step);
+    let mut next = Instant::now() + step;
     loop {
-        match ep.serve(&mut side, Instant::now() + Duration::from_millis(10)) {
+        let until = match args.clock {
+            Clock::Lockstep => Instant::now() + Duration::from_millis(10),
+            Clock::Realtime => next,
+        };
+        match ep.serve(&mut side, until) {
             Ok(true) => {}
             Ok(false) => {
                 eprintln!(
-                    "robot-emulator: the master said bye; counters {:?}",
-                    ep.counters
+                    "robot-emulator: the master said bye; counters {:?}; {} commands{}",
+                    ep.counters,
+                    side.commands,
+                    if args.clock == Clock::Realtime {
+                        format!(
+                            "; real-time loop: {} ticks, {} started over a step late, {} restarts",
+                            side.ticks, side.overruns, side.lost_ticks
+                        )
+                    } else {
+                        String::new()
+                    }
                 );
+                side.sim.prepared = None;
+                side.sim.initialized = false;
                 if args.once {
                     break;
                 }
@@ -281,6 +674,26 @@ fn main() {
             Err(e) => {
                 eprintln!("robot-emulator: {e}");
                 std::process::exit(1);
+            }
+        }
+        if args.clock == Clock::Realtime {
+            // The rig's time follows the wall clock: ticks that are due run now, a
+            // late one counted; more than CATCH_UP behind, the schedule restarts from
+            // now (the rig's time then runs behind the wall clock by the lost ticks).
+            const CATCH_UP: u32 = 50;
+            let mut caught_up = 0;
+            while Instant::now() >= next {
+                if Instant::now() > next + step {
+                    side.overruns += 1;
+                }
+                side.tick();
+                next += step;
+                caught_up += 1;
+                if caught_up >= CATCH_UP {
+                    side.lost_ticks += 1;
+                    next = Instant::now() + step;
+                    break;
+                }
             }
         }
     }

@@ -1,8 +1,12 @@
-//! The reverse-haptics loop through the hardware path on loopback: the jumper FMU,
-//! the hardware adapter FMU and, over UDP, the robot emulator (the manipulator and
-//! substrate FMUs). Its jump agrees with the pure simulation (`rh_1ms.toml`: the same
-//! FMUs coupled in one master), and a robot that dies mid-run stops the run cleanly,
-//! naming the link, with the results up to then readable.
+//! The two rigs' loops through the hardware path on loopback: the jumper FMU with
+//! the `robot_adapter` FMU and, over UDP, the robot emulator's manipulator rig (the
+//! manipulator and substrate FMUs); the frog FMU with the `aquarium_adapter` FMU and
+//! the emulator's aquarium rig (the aquarium FMU). Each agrees with its pure
+//! simulation (`rh_1ms.toml`, `swim.toml`: the same FMUs coupled in one master) at
+//! 1 kHz and 10 kHz, lock-step and on the emulator's own real-time clock; faults
+//! (5 % loss, corrupted replies, foreign datagrams, a robot or a master that dies,
+//! an emergency stop) are counted, handled by policy, or stop the run cleanly with
+//! the results up to then readable.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -52,9 +56,60 @@ fn emulator(extra: &[&str]) -> (Child, u16) {
     (child, port)
 }
 
+/// The loops pace themselves and the emulators spin: one at a time on 2 cores.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// An experiment file of `experiments/` with text replacements (each must apply).
+fn variant(file: &str, replace: &[(&str, &str)]) -> Experiment {
+    let path = root().join("experiments").join(file);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (from, to) in replace {
+        assert!(text.contains(from), "{file} has no {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    Experiment::from_toml(&text, &path).unwrap()
+}
+
+/// Waits for an emulator started with `--once` to end (the master's bye ends it), at
+/// most 30 s: then it is killed and the test fails with what it said.
+fn finish(mut child: Child) -> String {
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break Some(s);
+        }
+        if start.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut log = String::new();
+    if let Some(e) = child.stderr.as_mut() {
+        let _ = std::io::Read::read_to_string(e, &mut log);
+    }
+    match status {
+        Some(s) if s.success() => log,
+        Some(s) => panic!("the emulator ended with {s}: {log}"),
+        None => panic!("the emulator did not end within 30 s (no bye?): {log}"),
+    }
+}
+
 /// Runs an experiment file with overrides; returns its metrics (or the error) and the CSV.
 fn run(file: &str, sets: &[String], csv: &Path) -> (Result<Vec<(String, f64)>, String>, PathBuf) {
-    let mut exp = Experiment::load(&root().join("experiments").join(file)).unwrap();
+    let exp = Experiment::load(&root().join("experiments").join(file)).unwrap();
+    run_exp(exp, sets, csv)
+}
+
+fn run_exp(
+    mut exp: Experiment,
+    sets: &[String],
+    csv: &Path,
+) -> (Result<Vec<(String, f64)>, String>, PathBuf) {
     for s in sets {
         exp.apply_override(s).unwrap();
     }
@@ -72,6 +127,9 @@ fn run(file: &str, sets: &[String], csv: &Path) -> (Result<Vec<(String, f64)>, S
     let result = runner::execute(&mut prepared, &mut [&mut writer as &mut dyn Observer]);
     drop(writer);
     drop(prepared); // frees the instances: the adapter says bye
+    if let Err(e) = &result {
+        eprintln!("the run failed: {e}");
+    }
     let values = result.map_err(|e| e.to_string()).and_then(|_| {
         let v = experiment::metric_values(csv, &metrics)?;
         Ok(metrics.iter().map(|m| m.name.clone()).zip(v).collect())
@@ -93,18 +151,18 @@ fn metric(m: &[(String, f64)], name: &str) -> f64 {
 /// exchange at the start. Within 3 % for the height and 5 % for the peak force.
 #[test]
 fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
+    let _one = serial();
     packaged();
     let dir = std::env::temp_dir().join(format!("hardware-loop-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (mut child, port) = emulator(&["--once"]);
+    let (child, port) = emulator(&["--once"]);
     let (live, _) = run(
         "rh_emulator.toml",
         &[format!("robot.robot.port={port}")],
         &dir.join("live.csv"),
     );
-    let status = child.wait().unwrap();
+    finish(child);
     let live = live.unwrap();
-    assert!(status.success(), "the emulator ended with {status}");
     let (sim, _) = run("rh_1ms.toml", &[], &dir.join("sim.csv"));
     let sim = sim.unwrap();
     for (name, tolerance) in [
@@ -129,6 +187,7 @@ fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
 /// naming the link, and the results file holds every row up to then.
 #[test]
 fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
+    let _one = serial();
     packaged();
     let dir = std::env::temp_dir().join(format!("hardware-loop-kill-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -165,6 +224,7 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
 fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
     use hardware_adapter::link::{LossLimits, RobotLink, Waiting};
     use hardware_adapter::rigs::MANIPULATOR;
+    let _one = serial();
     packaged();
     let (mut child, port) = emulator(&["--watchdog", "0.05"]);
     let stderr = child.stderr.take().unwrap();
@@ -210,4 +270,378 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
     );
     let _ = child.kill();
     let _ = child.wait();
+}
+
+/// A results file: its column names (without units) and rows.
+fn table(csv: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines = text.lines();
+    let names = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|h| h.split(" [").next().unwrap().trim().to_owned())
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (names, rows)
+}
+
+fn column(t: &(Vec<String>, Vec<Vec<f64>>), name: &str) -> Vec<f64> {
+    let i = t
+        .0
+        .iter()
+        .position(|n| n == name)
+        .unwrap_or_else(|| panic!("no column {name} in {:?}", t.0));
+    t.1.iter().map(|r| r[i]).collect()
+}
+
+fn compare(live: &[(String, f64)], sim: &[(String, f64)], tolerances: &[(&str, f64)]) {
+    for (name, tolerance) in tolerances {
+        let (a, b) = (metric(live, name), metric(sim, name));
+        eprintln!(
+            "{name}: through UDP {a:.6}, simulated {b:.6} ({:+.3} %)",
+            100.0 * (a / b - 1.0)
+        );
+        assert!((a / b - 1.0).abs() < *tolerance, "{name}: {a} vs {b}");
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hardware-loop-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The jump at 10 kHz: the jumper exchanges with the robot every 0.1 ms (paced,
+/// both sides busy-polling), against `rh_1ms.toml` with the jumper's exchange at
+/// 0.1 ms. Measured: height 0.1966 vs 0.1969 m (-0.2 %), peak force -0.1 %.
+#[test]
+fn the_jump_at_10_khz_through_the_emulator_agrees_with_the_simulated_robot() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("jump10k");
+    let (child, port) = emulator(&["--once", "--busy-poll"]);
+    let exp = variant("rh_emulator.toml", &[("step = 1e-3", "step = 1e-4")]);
+    let sets = [
+        format!("robot.robot.port={port}"),
+        "robot.busy_poll=true".into(),
+    ];
+    let (live, _) = run_exp(exp, &sets, &dir.join("live.csv"));
+    finish(child);
+    let live = live.unwrap();
+    let sim = variant(
+        "rh_1ms.toml",
+        &[(
+            "step = 0.001            # the model",
+            "step = 0.0001            # the model",
+        )],
+    );
+    let (sim, _) = run_exp(sim, &[], &dir.join("sim.csv"));
+    compare(
+        &live,
+        &sim.unwrap(),
+        &[
+            ("jump_height_m", 0.03),
+            ("peak_ground_force_N", 0.05),
+            ("takeoff_velocity_m_s", 0.03),
+        ],
+    );
+    assert_eq!(metric(&live, "losses"), 0.0);
+}
+
+/// The swim through the aquarium rig at 10 kHz (its loop period, MODELS.md §8),
+/// lock-step, paced at real time, against `swim.toml` (the virtual aquarium in the
+/// master): the same exchange, so the same swim up to the adapter's zero outputs
+/// before its first reply (the muscle is off then). Measured: impulse, peak
+/// shortening velocity, distance and thrust equal to 1e-4 or better.
+#[test]
+fn the_swim_at_10_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("swim10k");
+    let (child, port) = emulator(&["--rig", "aquarium", "--once", "--busy-poll"]);
+    let (live, _) = run(
+        "swim_emulator.toml",
+        &[format!("water.robot.port={port}")],
+        &dir.join("live.csv"),
+    );
+    finish(child);
+    let live = live.unwrap();
+    let (sim, _) = run("swim.toml", &[], &dir.join("sim.csv"));
+    compare(
+        &live,
+        &sim.unwrap(),
+        &[
+            ("muscle_impulse_N_s", 1e-3),
+            ("peak_shortening_velocity_Lo_s", 1e-3),
+            ("thrust_impulse_N_s", 1e-3),
+            ("peak_velocity_m_s", 1e-3),
+            ("distance_m", 1e-3),
+            ("efficiency", 1e-3),
+        ],
+    );
+    assert_eq!(metric(&live, "losses"), 0.0);
+}
+
+/// The swim at 1 kHz both ways (a 1 ms exchange, ten times the rig's period).
+#[test]
+fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("swim1k");
+    let (child, port) = emulator(&["--rig", "aquarium", "--once"]);
+    let live = variant(
+        "swim_emulator.toml",
+        &[("step = 1e-4", "step = 1e-3"), ("tolerance = 5e-5", "tolerance = 2e-4")],
+    );
+    let (live, _) = run_exp(
+        live,
+        &[
+            format!("water.robot.port={port}"),
+            "water.busy_poll=false".into(),
+        ],
+        &dir.join("live.csv"),
+    );
+    finish(child);
+    let live = live.unwrap();
+    let sim = variant("swim.toml", &[("step = 1e-4", "step = 1e-3")]);
+    let (sim, _) = run_exp(sim, &[], &dir.join("sim.csv"));
+    compare(
+        &live,
+        &sim.unwrap(),
+        &[
+            ("muscle_impulse_N_s", 1e-3),
+            ("thrust_impulse_N_s", 1e-3),
+            ("distance_m", 1e-3),
+        ],
+    );
+}
+
+/// Both rigs on the emulator's own real-time clock (its 10 kHz loop on the wall
+/// clock, as a real controller), exchanging at 10 kHz: a reply is the rig's newest
+/// state, not its state a full exchange later as in lock-step, so the loop carries
+/// up to one period (0.1 ms) more delay than the simulation it is compared with.
+/// At 1 kHz that extra millisecond of delay feeds energy into the jump (heights
+/// +1 % to +19 % over runs, depending on the phase of the two clocks): the
+/// reverse-haptics loop wants the fast exchange.
+#[test]
+fn both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("realtime");
+    let (child, port) = emulator(&["--once", "--clock", "realtime"]);
+    let exp = variant(
+        "rh_emulator.toml",
+        &[("step = 1e-3", "step = 1e-4"), ("tolerance = 2e-4", "tolerance = 5e-5")],
+    );
+    let (live, _) = run_exp(
+        exp,
+        &[
+            format!("robot.robot.port={port}"),
+            "robot.busy_poll=true".into(),
+        ],
+        &dir.join("jump.csv"),
+    );
+    finish(child);
+    let sim = variant(
+        "rh_1ms.toml",
+        &[(
+            "step = 0.001            # the model",
+            "step = 0.0001            # the model",
+        )],
+    );
+    let (sim, _) = run_exp(sim, &[], &dir.join("jump_sim.csv"));
+    compare(
+        &live.unwrap(),
+        &sim.unwrap(),
+        &[("jump_height_m", 0.05), ("takeoff_velocity_m_s", 0.05)],
+    );
+    let (child, port) = emulator(&["--rig", "aquarium", "--once", "--clock", "realtime"]);
+    let (live, _) = run(
+        "swim_emulator.toml",
+        &[format!("water.robot.port={port}")],
+        &dir.join("swim.csv"),
+    );
+    finish(child);
+    let (sim, _) = run("swim.toml", &[], &dir.join("swim_sim.csv"));
+    compare(
+        &live.unwrap(),
+        &sim.unwrap(),
+        &[
+            ("muscle_impulse_N_s", 0.02),
+            ("distance_m", 0.02),
+            ("peak_velocity_m_s", 0.02),
+        ],
+    );
+}
+
+/// Checks a run's lost steps against the loss policies: at a step whose reply was
+/// lost (its `link.losses` went up), a decaying channel is the previous output times
+/// exp(-h / tau) and an extrapolated one is on the line through the two replies
+/// before (when the two steps before were received).
+fn check_policies(t: &(Vec<String>, Vec<Vec<f64>>), decaying: &str, extrapolated: &str, h: f64, tau: f64) -> usize {
+    let losses = column(t, &format!("{}.link.losses", decaying.split('.').next().unwrap()));
+    let (d, e) = (column(t, decaying), column(t, extrapolated));
+    let mut checked = 0;
+    for k in 3..losses.len() {
+        let lost = losses[k] > losses[k - 1];
+        let clean_before = losses[k - 1] == losses[k - 2] && losses[k - 2] == losses[k - 3];
+        if lost {
+            let want = d[k - 1] * (-h / tau).exp();
+            assert!((d[k] - want).abs() <= 1e-12 * want.abs().max(1.0), "row {k}: {decaying} {} vs decayed {want}", d[k]);
+            if clean_before {
+                let want = 2.0 * e[k - 1] - e[k - 2];
+                assert!((e[k] - want).abs() <= 1e-9 * want.abs().max(1.0), "row {k}: {extrapolated} {} vs extrapolated {want}", e[k]);
+                checked += 1;
+            }
+        }
+    }
+    checked
+}
+
+/// 5 % of the replies lost (the emulator drops them): the runs complete, every loss
+/// is counted, and at each lost step the forces decay and the kinematics
+/// extrapolate, as the adapter's default policies say. Both rigs.
+#[test]
+fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("loss");
+    let (child, port) = emulator(&["--once", "--loss", "0.05"]);
+    let (jump, csv) = run(
+        "rh_emulator.toml",
+        &[
+            format!("robot.robot.port={port}"),
+            "robot.reply_timeout=0.005".into(),
+        ],
+        &dir.join("jump.csv"),
+    );
+    finish(child);
+    let jump = jump.unwrap();
+    let t = table(&csv);
+    let losses = metric(&jump, "losses");
+    eprintln!("jump: {losses} of 200 replies lost, height {}", metric(&jump, "jump_height_m"));
+    assert!((3.0..=20.0).contains(&losses), "{losses} losses of 200 at 5 %");
+    let on_time = *column(&t, "robot.link.on_time").last().unwrap();
+    assert_eq!(on_time + losses, 200.0, "every exchange is on time or counted lost");
+    let checked = check_policies(&t, "robot.wrench.fz", "robot.ee.x", 1e-3, 2e-3);
+    eprintln!("{checked} extrapolations checked");
+    let (child, port) = emulator(&["--rig", "aquarium", "--once", "--busy-poll", "--loss", "0.05"]);
+    let (swim, csv) = run(
+        "swim_emulator.toml",
+        &[format!("water.robot.port={port}")],
+        &dir.join("swim.csv"),
+    );
+    finish(child);
+    let swim = swim.unwrap();
+    let losses = metric(&swim, "losses");
+    eprintln!("swim: {losses} of 2500 replies lost, impulse {}", metric(&swim, "muscle_impulse_N_s"));
+    assert!((75.0..=180.0).contains(&losses), "{losses} losses of 2500 at 5 %");
+    let t = table(&csv);
+    let checked = check_policies(&t, "water.F_normal", "water.theta", 1e-4, 2e-3);
+    assert!(checked > 50, "{checked} extrapolations checked");
+    let (sim, _) = run("swim.toml", &[], &dir.join("swim_sim.csv"));
+    compare(&swim, &sim.unwrap(), &[("muscle_impulse_N_s", 0.05), ("distance_m", 0.05)]);
+}
+
+/// Corrupted replies (the emulator flips a bit in 5 % of them) and random datagrams
+/// from another address sent to both sides during the run: all are refused and
+/// counted, a corrupted reply is a loss handled by its policy, and neither side
+/// crashes; the jump completes.
+#[test]
+fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("corrupt");
+    let (child, port) = emulator(&["--once", "--corrupt", "0.05"]);
+    let adapter_port = {
+        let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        s.local_addr().unwrap().port()
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let spammer = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            let mut x = 0x9e37_79b9_7f4a_7c15u64;
+            let mut sent = 0;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let mut frame = [0u8; 128];
+                for b in frame.iter_mut() {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    *b = x as u8;
+                }
+                // Half of them start like a real frame (magic, version 1, a reply).
+                if sent % 2 == 0 {
+                    frame[..7].copy_from_slice(&[b'R', b'H', b'A', b'P', 1, 0, 5]);
+                }
+                let len = if sent % 3 == 0 { 128 } else { (x % 200) as usize };
+                let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", port));
+                let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", adapter_port));
+                sent += 1;
+                std::thread::sleep(std::time::Duration::from_micros(500));
+            }
+            sent
+        })
+    };
+    let (jump, csv) = run(
+        "rh_emulator.toml",
+        &[
+            format!("robot.robot.port={port}"),
+            format!("robot.local.address=127.0.0.1:{adapter_port}"),
+            "robot.reply_timeout=0.005".into(),
+        ],
+        &dir.join("jump.csv"),
+    );
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let sent = spammer.join().unwrap();
+    let emulator_log = finish(child);
+    let jump = jump.unwrap();
+    let t = table(&csv);
+    let refused = *column(&t, "robot.link.refused").last().unwrap();
+    let losses = metric(&jump, "losses");
+    eprintln!("{sent} foreign datagrams to each side; the adapter refused {refused}, lost {losses}; emulator: {emulator_log}");
+    assert!(refused >= 10.0, "{refused}");
+    assert!(losses >= 1.0, "corrupted replies are losses");
+    assert!(emulator_log.contains("foreign: ") && !emulator_log.contains("foreign: 0,"), "{emulator_log}");
+    assert!(metric(&jump, "jump_height_m") > 0.1);
+}
+
+/// Safety: a force beyond the emulator's limit engages its emergency stop; the
+/// adapter fails the step naming it and the results up to then are readable. A
+/// workspace limit clips the target and sets the status's limit bit.
+#[test]
+fn the_emergency_stop_and_the_workspace_limit_reach_the_master() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("estop");
+    let (mut child, port) = emulator(&["--once", "--force-limit", "8"]);
+    let (result, csv) = run(
+        "rh_emulator.toml",
+        &[format!("robot.robot.port={port}")],
+        &dir.join("estop.csv"),
+    );
+    let _ = child.wait();
+    let e = result.unwrap_err();
+    eprintln!("{e}");
+    assert!(e.contains("emergency stop is engaged"), "{e}");
+    let t = table(&csv);
+    assert!(t.1.len() > 10 && t.1.len() < 201, "{} rows", t.1.len());
+    let (child, port) = emulator(&["--once", "--workspace=-0.25,0.25,-0.05,0.02"]);
+    let (result, csv) = run(
+        "rh_emulator.toml",
+        &[format!("robot.robot.port={port}")],
+        &dir.join("limit.csv"),
+    );
+    finish(child);
+    result.unwrap();
+    let status = column(&table(&csv), "robot.robot.status");
+    let limited = status.iter().filter(|s| **s == 3.0).count();
+    eprintln!("{limited} of {} steps with the limit bit", status.len());
+    assert!(limited > 10, "the jump leaves the 2 cm box: {status:?}");
+    assert_eq!(status[1], 1.0, "ok while in the box");
 }

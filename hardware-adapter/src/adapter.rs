@@ -1,0 +1,546 @@
+//! The hardware adapter FMU's model, for either rig: it stands in for the robot in
+//! an experiment. Its inputs are the rig's command channels and its outputs the
+//! reply channels (names and units from [`crate::rigs`], so the modelDescription
+//! follows the rig's table), exchanged with the robot (or the robot emulator) at
+//! every `fmi2DoStep` over the UDP protocol of `hardware-adapter/PROTOCOL.md`. The
+//! handshake runs at the first step; a step sends the inputs held at its start and
+//! returns the reply, which is the robot's state at the step's end.
+//!
+//! A step whose reply is lost applies each reply channel's loss policy
+//! (`loss.<channel>`: hold, extrapolate or decay; by default forces decay, as a
+//! force held stale feeds energy into the loop, and kinematics extrapolate); the
+//! run fails after more losses in a row, or within the sliding window, than the
+//! limits allow. Outputs include the link's telemetry and the robot's status.
+//!
+//! Each rig is one FMU crate (`hardware-adapter/fmu`, `hardware-adapter/fmu-aquarium`)
+//! that names its rig with [`RigFmu`] and exports `Adapter<ItsRig>`.
+//!
+//! The FMU state keeps the outputs, counters and the last replies (for
+//! extrapolation); it cannot roll back the robot.
+
+use std::marker::PhantomData;
+use std::net::{SocketAddr, ToSocketAddrs};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use fmu_kit::{
+    Boolean, Context, Integer, Model, ModelError, ModelInfo, Real, StateError, StateReader,
+    StateWriter, StepOutcome, Store, StringVar, TableBuilder,
+};
+
+use crate::link::{Exchange, LossLimits, RobotLink, Waiting};
+use crate::protocol::{Direction, SLOTS, Status};
+use crate::rigs::{LossPolicy, Rig};
+
+/// A rig an adapter FMU serves: its channel table and the FMU's identity.
+pub trait RigFmu: 'static {
+    const RIG: Rig;
+    const INFO: ModelInfo;
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Vars {
+    pub robot_host: StringVar,
+    pub robot_port: Integer,
+    pub local_address: StringVar,
+    pub timeout: Real,
+    pub busy_poll: Boolean,
+    pub slowdown: Real,
+    pub max_consecutive_losses: Integer,
+    pub loss_window: Integer,
+    pub max_window_losses: Integer,
+    pub decay_time: Real,
+    /// Command channels (inputs), by slot.
+    pub commands: [Option<Real>; SLOTS],
+    /// Reply channels (outputs), by slot, and their loss policies.
+    pub replies: [Option<Real>; SLOTS],
+    pub policies: [Option<Integer>; SLOTS],
+    pub round_trip: Real,
+    pub robot_time: Real,
+    pub on_time: Integer,
+    pub losses: Integer,
+    pub late: Integer,
+    pub refused: Integer,
+    pub success_rate: Real,
+    pub status: Integer,
+    pub connected: Boolean,
+}
+
+type Shared = Arc<Mutex<Option<RobotLink>>>;
+
+/// A received reply: the model time it belongs to (its step's end) and its values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Received {
+    time: f64,
+    values: [f64; SLOTS],
+}
+
+pub struct Adapter<R: RigFmu> {
+    v: Vars,
+    link: Shared,
+    /// The newest reply and the one before it (for extrapolation).
+    last: Option<Received>,
+    previous: Option<Received>,
+    rig: PhantomData<fn() -> R>,
+}
+
+impl<R: RigFmu> Clone for Adapter<R> {
+    fn clone(&self) -> Self {
+        Adapter {
+            v: self.v,
+            link: self.link.clone(),
+            last: self.last,
+            previous: self.previous,
+            rig: PhantomData,
+        }
+    }
+}
+
+impl<R: RigFmu> std::fmt::Debug for Adapter<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Adapter")
+            .field("rig", &R::RIG.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<R: RigFmu> Drop for Adapter<R> {
+    fn drop(&mut self) {
+        // The last holder of the link says bye, so the robot stops at once rather
+        // than on its watchdog.
+        if Arc::strong_count(&self.link) == 1
+            && let Ok(mut guard) = self.link.lock()
+            && let Some(link) = guard.as_mut()
+        {
+            let _ = link.bye();
+        }
+    }
+}
+
+/// The output of a reply channel at the end of a step whose reply was lost, ending
+/// at `time`, `step` long.
+pub fn after_loss(
+    policy: LossPolicy,
+    current: f64,
+    last: Option<(f64, f64)>,
+    previous: Option<(f64, f64)>,
+    time: f64,
+    step: f64,
+    decay_time: f64,
+) -> f64 {
+    match (policy, last, previous) {
+        (LossPolicy::Decay, ..) => current * (-step / decay_time).exp(),
+        (LossPolicy::Extrapolate, Some((t1, v1)), Some((t0, v0))) if t1 > t0 => {
+            v1 + (v1 - v0) * (time - t1) / (t1 - t0)
+        }
+        (LossPolicy::Hold | LossPolicy::Extrapolate, Some((_, v1)), _) => v1,
+        (LossPolicy::Hold | LossPolicy::Extrapolate, None, _) => current,
+    }
+}
+
+impl<R: RigFmu> Adapter<R> {
+    fn robot_address(&self, s: &Store) -> Result<SocketAddr, ModelError> {
+        let (host, port) = (s.string(self.v.robot_host).to_owned(), s[self.v.robot_port]);
+        let port = u16::try_from(port).map_err(|_| {
+            ModelError::new(format!("robot.port {port} is not a UDP port (1..65535)"))
+        })?;
+        (host.as_str(), port)
+            .to_socket_addrs()
+            .map_err(|e| ModelError::new(format!("robot.host {host:?}: {e}")))?
+            .next()
+            .ok_or_else(|| ModelError::new(format!("robot.host {host:?} resolves to no address")))
+    }
+
+    fn policy(&self, s: &Store, slot: usize) -> Result<LossPolicy, ModelError> {
+        let h = self.v.policies[slot].expect("a policy per reply channel");
+        LossPolicy::from_code(s[h]).ok_or_else(|| {
+            let name = R::RIG
+                .channels(Direction::Reply)
+                .nth(slot)
+                .map_or("?", |c| c.name);
+            ModelError::new(format!(
+                "loss.{name} = {} is not a loss policy: 0 hold, 1 extrapolate, 2 decay",
+                s[h]
+            ))
+        })
+    }
+
+    fn connect(&self, s: &Store, period: f64) -> Result<RobotLink, ModelError> {
+        let v = &self.v;
+        let robot = self.robot_address(s)?;
+        let local: SocketAddr = s.string(v.local_address).parse().map_err(|e| {
+            ModelError::new(format!(
+                "local.address {:?} is not ip:port (e.g. 127.0.0.1:0): {e}",
+                s.string(v.local_address)
+            ))
+        })?;
+        let limits = LossLimits {
+            consecutive: s[v.max_consecutive_losses].max(0) as u32,
+            window: s[v.loss_window].max(1) as usize,
+            window_limit: s[v.max_window_losses].max(0) as u32,
+        };
+        let slowdown = s[v.slowdown];
+        let (link, welcome) = RobotLink::connect(
+            local,
+            robot,
+            &R::RIG,
+            period * slowdown,
+            slowdown,
+            Duration::from_secs_f64(s[v.timeout].max(1e-3) * 50.0),
+            limits,
+        )
+        .map_err(|e| ModelError::new(format!("connecting to the robot at {robot}: {e}")))?;
+        if welcome.max_exchange_rate > 0.0
+            && 1.0 / (period * slowdown) > welcome.max_exchange_rate * (1.0 + 1e-9)
+        {
+            return Err(ModelError::new(format!(
+                "an exchange every {} s is {:.0} Hz, above the robot's {:.0} Hz: lengthen the step or raise slowdown",
+                period * slowdown,
+                1.0 / (period * slowdown),
+                welcome.max_exchange_rate
+            )));
+        }
+        Ok(link)
+    }
+
+    fn apply_loss_policies(&self, s: &mut Store, time: f64, step: f64) -> Result<(), ModelError> {
+        let decay_time = s[self.v.decay_time];
+        for slot in 0..SLOTS {
+            let Some(h) = self.v.replies[slot] else {
+                continue;
+            };
+            let policy = self.policy(s, slot)?;
+            let at = |r: Option<Received>| r.map(|r| (r.time, r.values[slot]));
+            s[h] = after_loss(
+                policy,
+                s[h],
+                at(self.last),
+                at(self.previous),
+                time + step,
+                step,
+                decay_time,
+            );
+        }
+        Ok(())
+    }
+}
+
+fn write_received(out: &mut StateWriter, r: &Option<Received>) {
+    out.bool(r.is_some());
+    let r = r.unwrap_or(Received {
+        time: 0.0,
+        values: [0.0; SLOTS],
+    });
+    out.f64(r.time);
+    out.f64_slice(&r.values);
+}
+
+fn read_received(input: &mut StateReader<'_>) -> Result<Option<Received>, StateError> {
+    let some = input.bool()?;
+    let time = input.f64()?;
+    let mut values = [0.0; SLOTS];
+    input.f64_slice_into(&mut values)?;
+    Ok(some.then_some(Received { time, values }))
+}
+
+impl<R: RigFmu> Model for Adapter<R> {
+    type Vars = Vars;
+
+    const INFO: ModelInfo = R::INFO;
+
+    fn declare(t: &mut TableBuilder) -> Vars {
+        let robot_host = t
+            .parameter_string(
+                "robot.host",
+                "127.0.0.1",
+                "The robot's address (host name or IP)",
+            )
+            .handle();
+        let robot_port = t
+            .parameter_integer("robot.port", 50_100, "The robot's UDP port")
+            .min(1)
+            .max(65_535)
+            .handle();
+        let local_address = t
+            .parameter_string(
+                "local.address",
+                "127.0.0.1:0",
+                "Local ip:port to bind (loopback by default; port 0: any)",
+            )
+            .handle();
+        let timeout = t
+            .parameter_real("reply_timeout", 2e-3, "s", "How long a step waits for the robot's reply; keep it between one exchange period and a hard bound")
+            .min(1e-5)
+            .max(1.0)
+            .handle();
+        let busy_poll = t
+            .parameter_boolean("busy_poll", false, "Spin while waiting for the reply (a few us) instead of sleeping in recv (tens of us of wake-up)")
+            .handle();
+        let slowdown = t
+            .parameter_real(
+                "slowdown",
+                1.0,
+                "1",
+                "Physical time per model time: the robot's exchange period is step x slowdown",
+            )
+            .min(1e-3)
+            .max(1e4)
+            .handle();
+        let max_consecutive_losses = t
+            .parameter_integer(
+                "loss.max_consecutive",
+                10,
+                "The run fails after more lost replies than this in a row",
+            )
+            .min(0)
+            .handle();
+        let loss_window = t
+            .parameter_integer("loss.window", 100, "Exchanges of the sliding loss window")
+            .min(1)
+            .max(100_000)
+            .handle();
+        let max_window_losses = t
+            .parameter_integer(
+                "loss.max_in_window",
+                20,
+                "The run fails after more lost replies than this within the window",
+            )
+            .min(0)
+            .handle();
+        let decay_time = t
+            .parameter_real(
+                "loss.decay_time",
+                2e-3,
+                "s",
+                "Time constant of the decay policy: a decaying output is multiplied by exp(-step / decay_time) per lost reply",
+            )
+            .min(1e-9)
+            .handle();
+        let mut policies = [None; SLOTS];
+        for c in R::RIG.channels(Direction::Reply) {
+            let description = format!(
+                "What {} does at a step whose reply was lost: 0 hold the last value, 1 extrapolate the last two replies, 2 decay to zero with loss.decay_time",
+                c.name
+            );
+            policies[c.slot as usize] = Some(
+                t.parameter_integer(
+                    &format!("loss.{}", c.name),
+                    c.loss_policy.code(),
+                    &description,
+                )
+                .min(0)
+                .max(2)
+                .handle(),
+            );
+        }
+        let mut commands = [None; SLOTS];
+        for c in R::RIG.channels(Direction::Command) {
+            commands[c.slot as usize] = Some(
+                t.input_real(c.name, 0.0, c.unit, "Command channel to the robot")
+                    .handle(),
+            );
+        }
+        let mut replies = [None; SLOTS];
+        for c in R::RIG.channels(Direction::Reply) {
+            replies[c.slot as usize] = Some(
+                t.output_real(c.name, c.unit, "Reply channel from the robot")
+                    .handle(),
+            );
+        }
+        let round_trip = t
+            .output_real(
+                "link.round_trip",
+                "s",
+                "Round trip of the last on-time exchange",
+            )
+            .handle();
+        let robot_time = t
+            .output_real(
+                "link.robot_time",
+                "s",
+                "The robot's clock at its last on-time reply (its sender timestamp; not synchronised with the master's)",
+            )
+            .handle();
+        let on_time = t
+            .output_integer("link.on_time", "Exchanges answered on time")
+            .handle();
+        let losses = t
+            .output_integer("link.losses", "Exchanges without an on-time reply")
+            .handle();
+        let late = t
+            .output_integer("link.late", "Replies that came after their step")
+            .handle();
+        let refused = t
+            .output_integer("link.refused", "Datagrams refused: corrupted, another version, another address, duplicated, reordered")
+            .handle();
+        let success_rate = t
+            .output_real(
+                "link.success_rate",
+                "1",
+                "Share of on-time replies over the loss window",
+            )
+            .handle();
+        let status = t
+            .output_integer(
+                "robot.status",
+                "The robot's status bits: 1 ok, 2 limit, 4 watchdog, 8 emergency stop",
+            )
+            .handle();
+        let connected = t
+            .output_boolean("link.connected", "The session with the robot is up")
+            .handle();
+        Vars {
+            robot_host,
+            robot_port,
+            local_address,
+            timeout,
+            busy_poll,
+            slowdown,
+            max_consecutive_losses,
+            loss_window,
+            max_window_losses,
+            decay_time,
+            commands,
+            replies,
+            policies,
+            round_trip,
+            robot_time,
+            on_time,
+            losses,
+            late,
+            refused,
+            success_rate,
+            status,
+            connected,
+        }
+    }
+
+    fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {
+        Ok(Adapter {
+            v,
+            link: Arc::new(Mutex::new(None)),
+            last: None,
+            previous: None,
+            rig: PhantomData,
+        })
+    }
+
+    fn initialize(&mut self, s: &mut Store, _: &Context) -> Result<(), ModelError> {
+        // Check what can be checked before any traffic; the handshake is at the first step.
+        self.robot_address(s)?;
+        for slot in 0..SLOTS {
+            if self.v.policies[slot].is_some() {
+                self.policy(s, slot)?;
+            }
+        }
+        s[self.v.success_rate] = 1.0;
+        Ok(())
+    }
+
+    fn calculate(&mut self, _: &mut Store, _: f64) -> Result<(), ModelError> {
+        Ok(())
+    }
+
+    fn do_step(&mut self, s: &mut Store, time: f64, step: f64) -> Result<StepOutcome, ModelError> {
+        let v = self.v;
+        let link = self.link.clone();
+        let mut guard = link
+            .lock()
+            .map_err(|_| ModelError::new("the link's lock was poisoned by an earlier panic"))?;
+        if guard.is_none() {
+            *guard = Some(self.connect(s, step)?);
+            s[v.connected] = true;
+        }
+        let l = guard.as_mut().expect("connected");
+        let mut command = [0.0; SLOTS];
+        for (slot, h) in v.commands.iter().enumerate() {
+            if let Some(h) = h {
+                command[slot] = s[*h];
+            }
+        }
+        let waiting = Waiting {
+            timeout: Duration::from_secs_f64(s[v.timeout]),
+            busy_poll: s[v.busy_poll],
+        };
+        let result = l.exchange(&command, waiting);
+        let c = l.counters;
+        let count = |n: u64| n.min(i32::MAX as u64) as i32;
+        s[v.on_time] = count(c.on_time);
+        s[v.losses] = count(c.lost);
+        s[v.late] = count(c.late);
+        s[v.refused] =
+            count(c.corrupted + c.wrong_version + c.foreign + c.duplicated + c.reordered);
+        s[v.success_rate] = l.success_rate();
+        drop(guard);
+        match result.map_err(|e| ModelError::new(format!("the robot link: {e}")))? {
+            Exchange::Reply {
+                status,
+                values,
+                round_trip,
+                robot_time_ns,
+            } => {
+                for (slot, h) in v.replies.iter().enumerate() {
+                    if let Some(h) = h {
+                        s[*h] = values[slot];
+                    }
+                }
+                self.previous = self.last;
+                self.last = Some(Received {
+                    time: time + step,
+                    values,
+                });
+                s[v.round_trip] = round_trip.as_secs_f64();
+                s[v.robot_time] = robot_time_ns as f64 * 1e-9;
+                s[v.status] = status.0 as i32;
+                if status.has(Status::EMERGENCY_STOP) {
+                    return Err(ModelError::new(
+                        "the robot's emergency stop is engaged (a force or workspace limit, or its button): release it on the robot before running again",
+                    ));
+                }
+            }
+            Exchange::Lost => self.apply_loss_policies(s, time, step)?,
+        }
+        Ok(StepOutcome::Complete)
+    }
+
+    fn save_state(&self, out: &mut StateWriter) {
+        write_received(out, &self.last);
+        write_received(out, &self.previous);
+    }
+
+    fn load_state(&mut self, input: &mut StateReader<'_>) -> Result<(), StateError> {
+        self.last = read_received(input)?;
+        self.previous = read_received(input)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loss_policies_hold_extrapolate_and_decay() {
+        let (last, previous) = (Some((0.002, 3.0)), Some((0.001, 2.0)));
+        // Hold: the last received value, whatever the output was.
+        assert_eq!(
+            after_loss(LossPolicy::Hold, 9.0, last, previous, 0.003, 1e-3, 2e-3),
+            3.0
+        );
+        // Extrapolate: on the line through the last two, at the step's end.
+        let x = after_loss(LossPolicy::Extrapolate, 3.0, last, previous, 0.004, 1e-3, 2e-3);
+        assert!((x - 5.0).abs() < 1e-12, "{x}");
+        // With one reply only it holds; with none it keeps the output.
+        assert_eq!(
+            after_loss(LossPolicy::Extrapolate, 7.0, last, None, 0.003, 1e-3, 2e-3),
+            3.0
+        );
+        assert_eq!(
+            after_loss(LossPolicy::Extrapolate, 7.0, None, None, 0.003, 1e-3, 2e-3),
+            7.0
+        );
+        // Decay: exp(-h / tau) per lost step, from the current output.
+        let d = after_loss(LossPolicy::Decay, 10.0, last, previous, 0.003, 1e-3, 2e-3);
+        assert!((d - 10.0 * (-0.5f64).exp()).abs() < 1e-12);
+    }
+}
