@@ -1,12 +1,18 @@
-//! The run loop: algorithm step -> advance time -> observers, with a summary of
-//! where the wall time went.
+//! The run loop: pacer -> algorithm step -> advance time -> observers, with a
+//! summary of where the wall time went.
+//!
+//! The [`Pacer`] says when each step starts and where it ends: on the grid
+//! (free running, paced) or wherever measured intervals or a recording put it
+//! (measured mode, replay); the loop runs until the grid's stop.
 
 use std::time::{Duration, Instant};
 
 use crate::algorithm::{Algorithm, RunError};
 use crate::observer::{Column, Observer};
-use crate::realtime::{FreeRunning, Pacer, PacingSummary};
+use crate::realtime::{FreeRunning, Pacer, PacingSummary, Percentiles};
+use crate::recording::ReplayReport;
 use crate::system::System;
+use crate::telemetry::Telemetry;
 use crate::time::TimeGrid;
 
 /// Where a run's wall time went.
@@ -28,6 +34,15 @@ pub struct RunSummary {
     pub overhead: Duration,
     /// A paced (real-time) run's deadlines, lateness and step times.
     pub pacing: Option<PacingSummary>,
+    /// With telemetry: p50, p99, p99.9 and max of each instance's per-step `doStep`
+    /// time, in instance order.
+    pub do_step: Vec<(String, Percentiles)>,
+    /// When the first step was due: the origin of the telemetry's and the hardware
+    /// recordings' wall times.
+    pub started: Instant,
+    /// Instances replayed from recordings: whether the inputs they were given were
+    /// the recorded ones.
+    pub replay: Vec<ReplayReport>,
 }
 
 impl RunSummary {
@@ -63,6 +78,18 @@ impl RunSummary {
         );
         if let Some(p) = &self.pacing {
             s += &p.report();
+        }
+        for (name, p) in &self.do_step {
+            s += &format!(
+                "    doStep {name:<8} p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us\n",
+                p.p50 * 1e6,
+                p.p99 * 1e6,
+                p.p999 * 1e6,
+                p.max * 1e6
+            );
+        }
+        for r in &self.replay {
+            s += &r.report();
         }
         s
     }
@@ -119,12 +146,51 @@ pub fn run_paced(
     decimation: u64,
     pacer: &mut dyn Pacer,
 ) -> Result<RunSummary, RunFailure> {
+    run_timed(
+        system,
+        algorithm,
+        grid,
+        columns,
+        observers,
+        decimation,
+        Timing {
+            pacer,
+            telemetry: None,
+        },
+    )
+}
+
+/// What times a run: the pacer, and per-step telemetry if wanted.
+pub struct Timing<'a> {
+    pub pacer: &'a mut dyn Pacer,
+    /// Filled with every step (buffers allocated before; see [`Telemetry::for_run`]).
+    pub telemetry: Option<&'a mut Telemetry>,
+}
+
+/// [`run_paced`] with telemetry: the general run loop. Steps go from the grid's
+/// start to its stop; the pacer says where each ends. Every `decimation`-th step
+/// and the last are recorded, at their end times.
+pub fn run_timed(
+    system: &mut System,
+    algorithm: &mut dyn Algorithm,
+    grid: &TimeGrid,
+    columns: &[Column],
+    observers: &mut [&mut dyn Observer],
+    decimation: u64,
+    timing: Timing<'_>,
+) -> Result<RunSummary, RunFailure> {
+    let Timing {
+        pacer,
+        mut telemetry,
+    } = timing;
     let decimation = decimation.max(1);
     let start = Instant::now();
     let base_step_time = system.total_step_time();
     let mut output = Duration::ZERO;
     let mut row = Vec::with_capacity(system.probe_count());
     let mut steps = 0u64;
+    let mut reached = 0i64;
+    let mut started = start;
     fn record(
         system: &mut System,
         observers: &mut [&mut dyn Observer],
@@ -154,10 +220,23 @@ pub fn run_paced(
         record(system, observers, grid.start, &mut output, &mut row)?;
         // The next multiple of `decimation` (counting up instead of a division per step).
         let mut next_record = decimation;
-        pacer.start(grid.steps);
-        for n in 0..grid.steps {
-            let (from, to) = (n as i64 * grid.step_ticks, (n as i64 + 1) * grid.step_ticks);
-            pacer.before_step(n)?;
+        let end = grid.steps as i64 * grid.step_ticks;
+        pacer.start(grid);
+        started = Instant::now();
+        if let Some(t) = telemetry.as_deref_mut() {
+            t.start(system, grid, started);
+        }
+        let mut n = 0u64;
+        while reached < end {
+            let from = reached;
+            let due = pacer.before_step(n, from, grid)?;
+            let to = due.to;
+            if !(from < to && to <= end) {
+                return Err(RunError::Setup(format!(
+                    "the pacer ended step {n} (from tick {from}) at tick {to}, outside ({from}, {end}]: a bug in the pacer"
+                )));
+            }
+            let began = telemetry.is_some().then(Instant::now);
             algorithm
                 .step(system, grid, from, to)
                 .map_err(|e| match e {
@@ -168,14 +247,26 @@ pub fn run_paced(
                     other => other,
                 })?;
             pacer.after_step(n);
+            if let (Some(t), Some(began)) = (telemetry.as_deref_mut(), began) {
+                t.record(
+                    from,
+                    to,
+                    began - started,
+                    due.lateness,
+                    began.elapsed(),
+                    system,
+                );
+            }
             steps = n + 1;
+            reached = to;
             let due = steps == next_record;
             if due {
                 next_record = next_record.saturating_add(decimation);
             }
-            if due || steps == grid.steps {
-                record(system, observers, grid.at(steps), &mut output, &mut row)?;
+            if due || to == end {
+                record(system, observers, grid.at_ticks(to), &mut output, &mut row)?;
             }
+            n += 1;
         }
         Ok(())
     })();
@@ -191,12 +282,18 @@ pub fn run_paced(
     let summary = RunSummary {
         algorithm: algorithm.name(),
         steps,
-        final_time: grid.at(steps),
+        final_time: grid.at_ticks(reached),
         wall,
         per_instance,
         output,
         overhead: wall.saturating_sub(in_steps).saturating_sub(output),
         pacing: pacer.summary(),
+        do_step: telemetry
+            .as_deref()
+            .map(Telemetry::do_step_percentiles)
+            .unwrap_or_default(),
+        started,
+        replay: Vec::new(),
     };
     match result.and(finish.map_err(RunError::from)) {
         Ok(()) => Ok(summary),

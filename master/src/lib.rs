@@ -10,7 +10,10 @@
 //!   for FMUs, [`mock::MockSlave`] for tests);
 //! * [`system`]: slaves wired by connections and sources;
 //! * [`algorithm`]: Jacobi, Gauss-Seidel, iterative, adaptive; initialization;
-//! * [`observer`]: result writers; [`execution`]: the run loop and its summary.
+//! * [`observer`]: result writers; [`execution`]: the run loop and its summary;
+//! * [`realtime`]: the pacers (free running, paced, measured intervals);
+//!   [`telemetry`]: per-step timing of a real-time run;
+//! * [`recording`]: record and replay of hardware instances.
 
 // Errors carry their context (paths, names, messages) and occur once per run, off
 // the hot path: their size does not matter.
@@ -26,9 +29,11 @@ pub mod fmu;
 pub mod mock;
 pub mod observer;
 pub mod realtime;
+pub mod recording;
 pub mod runner;
 pub mod scaled;
 pub mod slave;
 pub mod system;
+pub mod telemetry;
 pub mod time;
 pub mod traced;

@@ -1,14 +1,35 @@
-//! Real-time pacing: the run loop asks a [`Pacer`] before every communication step.
+//! Real-time pacing: the run loop asks a [`Pacer`] before every communication step
+//! when that step may start and where it ends (a tick of the master's clock).
 //! [`FreeRunning`] never waits (offline runs); [`Paced`] holds step `n` until the
 //! absolute wall-clock deadline `t_wall0 + n h slowdown` (absolute, so errors never
 //! add up step by step), sleeping until shortly before it and busy-waiting the last
-//! stretch, and applies a policy to deadlines it finds already past. Each step's
-//! lateness and wall time are kept in buffers allocated before the run, and the
-//! summary gives their percentiles.
+//! stretch, and applies a policy to deadlines it finds already past. Both step on the
+//! experiment's grid. [`Measured`] (`mode = "measured"`) lets each step start one
+//! period after the previous one and makes it as long as the wall-clock interval
+//! since then, divided by the slow-down: simulated time stays proportional to real
+//! time however long an exchange takes. Each step's lateness and wall time are kept
+//! in buffers allocated before the run, and the summary gives their percentiles.
+//! ([`crate::recording::ReplaySchedule`] is the pacer of a replay: the recorded steps,
+//! no waiting.)
 
 use std::time::{Duration, Instant};
 
 use crate::algorithm::RunError;
+use crate::time::{TICKS_PER_SECOND, TimeGrid};
+
+/// Per-step buffers keep at most this many steps (7 minutes at 10 kHz; 32 MB per
+/// f64 buffer); percentiles and telemetry are over those.
+pub const MAX_KEPT_STEPS: usize = 1 << 22;
+
+/// How many steps to allocate per-step buffers for in a run over `grid`: its steps,
+/// plus a margin for measured intervals (a step one tick shorter than nominal, by
+/// rounding, makes the run a step longer now and then), capped at [`MAX_KEPT_STEPS`].
+pub fn kept_steps(grid: &TimeGrid) -> usize {
+    let n = usize::try_from(grid.steps).unwrap_or(usize::MAX);
+    n.saturating_add(n / 64)
+        .saturating_add(16)
+        .min(MAX_KEPT_STEPS)
+}
 
 /// What to do when a step's deadline has already passed when it is due.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,6 +61,25 @@ impl MissedDeadline {
     }
 }
 
+/// How a real-time run chooses its steps (`[realtime] mode`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PacingMode {
+    /// On the grid, each step at its absolute deadline ([`Paced`]).
+    Paced,
+    /// Each step as long as the measured wall-clock interval over the slow-down, at
+    /// most `max_step` (s) ([`Measured`]).
+    Measured { max_step: f64 },
+}
+
+impl PacingMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            PacingMode::Paced => "paced",
+            PacingMode::Measured { .. } => "measured",
+        }
+    }
+}
+
 /// Percentiles of a per-step quantity (s).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Percentiles {
@@ -66,6 +106,22 @@ impl Percentiles {
     }
 }
 
+/// What a measured-interval run measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredSummary {
+    /// Nominal period: the experiment's step (s of simulated time).
+    pub step: f64,
+    /// Longest step (s of simulated time).
+    pub max_step: f64,
+    /// Wall-clock interval between consecutive step starts (s).
+    pub interval: Percentiles,
+    /// Steps capped at `max_step` (simulated time fell behind real time there).
+    pub overruns: u64,
+    /// Simulated time over wall time from the first step's start to the last one's
+    /// (`1 / slowdown` when the run kept up; less by what capped steps cut).
+    pub sim_per_wall: f64,
+}
+
 /// What a paced run measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PacingSummary {
@@ -82,6 +138,9 @@ pub struct PacingSummary {
     pub step_wall: Percentiles,
     /// What the OS granted: CPU pinning and scheduling class.
     pub scheduling: String,
+    /// `mode = "measured"`: its intervals and overruns (then `missed` and `skipped`
+    /// are 0: a late exchange makes a longer step, not a missed deadline).
+    pub measured: Option<MeasuredSummary>,
 }
 
 impl PacingSummary {
@@ -95,6 +154,20 @@ impl PacingSummary {
                 p.max * 1e6
             )
         };
+        if let Some(m) = &self.measured {
+            return format!(
+                "  real time: measured intervals at {} x real time (nominal step {} s, max_step {} s); {} steps capped at max_step; simulated/wall time {:.6}; {}\n    interval:       {}\n    step wall time: {}\n    lateness:       {}\n",
+                1.0 / self.slowdown,
+                m.step,
+                m.max_step,
+                m.overruns,
+                m.sim_per_wall,
+                self.scheduling,
+                us(&m.interval),
+                us(&self.step_wall),
+                us(&self.lateness),
+            );
+        }
         format!(
             "  real time: paced at {} x real time; {} deadlines missed ({} policy{}); {}\n    step wall time: {}\n    lateness:       {}\n",
             1.0 / self.slowdown,
@@ -112,30 +185,63 @@ impl PacingSummary {
     }
 }
 
-/// The run loop's clock.
+/// When a step starts, as the pacer let it go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStart {
+    /// The tick the step ends at (after its start, at most the grid's last tick).
+    pub to: i64,
+    /// How late it started (s past its deadline or earliest start; 0 when on time
+    /// or not paced).
+    pub lateness: f64,
+}
+
+/// End tick of grid step `n`.
+pub fn grid_step_end(grid: &TimeGrid, n: u64) -> i64 {
+    (n as i64 + 1) * grid.step_ticks
+}
+
+/// The run loop's clock: when each step starts and where it ends.
 pub trait Pacer {
-    /// Before the first step.
-    fn start(&mut self, steps: u64);
-    /// Before step `n` (0-based).
-    fn before_step(&mut self, n: u64) -> Result<(), RunError>;
+    /// Before the first step of a run over `grid`.
+    fn start(&mut self, grid: &TimeGrid);
+    /// Holds step `n` (0-based), which starts at tick `from`, until it is due; says
+    /// where it ends.
+    fn before_step(&mut self, n: u64, from: i64, grid: &TimeGrid) -> Result<StepStart, RunError>;
     /// After step `n`.
     fn after_step(&mut self, n: u64);
     /// What it measured, if it paced.
     fn summary(&mut self) -> Option<PacingSummary>;
 }
 
-/// Offline: as fast as it goes.
+/// Offline: as fast as it goes, on the grid.
 #[derive(Debug, Default)]
 pub struct FreeRunning;
 
 impl Pacer for FreeRunning {
-    fn start(&mut self, _: u64) {}
-    fn before_step(&mut self, _: u64) -> Result<(), RunError> {
-        Ok(())
+    fn start(&mut self, _: &TimeGrid) {}
+    fn before_step(&mut self, n: u64, _: i64, grid: &TimeGrid) -> Result<StepStart, RunError> {
+        Ok(StepStart {
+            to: grid_step_end(grid, n),
+            lateness: 0.0,
+        })
     }
     fn after_step(&mut self, _: u64) {}
     fn summary(&mut self) -> Option<PacingSummary> {
         None
+    }
+}
+
+/// Sleeps until shortly before `deadline`, then busy-waits the last `busy_wait`.
+fn wait_until(deadline: Instant, busy_wait: Duration) {
+    let now = Instant::now();
+    if now < deadline {
+        let remaining = deadline - now;
+        if remaining > busy_wait {
+            std::thread::sleep(remaining - busy_wait);
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
     }
 }
 
@@ -247,10 +353,12 @@ impl Paced {
 }
 
 impl Pacer for Paced {
-    fn start(&mut self, steps: u64) {
+    fn start(&mut self, grid: &TimeGrid) {
         // Allocated once: nothing is allocated per step. At most 2^22 steps are kept
         // (7 minutes at 10 kHz, 64 MB); the percentiles are over those.
-        let n = usize::try_from(steps).unwrap_or(usize::MAX).min(1 << 22);
+        let n = usize::try_from(grid.steps)
+            .unwrap_or(usize::MAX)
+            .min(MAX_KEPT_STEPS);
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         if self.pin || self.realtime_class {
@@ -259,25 +367,21 @@ impl Pacer for Paced {
         self.t0 = Instant::now();
     }
 
-    fn before_step(&mut self, n: u64) -> Result<(), RunError> {
+    fn before_step(&mut self, n: u64, _: i64, grid: &TimeGrid) -> Result<StepStart, RunError> {
         let deadline = self.deadline(n);
         let now = Instant::now();
+        let lateness;
         if now < deadline {
-            let remaining = deadline - now;
-            if remaining > self.busy_wait {
-                std::thread::sleep(remaining - self.busy_wait);
-            }
-            while Instant::now() < deadline {
-                std::hint::spin_loop();
-            }
+            wait_until(deadline, self.busy_wait);
+            lateness = (Instant::now() - deadline).as_secs_f64();
             if self.lateness.len() < self.lateness.capacity() {
-                self.lateness
-                    .push((Instant::now() - deadline).as_secs_f64());
+                self.lateness.push(lateness);
             }
         } else {
             let late = now - deadline;
+            lateness = late.as_secs_f64();
             if self.lateness.len() < self.lateness.capacity() {
-                self.lateness.push(late.as_secs_f64());
+                self.lateness.push(lateness);
             }
             if late > self.tolerance {
                 self.missed += 1;
@@ -308,7 +412,10 @@ impl Pacer for Paced {
             }
         }
         self.step_began = Instant::now();
-        Ok(())
+        Ok(StepStart {
+            to: grid_step_end(grid, n),
+            lateness,
+        })
     }
 
     fn after_step(&mut self, _: u64) {
@@ -326,6 +433,194 @@ impl Pacer for Paced {
             lateness: Percentiles::of(&mut self.lateness),
             step_wall: Percentiles::of(&mut self.step_wall),
             scheduling: self.scheduling.clone(),
+            measured: None,
+        })
+    }
+}
+
+/// Measured-interval steps (`[realtime] mode = "measured"`), as the real rig did:
+/// step `n` starts once `period = step x slowdown` of wall time has passed since
+/// step `n-1` started (sleeping, then busy-waiting the last stretch, as [`Paced`]),
+/// and is as long as the wall-clock interval since step `n-1` started, divided by
+/// the slow-down; the first step has the nominal length. A slow exchange thus makes
+/// the next step longer instead of missing a deadline, and simulated time stays
+/// continuous and proportional to real time.
+///
+/// The step ends are rounded to ticks against the start of the run, not step by
+/// step, so rounding never adds up: step `n` ends at `step + round(S_n / slowdown)`
+/// where `S_n` is the wall time (ns) from step 0's start to step n's start, and
+/// each step is within one tick of its measured interval over the slow-down. A step
+/// longer than `max_step` is cut to it (an overrun: counted, warned about once);
+/// simulated time then stays behind real time by what was cut. The last step is
+/// shortened to land on the grid's end exactly.
+#[derive(Debug)]
+pub struct Measured {
+    period: Duration,
+    slowdown: f64,
+    busy_wait: Duration,
+    step_ticks: i64,
+    max_ticks: i64,
+    /// Start of step 0, and of the previous step.
+    t0: Instant,
+    previous: Instant,
+    /// Ticks cut from capped steps: simulated time lags real time by this much.
+    dropped: i64,
+    overruns: u64,
+    /// The last step's start: its tick and its wall time since step 0's start (ns).
+    last_from: i64,
+    last_start: u64,
+    step_began: Instant,
+    /// Per step from step 1: wall interval since the previous step's start (ns).
+    intervals: Vec<u64>,
+    lateness: Vec<f64>,
+    step_wall: Vec<f64>,
+    pin: bool,
+    realtime_class: bool,
+    scheduling: String,
+}
+
+impl Measured {
+    /// `step` is the nominal period in simulated time (s), `max_step` the longest
+    /// step (s, at least `step`); wall time runs `slowdown` x slower.
+    pub fn new(step: f64, max_step: f64, slowdown: f64, busy_wait: Duration) -> Measured {
+        let now = Instant::now();
+        let ticks = |s: f64| (s * TICKS_PER_SECOND as f64).round() as i64;
+        Measured {
+            period: Duration::from_secs_f64(step * slowdown),
+            slowdown,
+            busy_wait,
+            step_ticks: ticks(step).max(1),
+            max_ticks: ticks(max_step).max(ticks(step)).max(1),
+            t0: now,
+            previous: now,
+            dropped: 0,
+            overruns: 0,
+            last_from: 0,
+            last_start: 0,
+            step_began: now,
+            intervals: Vec::new(),
+            lateness: Vec::new(),
+            step_wall: Vec::new(),
+            pin: false,
+            realtime_class: false,
+            scheduling: "no pinning, normal scheduling".into(),
+        }
+    }
+
+    /// Also pin the loop's thread and ask for a real-time scheduling class, as
+    /// [`Paced::with_os_scheduling`].
+    pub fn with_os_scheduling(mut self, pin: bool, realtime_class: bool) -> Measured {
+        self.pin = pin;
+        self.realtime_class = realtime_class;
+        self
+    }
+
+    /// The measured wall-clock interval (ns) before each step from step 1 on
+    /// (`intervals()[k]` is step `k + 1`'s), as far as kept.
+    pub fn intervals(&self) -> &[u64] {
+        &self.intervals
+    }
+
+    /// Steps capped at `max_step` so far.
+    pub fn overruns(&self) -> u64 {
+        self.overruns
+    }
+}
+
+impl Pacer for Measured {
+    fn start(&mut self, grid: &TimeGrid) {
+        let n = kept_steps(grid);
+        self.intervals = Vec::with_capacity(n);
+        self.lateness = Vec::with_capacity(n);
+        self.step_wall = Vec::with_capacity(n);
+        if self.pin || self.realtime_class {
+            self.scheduling = os_scheduling(self.pin, self.realtime_class);
+        }
+        // The grid's step is the nominal one (the same as `new`'s, in ticks).
+        self.step_ticks = grid.step_ticks;
+        self.max_ticks = self.max_ticks.max(grid.step_ticks);
+        self.dropped = 0;
+        self.overruns = 0;
+        self.last_from = 0;
+        self.last_start = 0;
+    }
+
+    fn before_step(&mut self, n: u64, from: i64, grid: &TimeGrid) -> Result<StepStart, RunError> {
+        let end = grid.steps as i64 * grid.step_ticks;
+        let (h, lateness) = if n == 0 {
+            let now = Instant::now();
+            self.t0 = now;
+            self.previous = now;
+            (self.step_ticks, 0.0)
+        } else {
+            let earliest = self.previous + self.period;
+            wait_until(earliest, self.busy_wait);
+            let now = Instant::now();
+            let interval = now - self.previous;
+            if self.intervals.len() < self.intervals.capacity() {
+                self.intervals.push(interval.as_nanos() as u64);
+            }
+            let since_start = (now - self.t0).as_nanos();
+            self.last_from = from;
+            self.last_start = since_start as u64;
+            let ideal_end = self.step_ticks + (since_start as f64 / self.slowdown).round() as i64
+                - self.dropped;
+            let mut h = (ideal_end - from).max(1);
+            if h > self.max_ticks {
+                self.overruns += 1;
+                self.dropped += h - self.max_ticks;
+                if self.overruns == 1 {
+                    tracing::warn!(
+                        "real time: step {n} came {:.3} ms of wall time after the previous one, {:.3} ms of simulated time, more than max_step = {:.3} ms: the step was cut to max_step, so simulated time is now {:.3} ms behind real time (further overruns are counted in the summary)",
+                        interval.as_secs_f64() * 1e3,
+                        h as f64 / 1e6,
+                        self.max_ticks as f64 / 1e6,
+                        self.dropped as f64 / 1e6,
+                    );
+                }
+                h = self.max_ticks;
+            }
+            self.previous = now;
+            (h, (now - earliest).as_secs_f64())
+        };
+        if self.lateness.len() < self.lateness.capacity() {
+            self.lateness.push(lateness);
+        }
+        self.step_began = Instant::now();
+        Ok(StepStart {
+            to: from + h.min(end - from),
+            lateness,
+        })
+    }
+
+    fn after_step(&mut self, _: u64) {
+        if self.step_wall.len() < self.step_wall.capacity() {
+            self.step_wall.push(self.step_began.elapsed().as_secs_f64());
+        }
+    }
+
+    fn summary(&mut self) -> Option<PacingSummary> {
+        let mut intervals: Vec<f64> = self.intervals.iter().map(|&ns| ns as f64 * 1e-9).collect();
+        Some(PacingSummary {
+            slowdown: self.slowdown,
+            policy: MissedDeadline::Warn,
+            missed: 0,
+            skipped: 0,
+            lateness: Percentiles::of(&mut self.lateness),
+            step_wall: Percentiles::of(&mut self.step_wall),
+            scheduling: self.scheduling.clone(),
+            measured: Some(MeasuredSummary {
+                step: self.step_ticks as f64 / TICKS_PER_SECOND as f64,
+                max_step: self.max_ticks as f64 / TICKS_PER_SECOND as f64,
+                interval: Percentiles::of(&mut intervals),
+                overruns: self.overruns,
+                // Ticks are ns: simulated ns per wall ns.
+                sim_per_wall: if self.last_start > 0 {
+                    self.last_from as f64 / self.last_start as f64
+                } else {
+                    1.0 / self.slowdown
+                },
+            }),
         })
     }
 }

@@ -8,15 +8,20 @@ use std::sync::Arc;
 use crate::algorithm::{
     self, Adaptive, Algorithm, GaussSeidel, Iterative, Jacobi, Parallel, RunError,
 };
-use crate::description::BaseType;
-use crate::execution::{self, RunFailure, RunSummary};
+use crate::description::{BaseType, ModelDescription};
+use crate::execution::{self, RunFailure, RunSummary, Timing};
 use crate::experiment::{self, Experiment, ExperimentError, ResolvedExperiment, Value};
 use crate::fmu::{self, ArchiveError, CallError, Fmi2Instance, LoadedFmu, LogRecord, LogSink};
 use crate::observer::{Column, Observer};
-use crate::realtime::{FreeRunning, Paced, Pacer};
+use crate::realtime::{FreeRunning, Measured, Paced, Pacer, PacingMode};
+use crate::recording::{
+    self, Identity, Recorded, Recording, RecordingError, RecordingHandle, ReplayHandle,
+    ReplaySchedule, ReplaySlave, Variables,
+};
 use crate::scaled::TimeScaled;
 use crate::slave::{FmuSlave, Slave, SlaveError};
 use crate::system::{self, Port, PortType, Probe, System};
+use crate::telemetry::{self, Telemetry};
 use crate::time::TimeGrid;
 use crate::traced::Traced;
 
@@ -35,6 +40,8 @@ pub enum RunnerError {
     Instantiate(#[from] CallError),
     #[error("{0}")]
     Setup(String),
+    #[error("{0}")]
+    Recording(#[from] RecordingError),
     #[error("initialization failed: {0}")]
     Initialization(RunError),
     #[error("{0}")]
@@ -90,39 +97,79 @@ pub fn tracing_sink() -> LogSink {
 /// The FMUs of an experiment, loaded once per file even if instantiated twice.
 pub struct LoadedFmus {
     by_path: BTreeMap<PathBuf, LoadedFmu>,
+    /// FMUs read for their model description only: every instance of them is
+    /// replayed from a recording, so their binary is neither loaded nor needed.
+    described: BTreeMap<PathBuf, ModelDescription>,
     /// Instance name -> FMU path, in file order.
     instances: Vec<(String, PathBuf)>,
 }
 
 impl LoadedFmus {
     pub fn load(exp: &Experiment, cache_dir: &Path) -> Result<Self, RunnerError> {
-        let mut by_path = BTreeMap::new();
-        let mut instances = Vec::new();
-        for (name, spec) in exp.instances.iter() {
-            let path = exp.dir().join(&spec.fmu);
-            if !by_path.contains_key(&path) {
-                let loaded = fmu::load(&path, cache_dir).map_err(|source| RunnerError::Fmu {
-                    instance: name.to_string(),
-                    fmu: path.clone(),
-                    source,
-                })?;
-                by_path.insert(path.clone(), loaded);
-            }
-            instances.push((name.to_string(), path));
-        }
-        Ok(LoadedFmus { by_path, instances })
+        LoadedFmus::load_for_replay(exp, cache_dir, &[])
     }
 
+    /// [`LoadedFmus::load`], but an FMU all of whose instances are in `replayed` is
+    /// only unpacked and described (a replay does not instantiate it).
+    pub fn load_for_replay(
+        exp: &Experiment,
+        cache_dir: &Path,
+        replayed: &[&str],
+    ) -> Result<Self, RunnerError> {
+        let mut by_path = BTreeMap::new();
+        let mut described = BTreeMap::new();
+        let mut instances = Vec::new();
+        for (name, spec) in exp.instances.iter() {
+            instances.push((name.to_string(), exp.dir().join(&spec.fmu)));
+        }
+        for (name, path) in &instances {
+            if by_path.contains_key(path) || described.contains_key(path) {
+                continue;
+            }
+            let fail = |source| RunnerError::Fmu {
+                instance: name.to_string(),
+                fmu: path.clone(),
+                source,
+            };
+            let only_replayed = instances
+                .iter()
+                .filter(|(_, p)| p == path)
+                .all(|(n, _)| replayed.contains(&n.as_str()));
+            if only_replayed {
+                let (_, description) = fmu::load_description(path, cache_dir).map_err(fail)?;
+                described.insert(path.clone(), description);
+            } else {
+                by_path.insert(path.clone(), fmu::load(path, cache_dir).map_err(fail)?);
+            }
+        }
+        Ok(LoadedFmus {
+            by_path,
+            described,
+            instances,
+        })
+    }
+
+    /// The loaded FMU of an instance (`None` for one only described, see
+    /// [`LoadedFmus::load_for_replay`]).
     pub fn fmu(&self, instance: &str) -> Option<&LoadedFmu> {
         let (_, path) = self.instances.iter().find(|(n, _)| n == instance)?;
         self.by_path.get(path)
+    }
+
+    /// The model description of an instance's FMU.
+    pub fn description(&self, instance: &str) -> Option<&ModelDescription> {
+        let (_, path) = self.instances.iter().find(|(n, _)| n == instance)?;
+        self.by_path
+            .get(path)
+            .map(|f| &f.description)
+            .or_else(|| self.described.get(path))
     }
 
     pub fn resolve(&self, exp: &Experiment) -> Result<ResolvedExperiment, RunnerError> {
         let descriptions = self
             .instances
             .iter()
-            .map(|(n, p)| (n.clone(), &self.by_path[p].description))
+            .filter_map(|(n, _)| Some((n.clone(), self.description(n)?)))
             .collect::<BTreeMap<_, _>>();
         Ok(exp.resolve(&descriptions)?)
     }
@@ -146,6 +193,23 @@ pub struct Prepared {
     pub grid: TimeGrid,
     pub columns: Vec<Column>,
     pub resolved: ResolvedExperiment,
+    /// What the hardware instances (`hardware = true`) return, recorded as they run.
+    pub recordings: Vec<RecordingHandle>,
+    /// The instances replayed from recordings, and how their inputs compared.
+    pub replays: Vec<ReplayHandle>,
+    /// A replay's steps (from the recordings); `None`: live.
+    pub schedule: Option<ReplaySchedule>,
+    /// The last run's per-step telemetry (real-time runs).
+    pub telemetry: Option<Telemetry>,
+    /// When the last run's first step was due (the origin of the wall times written).
+    pub started: Option<std::time::Instant>,
+}
+
+/// An instance swapped for its recording (`cosim run --replay`).
+#[derive(Debug, Clone)]
+pub struct Replay {
+    pub instance: String,
+    pub recording: Recording,
 }
 
 /// Instantiates and wires the resolved experiment.
@@ -155,9 +219,106 @@ pub fn prepare(
     resolved: ResolvedExperiment,
     options: &RunOptions,
 ) -> Result<Prepared, RunnerError> {
+    prepare_with(exp, fmus, resolved, options, Vec::new())
+}
+
+/// The variables a recording of instance `i` holds: its outputs and inputs, and any
+/// other variable of it the results record.
+fn recorded_variables(
+    resolved: &ResolvedExperiment,
+    i: usize,
+    description: &ModelDescription,
+) -> Variables {
+    let prefix = format!("{}.", resolved.instances[i].name);
+    let also: Vec<&str> = resolved
+        .recorded
+        .iter()
+        .filter(|r| r.variable.instance == i)
+        .filter_map(|r| r.name.strip_prefix(&prefix))
+        .collect();
+    Variables::of(description, &also)
+}
+
+/// [`prepare`], with `replays` swapped in for their instances: those are not
+/// instantiated, answer from their recordings, and the run takes its steps from
+/// them. Without replays, every `hardware = true` instance is recorded.
+pub fn prepare_with(
+    exp: &Experiment,
+    fmus: &LoadedFmus,
+    resolved: ResolvedExperiment,
+    options: &RunOptions,
+    replays: Vec<Replay>,
+) -> Result<Prepared, RunnerError> {
+    let grid =
+        TimeGrid::new(resolved.start, resolved.stop, resolved.step).map_err(RunnerError::Setup)?;
+    let names = || {
+        resolved
+            .instances
+            .iter()
+            .map(|i| format!("'{}'", i.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for r in &replays {
+        if !resolved.instances.iter().any(|i| i.name == r.instance) {
+            return Err(RunnerError::Setup(format!(
+                "--replay {}=...: the experiment has no instance '{}' (its instances: {})",
+                r.instance,
+                r.instance,
+                names()
+            )));
+        }
+    }
+    if !replays.is_empty()
+        && let Some(live) = resolved
+            .instances
+            .iter()
+            .find(|i| i.hardware && !replays.iter().any(|r| r.instance == i.name))
+    {
+        return Err(RunnerError::Setup(format!(
+            "instance '{}' is hardware = true but not replayed: a replay runs offline, without the hardware; add --replay {}=<its recording>",
+            live.name, live.name
+        )));
+    }
     check_capabilities(fmus, &resolved)?;
+    let experiment_name = resolved.name.clone().unwrap_or_else(|| {
+        resolved
+            .file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    });
+    let mut recordings = Vec::new();
+    let mut replay_handles = Vec::new();
+    let mut replayed: Vec<Arc<Recording>> = Vec::new();
+    let mut replays: Vec<Option<Replay>> = replays.into_iter().map(Some).collect();
     let mut slaves: Vec<Box<dyn Slave>> = Vec::new();
-    for inst in &resolved.instances {
+    for (index, inst) in resolved.instances.iter().enumerate() {
+        let description = fmus
+            .description(&inst.name)
+            .ok_or_else(|| RunnerError::Setup(format!("instance '{}' has no FMU", inst.name)))?;
+        if let Some(r) = replays
+            .iter_mut()
+            .find(|r| r.as_ref().is_some_and(|r| r.instance == inst.name))
+            .and_then(Option::take)
+        {
+            r.recording.check_identity(&inst.name, &description.guid)?;
+            if r.recording.identity.experiment != experiment_name {
+                tracing::warn!(
+                    "replay: {} was recorded in experiment \"{}\", this is \"{}\"",
+                    r.recording.file.display(),
+                    r.recording.identity.experiment,
+                    experiment_name
+                );
+            }
+            let recording = Arc::new(r.recording);
+            let variables = recorded_variables(&resolved, index, description);
+            let (slave, handle) = ReplaySlave::new(&inst.name, recording.clone(), &variables)?;
+            slaves.push(Box::new(slave));
+            replay_handles.push(handle);
+            replayed.push(recording);
+            continue;
+        }
         let fmu = fmus
             .fmu(&inst.name)
             .ok_or_else(|| RunnerError::Setup(format!("instance '{}' has no FMU", inst.name)))?;
@@ -194,8 +355,28 @@ pub fn prepare(
             Box::new(slave)
         };
         // The FMU's own time base, if it runs faster or slower than the experiment's.
-        slaves.push(if inst.time_scale != 1.0 {
+        let slave: Box<dyn Slave> = if inst.time_scale != 1.0 {
             Box::new(TimeScaled::new(slave, inst.time_scale).map_err(RunnerError::Setup)?)
+        } else {
+            slave
+        };
+        // A hardware instance is recorded outermost, in the experiment's time.
+        slaves.push(if inst.hardware {
+            let identity = Identity {
+                experiment: experiment_name.clone(),
+                instance: inst.name.clone(),
+                guid: description.guid.clone(),
+                start: grid.start,
+            };
+            let variables = recorded_variables(&resolved, index, description);
+            let (recorded, handle) = Recorded::new(
+                slave,
+                identity,
+                variables,
+                crate::realtime::kept_steps(&grid),
+            );
+            recordings.push(handle);
+            Box::new(recorded)
         } else {
             slave
         });
@@ -269,15 +450,30 @@ pub fn prepare(
             max_step,
         } => Box::new(Adaptive::new(*tolerance, *min_step, *max_step)),
     };
-    let grid =
-        TimeGrid::new(resolved.start, resolved.stop, resolved.step).map_err(RunnerError::Setup)?;
-    let _ = &mut system;
+    let schedule = if replayed.is_empty() {
+        None
+    } else {
+        let recs: Vec<&Recording> = replayed.iter().map(|r| r.as_ref()).collect();
+        let schedule = ReplaySchedule::new(&recs, &grid)?;
+        if system.is_multirate() && !schedule.is_on_grid(&grid) {
+            return Err(RunnerError::Setup(format!(
+                "{}: its steps are not the experiment's grid (a measured-interval run), so instances with their own step (multi-rate) cannot replay it; remove their step",
+                recs[0].file.display()
+            )));
+        }
+        Some(schedule)
+    };
     Ok(Prepared {
         system,
         algorithm,
         grid,
         columns,
         resolved,
+        recordings,
+        replays: replay_handles,
+        schedule,
+        telemetry: None,
+        started: None,
     })
 }
 
@@ -290,8 +486,8 @@ fn check_capabilities(fmus: &LoadedFmus, resolved: &ResolvedExperiment) -> Resul
             .or_default()
             .push(&inst.name);
         let Some(cs) = fmus
-            .fmu(&inst.name)
-            .and_then(|f| f.description.co_simulation.as_ref())
+            .description(&inst.name)
+            .and_then(|d| d.co_simulation.as_ref())
         else {
             continue;
         };
@@ -303,12 +499,21 @@ fn check_capabilities(fmus: &LoadedFmus, resolved: &ResolvedExperiment) -> Resul
                 inst.name
             )));
         }
+        let measured = resolved
+            .realtime
+            .is_some_and(|r| matches!(r.mode, PacingMode::Measured { .. }));
+        if measured && !cs.can_handle_variable_communication_step_size {
+            return Err(RunnerError::Setup(format!(
+                "instance '{}': its FMU declares canHandleVariableCommunicationStepSize=\"false\", but [realtime] mode = \"measured\" makes every step as long as the measured interval; use mode = \"paced\"",
+                inst.name
+            )));
+        }
     }
     for (path, names) in by_fmu {
         let once = names
             .first()
-            .and_then(|n| fmus.fmu(n))
-            .and_then(|f| f.description.co_simulation.as_ref())
+            .and_then(|n| fmus.description(n))
+            .and_then(|d| d.co_simulation.as_ref())
             .is_some_and(|cs| cs.can_be_instantiated_only_once_per_process);
         if once && names.len() > 1 {
             return Err(RunnerError::Setup(format!(
@@ -359,6 +564,8 @@ pub fn initialize(prepared: &mut Prepared) -> Result<(), RunnerError> {
         .map_err(RunnerError::Initialization)
 }
 
+/// A real-time run is paced or takes measured intervals; a replay takes the
+/// recorded steps, as fast as it goes.
 pub fn execute(
     prepared: &mut Prepared,
     observers: &mut [&mut dyn Observer],
@@ -369,32 +576,70 @@ pub fn execute(
         grid,
         columns,
         resolved,
+        replays,
+        schedule,
+        telemetry,
+        started,
+        ..
     } = prepared;
     algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved))
         .map_err(RunnerError::Initialization)?;
-    let mut pacer: Box<dyn Pacer> = match resolved.realtime {
+    let realtime = resolved.realtime.filter(|_| schedule.is_none());
+    let mut live: Box<dyn Pacer> = match realtime {
         None => Box::new(FreeRunning),
-        Some(r) => Box::new(
-            Paced::new(
-                grid.step_seconds(),
-                r.slowdown,
-                std::time::Duration::from_secs_f64(r.busy_wait),
-                r.on_missed,
-                std::time::Duration::from_secs_f64(r.tolerance),
-            )
-            .with_os_scheduling(r.pin_cpu, r.realtime_class),
-        ),
+        Some(r) => match r.mode {
+            PacingMode::Paced => Box::new(
+                Paced::new(
+                    grid.step_seconds(),
+                    r.slowdown,
+                    std::time::Duration::from_secs_f64(r.busy_wait),
+                    r.on_missed,
+                    std::time::Duration::from_secs_f64(r.tolerance),
+                )
+                .with_os_scheduling(r.pin_cpu, r.realtime_class),
+            ),
+            PacingMode::Measured { max_step } => Box::new(
+                Measured::new(
+                    grid.step_seconds(),
+                    max_step,
+                    r.slowdown,
+                    std::time::Duration::from_secs_f64(r.busy_wait),
+                )
+                .with_os_scheduling(r.pin_cpu, r.realtime_class),
+            ),
+        },
     };
-    let summary = execution::run_paced(
+    let pacer: &mut dyn Pacer = match schedule.as_mut() {
+        Some(s) => s,
+        None => live.as_mut(),
+    };
+    // Allocated before the run: nothing per step.
+    *telemetry = realtime.map(|_| Telemetry::for_run(system, grid));
+    let result = execution::run_timed(
         system,
         algorithm.as_mut(),
         grid,
         columns,
         observers,
         resolved.decimation,
-        pacer.as_mut(),
-    )
-    .map_err(|f| RunnerError::Run(Box::new(f)))?;
+        Timing {
+            pacer,
+            telemetry: telemetry.as_mut(),
+        },
+    );
+    let reports = || replays.iter().map(ReplayHandle::report).collect::<Vec<_>>();
+    let summary = match result {
+        Ok(mut s) => {
+            *started = Some(s.started);
+            s.replay = reports();
+            s
+        }
+        Err(mut f) => {
+            *started = Some(f.summary.started);
+            f.summary.replay = reports();
+            return Err(RunnerError::Run(Box::new(f)));
+        }
+    };
     for i in 0..system.len() {
         system.slave(i).terminate().map_err(|e| {
             RunnerError::Run(Box::new(RunFailure {
@@ -404,4 +649,43 @@ pub fn execute(
         })?;
     }
     Ok(summary)
+}
+
+/// Writes what a run recorded beside its results `results` (`X.csv`): the
+/// telemetry of a real-time run (`X.telemetry.csv`) and the recording of every
+/// hardware instance (`X.<instance>.recording.csv`), each through a temporary file
+/// and a rename. Call it after [`execute`], whether the run completed or not (a
+/// failed run keeps its steps up to the failure); nothing is written for a run that
+/// never started. Returns what was written.
+pub fn write_run_files(
+    prepared: &Prepared,
+    results: &Path,
+    completed: bool,
+) -> Result<Vec<(String, PathBuf)>, RunnerError> {
+    let Some(started) = prepared.started else {
+        return Ok(Vec::new());
+    };
+    let fail =
+        |path: &Path, e: std::io::Error| RunnerError::Setup(format!("{}: {e}", path.display()));
+    let mut written = Vec::new();
+    if let Some(t) = &prepared.telemetry {
+        let path = telemetry::telemetry_path(results);
+        t.write_csv(&path).map_err(|e| fail(&path, e))?;
+        if t.dropped() > 0 {
+            tracing::warn!(
+                "telemetry: {} steps after the first {} were not kept",
+                t.dropped(),
+                t.len()
+            );
+        }
+        written.push(("telemetry".to_string(), path));
+    }
+    for r in &prepared.recordings {
+        let instance = r.instance();
+        let path = recording::recording_path(results, &instance);
+        r.write(&path, started, completed)
+            .map_err(|e| fail(&path, e))?;
+        written.push((format!("recording of '{instance}'"), path));
+    }
+    Ok(written)
 }

@@ -1233,3 +1233,119 @@ fn realtime_settings_are_checked() {
         "[realtime] slowdown = 0: it must be a positive number",
     );
 }
+
+/// `[realtime] mode`: "paced" by default; "measured" with `max_step` defaulting to
+/// 10 steps; keys of the other mode, a too short max_step, multi-rate with measured
+/// intervals and a misspelt mode are refused with what to do.
+#[test]
+fn realtime_modes_are_checked() {
+    use cosim::realtime::PacingMode;
+    let r = Models::new()
+        .resolve(&jump_with(append("\n[realtime]\n")).unwrap())
+        .unwrap()
+        .realtime
+        .unwrap();
+    assert_eq!(r.mode, PacingMode::Paced);
+    let r = Models::new()
+        .resolve(&jump_with(append("\n[realtime]\nmode = \"measured\"\nslowdown = 20\n")).unwrap())
+        .unwrap()
+        .realtime
+        .unwrap();
+    // The jump fixture's step is 1e-4 s.
+    assert_eq!(r.mode, PacingMode::Measured { max_step: 1e-3 });
+    let r = Models::new()
+        .resolve(
+            &jump_with(append(
+                "\n[realtime]\nmode = \"measured\"\nmax_step = 5e-4\n",
+            ))
+            .unwrap(),
+        )
+        .unwrap()
+        .realtime
+        .unwrap();
+    assert_eq!(r.mode, PacingMode::Measured { max_step: 5e-4 });
+    assert_contains(
+        &jump_error(append(
+            "\n[realtime]\nmode = \"measured\"\non_missed = \"abort\"\n",
+        )),
+        "[realtime] on_missed applies to mode = \"paced\"",
+    );
+    assert_contains(
+        &jump_error(append(
+            "\n[realtime]\nmode = \"measured\"\ntolerance = 1e-4\n",
+        )),
+        "[realtime] tolerance applies to mode = \"paced\"",
+    );
+    assert_contains(
+        &jump_error(append("\n[realtime]\nmax_step = 1e-3\n")),
+        "[realtime] max_step = 0.001 applies to mode = \"measured\" only",
+    );
+    assert_contains(
+        &jump_error(append(
+            "\n[realtime]\nmode = \"measured\"\nmax_step = 5e-5\n",
+        )),
+        "[realtime] max_step = 0.00005: it must be a number of seconds at least the experiment's step 0.0001",
+    );
+    let err = jump_with(append("\n[realtime]\nmode = \"measurd\"\n"))
+        .unwrap_err()
+        .to_string();
+    assert_contains(
+        &err,
+        "unknown value \"measurd\"; did you mean \"measured\"?",
+    );
+    // Multi-rate needs the grid.
+    let multirate = |text: String| {
+        text.replacen("algorithm = \"gauss-seidel\"", "algorithm = \"jacobi\"", 1)
+            .replacen(
+                "[algorithm_options]\norder = [\"jumper\", \"ground\"]\n",
+                "",
+                1,
+            )
+            .replacen(
+                "fmu = \"../target/fmus/jumper.fmu\"",
+                "fmu = \"../target/fmus/jumper.fmu\"\nstep = 1e-3",
+                1,
+            )
+            + "\n[realtime]\nmode = \"measured\"\n"
+    };
+    assert_contains(
+        &jump_error(multirate),
+        "[instances.jumper] step: an instance with its own step (multi-rate) needs the fixed grid",
+    );
+}
+
+/// `hardware = true`: false by default; refused with the algorithms that roll back.
+#[test]
+fn hardware_instances_are_checked() {
+    let r = Models::new().resolve(&jump_with(|t| t).unwrap()).unwrap();
+    assert!(r.instances.iter().all(|i| !i.hardware));
+    let hw = |t: String| {
+        t.replacen(
+            "fmu = \"../target/fmus/substrate.fmu\"",
+            "fmu = \"../target/fmus/substrate.fmu\"\nhardware = true",
+            1,
+        )
+    };
+    let r = Models::new().resolve(&jump_with(hw).unwrap()).unwrap();
+    assert_eq!(
+        r.instances.iter().map(|i| i.hardware).collect::<Vec<_>>(),
+        [false, true]
+    );
+    let iterative = move |t: String| {
+        hw(t)
+            .replacen(
+                "algorithm = \"gauss-seidel\"",
+                "algorithm = \"iterative\"",
+                1,
+            )
+            .replacen(
+                "[algorithm_options]\norder = [\"jumper\", \"ground\"]\n",
+                "",
+                1,
+            )
+    };
+    assert_contains(
+        &jump_error(iterative),
+        "[instances.ground] hardware = true: algorithm \"iterative\" repeats steps from saved states, but hardware cannot be rolled back",
+    );
+}

@@ -125,6 +125,11 @@ pub struct InstanceSpec {
     /// side; rates crossing between the time bases need a connection `gain`.
     #[serde(default = "one")]
     pub time_scale: f64,
+    /// The instance talks to hardware (a robot adapter): `cosim run` records what
+    /// it returns at every step beside the results (`X.<instance>.recording.csv`),
+    /// and `--replay <instance>=<file>` replays it offline. Default false.
+    #[serde(default)]
+    pub hardware: bool,
     /// Start values of parameters and other variables settable before initialization.
     #[serde(default)]
     pub parameters: OrderedMap<Value>,
@@ -249,10 +254,25 @@ fn ten() -> f64 {
     10.0
 }
 
+/// `[realtime] mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RealTimeMode {
+    /// Steps on the grid, each at its absolute deadline `t_wall0 + n step slowdown`.
+    #[default]
+    Paced,
+    /// Each step as long as the wall-clock interval since the previous one started,
+    /// over the slow-down (at least one period; at most `max_step`).
+    Measured,
+}
+
 /// `[realtime]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RealTimeSpec {
+    /// "paced" (default) or "measured".
+    #[serde(default)]
+    pub mode: RealTimeMode,
     /// Wall time per simulated time (a rig slowed down 20 x: 20). Default 1.
     #[serde(default = "one")]
     pub slowdown: f64,
@@ -260,12 +280,15 @@ pub struct RealTimeSpec {
     /// (Linux wakes a sleeping thread some 50-100 us late: its timer slack).
     #[serde(default = "default_busy_wait")]
     pub busy_wait: f64,
-    /// "warn" (default), "skip" or "abort" when a step's deadline has passed.
-    #[serde(default = "default_on_missed")]
-    pub on_missed: String,
-    /// A step later than this (s) counts as missed. Default 0.
+    /// Paced mode: "warn" (default), "skip" or "abort" when a step's deadline has passed.
     #[serde(default)]
-    pub tolerance: f64,
+    pub on_missed: Option<String>,
+    /// Paced mode: a step later than this (s) counts as missed. Default 0.
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    /// Measured mode: the longest step (s). Default 10 x step.
+    #[serde(default)]
+    pub max_step: Option<f64>,
     /// Pin the loop to a CPU, and ask for a real-time scheduling class. Default true
     /// (when the system refuses, the run warns once and carries on).
     #[serde(default = "yes")]
@@ -280,10 +303,6 @@ fn yes() -> bool {
 
 fn default_busy_wait() -> f64 {
     200e-6
-}
-
-fn default_on_missed() -> String {
-    "warn".into()
 }
 
 /// `[sweep]`.

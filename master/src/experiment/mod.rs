@@ -36,8 +36,9 @@ mod value;
 pub use error::ExperimentError;
 pub use file::{
     AlgorithmName, AlgorithmOptions, CompanionSpec, ConnectionSpec, ConversionSpec, Experiment,
-    InstanceSpec, RecordSpec, SignalSpec, SourceSpec, SweepSpec, load,
+    InstanceSpec, RealTimeMode, RealTimeSpec, RecordSpec, SignalSpec, SourceSpec, SweepSpec, load,
 };
+pub(crate) use names::did_you_mean;
 pub use resolve::{
     Algorithm, Connection, Conversion, DEFAULT_MAX_ITERATIONS, DEFAULT_MIN_STEP_FRACTION,
     DEFAULT_TOLERANCE, RealTime, RecordedVariable, ResolvedExperiment, ResolvedInstance, Source,

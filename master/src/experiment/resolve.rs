@@ -97,6 +97,8 @@ pub const DEFAULT_MIN_STEP_FRACTION: f64 = 1e-3;
 /// A paced run's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RealTime {
+    /// Paced on the grid, or measured intervals (with their `max_step`).
+    pub mode: crate::realtime::PacingMode,
     pub slowdown: f64,
     pub busy_wait: f64,
     pub on_missed: crate::realtime::MissedDeadline,
@@ -117,6 +119,8 @@ pub struct ResolvedInstance {
     pub step_multiple: u64,
     /// Its own time over the experiment's (1: the same).
     pub time_scale: f64,
+    /// It talks to hardware: recorded in every run, replayable.
+    pub hardware: bool,
 }
 
 /// A start value, already of the variable's base type.
@@ -508,17 +512,35 @@ impl<'a> Resolver<'a> {
         let realtime = match &exp.realtime {
             None => None,
             Some(r) => {
-                let on_missed = crate::realtime::MissedDeadline::from_name(&r.on_missed)
+                let measured = r.mode == super::file::RealTimeMode::Measured;
+                if measured {
+                    for (key, given) in [
+                        ("on_missed", r.on_missed.is_some()),
+                        ("tolerance", r.tolerance.is_some()),
+                    ] {
+                        if given {
+                            return Err(self.err(format!(
+                                "[realtime] {key} applies to mode = \"paced\" (deadlines on the grid); with mode = \"measured\" a late exchange makes the next step longer instead of missing a deadline (up to max_step); remove {key}"
+                            )));
+                        }
+                    }
+                } else if let Some(m) = r.max_step {
+                    return Err(self.err(format!(
+                        "[realtime] max_step = {m} applies to mode = \"measured\" only (paced steps are always the experiment's step); remove it or set mode = \"measured\""
+                    )));
+                }
+                let on_missed_name = r.on_missed.as_deref().unwrap_or("warn");
+                let on_missed = crate::realtime::MissedDeadline::from_name(on_missed_name)
                     .ok_or_else(|| {
                         self.err(format!(
-                        "[realtime] on_missed = \"{}\": it must be \"warn\", \"skip\" or \"abort\"",
-                        r.on_missed
+                        "[realtime] on_missed = \"{on_missed_name}\": it must be \"warn\", \"skip\" or \"abort\""
                     ))
                     })?;
+                let tolerance = r.tolerance.unwrap_or(0.0);
                 for (name, x) in [
                     ("slowdown", r.slowdown),
                     ("busy_wait", r.busy_wait),
-                    ("tolerance", r.tolerance),
+                    ("tolerance", tolerance),
                 ] {
                     if !x.is_finite() || x < 0.0 || (name == "slowdown" && x <= 0.0) {
                         return Err(self.err(format!(
@@ -531,11 +553,31 @@ impl<'a> Resolver<'a> {
                         )));
                     }
                 }
+                let mode = if measured {
+                    let max_step = r.max_step.unwrap_or(10.0 * exp.step);
+                    if !(max_step.is_finite() && max_step >= exp.step) {
+                        return Err(self.err(format!(
+                            "[realtime] max_step = {max_step}: it must be a number of seconds at least the experiment's step {} (the shortest measured step); e.g. max_step = {}",
+                            exp.step,
+                            tidy(10.0 * exp.step)
+                        )));
+                    }
+                    if let Some(inst) = instances.iter().find(|i| i.step_multiple > 1) {
+                        return Err(self.err(format!(
+                            "[instances.{}] step: an instance with its own step (multi-rate) needs the fixed grid of a paced or offline run, but [realtime] mode = \"measured\" makes every step as long as the measured interval; remove the instance's step, or use mode = \"paced\"",
+                            inst.name
+                        )));
+                    }
+                    crate::realtime::PacingMode::Measured { max_step }
+                } else {
+                    crate::realtime::PacingMode::Paced
+                };
                 Some(RealTime {
+                    mode,
                     slowdown: r.slowdown,
                     busy_wait: r.busy_wait,
                     on_missed,
-                    tolerance: r.tolerance,
+                    tolerance,
                     pin_cpu: r.pin_cpu,
                     realtime_class: r.realtime_class,
                 })
@@ -791,12 +833,24 @@ impl<'a> Resolver<'a> {
                 });
             }
             let (step_multiple, time_scale) = self.instance_timing(name, spec)?;
+            if spec.hardware
+                && matches!(
+                    self.exp.algorithm,
+                    AlgorithmName::Iterative | AlgorithmName::Adaptive
+                )
+            {
+                return Err(self.err(format!(
+                    "[instances.{name}] hardware = true: algorithm \"{}\" repeats steps from saved states, but hardware cannot be rolled back (and a recording holds one reply per step); use algorithm = \"jacobi\" or \"gauss-seidel\"",
+                    self.exp.algorithm.as_str()
+                )));
+            }
             out.push(ResolvedInstance {
                 name: name.to_string(),
                 fmu: self.fmus[i].clone(),
                 start_values,
                 step_multiple,
                 time_scale,
+                hardware: spec.hardware,
             });
         }
         Ok(out)

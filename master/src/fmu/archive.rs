@@ -759,6 +759,25 @@ impl LoadedFmu {
 /// Unpacks `fmu` (see [`unpack`]), parses and validates its model description and
 /// loads its binary for this platform.
 pub fn load(fmu: &Path, cache_dir: &Path) -> Result<LoadedFmu, ArchiveError> {
+    let (dir, description) = load_description(fmu, cache_dir)?;
+    let model_identifier = description
+        .model_identifier()
+        .expect("load_description checks <CoSimulation>");
+    let binary = Fmi2Binary::load(&binary_path(&dir, model_identifier)?)?;
+    Ok(LoadedFmu {
+        dir,
+        description,
+        binary,
+    })
+}
+
+/// [`load`] without the binary: unpacks `fmu`, parses and validates its model
+/// description (a replayed instance needs its variables, not its code). Returns the
+/// unpacked directory and the description.
+pub fn load_description(
+    fmu: &Path,
+    cache_dir: &Path,
+) -> Result<(PathBuf, ModelDescription), ArchiveError> {
     let dir = unpack(fmu, cache_dir)?;
     let file = dir.join("modelDescription.xml");
     let description = description::parse_file(&file)?;
@@ -766,7 +785,7 @@ pub fn load(fmu: &Path, cache_dir: &Path) -> Result<LoadedFmu, ArchiveError> {
     if !problems.is_empty() {
         return Err(ArchiveError::InvalidDescription { file, problems });
     }
-    let Some(model_identifier) = description.model_identifier() else {
+    if description.model_identifier().is_none() {
         // validate() reports a missing <CoSimulation>; this is only a fallback.
         return Err(ArchiveError::InvalidDescription {
             file: file.clone(),
@@ -780,13 +799,8 @@ pub fn load(fmu: &Path, cache_dir: &Path) -> Result<LoadedFmu, ArchiveError> {
                 message: "there is no <CoSimulation> element".to_owned(),
             }],
         });
-    };
-    let binary = Fmi2Binary::load(&binary_path(&dir, model_identifier)?)?;
-    Ok(LoadedFmu {
-        dir,
-        description,
-        binary,
-    })
+    }
+    Ok((dir, description))
 }
 
 #[cfg(test)]

@@ -26,7 +26,10 @@ mod instance;
 mod logging;
 mod uri;
 
-pub use archive::{ArchiveError, Limits, LoadedFmu, binary_path, load, unpack, unpack_with_limits};
+pub use archive::{
+    ArchiveError, Limits, LoadedFmu, binary_path, load, load_description, unpack,
+    unpack_with_limits,
+};
 pub use binary::{Fmi2Binary, Fmi2Functions};
 pub use error::{CallError, CallStatus, LoadError};
 pub use instance::{Fmi2Instance, FmuState, StatusKind};

@@ -1,0 +1,388 @@
+//! The live side: a slave wrapper that records what a hardware instance returned.
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+use super::{Identity, MAGIC, VERSION, Variables, csv_field, quoted};
+use crate::slave::{Slave, SlaveResult, StateId, StepOutcome};
+use crate::system::PortType;
+
+/// Value references of one type and where their values go in a row.
+#[derive(Debug, Default)]
+struct Typed {
+    vrs: Vec<u32>,
+    columns: Vec<usize>,
+}
+
+/// A sorted `(vr, column)` table of one type's inputs.
+type InputIndex = Vec<(u32, usize)>;
+
+/// What a [`Recorded`] slave has recorded: buffers allocated before the run.
+#[derive(Debug)]
+pub struct RecordingLog {
+    identity: Identity,
+    variables: Variables,
+    capacity: usize,
+    /// Outputs then inputs after initialization, and the exitInitializationMode call.
+    init: Option<(Vec<f64>, Instant, Instant)>,
+    t: Vec<f64>,
+    h: Vec<f64>,
+    began: Vec<Instant>,
+    ended: Vec<Instant>,
+    values: Vec<f64>,
+    dropped: u64,
+}
+
+/// Shared between the [`Recorded`] slave in the system and whoever writes the file.
+#[derive(Debug, Clone)]
+pub struct RecordingHandle(Arc<Mutex<RecordingLog>>);
+
+impl RecordingHandle {
+    fn lock(&self) -> MutexGuard<'_, RecordingLog> {
+        // A panic elsewhere while holding the lock leaves the data as it was.
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The instance recorded.
+    pub fn instance(&self) -> String {
+        self.lock().identity.instance.clone()
+    }
+
+    /// Steps recorded (kept).
+    pub fn steps(&self) -> usize {
+        self.lock().t.len()
+    }
+
+    /// Steps that did not fit in the buffer.
+    pub fn dropped(&self) -> u64 {
+        self.lock().dropped
+    }
+
+    /// Writes the recording (through `path.tmp` and a rename: a file that exists is
+    /// complete and readable). Wall times are written as ns since `epoch` (the run's
+    /// start, [`crate::execution::RunSummary::started`]); `completed` says whether
+    /// the run completed.
+    pub fn write(&self, path: &Path, epoch: Instant, completed: bool) -> std::io::Result<()> {
+        let log = self.lock();
+        let ns = |t: Instant| -> i128 {
+            if t >= epoch {
+                (t - epoch).as_nanos() as i128
+            } else {
+                -((epoch - t).as_nanos() as i128)
+            }
+        };
+        let vars = &log.variables;
+        crate::telemetry::write_atomically(path, |w| {
+            write!(
+                w,
+                "{MAGIC} version={VERSION} experiment={} instance={} guid={} start={:?} steps={} run={}",
+                quoted(&log.identity.experiment),
+                quoted(&log.identity.instance),
+                quoted(&log.identity.guid),
+                log.identity.start,
+                log.t.len(),
+                quoted(if completed { "completed" } else { "failed" }),
+            )?;
+            if log.dropped > 0 {
+                write!(w, " truncated={}", log.dropped)?;
+            }
+            writeln!(w)?;
+            write!(w, "step,t_s,h_s,wall_start_ns,wall_end_ns")?;
+            for v in &vars.outputs {
+                write!(w, ",{}", csv_field(&format!("output:{}", v.name)))?;
+            }
+            for v in &vars.inputs {
+                write!(w, ",{}", csv_field(&format!("input:{}", v.name)))?;
+            }
+            writeln!(w)?;
+            let kinds: Vec<PortType> = vars
+                .outputs
+                .iter()
+                .chain(&vars.inputs)
+                .map(|v| v.kind)
+                .collect();
+            let values = |w: &mut dyn Write, row: &[f64]| -> std::io::Result<()> {
+                for (x, kind) in row.iter().zip(&kinds) {
+                    match kind {
+                        // `{:?}`: the shortest decimal that reads back to the same bits.
+                        PortType::Real => write!(w, ",{x:?}")?,
+                        PortType::Integer | PortType::Boolean => write!(w, ",{}", *x as i64)?,
+                    }
+                }
+                writeln!(w)
+            };
+            let width = kinds.len();
+            match &log.init {
+                Some((row, a, b)) => {
+                    write!(w, "init,{:?},0.0,{},{}", log.identity.start, ns(*a), ns(*b))?;
+                    values(w, row)?;
+                }
+                None => {
+                    // Not initialized: the start values as they were.
+                    write!(w, "init,{:?},0.0,0,0", log.identity.start)?;
+                    let row: Vec<f64> = vars
+                        .outputs
+                        .iter()
+                        .chain(&vars.inputs)
+                        .map(|v| v.start)
+                        .collect();
+                    values(w, &row)?;
+                }
+            }
+            for k in 0..log.t.len() {
+                write!(
+                    w,
+                    "{k},{:?},{:?},{},{}",
+                    log.t[k],
+                    log.h[k],
+                    ns(log.began[k]),
+                    ns(log.ended[k])
+                )?;
+                values(w, &log.values[k * width..(k + 1) * width])?;
+            }
+            Ok(())
+        })
+    }
+}
+
+/// A hardware instance, recorded: every call goes to the instance; after each
+/// `doStep` its outputs and the inputs it was given are appended to the log. Nothing
+/// is allocated per step: the log's buffers hold `capacity` steps (beyond that,
+/// steps are counted as dropped and a warning is given once).
+pub struct Recorded {
+    inner: Box<dyn Slave>,
+    log: RecordingHandle,
+    n_outputs: usize,
+    out_real: Typed,
+    out_int: Typed,
+    out_bool: Typed,
+    in_real: InputIndex,
+    in_int: InputIndex,
+    in_bool: InputIndex,
+    real_scratch: Vec<f64>,
+    int_scratch: Vec<i32>,
+    bool_scratch: Vec<bool>,
+    /// Outputs (as last read) then inputs (as last set).
+    row: Vec<f64>,
+    warned: bool,
+}
+
+impl Recorded {
+    /// Records `inner`'s `variables` for up to `capacity` steps.
+    pub fn new(
+        inner: Box<dyn Slave>,
+        identity: Identity,
+        variables: Variables,
+        capacity: usize,
+    ) -> (Recorded, RecordingHandle) {
+        let width = variables.width();
+        let n_outputs = variables.outputs.len();
+        let (mut out_real, mut out_int, mut out_bool) =
+            (Typed::default(), Typed::default(), Typed::default());
+        for (c, v) in variables.outputs.iter().enumerate() {
+            let t = match v.kind {
+                PortType::Real => &mut out_real,
+                PortType::Integer => &mut out_int,
+                PortType::Boolean => &mut out_bool,
+            };
+            t.vrs.push(v.vr);
+            t.columns.push(c);
+        }
+        let (mut in_real, mut in_int, mut in_bool) = (Vec::new(), Vec::new(), Vec::new());
+        let mut row = vec![0.0; width];
+        for (j, v) in variables.inputs.iter().enumerate() {
+            let c = n_outputs + j;
+            row[c] = v.start;
+            match v.kind {
+                PortType::Real => in_real.push((v.vr, c)),
+                PortType::Integer => in_int.push((v.vr, c)),
+                PortType::Boolean => in_bool.push((v.vr, c)),
+            }
+        }
+        for index in [&mut in_real, &mut in_int, &mut in_bool] {
+            index.sort_unstable();
+        }
+        let log = RecordingHandle(Arc::new(Mutex::new(RecordingLog {
+            identity,
+            capacity,
+            init: None,
+            t: Vec::with_capacity(capacity),
+            h: Vec::with_capacity(capacity),
+            began: Vec::with_capacity(capacity),
+            ended: Vec::with_capacity(capacity),
+            values: Vec::with_capacity(capacity.saturating_mul(width)),
+            dropped: 0,
+            variables,
+        })));
+        let recorded = Recorded {
+            inner,
+            log: log.clone(),
+            n_outputs,
+            real_scratch: vec![0.0; out_real.vrs.len()],
+            int_scratch: vec![0; out_int.vrs.len()],
+            bool_scratch: vec![false; out_bool.vrs.len()],
+            out_real,
+            out_int,
+            out_bool,
+            in_real,
+            in_int,
+            in_bool,
+            row,
+            warned: false,
+        };
+        (recorded, log)
+    }
+
+    /// Reads every recorded output into the row.
+    fn read_outputs(&mut self) -> SlaveResult<()> {
+        if !self.out_real.vrs.is_empty() {
+            self.inner
+                .get_real(&self.out_real.vrs, &mut self.real_scratch)?;
+            for (x, &c) in self.real_scratch.iter().zip(&self.out_real.columns) {
+                self.row[c] = *x;
+            }
+        }
+        if !self.out_int.vrs.is_empty() {
+            self.inner
+                .get_integer(&self.out_int.vrs, &mut self.int_scratch)?;
+            for (x, &c) in self.int_scratch.iter().zip(&self.out_int.columns) {
+                self.row[c] = f64::from(*x);
+            }
+        }
+        if !self.out_bool.vrs.is_empty() {
+            self.inner
+                .get_boolean(&self.out_bool.vrs, &mut self.bool_scratch)?;
+            for (x, &c) in self.bool_scratch.iter().zip(&self.out_bool.columns) {
+                self.row[c] = *x as u8 as f64;
+            }
+        }
+        debug_assert!(self.n_outputs <= self.row.len());
+        Ok(())
+    }
+}
+
+/// Notes values set to inputs in the row.
+fn note_inputs(
+    row: &mut [f64],
+    index: &InputIndex,
+    vrs: &[u32],
+    values: impl Iterator<Item = f64>,
+) {
+    for (&vr, x) in vrs.iter().zip(values) {
+        if let Ok(i) = index.binary_search_by_key(&vr, |&(v, _)| v) {
+            row[index[i].1] = x;
+        }
+    }
+}
+
+impl Slave for Recorded {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn setup_experiment(
+        &mut self,
+        start: f64,
+        stop: Option<f64>,
+        tolerance: Option<f64>,
+    ) -> SlaveResult<()> {
+        self.inner.setup_experiment(start, stop, tolerance)
+    }
+    fn enter_initialization_mode(&mut self) -> SlaveResult<()> {
+        self.inner.enter_initialization_mode()
+    }
+    fn exit_initialization_mode(&mut self) -> SlaveResult<()> {
+        let began = Instant::now();
+        self.inner.exit_initialization_mode()?;
+        let ended = Instant::now();
+        self.read_outputs()?;
+        self.log.lock().init = Some((self.row.clone(), began, ended));
+        Ok(())
+    }
+    fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> SlaveResult<()> {
+        self.inner.get_real(vrs, out)
+    }
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult<()> {
+        self.inner.set_real(vrs, values)?;
+        note_inputs(&mut self.row, &self.in_real, vrs, values.iter().copied());
+        Ok(())
+    }
+    fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> SlaveResult<()> {
+        self.inner.get_integer(vrs, out)
+    }
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult<()> {
+        self.inner.set_integer(vrs, values)?;
+        note_inputs(
+            &mut self.row,
+            &self.in_int,
+            vrs,
+            values.iter().map(|&x| f64::from(x)),
+        );
+        Ok(())
+    }
+    fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()> {
+        self.inner.get_boolean(vrs, out)
+    }
+    fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult<()> {
+        self.inner.set_boolean(vrs, values)?;
+        note_inputs(
+            &mut self.row,
+            &self.in_bool,
+            vrs,
+            values.iter().map(|&x| x as u8 as f64),
+        );
+        Ok(())
+    }
+    fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
+        self.inner.set_string(vrs, values)
+    }
+    fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
+        let began = Instant::now();
+        let outcome = self.inner.do_step(time, step)?;
+        let ended = Instant::now();
+        self.read_outputs().map_err(|e| e.at(time))?;
+        let mut log = self.log.lock();
+        if log.t.len() < log.capacity {
+            log.t.push(time);
+            log.h.push(step);
+            log.began.push(began);
+            log.ended.push(ended);
+            log.values.extend_from_slice(&self.row);
+        } else {
+            log.dropped += 1;
+            if !self.warned {
+                self.warned = true;
+                tracing::warn!(
+                    "recording of '{}': its buffer holds {} steps; later steps are not recorded (the recording will be shorter than the run)",
+                    log.identity.instance,
+                    log.capacity
+                );
+            }
+        }
+        Ok(outcome)
+    }
+    /// Hardware cannot go back in time: a recorded instance cannot save its state.
+    fn can_save_state(&self) -> bool {
+        false
+    }
+    fn save_state(&mut self, _: Option<StateId>) -> SlaveResult<StateId> {
+        Err(crate::slave::SlaveError::new(
+            self.inner.name(),
+            "fmi2GetFMUstate",
+            "unsupported",
+            "a hardware instance (hardware = true) cannot save its state: the hardware cannot be rolled back; use algorithm \"jacobi\" or \"gauss-seidel\"",
+        ))
+    }
+    fn restore_state(&mut self, _: StateId) -> SlaveResult<()> {
+        Err(crate::slave::SlaveError::new(
+            self.inner.name(),
+            "fmi2SetFMUstate",
+            "unsupported",
+            "a hardware instance (hardware = true) cannot restore a state",
+        ))
+    }
+    fn terminate(&mut self) -> SlaveResult<()> {
+        self.inner.terminate()
+    }
+}
