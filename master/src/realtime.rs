@@ -267,17 +267,71 @@ pub struct Paced {
     pin: bool,
     realtime_class: bool,
     scheduling: String,
+    /// What the thread had before the run (put back when the run's summary is taken).
+    restore: Option<OsScheduling>,
+}
+
+/// What the loop's thread had before [`os_scheduling`] changed it; dropping it puts
+/// that back (on the same thread), so that nothing started after the run (a
+/// companion process, the next run of a sweep, the rest of a test) inherits the
+/// pinning or the real-time class. A real-time thread that busy-waits would starve
+/// a child pinned with it to the same CPU.
+#[derive(Debug)]
+pub struct OsScheduling {
+    thread: std::thread::ThreadId,
+    affinity: Option<nix::sched::CpuSet>,
+    policy: Option<(
+        thread_priority::unix::ThreadSchedulePolicy,
+        thread_priority::unix::ScheduleParams,
+    )>,
+}
+
+impl Drop for OsScheduling {
+    fn drop(&mut self) {
+        use thread_priority::ThreadPriority;
+        use thread_priority::unix::{set_thread_priority_and_policy, thread_native_id};
+        if std::thread::current().id() != self.thread {
+            return;
+        }
+        if let Some((policy, params)) = self.policy.take()
+            && let Err(e) = set_thread_priority_and_policy(
+                thread_native_id(),
+                ThreadPriority::from_posix(params),
+                policy,
+            )
+        {
+            tracing::warn!("real time: could not restore the thread's scheduling class: {e:?}");
+        }
+        if let Some(set) = self.affinity.take()
+            && let Err(e) = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
+        {
+            tracing::warn!("real time: could not restore the thread's CPU affinity: {e}");
+        }
+    }
 }
 
 /// Pins the current thread to the last core and asks for SCHED_FIFO (at its lowest
 /// priority, so it preempts ordinary threads without starving the kernel's); says
-/// what was granted. Neither is required: a system that refuses (no privilege, a
-/// container) gets one warning and the run carries on.
-fn os_scheduling(pin: bool, realtime_class: bool) -> String {
+/// what was granted, and returns what to restore after the run. Neither is
+/// required: a system that refuses (no privilege, a container) gets one warning and
+/// the run carries on.
+pub fn os_scheduling(pin: bool, realtime_class: bool) -> (String, OsScheduling) {
+    use thread_priority::ThreadPriority;
+    use thread_priority::unix::{
+        RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id, thread_schedule_policy_param,
+    };
+    let mut restore = OsScheduling {
+        thread: std::thread::current().id(),
+        affinity: None,
+        policy: None,
+    };
     let mut parts = Vec::new();
     if pin {
+        let before = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).ok();
         match core_affinity::get_core_ids().and_then(|ids| ids.last().copied()) {
             Some(core) if core_affinity::set_for_current(core) => {
+                restore.affinity = before;
                 parts.push(format!("pinned to CPU {}", core.id))
             }
             _ => {
@@ -287,14 +341,13 @@ fn os_scheduling(pin: bool, realtime_class: bool) -> String {
         }
     }
     if realtime_class {
-        use thread_priority::ThreadPriority;
-        use thread_priority::unix::{
-            RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
-            thread_native_id,
-        };
+        let before = thread_schedule_policy_param(thread_native_id()).ok();
         let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
         match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
-            Ok(()) => parts.push("SCHED_FIFO".to_string()),
+            Ok(()) => {
+                restore.policy = before;
+                parts.push("SCHED_FIFO".to_string())
+            }
             Err(e) => {
                 tracing::warn!(
                     "real time: the system refused a real-time scheduling class ({e:?}); carrying on with normal scheduling"
@@ -303,11 +356,12 @@ fn os_scheduling(pin: bool, realtime_class: bool) -> String {
             }
         }
     }
-    if parts.is_empty() {
+    let said = if parts.is_empty() {
         "no pinning, normal scheduling".into()
     } else {
         parts.join(", ")
-    }
+    };
+    (said, restore)
 }
 
 impl Paced {
@@ -344,6 +398,7 @@ impl Paced {
             pin: false,
             realtime_class: false,
             scheduling: "no pinning, normal scheduling".into(),
+            restore: None,
         }
     }
 
@@ -362,7 +417,9 @@ impl Pacer for Paced {
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         if self.pin || self.realtime_class {
-            self.scheduling = os_scheduling(self.pin, self.realtime_class);
+            let (said, restore) = os_scheduling(self.pin, self.realtime_class);
+            self.scheduling = said;
+            self.restore = Some(restore);
         }
         self.t0 = Instant::now();
     }
@@ -425,6 +482,8 @@ impl Pacer for Paced {
     }
 
     fn summary(&mut self) -> Option<PacingSummary> {
+        // The run is over: the thread gets its scheduling and affinity back.
+        self.restore = None;
         Some(PacingSummary {
             slowdown: self.slowdown,
             policy: self.policy,
@@ -477,6 +536,8 @@ pub struct Measured {
     pin: bool,
     realtime_class: bool,
     scheduling: String,
+    /// What the thread had before the run (put back when the run's summary is taken).
+    restore: Option<OsScheduling>,
 }
 
 impl Measured {
@@ -504,6 +565,7 @@ impl Measured {
             pin: false,
             realtime_class: false,
             scheduling: "no pinning, normal scheduling".into(),
+            restore: None,
         }
     }
 
@@ -534,7 +596,9 @@ impl Pacer for Measured {
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         if self.pin || self.realtime_class {
-            self.scheduling = os_scheduling(self.pin, self.realtime_class);
+            let (said, restore) = os_scheduling(self.pin, self.realtime_class);
+            self.scheduling = said;
+            self.restore = Some(restore);
         }
         // The grid's step is the nominal one (the same as `new`'s, in ticks).
         self.step_ticks = grid.step_ticks;
@@ -600,6 +664,8 @@ impl Pacer for Measured {
     }
 
     fn summary(&mut self) -> Option<PacingSummary> {
+        // The run is over: the thread gets its scheduling and affinity back.
+        self.restore = None;
         let mut intervals: Vec<f64> = self.intervals.iter().map(|&ns| ns as f64 * 1e-9).collect();
         Some(PacingSummary {
             slowdown: self.slowdown,

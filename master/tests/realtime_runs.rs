@@ -405,3 +405,44 @@ fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
         "{rig_time}"
     );
 }
+
+/// A paced run pins its thread and asks for SCHED_FIFO, and gives both back when
+/// it ends: a thread left real-time and pinned would hand both to every process it
+/// starts afterwards (a companion, the next run of a sweep), and a busy-waiting
+/// real-time thread starves a child pinned to its CPU.
+#[test]
+fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
+    use thread_priority::unix::{thread_native_id, thread_schedule_policy_param};
+    let before_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
+    let before_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    let grid = TimeGrid::new(0.0, 0.01, 1e-3).unwrap();
+    let mut system = pair(
+        Box::new(sleeper("a", |_| Duration::ZERO)),
+        Box::new(sleeper("b", |_| Duration::ZERO)),
+    );
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::ZERO,
+    )
+    .with_os_scheduling(true, true);
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let summary = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let granted = summary.pacing.unwrap().scheduling;
+    eprintln!("granted during the run: {granted}");
+    let after_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
+    let after_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    assert_eq!(after_policy.0, before_policy.0, "the scheduling class is back");
+    assert_eq!(
+        after_policy.1.sched_priority, before_policy.1.sched_priority,
+        "the priority is back"
+    );
+    let cpus = |s: &nix::sched::CpuSet| {
+        (0..nix::sched::CpuSet::count())
+            .filter(|&i| s.is_set(i).unwrap_or(false))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(cpus(&after_cpus), cpus(&before_cpus), "the CPU affinity is back");
+}

@@ -37,8 +37,8 @@ def test_fmpy_validate_finds_no_problem(fmu):
     assert cli.returncode == 0 and "No problems found" in cli.stdout, cli.stdout + cli.stderr
 
 
-def robot_emulator():
-    """The robot emulator on a free loopback port, for the hardware adapter FMU."""
+def robot_emulator(rig="manipulator"):
+    """The robot emulator on a free loopback port, for a hardware adapter FMU."""
     import socket
     exe = ROOT / "target" / "debug" / "robot-emulator"
     if not exe.exists():
@@ -46,7 +46,7 @@ def robot_emulator():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([str(exe), "--fmus", str(FMU_DIR), "--bind", f"127.0.0.1:{port}", "--once"],
+    proc = subprocess.Popen([str(exe), "--rig", rig, "--fmus", str(FMU_DIR), "--bind", f"127.0.0.1:{port}", "--once"],
                             stderr=subprocess.PIPE, text=True)
     line = proc.stderr.readline()
     assert f"on 127.0.0.1:{port}" in line, line
@@ -57,9 +57,10 @@ def robot_emulator():
 def test_default_experiment_simulates(fmu):
     md = read_model_description(str(fmu))
     start_values, emulator = {}, None
-    if fmu.stem == "robot_adapter":
-        # The hardware adapter needs a robot: the emulator on loopback.
-        emulator, port = robot_emulator()
+    rigs = {"robot_adapter": "manipulator", "aquarium_adapter": "aquarium"}
+    if fmu.stem in rigs:
+        # A hardware adapter needs its rig: the emulator on loopback.
+        emulator, port = robot_emulator(rigs[fmu.stem])
         start_values = {"robot.port": port}
     try:
         result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", validate=True, start_values=start_values)

@@ -115,6 +115,11 @@ struct Args {
     /// Spin on the socket instead of sleeping in recv (always, with --clock realtime).
     #[arg(long)]
     busy_poll: bool,
+    /// With --clock realtime: also ask for SCHED_FIFO (the loop is pinned to the first
+    /// CPU either way). A real-time thread that spins starves everything else on its
+    /// CPU, so only where the emulator has a CPU to itself.
+    #[arg(long)]
+    realtime_class: bool,
     /// Serve one session, then exit (tests).
     #[arg(long)]
     once: bool,
@@ -539,8 +544,9 @@ impl RobotSide for Side {
 }
 
 /// Pins the emulator to the first CPU (the master's paced loop pins itself to the
-/// last) and asks for SCHED_FIFO; says what was granted. Neither is required.
-fn os_scheduling() -> String {
+/// last) and, if asked, asks for SCHED_FIFO; says what was granted. Neither is
+/// required.
+fn os_scheduling(realtime_class: bool) -> String {
     use thread_priority::ThreadPriority;
     use thread_priority::unix::{
         RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
@@ -550,6 +556,9 @@ fn os_scheduling() -> String {
         Some(core) if core_affinity::set_for_current(core) => format!("pinned to CPU {}", core.id),
         _ => "not pinned".into(),
     };
+    if !realtime_class {
+        return format!("{pinned}, normal scheduling");
+    }
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
     let class = match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
         Ok(()) => "SCHED_FIFO".to_string(),
@@ -640,7 +649,10 @@ fn main() {
         error: None,
     };
     if args.clock == Clock::Realtime {
-        eprintln!("robot-emulator: real-time loop: {}", os_scheduling());
+        eprintln!(
+            "robot-emulator: real-time loop: {}",
+            os_scheduling(args.realtime_class)
+        );
     }
     let step = Duration::from_secs_f64(args.step);
     let mut next = Instant::now() + step;
