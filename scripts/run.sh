@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
 # The main job. It packages every FMU and, with the cosim master:
 #  0. runs a reverse-haptics jump through the hardware adapter FMU against the robot
-#     emulator on loopback (experiments/rh_emulator.toml: results, summary, plot);
+#     emulator on loopback (experiments/rh_emulator.toml: results, summary, plot,
+#     per-step telemetry and the recording of what the robot sent), replays it
+#     offline from the recording and checks that the results are byte-identical,
+#     runs the swim through the aquarium rig's adapter at 10 kHz
+#     (experiments/swim_emulator.toml), and writes results/hardware-summary.md
+#     (round trip, lateness, step and doStep percentiles) and hardware-timing.png;
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
@@ -31,6 +36,14 @@ mkdir -p results
 $cosim run experiments/rh_emulator.toml --summary-json results/rh_emulator-summary.json
 .venv/bin/python experiments/plot_results.py results/rh_emulator.csv \
   --out results/rh_emulator.png --title "Reverse-haptics jump through the robot emulator (UDP, 1 ms)"
+# Replay: the adapter swapped for its recording, offline (no emulator), same results.
+$cosim run experiments/rh_emulator.toml -q --replay robot=results/rh_emulator.robot.recording.csv
+cmp results/rh_emulator.csv results/rh_emulator.replay.csv \
+  && echo "replay: results/rh_emulator.replay.csv is byte-identical to the live run"
+# The swimming rig's loop through its adapter, 10 kHz.
+$cosim run experiments/swim_emulator.toml -q
+.venv/bin/python experiments/hardware_report.py results/rh_emulator.csv results/swim_emulator.csv \
+  --out results/hardware
 
 $cosim run experiments/jump.toml
 .venv/bin/python experiments/plot_results.py results/jump.csv \

@@ -4,7 +4,12 @@
 //! is a [`RobotLink`] sending the next command as soon as a reply is in (so the rate
 //! is 1 / mean round trip). Baseline in the same run: a bare UDP ping-pong of
 //! 128-byte datagrams between two sockets, no protocol, the receiver spinning
-//! (what the OS and the loopback cost on their own). See docs/benchmarks.md.
+//! (what the OS and the loopback cost on their own). Then the same against the
+//! robot emulator's process (`target/release/robot-emulator`, built by
+//! `cargo build --release -p robot-emulator`; skipped with a note if missing): the
+//! aquarium rig lock-step at a 50 us exchange (every command steps the aquarium
+//! FMU by 50 us before the reply), and the manipulator rig on its own real-time
+//! clock (10 kHz loop; a reply is its newest state). See docs/benchmarks.md.
 
 use std::net::UdpSocket;
 use std::sync::Arc;
@@ -14,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use hardware_adapter::link::{Exchange, LossLimits, RobotEndpoint, RobotLink, RobotSide, Waiting};
 use hardware_adapter::protocol::{SLOTS, Status};
-use hardware_adapter::rigs::MANIPULATOR;
+use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
 
 const EXCHANGES: usize = 50_000;
 
@@ -120,6 +125,67 @@ fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
     (rtt, link.counters.lost)
 }
 
+/// Exchanges as fast as they go with the emulator process, both sides busy-polling.
+fn emulator_run(rig: Rig, args: &[&str], period: f64) -> Option<(Vec<f64>, u64)> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let exe = root.join("target/release/robot-emulator");
+    if !exe.exists() || !root.join("target/fmus/aquarium.fmu").exists() {
+        return None;
+    }
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut child = std::process::Command::new(exe)
+        .args(["--fmus", root.join("target/fmus").to_str().unwrap()])
+        .args([
+            "--bind",
+            &format!("127.0.0.1:{port}"),
+            "--once",
+            "--busy-poll",
+        ])
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stderr.as_mut().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let (mut link, _) = RobotLink::connect(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{port}").parse().unwrap(),
+        &rig,
+        period,
+        1.0,
+        Duration::from_secs(5),
+        LossLimits {
+            consecutive: 1000,
+            window: 100,
+            window_limit: 100,
+        },
+    )
+    .unwrap();
+    let waiting = Waiting {
+        timeout: Duration::from_millis(5),
+        busy_poll: true,
+    };
+    let mut rtt = Vec::with_capacity(EXCHANGES);
+    // A small torque / a target at the start pose: the rig stays in its range.
+    let v = [0.0; SLOTS];
+    for _ in 0..EXCHANGES {
+        if let Exchange::Reply { round_trip, .. } = link.exchange(&v, waiting).unwrap() {
+            rtt.push(round_trip.as_secs_f64() * 1e6);
+        }
+    }
+    link.bye().unwrap();
+    let _ = child.wait();
+    Some((rtt, link.counters.lost))
+}
+
 fn main() {
     let started = Instant::now();
     let base = percentiles(baseline());
@@ -149,6 +215,27 @@ fn main() {
     ] {
         let (rtt, lost) = protocol_run(master, robot);
         row(name, percentiles(rtt), lost);
+    }
+    for (rig, args, period, name) in [
+        (
+            AQUARIUM,
+            &["--rig", "aquarium", "--step", "5e-5"][..],
+            5e-5,
+            "emulator: aquarium rig, lock-step, 50 us per command",
+        ),
+        (
+            MANIPULATOR,
+            &["--clock", "realtime"][..],
+            1e-4,
+            "emulator: manipulator rig on its real-time clock",
+        ),
+    ] {
+        match emulator_run(rig, args, period) {
+            Some((rtt, lost)) => row(name, percentiles(rtt), lost),
+            None => eprintln!(
+                "{name}: skipped (build target/release/robot-emulator and package the FMUs first)"
+            ),
+        }
     }
     text += &format!(
         "aim: >= 20 kHz sustained with p99 < 50 us ({:.1} s)\n",

@@ -528,7 +528,15 @@ mod tests {
             3.0
         );
         // Extrapolate: on the line through the last two, at the step's end.
-        let x = after_loss(LossPolicy::Extrapolate, 3.0, last, previous, 0.004, 1e-3, 2e-3);
+        let x = after_loss(
+            LossPolicy::Extrapolate,
+            3.0,
+            last,
+            previous,
+            0.004,
+            1e-3,
+            2e-3,
+        );
         assert!((x - 5.0).abs() < 1e-12, "{x}");
         // With one reply only it holds; with none it keeps the output.
         assert_eq!(

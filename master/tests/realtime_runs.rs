@@ -434,7 +434,10 @@ fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
     eprintln!("granted during the run: {granted}");
     let after_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
     let after_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
-    assert_eq!(after_policy.0, before_policy.0, "the scheduling class is back");
+    assert_eq!(
+        after_policy.0, before_policy.0,
+        "the scheduling class is back"
+    );
     assert_eq!(
         after_policy.1.sched_priority, before_policy.1.sched_priority,
         "the priority is back"
@@ -444,5 +447,9 @@ fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
             .filter(|&i| s.is_set(i).unwrap_or(false))
             .collect::<Vec<_>>()
     };
-    assert_eq!(cpus(&after_cpus), cpus(&before_cpus), "the CPU affinity is back");
+    assert_eq!(
+        cpus(&after_cpus),
+        cpus(&before_cpus),
+        "the CPU affinity is back"
+    );
 }

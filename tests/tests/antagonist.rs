@@ -16,18 +16,37 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 fn sweep(dir: &Path, name: &str) -> Vec<HashMap<String, String>> {
     let exp = workspace_root().join(format!("experiments/{name}.toml"));
     let out_dir = dir.join("sweep");
-    let out = run_cosim(dir, &["sweep", exp.to_str().unwrap(), "--jobs", "2", "--out", out_dir.to_str().unwrap()]);
+    let out = run_cosim(
+        dir,
+        &[
+            "sweep",
+            exp.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+    );
     assert!(out.status.success(), "{}", stderr(&out));
     let text = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     lines
-        .map(|l| header.iter().zip(l.split(',')).map(|(h, v)| (h.to_string(), v.to_string())).collect())
+        .map(|l| {
+            header
+                .iter()
+                .zip(l.split(','))
+                .map(|(h, v)| (h.to_string(), v.to_string()))
+                .collect()
+        })
         .collect()
 }
 
 fn num(row: &HashMap<String, String>, key: &str) -> f64 {
-    row.get(key).unwrap_or_else(|| panic!("no {key}")).parse().unwrap_or_else(|_| panic!("{key}: {}", row[key]))
+    row.get(key)
+        .unwrap_or_else(|| panic!("no {key}"))
+        .parse()
+        .unwrap_or_else(|_| panic!("{key}: {}", row[key]))
 }
 
 #[test]
@@ -40,10 +59,16 @@ fn co_activation_stiffens_without_moving_the_equilibrium_differential_activation
     for r in &rows {
         assert_eq!(r["status"], "ok");
         let (uf, ue) = (num(r, "hinge.u_flexor"), num(r, "hinge.u_extensor"));
-        let (measured, analytic) = (num(r, "stiffness_measured_Nm_rad"), num(r, "stiffness_analytic_Nm_rad"));
+        let (measured, analytic) = (
+            num(r, "stiffness_measured_Nm_rad"),
+            num(r, "stiffness_analytic_Nm_rad"),
+        );
         // Measured from the 0.05 N m step vs the analytic stiffness at rest: within
         // 0.01 % symmetric, 0.22 % in the passive range (63.6 deg).
-        assert!((measured / analytic - 1.0).abs() < 3e-3, "{uf}/{ue}: {measured} vs {analytic}");
+        assert!(
+            (measured / analytic - 1.0).abs() < 3e-3,
+            "{uf}/{ue}: {measured} vs {analytic}"
+        );
         assert_eq!(num(r, "crossings"), 0.0);
         if uf == ue {
             assert_eq!(num(r, "rest_angle_rad"), 0.0, "co-activation {uf}");
@@ -53,14 +78,25 @@ fn co_activation_stiffens_without_moving_the_equilibrium_differential_activation
             previous = measured;
         } else {
             let rest = num(r, "rest_angle_rad");
-            assert!(rest.signum() == (uf - ue).signum() && rest.abs() > 15.0 * DEG, "{uf}/{ue}: {rest}");
+            assert!(
+                rest.signum() == (uf - ue).signum() && rest.abs() > 15.0 * DEG,
+                "{uf}/{ue}: {rest}"
+            );
         }
     }
     let eq = |uf: &str, ue: &str| {
-        num(rows.iter().find(|r| r["hinge.u_flexor"] == uf && r["hinge.u_extensor"] == ue).unwrap(), "rest_angle_rad") / DEG
+        num(
+            rows.iter()
+                .find(|r| r["hinge.u_flexor"] == uf && r["hinge.u_extensor"] == ue)
+                .unwrap(),
+            "rest_angle_rad",
+        ) / DEG
     };
     assert!((eq("0.6", "0.4") - 44.42).abs() < 0.01);
-    assert!((eq("0.35", "0.3") + eq("0.3", "0.35")).abs() < 1e-9, "mirror symmetric");
+    assert!(
+        (eq("0.35", "0.3") + eq("0.3", "0.35")).abs() < 1e-9,
+        "mirror symmetric"
+    );
 }
 
 #[test]
@@ -100,9 +136,16 @@ fn lambda_commands_move_fast_and_brake_before_overshoot() {
     let with_mu = |mu: &str| rows.iter().find(|r| r["step.lambda.mu"] == mu).unwrap();
     let r = with_mu("0.06");
     for inst in ["step", "ramp"] {
-        let (fin, peak) = (num(r, &format!("{inst}_final_rad")), num(r, &format!("{inst}_peak_rad")));
+        let (fin, peak) = (
+            num(r, &format!("{inst}_final_rad")),
+            num(r, &format!("{inst}_peak_rad")),
+        );
         assert!((fin / DEG - 43.14).abs() < 0.05, "{inst}: {}", fin / DEG);
-        assert!(peak - fin < 1e-3 * DEG, "{inst}: overshoot {}", (peak - fin) / DEG);
+        assert!(
+            peak - fin < 1e-3 * DEG,
+            "{inst}: overshoot {}",
+            (peak - fin) / DEG
+        );
     }
     // The step peaks at 8.35 rad/s 74 ms after the command.
     assert!(num(r, "step_peak_rate_rad_s") > 8.0);
@@ -116,28 +159,57 @@ fn lambda_commands_move_fast_and_brake_before_overshoot() {
 fn optimise_run(dir: &Path, sets: &[&str]) -> HashMap<String, f64> {
     let exp = workspace_root().join("experiments/antagonist_optimise.toml");
     let json = dir.join("summary.json");
-    let mut args = vec!["run", exp.to_str().unwrap(), "--output", "run.csv", "--summary-json", json.to_str().unwrap()];
+    let mut args = vec![
+        "run",
+        exp.to_str().unwrap(),
+        "--output",
+        "run.csv",
+        "--summary-json",
+        json.to_str().unwrap(),
+    ];
     for s in sets {
         args.extend(["--set", s]);
     }
     let out = run_cosim(dir, &args);
     assert!(out.status.success(), "{}", stderr(&out));
     let text = std::fs::read_to_string(&json).unwrap();
-    ["settle_time_s", "settled", "effort_s", "final_error_rad", "left_range"]
-        .iter()
-        .map(|name| {
-            let key = format!("\"{name}\":");
-            let at = text.find(&key).unwrap_or_else(|| panic!("{name} in {text}")) + key.len();
-            (name.to_string(), text[at..].split([',', '}']).next().unwrap().trim().parse().unwrap())
-        })
-        .collect()
+    [
+        "settle_time_s",
+        "settled",
+        "effort_s",
+        "final_error_rad",
+        "left_range",
+    ]
+    .iter()
+    .map(|name| {
+        let key = format!("\"{name}\":");
+        let at = text
+            .find(&key)
+            .unwrap_or_else(|| panic!("{name} in {text}"))
+            + key.len();
+        (
+            name.to_string(),
+            text[at..]
+                .split([',', '}'])
+                .next()
+                .unwrap()
+                .trim()
+                .parse()
+                .unwrap(),
+        )
+    })
+    .collect()
 }
 
 #[test]
 fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
-    let best = ["hinge.pulse.d1=2.0", "hinge.pulse.t2=0.06", "hinge.pulse.d2=2.0"];
+    let best = [
+        "hinge.pulse.d1=2.0",
+        "hinge.pulse.t2=0.06",
+        "hinge.pulse.d2=2.0",
+    ];
     let m = optimise_run(dir.path(), &best);
     assert_eq!(m["settled"], 1.0, "{m:?}");
     assert!((m["settle_time_s"] - 0.681).abs() < 1e-9, "{m:?}");
@@ -149,6 +221,13 @@ fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
     assert_eq!((m["settled"], m["settle_time_s"]), (0.0, 10.0), "{m:?}");
     // A timed strategy (both muscles off by 0.15 s) misses: the released joint is
     // free and drifts.
-    let m = optimise_run(dir.path(), &["hinge.pulse.d1=0.03", "hinge.pulse.t2=0.1", "hinge.pulse.d2=0.025"]);
+    let m = optimise_run(
+        dir.path(),
+        &[
+            "hinge.pulse.d1=0.03",
+            "hinge.pulse.t2=0.1",
+            "hinge.pulse.d2=0.025",
+        ],
+    );
     assert_eq!(m["settled"], 0.0, "{m:?}");
 }

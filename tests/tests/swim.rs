@@ -15,7 +15,13 @@ fn columns(path: &std::path::Path) -> impl Fn(&str) -> Vec<f64> + use<> {
 fn swim(dir: &std::path::Path, name: &str, sets: &[&str]) -> impl Fn(&str) -> Vec<f64> + use<> {
     let exp = workspace_root().join("experiments/swim.toml");
     let csv = dir.join(format!("{name}.csv"));
-    let mut args = vec!["run", exp.to_str().unwrap(), "--output", csv.to_str().unwrap(), "--quiet"];
+    let mut args = vec![
+        "run",
+        exp.to_str().unwrap(),
+        "--output",
+        csv.to_str().unwrap(),
+        "--quiet",
+    ];
     for s in sets {
         args.extend(["--set", s]);
     }
@@ -37,26 +43,56 @@ fn the_natural_foot_swims_forward_and_the_energy_balances() {
     // 0.0151-0.1009 s), peak 0.373 m/s (measured).
     let distance = last(&col("frog.swim.distance"));
     assert!((0.015..0.020).contains(&distance), "distance {distance} m");
-    let (t0, t1) = (last(&col("frog.swim.start_time")), last(&col("frog.swim.end_time")));
-    assert!((t0 - 0.0151).abs() < 1e-9 && (0.095..0.105).contains(&t1), "active {t0}-{t1} s");
-    assert!(col("frog.body_velocity").iter().all(|&v| v >= 0.0), "never swims backwards");
+    let (t0, t1) = (
+        last(&col("frog.swim.start_time")),
+        last(&col("frog.swim.end_time")),
+    );
+    assert!(
+        (t0 - 0.0151).abs() < 1e-9 && (0.095..0.105).contains(&t1),
+        "active {t0}-{t1} s"
+    );
+    assert!(
+        col("frog.body_velocity").iter().all(|&v| v >= 0.0),
+        "never swims backwards"
+    );
     let efficiency = last(&col("frog.swim.efficiency"));
-    assert!(efficiency > 0.0 && efficiency < 1.0, "efficiency {efficiency}");
+    assert!(
+        efficiency > 0.0 && efficiency < 1.0,
+        "efficiency {efficiency}"
+    );
     // Energy: the muscle's work (from the rate it was sent) equals the foot's kinetic
     // energy with added mass + the work on the water - the stop's work, within 1 %
     // (measured 0.5 %: the exchange delays the torque by one 0.1 ms step). The stop
     // takes 42 % of the muscle's work here (the foot arrives at 30 rad/s).
     let w_muscle = last(&col("frog.muscle.work"));
     let w_stop = last(&col("water.energy.stop_work"));
-    let balance = last(&col("water.energy.kinetic")) + last(&col("water.energy.water_work")) - w_stop;
-    assert!((w_muscle - balance).abs() < 0.01 * w_muscle, "muscle {w_muscle} J vs {balance} J");
+    let balance =
+        last(&col("water.energy.kinetic")) + last(&col("water.energy.water_work")) - w_stop;
+    assert!(
+        (w_muscle - balance).abs() < 0.01 * w_muscle,
+        "muscle {w_muscle} J vs {balance} J"
+    );
     assert!(last(&col("water.energy.residual")).abs() < 1e-4 * w_muscle);
-    assert!((0.35..0.50).contains(&(-w_stop / w_muscle)), "stop share {}", -w_stop / w_muscle);
+    assert!(
+        (0.35..0.50).contains(&(-w_stop / w_muscle)),
+        "stop share {}",
+        -w_stop / w_muscle
+    );
     // Thrust while the foot outruns the flow (toe faster than Vb sin theta).
-    let (thrust, toe, t) = (col("frog.body.thrust"), col("water.toe_normal_velocity"), col("time"));
+    let (thrust, toe, t) = (
+        col("frog.body.thrust"),
+        col("water.toe_normal_velocity"),
+        col("time"),
+    );
     for k in 0..t.len() {
         if t[k] > 0.03 && t[k] < 0.09 {
-            assert!(toe[k] > 0.0 && thrust[k] > 0.0, "t {}: toe {} thrust {}", t[k], toe[k], thrust[k]);
+            assert!(
+                toe[k] > 0.0 && thrust[k] > 0.0,
+                "t {}: toe {} thrust {}",
+                t[k],
+                toe[k],
+                thrust[k]
+            );
         }
     }
 }
@@ -74,15 +110,34 @@ fn with_the_stop_out_of_reach_muscle_work_is_kinetic_energy_plus_water_work() {
         let col = swim(
             dir.path(),
             &format!("nostop{preset}"),
-            &[&format!("water.foot.preset={preset}"), "water.stop.max_angle=100"],
+            &[
+                &format!("water.foot.preset={preset}"),
+                "water.stop.max_angle=100",
+            ],
         );
-        assert!(col("water.energy.stop_work").iter().all(|&x| x == 0.0), "the stop never acts");
-        assert!(col("water.theta").iter().cloned().fold(0.0, f64::max) > std::f64::consts::PI, "past 180 deg");
+        assert!(
+            col("water.energy.stop_work").iter().all(|&x| x == 0.0),
+            "the stop never acts"
+        );
+        assert!(
+            col("water.theta").iter().cloned().fold(0.0, f64::max) > std::f64::consts::PI,
+            "past 180 deg"
+        );
         let w_muscle = last(&col("frog.muscle.work"));
-        let (ke, w_water) = (last(&col("water.energy.kinetic")), last(&col("water.energy.water_work")));
+        let (ke, w_water) = (
+            last(&col("water.energy.kinetic")),
+            last(&col("water.energy.water_work")),
+        );
         let rel = (w_muscle - (ke + w_water)).abs() / w_muscle;
-        eprintln!("preset {preset}, no stop: muscle {w_muscle:.6} J, KE {ke:.2e} J + water {w_water:.6} J ({:.3} %)", 100.0 * rel);
-        assert!(rel < 0.01, "preset {preset}: muscle {w_muscle} J vs dKE + water {} J", ke + w_water);
+        eprintln!(
+            "preset {preset}, no stop: muscle {w_muscle:.6} J, KE {ke:.2e} J + water {w_water:.6} J ({:.3} %)",
+            100.0 * rel
+        );
+        assert!(
+            rel < 0.01,
+            "preset {preset}: muscle {w_muscle} J vs dKE + water {} J",
+            ke + w_water
+        );
         assert!(last(&col("water.energy.residual")).abs() < 1e-8 * w_muscle);
     }
 }
@@ -98,9 +153,25 @@ fn thrust_turns_into_drag_mid_stroke_when_the_foot_can_no_longer_outrun_the_flow
     // for the trapezoids (fmus/aquarium: blade.rs and tests/fmu.rs compute it).
     packaged();
     let dir = tempfile::tempdir().unwrap();
-    let col = swim(dir.path(), "stall", &["frog.body.initial_velocity=0.5", "frog.muscle.moment_arm=0.008"]);
-    let (t, theta, rate, vb) = (col("time"), col("water.theta"), col("water.rate"), col("frog.body_velocity"));
-    let (f_qs, thrust, toe) = (col("water.F_normal_quasi_steady"), col("frog.body.thrust"), col("water.toe_normal_velocity"));
+    let col = swim(
+        dir.path(),
+        "stall",
+        &[
+            "frog.body.initial_velocity=0.5",
+            "frog.muscle.moment_arm=0.008",
+        ],
+    );
+    let (t, theta, rate, vb) = (
+        col("time"),
+        col("water.theta"),
+        col("water.rate"),
+        col("frog.body_velocity"),
+    );
+    let (f_qs, thrust, toe) = (
+        col("water.F_normal_quasi_steady"),
+        col("frog.body.thrust"),
+        col("water.toe_normal_velocity"),
+    );
     let l = (1.4f64 * 6e-4).sqrt();
     let (mut forward, mut drag, mut checked) = (0, 0, 0);
     for k in 0..t.len() {
@@ -109,11 +180,22 @@ fn thrust_turns_into_drag_mid_stroke_when_the_foot_can_no_longer_outrun_the_flow
             continue;
         }
         if toe[k] <= 0.0 {
-            assert!(f_qs[k] < 0.0, "t {}: toe slower than the flow, yet F_qs {}", t[k], f_qs[k]);
+            assert!(
+                f_qs[k] < 0.0,
+                "t {}: toe slower than the flow, yet F_qs {}",
+                t[k],
+                f_qs[k]
+            );
         }
         let ratio = l * rate[k] / flow;
         if (ratio - 1.772).abs() > 0.01 {
-            assert_eq!(f_qs[k] > 0.0, ratio > 1.772, "t {}: toe {ratio} x the flow, F_qs {}", t[k], f_qs[k]);
+            assert_eq!(
+                f_qs[k] > 0.0,
+                ratio > 1.772,
+                "t {}: toe {ratio} x the flow, F_qs {}",
+                t[k],
+                f_qs[k]
+            );
             checked += 1;
         }
         // The total thrust (with the added mass's reaction) of the two feet.
@@ -124,10 +206,19 @@ fn thrust_turns_into_drag_mid_stroke_when_the_foot_can_no_longer_outrun_the_flow
             drag += 1;
         }
     }
-    let min = (0..t.len()).filter(|&k| t[k] > 0.07).map(|k| thrust[k]).fold(0.0, f64::min);
-    eprintln!("stall: {checked} samples checked, {forward} forward, {drag} drag (< -5 mN) before 170 deg, min thrust after 0.07 s {:.1} mN", 1e3 * min);
+    let min = (0..t.len())
+        .filter(|&k| t[k] > 0.07)
+        .map(|k| thrust[k])
+        .fold(0.0, f64::min);
+    eprintln!(
+        "stall: {checked} samples checked, {forward} forward, {drag} drag (< -5 mN) before 170 deg, min thrust after 0.07 s {:.1} mN",
+        1e3 * min
+    );
     assert!(checked > 500 && forward > 200, "{checked} {forward}");
-    assert!(drag > 100 && min < -0.015, "real drag mid-stroke: {drag} samples below -5 mN, min {min} N");
+    assert!(
+        drag > 100 && min < -0.015,
+        "real drag mid-stroke: {drag} samples below -5 mN, min {min} N"
+    );
 }
 
 #[test]
@@ -138,8 +229,17 @@ fn no_muscle_torque_nothing_moves() {
     // muscle is disconnected from the foot instead: a zero moment arm. (Zero
     // activation itself is tested on each FMU: fmus/frog/tests/fmu.rs and
     // fmus/aquarium/tests/fmu.rs.)
-    let col = swim(dir.path(), "still", &["frog.muscle.moment_arm=0", "stop=0.05"]);
-    for name in ["frog.body_velocity", "water.rate", "water.F_normal", "frog.torque"] {
+    let col = swim(
+        dir.path(),
+        "still",
+        &["frog.muscle.moment_arm=0", "stop=0.05"],
+    );
+    for name in [
+        "frog.body_velocity",
+        "water.rate",
+        "water.F_normal",
+        "frog.torque",
+    ] {
         assert!(col(name).iter().all(|&x| x == 0.0), "{name} moved");
     }
 }
@@ -150,7 +250,11 @@ fn longer_feet_load_the_muscle_more_and_turn_less_of_its_work_into_swimming() {
     let dir = tempfile::tempdir().unwrap();
     let mut rows = Vec::new();
     for preset in 0..4 {
-        let col = swim(dir.path(), &format!("foot{preset}"), &[&format!("water.foot.preset={preset}")]);
+        let col = swim(
+            dir.path(),
+            &format!("foot{preset}"),
+            &[&format!("water.foot.preset={preset}")],
+        );
         rows.push([
             last(&col("frog.swim.peak_shortening_velocity")),
             last(&col("frog.swim.net_work")),
@@ -159,7 +263,9 @@ fn longer_feet_load_the_muscle_more_and_turn_less_of_its_work_into_swimming() {
             last(&col("frog.swim.distance")),
         ]);
     }
-    eprintln!("AR 0.74, 1.4, 2.9, 4.9: [V peak, work, thrust impulse, efficiency, distance] {rows:?}");
+    eprintln!(
+        "AR 0.74, 1.4, 2.9, 4.9: [V peak, work, thrust impulse, efficiency, distance] {rows:?}"
+    );
     // The hydrodynamic moment grows with integral c r^3 dr = 13 A L^3/40 ~ AR^1.5, so
     // a longer foot turns slower: the muscle shortens slower (FV) and reaches the
     // length where FL1 ends its force later, so it does more work (measured 9.5 ->
@@ -176,6 +282,10 @@ fn longer_feet_load_the_muscle_more_and_turn_less_of_its_work_into_swimming() {
         assert!(w[1][4] > w[0][4], "distance while active grows with AR");
     }
     for (r, expected) in rows.iter().zip([0.0151, 0.0173, 0.0218, 0.0265]) {
-        assert!((r[4] - expected).abs() < 0.0005, "distance {} m, measured {expected} m", r[4]);
+        assert!(
+            (r[4] - expected).abs() < 0.0005,
+            "distance {} m, measured {expected} m",
+            r[4]
+        );
     }
 }

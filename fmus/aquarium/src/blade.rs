@@ -179,8 +179,18 @@ mod tests {
                 for theta in [0.3, 1.2, 2.8] {
                     let q = b.quasi_steady(theta, w, 0.0);
                     let (f, m) = (0.5 * rho * cn * w * w * s2, 0.5 * rho * cn * w * w * s3);
-                    assert!((q.force - f).abs() < 1e-12 * f, "{} w {w}: F {} vs {f}", p.name(), q.force);
-                    assert!((q.moment - m).abs() < 1e-12 * m, "{} w {w}: M {} vs {m}", p.name(), q.moment);
+                    assert!(
+                        (q.force - f).abs() < 1e-12 * f,
+                        "{} w {w}: F {} vs {f}",
+                        p.name(),
+                        q.force
+                    );
+                    assert!(
+                        (q.moment - m).abs() < 1e-12 * m,
+                        "{} w {w}: M {} vs {m}",
+                        p.name(),
+                        q.moment
+                    );
                     // Turning backwards reverses the force (u_n |u_n|).
                     assert!((b.quasi_steady(theta, -w, 0.0).force + f).abs() < 1e-12 * f);
                 }
@@ -188,7 +198,11 @@ mod tests {
             }
             // F proportional to w^2: F/w^2 the same at every rate, 0.5 rho Cn S2.
             for k in &per_w2 {
-                assert!((k - 0.5 * rho * cn * s2).abs() < 1e-12 * k, "{}: {per_w2:?}", p.name());
+                assert!(
+                    (k - 0.5 * rho * cn * s2).abs() < 1e-12 * k,
+                    "{}: {per_w2:?}",
+                    p.name()
+                );
             }
         }
     }
@@ -240,19 +254,35 @@ mod tests {
         let l = b.planform.length();
         let force_zero = zero_crossing(1.4, vb, |f, _| f);
         let moment_zero = zero_crossing(1.4, vb, |_, m| m);
-        assert!((force_zero - 1.77).abs() < 0.005, "force turns at {force_zero} Vb");
-        assert!((moment_zero - 1.47).abs() < 0.005, "moment turns at {moment_zero} Vb");
+        assert!(
+            (force_zero - 1.77).abs() < 0.005,
+            "force turns at {force_zero} Vb"
+        );
+        assert!(
+            (moment_zero - 1.47).abs() < 0.005,
+            "moment turns at {moment_zero} Vb"
+        );
         for k in 0..=400 {
             let ratio = k as f64 * 0.01;
             let q = b.quasi_steady(std::f64::consts::FRAC_PI_2, ratio * vb / l, vb);
             let (f, m) = force_and_moment_integrals(1.4, ratio * vb / l, vb);
             // Away from the crossings (where the midpoint sum's error decides the sign).
             if (ratio - force_zero).abs() > 1e-3 {
-                assert_eq!(q.force > 0.0, ratio > force_zero, "toe {ratio} Vb: F {}", q.force);
+                assert_eq!(
+                    q.force > 0.0,
+                    ratio > force_zero,
+                    "toe {ratio} Vb: F {}",
+                    q.force
+                );
                 assert_eq!(q.force > 0.0, f > 0.0);
             }
             if (ratio - moment_zero).abs() > 1e-3 {
-                assert_eq!(q.moment > 0.0, ratio > moment_zero, "toe {ratio} Vb: M {}", q.moment);
+                assert_eq!(
+                    q.moment > 0.0,
+                    ratio > moment_zero,
+                    "toe {ratio} Vb: M {}",
+                    q.moment
+                );
                 assert_eq!(q.moment > 0.0, m > 0.0);
             }
         }
@@ -262,6 +292,8 @@ mod tests {
             let fz = zero_crossing(p.aspect_ratio(), vb, |f, _| f);
             assert!((fz - force_zero).abs() < 1e-6, "{}: {fz}", p.name());
         }
-        eprintln!("natural foot at 90 deg: moment > 0 above toe speed {moment_zero:.3} Vb, force above {force_zero:.3} Vb");
+        eprintln!(
+            "natural foot at 90 deg: moment > 0 above toe speed {moment_zero:.3} Vb, force above {force_zero:.3} Vb"
+        );
     }
 }

@@ -15,12 +15,25 @@ fn fmu(preset: i32, parameters: &[(&str, f64)]) -> (Harness<Aquarium>, Vars) {
     let v = h.vars();
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
-    assert_eq!(h.instance.set_integer(&[v.preset.value_reference()], &[preset]), Status::Ok);
+    assert_eq!(
+        h.instance
+            .set_integer(&[v.preset.value_reference()], &[preset]),
+        Status::Ok
+    );
     for &(name, x) in parameters {
-        let vr = h.instance.table().by_name(name).unwrap_or_else(|| panic!("no {name}")).value_reference;
+        let vr = h
+            .instance
+            .table()
+            .by_name(name)
+            .unwrap_or_else(|| panic!("no {name}"))
+            .value_reference;
         assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
     }
-    assert!(h.instance.exit_initialization_mode() <= Status::Warning, "{:?}", h.problems());
+    assert!(
+        h.instance.exit_initialization_mode() <= Status::Warning,
+        "{:?}",
+        h.problems()
+    );
     (h, v)
 }
 
@@ -41,26 +54,49 @@ fn a_foot_turned_at_a_prescribed_rate_in_still_water_gives_the_closed_form() {
     // F = 0.5 rho Cn w^2 S2: proportional to w^2 and to the planform's second moment.
     let (rho, cn) = (1000.0, 1.2);
     for p in Preset::ALL {
-        let (s2, s3) = (trapezoid_moment(p.aspect_ratio(), 2), trapezoid_moment(p.aspect_ratio(), 3));
+        let (s2, s3) = (
+            trapezoid_moment(p.aspect_ratio(), 2),
+            trapezoid_moment(p.aspect_ratio(), 3),
+        );
         let mut per_w2 = Vec::new();
         for w in [5.0, 10.0, 20.0, 40.0, 80.0] {
-            let (mut h, v) = fmu(p as i32, &[("stop.max_angle", 1e6), ("foot.initial_rate", w)]);
+            let (mut h, v) = fmu(
+                p as i32,
+                &[("stop.max_angle", 1e6), ("foot.initial_rate", w)],
+            );
             h.set(v.torque, 0.5 * rho * cn * w * w * s3);
             for _ in 0..100 {
                 h.step(1e-4);
             }
             let rate = h.get(v.rate);
-            assert!((rate - w).abs() < 1e-10 * w, "{}: rate {rate} drifted from {w}", p.name());
+            assert!(
+                (rate - w).abs() < 1e-10 * w,
+                "{}: rate {rate} drifted from {w}",
+                p.name()
+            );
             let (f, f_closed) = (h.get(v.normal_force), 0.5 * rho * cn * w * w * s2);
-            assert!((f - f_closed).abs() < 1e-9 * f_closed, "{} w {w}: F {f} vs {f_closed}", p.name());
+            assert!(
+                (f - f_closed).abs() < 1e-9 * f_closed,
+                "{} w {w}: F {f} vs {f_closed}",
+                p.name()
+            );
             assert!((h.get(v.theta) - (45.0 * DEG + w * 0.01)).abs() < 1e-9);
             per_w2.push(f / (w * w));
         }
         // F/w^2 is the same at every rate: F proportional to w^2.
         for k in &per_w2 {
-            assert!((k - 0.5 * rho * cn * s2).abs() < 1e-9 * k, "{}: {per_w2:?}", p.name());
+            assert!(
+                (k - 0.5 * rho * cn * s2).abs() < 1e-9 * k,
+                "{}: {per_w2:?}",
+                p.name()
+            );
         }
-        eprintln!("{}: F/w^2 = {:.4e} N s^2 at 5-80 rad/s (0.5 rho Cn S2 = {:.4e})", p.name(), per_w2[0], 0.5 * rho * cn * s2);
+        eprintln!(
+            "{}: F/w^2 = {:.4e} N s^2 at 5-80 rad/s (0.5 rho Cn S2 = {:.4e})",
+            p.name(),
+            per_w2[0],
+            0.5 * rho * cn * s2
+        );
     }
 }
 
@@ -71,7 +107,10 @@ fn a_constant_torque_in_still_water_gives_the_closed_form_terminal_rate() {
     // its normal force is then F = 0.5 rho Cn w^2 S2 (S_k = integral c r^k dr).
     let (rho, cn, torque) = (1000.0, 1.2, 0.01);
     for p in Preset::ALL {
-        let (s2, s3) = (trapezoid_moment(p.aspect_ratio(), 2), trapezoid_moment(p.aspect_ratio(), 3));
+        let (s2, s3) = (
+            trapezoid_moment(p.aspect_ratio(), 2),
+            trapezoid_moment(p.aspect_ratio(), 3),
+        );
         let (mut h, v) = fmu(p as i32, &[("stop.max_angle", 1e6)]);
         h.set(v.torque, torque);
         for _ in 0..600 {
@@ -79,12 +118,23 @@ fn a_constant_torque_in_still_water_gives_the_closed_form_terminal_rate() {
         }
         let w = h.get(v.rate);
         let w_closed = (torque / (0.5 * rho * cn * s3)).sqrt();
-        assert!((w - w_closed).abs() < 1e-8 * w_closed, "{}: rate {w} vs {w_closed}", p.name());
+        assert!(
+            (w - w_closed).abs() < 1e-8 * w_closed,
+            "{}: rate {w} vs {w_closed}",
+            p.name()
+        );
         let f_closed = 0.5 * rho * cn * w * w * s2;
         let f = h.get(v.normal_force);
-        assert!((f - f_closed).abs() < 1e-9 * f_closed, "{}: F {f} vs {f_closed}", p.name());
+        assert!(
+            (f - f_closed).abs() < 1e-9 * f_closed,
+            "{}: F {f} vs {f_closed}",
+            p.name()
+        );
         assert!((h.get(v.moment) - torque).abs() < 1e-9 * torque);
-        eprintln!("{}: w = {w:.3} rad/s, F_normal = {f:.5} N (closed form {f_closed:.5} N)", p.name());
+        eprintln!(
+            "{}: w = {w:.3} rad/s, F_normal = {f:.5} N (closed form {f_closed:.5} N)",
+            p.name()
+        );
     }
 }
 
@@ -95,7 +145,15 @@ fn zero_drive_nothing_moves() {
         h.step(1e-4);
     }
     assert_eq!(h.get(v.theta), 45.0 * DEG);
-    for x in [v.rate, v.normal_force, v.moment, v.acceleration, v.torque_work, v.water_work, v.kinetic_energy] {
+    for x in [
+        v.rate,
+        v.normal_force,
+        v.moment,
+        v.acceleration,
+        v.torque_work,
+        v.water_work,
+        v.kinetic_energy,
+    ] {
         assert_eq!(h.get(x), 0.0);
     }
 }
@@ -143,7 +201,10 @@ fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
     // the moment (1.47 Vb), which weights the fast outer elements by r.
     let vb = 0.3;
     let (force_zero, moment_zero) = (toe_speed_at_zero(1.4, vb, 0), toe_speed_at_zero(1.4, vb, 1));
-    assert!((force_zero - 1.772).abs() < 1e-3 && (moment_zero - 1.465).abs() < 1e-3, "{force_zero} {moment_zero}");
+    assert!(
+        (force_zero - 1.772).abs() < 1e-3 && (moment_zero - 1.465).abs() < 1e-3,
+        "{force_zero} {moment_zero}"
+    );
     let mut previous = f64::NEG_INFINITY;
     let (mut thrust_from, mut moment_from) = (None, None);
     for k in 0..=300 {
@@ -151,19 +212,35 @@ fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
         let (mut g, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG)]);
         let l = g.get(v.length);
         let w = ratio * vb / l;
-        let (mut g, v) = fmu(1, &[("foot.initial_angle", 90.0 * DEG), ("foot.initial_rate", w)]);
+        let (mut g, v) = fmu(
+            1,
+            &[("foot.initial_angle", 90.0 * DEG), ("foot.initial_rate", w)],
+        );
         g.set(v.body_velocity, vb);
         let qs = g.get(v.quasi_steady_moment);
         g.set(v.torque, qs);
         assert!(g.get(v.acceleration).abs() < 1e-9, "the rate is held");
-        let (f, thrust, toe) = (g.get(v.normal_force), g.get(v.thrust_share), g.get(v.toe_normal_velocity));
+        let (f, thrust, toe) = (
+            g.get(v.normal_force),
+            g.get(v.thrust_share),
+            g.get(v.toe_normal_velocity),
+        );
         assert!((toe - (l * w - vb)).abs() < 1e-12);
         assert!((thrust - f).abs() < 1e-15, "sin 90 deg = 1");
-        assert!((g.get(v.quasi_steady_force) - f).abs() < 1e-12, "no added-mass force at a held rate");
+        assert!(
+            (g.get(v.quasi_steady_force) - f).abs() < 1e-12,
+            "no added-mass force at a held rate"
+        );
         let independent = 0.5 * 1000.0 * 1.2 * integral_u_n_squared(1.4, w, vb, 0);
-        assert!((f - independent).abs() < 1e-6 * independent.abs().max(1e-3), "toe {ratio} Vb: F {f} vs {independent}");
+        assert!(
+            (f - independent).abs() < 1e-6 * independent.abs().max(1e-3),
+            "toe {ratio} Vb: F {f} vs {independent}"
+        );
         if toe <= 0.0 {
-            assert!(thrust < 0.0 && qs < 0.0, "toe {ratio} Vb, slower than the flow, yet thrust {thrust}, moment {qs}");
+            assert!(
+                thrust < 0.0 && qs < 0.0,
+                "toe {ratio} Vb, slower than the flow, yet thrust {thrust}, moment {qs}"
+            );
         }
         assert!(thrust > previous, "the force grows with the rate");
         previous = thrust;
@@ -174,10 +251,21 @@ fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
             moment_from = Some(ratio);
         }
     }
-    let (thrust_from, moment_from) = (thrust_from.expect("thrust at high rates"), moment_from.unwrap());
-    assert!(thrust_from >= force_zero && thrust_from - force_zero < 0.01, "thrust from toe speed {thrust_from} Vb");
-    assert!(moment_from >= moment_zero && moment_from - moment_zero < 0.01, "moment > 0 from {moment_from} Vb");
-    eprintln!("thrust from toe speed {thrust_from:.2} Vb (zero of the force integral {force_zero:.3}), moment > 0 from {moment_from:.2} Vb ({moment_zero:.3})");
+    let (thrust_from, moment_from) = (
+        thrust_from.expect("thrust at high rates"),
+        moment_from.unwrap(),
+    );
+    assert!(
+        thrust_from >= force_zero && thrust_from - force_zero < 0.01,
+        "thrust from toe speed {thrust_from} Vb"
+    );
+    assert!(
+        moment_from >= moment_zero && moment_from - moment_zero < 0.01,
+        "moment > 0 from {moment_from} Vb"
+    );
+    eprintln!(
+        "thrust from toe speed {thrust_from:.2} Vb (zero of the force integral {force_zero:.3}), moment > 0 from {moment_from:.2} Vb ({moment_zero:.3})"
+    );
 }
 
 /// The swim loop of MODELS.md §5 with the frog's muscle written out from the muscle
@@ -187,9 +275,20 @@ fn muscle_driven_swim(preset: i32, vb: f64) -> (Harness<Aquarium>, Vars, f64) {
     muscle_driven_swim_with(preset, vb, &[])
 }
 
-fn muscle_driven_swim_with(preset: i32, vb: f64, parameters: &[(&str, f64)]) -> (Harness<Aquarium>, Vars, f64) {
+fn muscle_driven_swim_with(
+    preset: i32,
+    vb: f64,
+    parameters: &[(&str, f64)],
+) -> (Harness<Aquarium>, Vars, f64) {
     let (mut h, v) = fmu(preset, parameters);
-    let (fv, fl, a3) = (Hill::plantaris(), Otten::default(), CosinePulse { t_on: 0.01, ..CosinePulse::default() });
+    let (fv, fl, a3) = (
+        Hill::plantaris(),
+        Otten::default(),
+        CosinePulse {
+            t_on: 0.01,
+            ..CosinePulse::default()
+        },
+    );
     let (r, lo, dt) = (5.25e-3, 0.02, 1e-4);
     h.set(v.body_velocity, vb);
     let mut muscle_work = 0.0;
@@ -210,19 +309,29 @@ fn muscle_driven_swim_with(preset: i32, vb: f64, parameters: &[(&str, f64)]) -> 
 fn energy_balance_of_a_muscle_driven_swim() {
     for (preset, vb) in [(1, 0.0), (1, 0.3), (3, 0.3)] {
         let (mut h, v, muscle_work) = muscle_driven_swim(preset, vb);
-        let (w_in, w_water, w_stop, ke) =
-            (h.get(v.torque_work), h.get(v.water_work), h.get(v.stop_work), h.get(v.kinetic_energy));
+        let (w_in, w_water, w_stop, ke) = (
+            h.get(v.torque_work),
+            h.get(v.water_work),
+            h.get(v.stop_work),
+            h.get(v.kinetic_energy),
+        );
         // Inside the aquarium: torque work + stop work = kinetic energy + water work,
         // to the RK4 error, which the stop's impact dominates (RK4 is first order
         // across the stop's kinks: measured 8e-6 of the work when the stop is hit).
         let residual = w_in + w_stop - ke - w_water;
-        assert!(residual.abs() < 5e-5 * w_in, "{w_in} {w_stop} {ke} {w_water}");
+        assert!(
+            residual.abs() < 5e-5 * w_in,
+            "{w_in} {w_stop} {ke} {w_water}"
+        );
         assert!((h.get(v.energy_residual) - residual).abs() < 1e-15);
         eprintln!("residual {:.1e} of the work", residual / w_in);
         // Across the 0.1 ms exchange: the muscle's work (computed from the rate it saw)
         // matches the work the foot received within 1 % (measured 0.07-0.13 %).
         let rel = (muscle_work - w_in).abs() / w_in;
-        assert!(rel < 0.01, "preset {preset}, vb {vb}: muscle {muscle_work} J vs torque {w_in} J");
+        assert!(
+            rel < 0.01,
+            "preset {preset}, vb {vb}: muscle {muscle_work} J vs torque {w_in} J"
+        );
         // The balance the issue asks for: muscle work = dKE (added mass included) + water
         // work - stop work, within the same 1 %.
         let rel = (muscle_work - (ke + w_water - w_stop)).abs() / muscle_work;
@@ -243,13 +352,22 @@ fn energy_balance_of_a_swim_that_never_reaches_the_stop() {
     // 0.5 % (measured 0.07-0.13 %: the 0.1 ms exchange; inside the aquarium the
     // residual is at RK4's 1e-10 of the work without the stop's kinks).
     for (preset, vb) in [(0, 0.0), (1, 0.0), (1, 0.3), (2, 0.3), (3, 0.3)] {
-        let (mut h, v, muscle_work) = muscle_driven_swim_with(preset, vb, &[("stop.max_angle", 1e6)]);
+        let (mut h, v, muscle_work) =
+            muscle_driven_swim_with(preset, vb, &[("stop.max_angle", 1e6)]);
         assert_eq!(h.get(v.stop_work), 0.0, "the stop never acts");
         let (ke, w_water) = (h.get(v.kinetic_energy), h.get(v.water_work));
         let rel = (muscle_work - (ke + w_water)).abs() / muscle_work;
-        assert!(rel < 5e-3, "preset {preset} vb {vb}: muscle {muscle_work} J vs dKE + water {} J", ke + w_water);
+        assert!(
+            rel < 5e-3,
+            "preset {preset} vb {vb}: muscle {muscle_work} J vs dKE + water {} J",
+            ke + w_water
+        );
         let w_in = h.get(v.torque_work);
-        assert!((w_in - ke - w_water).abs() < 1e-8 * w_in, "inside the aquarium: {}", h.get(v.energy_residual));
+        assert!(
+            (w_in - ke - w_water).abs() < 1e-8 * w_in,
+            "inside the aquarium: {}",
+            h.get(v.energy_residual)
+        );
         eprintln!(
             "no stop, preset {preset}, Vb {vb}: theta end {:.1} deg, muscle {muscle_work:.6} J = KE {ke:.2e} + water {w_water:.6} J ({:.3} %)",
             h.get(v.theta) / DEG,
@@ -268,7 +386,10 @@ fn the_stop_takes_this_share_of_the_muscle_work() {
             let (mut h, v, muscle_work) = muscle_driven_swim(preset, vb);
             let share = -h.get(v.stop_work) / muscle_work;
             assert!((0.0..0.8).contains(&share), "preset {preset}: {share}");
-            eprintln!("stop share, preset {preset}, Vb {vb}: {:.1} % of {muscle_work:.6} J", 100.0 * share);
+            eprintln!(
+                "stop share, preset {preset}, Vb {vb}: {:.1} % of {muscle_work:.6} J",
+                100.0 * share
+            );
         }
     }
 }
@@ -279,28 +400,52 @@ fn a_table_with_a_preset_is_ignored_with_a_warning() {
     let v = h.vars();
     h.instance.setup_experiment(None, 0.0, None);
     h.instance.enter_initialization_mode();
-    h.instance.set_string(&[v.table.value_reference()], &[Some("0 0.02; 0.02 0.02")]);
+    h.instance
+        .set_string(&[v.table.value_reference()], &[Some("0 0.02; 0.02 0.02")]);
     assert_eq!(h.instance.exit_initialization_mode(), Status::Warning);
-    assert!(h.problems().iter().any(|m| m.contains("foot.table is set but ignored")), "{:?}", h.problems());
-    assert!((h.get(v.aspect_ratio) - 1.4).abs() < 1e-12, "the preset's foot");
+    assert!(
+        h.problems()
+            .iter()
+            .any(|m| m.contains("foot.table is set but ignored")),
+        "{:?}",
+        h.problems()
+    );
+    assert!(
+        (h.get(v.aspect_ratio) - 1.4).abs() < 1e-12,
+        "the preset's foot"
+    );
     let (_, _) = fmu(1, &[]);
     let mut quiet = Harness::<Aquarium>::new("preset");
     quiet.instance.setup_experiment(None, 0.0, None);
     quiet.instance.enter_initialization_mode();
-    assert_eq!(quiet.instance.exit_initialization_mode(), Status::Ok, "no warning with the default table");
+    assert_eq!(
+        quiet.instance.exit_initialization_mode(),
+        Status::Ok,
+        "no warning with the default table"
+    );
 }
 
 #[test]
 fn a_table_equal_to_a_preset_is_that_preset() {
     let p = Preset::Ar29.planform();
-    let text = p.points().iter().map(|(r, c)| format!("{r:.17e} {c:.17e}")).collect::<Vec<_>>().join("; ");
+    let text = p
+        .points()
+        .iter()
+        .map(|(r, c)| format!("{r:.17e} {c:.17e}"))
+        .collect::<Vec<_>>()
+        .join("; ");
     let (mut a, va) = fmu(2, &[]);
     let mut b = Harness::<Aquarium>::new("table");
     let vb = b.vars();
     b.instance.setup_experiment(None, 0.0, None);
     b.instance.enter_initialization_mode();
-    b.instance.set_integer(&[vb.preset.value_reference()], &[aquarium::PRESET_TABLE]);
-    assert_eq!(b.instance.set_string(&[vb.table.value_reference()], &[Some(text.as_str())]), Status::Ok);
+    b.instance
+        .set_integer(&[vb.preset.value_reference()], &[aquarium::PRESET_TABLE]);
+    assert_eq!(
+        b.instance
+            .set_string(&[vb.table.value_reference()], &[Some(text.as_str())]),
+        Status::Ok
+    );
     assert_eq!(b.instance.exit_initialization_mode(), Status::Ok);
     for h in [&mut a, &mut b] {
         let v = h.vars();
@@ -321,10 +466,18 @@ fn a_bad_table_fails_initialization_with_the_reason() {
     let v = h.vars();
     h.instance.setup_experiment(None, 0.0, None);
     h.instance.enter_initialization_mode();
-    h.instance.set_integer(&[v.preset.value_reference()], &[aquarium::PRESET_TABLE]);
-    h.instance.set_string(&[v.table.value_reference()], &[Some("0 0.01; 0.02")]);
+    h.instance
+        .set_integer(&[v.preset.value_reference()], &[aquarium::PRESET_TABLE]);
+    h.instance
+        .set_string(&[v.table.value_reference()], &[Some("0 0.01; 0.02")]);
     assert!(h.instance.exit_initialization_mode() >= Status::Error);
-    assert!(h.problems().iter().any(|m| m.contains("foot.table") && m.contains("two numbers")), "{:?}", h.problems());
+    assert!(
+        h.problems()
+            .iter()
+            .any(|m| m.contains("foot.table") && m.contains("two numbers")),
+        "{:?}",
+        h.problems()
+    );
 }
 
 fn snapshot(h: &mut Harness<Aquarium>) -> Vec<u64> {
@@ -350,7 +503,10 @@ fn rollback_repeats_a_step_bit_for_bit() {
         h.step(1.37e-4);
     }
     let state = h.instance.get_fmu_state().unwrap();
-    let bytes = h.instance.serialize_fmu_state("fmi2SerializeFMUstate", &state).unwrap();
+    let bytes = h
+        .instance
+        .serialize_fmu_state("fmi2SerializeFMUstate", &state)
+        .unwrap();
     let run = |h: &mut Harness<Aquarium>| {
         h.set(v.torque, 0.015);
         h.step(1.37e-4);

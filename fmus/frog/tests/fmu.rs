@@ -17,12 +17,26 @@ fn fmu_with(model: i32, parameters: &[(&str, f64)]) -> (Harness<Frog>, Vars) {
     let v = h.vars();
     assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
-    assert_eq!(h.instance.set_integer(&[v.muscle.model.value_reference()], &[model]), Status::Ok);
+    assert_eq!(
+        h.instance
+            .set_integer(&[v.muscle.model.value_reference()], &[model]),
+        Status::Ok
+    );
     for &(name, x) in parameters {
-        let vr = h.instance.table().by_name(name).unwrap_or_else(|| panic!("no {name}")).value_reference;
+        let vr = h
+            .instance
+            .table()
+            .by_name(name)
+            .unwrap_or_else(|| panic!("no {name}"))
+            .value_reference;
         assert_eq!(h.instance.set_real(&[vr], &[x]), Status::Ok, "{name}");
     }
-    assert_eq!(h.instance.exit_initialization_mode(), Status::Ok, "{:?}", h.problems());
+    assert_eq!(
+        h.instance.exit_initialization_mode(),
+        Status::Ok,
+        "{:?}",
+        h.problems()
+    );
     (h, v)
 }
 
@@ -34,7 +48,15 @@ fn zero_activation_nothing_moves() {
         for _ in 0..2000 {
             h.step(1e-4);
         }
-        for x in [v.torque, v.velocity, v.body.distance, v.muscle.force, v.muscle.work, v.muscle.impulse, v.body.thrust] {
+        for x in [
+            v.torque,
+            v.velocity,
+            v.body.distance,
+            v.muscle.force,
+            v.muscle.work,
+            v.muscle.impulse,
+            v.body.thrust,
+        ] {
             assert_eq!(h.get(x), 0.0);
         }
         assert_eq!(h.get_integer(v.swim.active_steps), 0);
@@ -48,7 +70,10 @@ fn isometric_pulse_gives_the_a3_integral_times_fl1() {
     // 0.4275 N s (the rectangle rule is exact to rounding for a full cosine period);
     // the force is that times FL1(1.072) = 0.904 in the full model, the A3 value in
     // model 1.
-    let a3 = CosinePulse { t_on: 0.01, ..CosinePulse::default() };
+    let a3 = CosinePulse {
+        t_on: 0.01,
+        ..CosinePulse::default()
+    };
     let fl = Otten::default().gain(1.072);
     assert!((fl - 0.904).abs() < 5e-4);
     for (model, gain) in [(0, fl), (1, 1.0), (2, fl), (3, 1.0)] {
@@ -60,8 +85,14 @@ fn isometric_pulse_gives_the_a3_integral_times_fl1() {
             peak = peak.max(h.get(v.muscle.force));
         }
         let impulse = h.get(v.muscle.impulse);
-        assert!((impulse - 0.4275 * gain).abs() < 1e-9, "model {model}: {impulse}");
-        assert!((peak - 5.7 * gain).abs() < 1e-9, "model {model}: peak {peak}");
+        assert!(
+            (impulse - 0.4275 * gain).abs() < 1e-9,
+            "model {model}: {impulse}"
+        );
+        assert!(
+            (peak - 5.7 * gain).abs() < 1e-9,
+            "model {model}: peak {peak}"
+        );
         assert!((h.get(v.torque) - 0.0).abs() < 1e-12);
         assert_eq!(h.get(v.muscle.work), 0.0, "no work without motion");
         // The summary window: the muscle force A gain above 1 % of Po (0.057 N), for
@@ -71,12 +102,22 @@ fn isometric_pulse_gives_the_a3_integral_times_fl1() {
             .filter(|&t| a3.value(t) * gain > 0.057)
             .collect();
         let (t0, t1) = (active[0], active[active.len() - 1] + 1e-4);
-        assert!((h.get(v.swim.start_time) - t0).abs() < 1e-9, "model {model}");
+        assert!(
+            (h.get(v.swim.start_time) - t0).abs() < 1e-9,
+            "model {model}"
+        );
         assert!((h.get(v.swim.end_time) - t1).abs() < 1e-9, "model {model}");
         assert_eq!(h.get_integer(v.swim.active_steps) as usize, active.len());
         // FL1(1.072) = 0.904 narrows the window: 0.0151-0.1550 s instead of 0.0148-0.1553 s.
-        let expected = if gain < 1.0 { (0.0151, 0.1550) } else { (0.0148, 0.1553) };
-        assert!((t0 - expected.0).abs() < 1e-9 && (t1 - expected.1).abs() < 1e-9, "{t0} {t1}");
+        let expected = if gain < 1.0 {
+            (0.0151, 0.1550)
+        } else {
+            (0.0148, 0.1553)
+        };
+        assert!(
+            (t0 - expected.0).abs() < 1e-9 && (t1 - expected.1).abs() < 1e-9,
+            "{t0} {t1}"
+        );
         let inside = a3.integral(t0, t1);
         assert!((h.get(v.swim.muscle_impulse) - inside * gain).abs() < 1e-6);
     }
@@ -94,7 +135,10 @@ fn the_active_period_follows_the_force_not_the_activation() {
         h.step(1e-4);
     }
     let f = h.get(v.muscle.force);
-    assert!(f > 0.0 && f < 0.057 && h.get(v.muscle.fl) < 1e-3, "force {f}");
+    assert!(
+        f > 0.0 && f < 0.057 && h.get(v.muscle.fl) < 1e-3,
+        "force {f}"
+    );
     assert_eq!(h.get_integer(v.swim.active_steps), 0);
     let (mut g, gv) = fmu_with(0, &[("swim.Po", 0.5 * f / 0.01)]);
     g.set(gv.activation, 5.7);
@@ -139,7 +183,11 @@ fn two_feet_push_the_body_to_its_terminal_velocity() {
     let (t, k, m): (f64, f64, f64) = (0.1, 0.028, 0.036);
     let vt: f64 = (t / k).sqrt();
     let exact = vt * (0.5 * t / (m * vt)).tanh();
-    assert!((h.get(v.velocity) - exact).abs() < 1e-9, "{} vs {exact}", h.get(v.velocity));
+    assert!(
+        (h.get(v.velocity) - exact).abs() < 1e-9,
+        "{} vs {exact}",
+        h.get(v.velocity)
+    );
     assert!((h.get(v.body.thrust) - 0.1).abs() < 1e-15);
     assert!((h.get(v.body.thrust_impulse) - 0.05).abs() < 1e-12);
     let ke = h.get(v.body.kinetic_energy);
@@ -152,7 +200,11 @@ fn a_bad_muscle_model_is_refused_by_its_bounds() {
     let v = h.vars();
     h.instance.setup_experiment(None, 0.0, None);
     h.instance.enter_initialization_mode();
-    assert!(h.instance.set_integer(&[v.muscle.model.value_reference()], &[4]) >= Status::Error);
+    assert!(
+        h.instance
+            .set_integer(&[v.muscle.model.value_reference()], &[4])
+            >= Status::Error
+    );
 }
 
 fn snapshot(h: &mut Harness<Frog>) -> Vec<u64> {
@@ -180,7 +232,10 @@ fn rollback_repeats_a_step_bit_for_bit() {
         h.step(1.37e-4);
     }
     let state = h.instance.get_fmu_state().unwrap();
-    let bytes = h.instance.serialize_fmu_state("fmi2SerializeFMUstate", &state).unwrap();
+    let bytes = h
+        .instance
+        .serialize_fmu_state("fmi2SerializeFMUstate", &state)
+        .unwrap();
     let run = |h: &mut Harness<Frog>| {
         h.set(v.activation, 4.0);
         h.set(v.theta, 1.3);

@@ -265,7 +265,8 @@ impl Dynamics {
         let h = 1e-6;
         let dm: [Matrix3<f64>; 3] = std::array::from_fn(|k| {
             let e = Vector3::ith(k, h);
-            (self.lagrangian_mass_matrix(&(q + e)) - self.lagrangian_mass_matrix(&(q - e))) / (2.0 * h)
+            (self.lagrangian_mass_matrix(&(q + e)) - self.lagrangian_mass_matrix(&(q - e)))
+                / (2.0 * h)
         });
         Vector3::from_fn(|i, _| {
             let mut c = 0.0;

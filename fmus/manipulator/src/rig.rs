@@ -289,7 +289,8 @@ impl Rig {
     /// readings with the controller's model, interface frame.
     pub fn measured_pose(&self, s: &RigState) -> Pose {
         let arm = &self.controller.model.arm;
-        self.frame.pose_to_interface(&arm.interface_pose(&s.encoder))
+        self.frame
+            .pose_to_interface(&arm.interface_pose(&s.encoder))
     }
 
     pub fn interface_pose(&self, s: &RigState) -> (Pose, Pose) {

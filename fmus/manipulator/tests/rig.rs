@@ -379,11 +379,15 @@ fn the_unforced_plant_conserves_energy() {
             q: Vector3::new(0.3, -0.4, -1.0),
             qd: Vector3::new(2.0, -3.0, 5.0),
         };
-        let energy = |x: &manipulator::dynamics::JointState| d.kinetic_energy(&x.q, &x.qd) + d.potential_energy(&x.q);
+        let energy = |x: &manipulator::dynamics::JointState| {
+            d.kinetic_energy(&x.q, &x.qd) + d.potential_energy(&x.q)
+        };
         let e0 = energy(&x);
         let (mut lo, mut hi, mut worst) = (e0, e0, 0.0f64);
         for _ in 0..1000 {
-            x = rig.plant.advance(&x, &Vector3::zeros(), &Wrench::default(), 1e-3, 1e-5);
+            x = rig
+                .plant
+                .advance(&x, &Vector3::zeros(), &Wrench::default(), 1e-3, 1e-5);
             let k = d.kinetic_energy(&x.q, &x.qd);
             lo = lo.min(k);
             hi = hi.max(k);
@@ -393,7 +397,9 @@ fn the_unforced_plant_conserves_energy() {
     };
     let (full, swing) = drift(0);
     let (simplified, _) = drift(1);
-    println!("energy drift over 1 s: Lagrangian plant {full:.3e} J, simplified {simplified:.3e} J, kinetic energy swings by {swing:.3e} J");
+    println!(
+        "energy drift over 1 s: Lagrangian plant {full:.3e} J, simplified {simplified:.3e} J, kinetic energy swings by {swing:.3e} J"
+    );
     assert!(swing > 0.05, "the arm really swings: {swing} J");
     assert!(full < 1e-8 * swing, "{full}");
     assert!(simplified > 1e3 * full, "{simplified}");
@@ -422,23 +428,46 @@ fn a_heavier_plant_droops_as_the_pd_law_predicts() {
     let settle = |rig: &Rig| {
         let mut s = rig.start(&start.q, &pose_of(rig, &start.q), &Wrench::default(), 0.0);
         let mut t = 0.0;
-        run(rig, &mut s, &mut t, 1.0, &start, &Wrench::default(), |_, _| {});
+        run(
+            rig,
+            &mut s,
+            &mut t,
+            1.0,
+            &start,
+            &Wrench::default(),
+            |_, _| {},
+        );
         s.plant.q - start.q
     };
     let droop = settle(&rig);
     let q = start.q + droop;
     let dg = rig.plant.dynamics.gravity_torque(&q) - rig.controller.model.gravity_torque(&q);
-    let stiffness = rig.controller.model.mass_matrix(&q) * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
+    let stiffness =
+        rig.controller.model.mass_matrix(&q) * nalgebra::Matrix3::from_diagonal(&rig.controller.kp);
     // e = q_t - q: the arm sits below the target by the predicted amount.
     let predicted = -stiffness.lu().solve(&dg).unwrap();
-    println!("droop {:?} mrad, predicted {:?} mrad", droop * 1e3, predicted * 1e3);
+    println!(
+        "droop {:?} mrad, predicted {:?} mrad",
+        droop * 1e3,
+        predicted * 1e3
+    );
     for i in 0..3 {
         let res = rig.encoders[i].resolution();
-        assert!((droop[i] - predicted[i]).abs() < 2.0 * res + 0.02 * predicted[i].abs(), "joint {i}");
+        assert!(
+            (droop[i] - predicted[i]).abs() < 2.0 * res + 0.02 * predicted[i].abs(),
+            "joint {i}"
+        );
     }
-    assert!(droop[1].abs() > 5.0 * rig.encoders[1].resolution(), "the mismatch shows: {droop}");
+    assert!(
+        droop[1].abs() > 5.0 * rig.encoders[1].resolution(),
+        "the mismatch shows: {droop}"
+    );
     let held = settle(&heavier(true));
     for i in 0..3 {
-        assert!(held[i].abs() < 2.0 * rig.encoders[i].resolution(), "joint {i} with ki: {}", held[i]);
+        assert!(
+            held[i].abs() < 2.0 * rig.encoders[i].resolution(),
+            "joint {i} with ki: {}",
+            held[i]
+        );
     }
 }

@@ -149,7 +149,9 @@ fn plan(args: &Args) -> RigPlan {
                 args.substrate
             );
             for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
-                s += &format!("[[connections]]\nfrom = \"robot.ee.{a}\"\nto = \"ground.foot.{a}\"\n");
+                s += &format!(
+                    "[[connections]]\nfrom = \"robot.ee.{a}\"\nto = \"ground.foot.{a}\"\n"
+                );
             }
             for a in ["fx", "fz", "my"] {
                 s += &format!(
@@ -186,8 +188,14 @@ fn plan(args: &Args) -> RigPlan {
                 fmu("aquarium"),
                 args.foot
             ),
-            command_vars: AQUARIUM.channels(Direction::Command).map(|c| c.name).collect(),
-            reply_vars: AQUARIUM.channels(Direction::Reply).map(|c| c.name).collect(),
+            command_vars: AQUARIUM
+                .channels(Direction::Command)
+                .map(|c| c.name)
+                .collect(),
+            reply_vars: AQUARIUM
+                .channels(Direction::Reply)
+                .map(|c| c.name)
+                .collect(),
         },
     }
 }
@@ -261,7 +269,12 @@ impl RigSim {
         let exp = Experiment::from_toml(&plan.experiment, &here).map_err(|e| e.to_string())?;
         let cache = std::env::temp_dir().join("robot-emulator-cache");
         let fmus = LoadedFmus::load(&exp, &cache).map_err(|e| e.to_string())?;
-        let name = exp.instances.keys().next().map(str::to_owned).ok_or("no instance")?;
+        let name = exp
+            .instances
+            .keys()
+            .next()
+            .map(str::to_owned)
+            .ok_or("no instance")?;
         let fmu = fmus.fmu(&name).ok_or("no FMU")?;
         let vr = |v: &str| {
             fmu.description
@@ -560,10 +573,11 @@ fn os_scheduling(realtime_class: bool) -> String {
         return format!("{pinned}, normal scheduling");
     }
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
-    let class = match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
-        Ok(()) => "SCHED_FIFO".to_string(),
-        Err(e) => format!("normal scheduling (real-time class refused: {e:?})"),
-    };
+    let class =
+        match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
+            Ok(()) => "SCHED_FIFO".to_string(),
+            Err(e) => format!("normal scheduling (real-time class refused: {e:?})"),
+        };
     format!("{pinned}, {class}")
 }
 
@@ -571,7 +585,10 @@ fn main() {
     let args = Args::parse();
     let plan = plan(&args);
     if !(args.step.is_finite() && args.step > 0.0) {
-        eprintln!("robot-emulator: --step {} must be a positive time (s)", args.step);
+        eprintln!(
+            "robot-emulator: --step {} must be a positive time (s)",
+            args.step
+        );
         std::process::exit(2);
     }
     let sim = match RigSim::load(&plan) {

@@ -289,11 +289,10 @@ fn table(csv: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 fn column(t: &(Vec<String>, Vec<Vec<f64>>), name: &str) -> Vec<f64> {
-    let i = t
-        .0
-        .iter()
-        .position(|n| n == name)
-        .unwrap_or_else(|| panic!("no column {name} in {:?}", t.0));
+    let i =
+        t.0.iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", t.0));
     t.1.iter().map(|r| r[i]).collect()
 }
 
@@ -399,7 +398,10 @@ fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium()
     let (child, port) = emulator(&["--rig", "aquarium", "--once"]);
     let live = variant(
         "swim_emulator.toml",
-        &[("step = 1e-4", "step = 1e-3"), ("tolerance = 5e-5", "tolerance = 2e-4")],
+        &[
+            ("step = 1e-4", "step = 1e-3"),
+            ("tolerance = 5e-5", "tolerance = 2e-4"),
+        ],
     );
     let (live, _) = run_exp(
         live,
@@ -441,7 +443,10 @@ fn both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
     let (child, port) = emulator(&["--once", "--clock", "realtime"]);
     let exp = variant(
         "rh_emulator.toml",
-        &[("step = 1e-3", "step = 1e-4"), ("tolerance = 2e-4", "tolerance = 5e-5")],
+        &[
+            ("step = 1e-3", "step = 1e-4"),
+            ("tolerance = 2e-4", "tolerance = 5e-5"),
+        ],
     );
     let (live, _) = run_exp(
         exp,
@@ -489,8 +494,17 @@ fn both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
 /// lost (its `link.losses` went up), a decaying channel is the previous output times
 /// exp(-h / tau) and an extrapolated one is on the line through the two replies
 /// before (when the two steps before were received).
-fn check_policies(t: &(Vec<String>, Vec<Vec<f64>>), decaying: &str, extrapolated: &str, h: f64, tau: f64) -> usize {
-    let losses = column(t, &format!("{}.link.losses", decaying.split('.').next().unwrap()));
+fn check_policies(
+    t: &(Vec<String>, Vec<Vec<f64>>),
+    decaying: &str,
+    extrapolated: &str,
+    h: f64,
+    tau: f64,
+) -> usize {
+    let losses = column(
+        t,
+        &format!("{}.link.losses", decaying.split('.').next().unwrap()),
+    );
     let (d, e) = (column(t, decaying), column(t, extrapolated));
     let mut checked = 0;
     for k in 3..losses.len() {
@@ -498,10 +512,18 @@ fn check_policies(t: &(Vec<String>, Vec<Vec<f64>>), decaying: &str, extrapolated
         let clean_before = losses[k - 1] == losses[k - 2] && losses[k - 2] == losses[k - 3];
         if lost {
             let want = d[k - 1] * (-h / tau).exp();
-            assert!((d[k] - want).abs() <= 1e-12 * want.abs().max(1.0), "row {k}: {decaying} {} vs decayed {want}", d[k]);
+            assert!(
+                (d[k] - want).abs() <= 1e-12 * want.abs().max(1.0),
+                "row {k}: {decaying} {} vs decayed {want}",
+                d[k]
+            );
             if clean_before {
                 let want = 2.0 * e[k - 1] - e[k - 2];
-                assert!((e[k] - want).abs() <= 1e-9 * want.abs().max(1.0), "row {k}: {extrapolated} {} vs extrapolated {want}", e[k]);
+                assert!(
+                    (e[k] - want).abs() <= 1e-9 * want.abs().max(1.0),
+                    "row {k}: {extrapolated} {} vs extrapolated {want}",
+                    e[k]
+                );
                 checked += 1;
             }
         }
@@ -530,13 +552,30 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
     let jump = jump.unwrap();
     let t = table(&csv);
     let losses = metric(&jump, "losses");
-    eprintln!("jump: {losses} of 200 replies lost, height {}", metric(&jump, "jump_height_m"));
-    assert!((3.0..=20.0).contains(&losses), "{losses} losses of 200 at 5 %");
+    eprintln!(
+        "jump: {losses} of 200 replies lost, height {}",
+        metric(&jump, "jump_height_m")
+    );
+    assert!(
+        (3.0..=20.0).contains(&losses),
+        "{losses} losses of 200 at 5 %"
+    );
     let on_time = *column(&t, "robot.link.on_time").last().unwrap();
-    assert_eq!(on_time + losses, 200.0, "every exchange is on time or counted lost");
+    assert_eq!(
+        on_time + losses,
+        200.0,
+        "every exchange is on time or counted lost"
+    );
     let checked = check_policies(&t, "robot.wrench.fz", "robot.ee.x", 1e-3, 2e-3);
     eprintln!("{checked} extrapolations checked");
-    let (child, port) = emulator(&["--rig", "aquarium", "--once", "--busy-poll", "--loss", "0.05"]);
+    let (child, port) = emulator(&[
+        "--rig",
+        "aquarium",
+        "--once",
+        "--busy-poll",
+        "--loss",
+        "0.05",
+    ]);
     let (swim, csv) = run(
         "swim_emulator.toml",
         &[format!("water.robot.port={port}")],
@@ -545,13 +584,23 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
     finish(child);
     let swim = swim.unwrap();
     let losses = metric(&swim, "losses");
-    eprintln!("swim: {losses} of 2500 replies lost, impulse {}", metric(&swim, "muscle_impulse_N_s"));
-    assert!((75.0..=180.0).contains(&losses), "{losses} losses of 2500 at 5 %");
+    eprintln!(
+        "swim: {losses} of 2500 replies lost, impulse {}",
+        metric(&swim, "muscle_impulse_N_s")
+    );
+    assert!(
+        (75.0..=180.0).contains(&losses),
+        "{losses} losses of 2500 at 5 %"
+    );
     let t = table(&csv);
     let checked = check_policies(&t, "water.F_normal", "water.theta", 1e-4, 2e-3);
     assert!(checked > 50, "{checked} extrapolations checked");
     let (sim, _) = run("swim.toml", &[], &dir.join("swim_sim.csv"));
-    compare(&swim, &sim.unwrap(), &[("muscle_impulse_N_s", 0.05), ("distance_m", 0.05)]);
+    compare(
+        &swim,
+        &sim.unwrap(),
+        &[("muscle_impulse_N_s", 0.05), ("distance_m", 0.05)],
+    );
 }
 
 /// Corrupted replies (the emulator flips a bit in 5 % of them) and random datagrams
@@ -587,7 +636,11 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
                 if sent % 2 == 0 {
                     frame[..7].copy_from_slice(&[b'R', b'H', b'A', b'P', 1, 0, 5]);
                 }
-                let len = if sent % 3 == 0 { 128 } else { (x % 200) as usize };
+                let len = if sent % 3 == 0 {
+                    128
+                } else {
+                    (x % 200) as usize
+                };
                 let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", port));
                 let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", adapter_port));
                 sent += 1;
@@ -612,10 +665,15 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
     let t = table(&csv);
     let refused = *column(&t, "robot.link.refused").last().unwrap();
     let losses = metric(&jump, "losses");
-    eprintln!("{sent} foreign datagrams to each side; the adapter refused {refused}, lost {losses}; emulator: {emulator_log}");
+    eprintln!(
+        "{sent} foreign datagrams to each side; the adapter refused {refused}, lost {losses}; emulator: {emulator_log}"
+    );
     assert!(refused >= 10.0, "{refused}");
     assert!(losses >= 1.0, "corrupted replies are losses");
-    assert!(emulator_log.contains("foreign: ") && !emulator_log.contains("foreign: 0,"), "{emulator_log}");
+    assert!(
+        emulator_log.contains("foreign: ") && !emulator_log.contains("foreign: 0,"),
+        "{emulator_log}"
+    );
     assert!(metric(&jump, "jump_height_m") > 0.1);
 }
 
@@ -696,7 +754,10 @@ fn recording_of(files: &[(String, PathBuf)], instance: &str) -> PathBuf {
     files
         .iter()
         .map(|(_, p)| p.clone())
-        .find(|p| p.to_string_lossy().ends_with(&format!(".{instance}.recording.csv")))
+        .find(|p| {
+            p.to_string_lossy()
+                .ends_with(&format!(".{instance}.recording.csv"))
+        })
         .unwrap_or_else(|| panic!("no recording of {instance} in {files:?}"))
 }
 
@@ -716,7 +777,10 @@ fn record_then_replay_reproduces_the_live_runs_results() {
             "rh_emulator.toml",
             "robot",
             vec!["--once", "--clock", "realtime"],
-            vec![("on_missed = \"warn\"\ntolerance = 2e-4", "mode = \"measured\"")],
+            vec![(
+                "on_missed = \"warn\"\ntolerance = 2e-4",
+                "mode = \"measured\"",
+            )],
         ),
         (
             "swim_emulator.toml",
@@ -753,15 +817,25 @@ fn record_then_replay_reproduces_the_live_runs_results() {
             std::fs::read(&replay_csv).unwrap(),
         );
         let rows = a.iter().filter(|c| **c == b'\n').count();
-        eprintln!("{file}: live and replay results {} and {} bytes, {rows} rows", a.len(), b.len());
+        eprintln!(
+            "{file}: live and replay results {} and {} bytes, {rows} rows",
+            a.len(),
+            b.len()
+        );
         assert!(rows > 150, "{rows} rows");
-        assert!(a == b, "{file}: the replay's results differ from the live run's");
+        assert!(
+            a == b,
+            "{file}: the replay's results differ from the live run's"
+        );
         if instance == "robot" {
             // Measured-interval mode: the steps were not all the nominal 1 ms.
             let t = column(&table(&live_csv), "time");
             let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
             let off = steps.iter().filter(|h| (**h - 1e-3).abs() > 1e-6).count();
-            eprintln!("{off} of {} measured steps differ from 1 ms by over 1 us", steps.len());
+            eprintln!(
+                "{off} of {} measured steps differ from 1 ms by over 1 us",
+                steps.len()
+            );
             assert!(off > 0, "measured-interval steps vary");
             assert!((t.last().unwrap() - 0.2).abs() < 1e-12, "it lands on stop");
         }
