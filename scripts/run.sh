@@ -38,8 +38,12 @@ $cosim run experiments/rh_emulator.toml --summary-json results/rh_emulator-summa
   --out results/rh_emulator.png --title "Reverse-haptics jump through the robot emulator (UDP, 1 ms)"
 # Replay: the adapter swapped for its recording, offline (no emulator), same results.
 $cosim run experiments/rh_emulator.toml -q --replay robot=results/rh_emulator.robot.recording.csv
-cmp results/rh_emulator.csv results/rh_emulator.replay.csv \
-  && echo "replay: results/rh_emulator.replay.csv is byte-identical to the live run"
+if cmp results/rh_emulator.csv results/rh_emulator.replay.csv; then
+  echo "replay: results/rh_emulator.replay.csv is byte-identical to the live run"
+else
+  echo "replay: the replay's results differ from the live run's" >&2
+  exit 1
+fi
 # The swimming rig's loop through its adapter, 10 kHz.
 $cosim run experiments/swim_emulator.toml -q
 .venv/bin/python experiments/hardware_report.py results/rh_emulator.csv results/swim_emulator.csv \

@@ -1,9 +1,10 @@
 //! The highest sustained exchange rate with a robot on loopback, and the round-trip
 //! percentiles (`cargo bench -p hardware-adapter --bench exchange`). The robot is a
 //! [`RobotEndpoint`] in its own thread answering every command at once; the master
-//! is a [`RobotLink`] sending the next command as soon as a reply is in (so the rate
-//! is 1 / mean round trip). Baseline in the same run: a bare UDP ping-pong of
-//! 128-byte datagrams between two sockets, no protocol, the receiver spinning
+//! is a [`RobotLink`] sending the next command as soon as a reply is in; the rate is
+//! the exchanges (lost ones included) over the loop's wall time. Baseline in the
+//! same run: a bare UDP ping-pong of 128-byte datagrams between two sockets, no
+//! protocol, the receiver spinning
 //! (what the OS and the loopback cost on their own). Then the same against the
 //! robot emulator's process (`target/release/robot-emulator`, built by
 //! `cargo build --release -p robot-emulator`; skipped with a note if missing): the
@@ -31,6 +32,14 @@ impl RobotSide for Echo {
     fn stop(&mut self) {}
 }
 
+/// Round trips (us) and the sustained rate: exchanges (lost ones included) over the
+/// wall time of the whole loop.
+struct Run {
+    rtt: Vec<f64>,
+    rate: f64,
+    lost: u64,
+}
+
 fn percentiles(mut us: Vec<f64>) -> (f64, f64, f64, f64, f64) {
     us.sort_by(f64::total_cmp);
     let at = |p: f64| us[((us.len() as f64 - 1.0) * p).round() as usize];
@@ -38,7 +47,7 @@ fn percentiles(mut us: Vec<f64>) -> (f64, f64, f64, f64, f64) {
     (mean, at(0.5), at(0.99), at(0.999), *us.last().unwrap())
 }
 
-fn baseline() -> Vec<f64> {
+fn baseline() -> Run {
     let a = UdpSocket::bind("127.0.0.1:0").unwrap();
     let b = UdpSocket::bind("127.0.0.1:0").unwrap();
     let (aa, ba) = (a.local_addr().unwrap(), b.local_addr().unwrap());
@@ -57,6 +66,7 @@ fn baseline() -> Vec<f64> {
     let msg = [7u8; 128];
     let mut buf = [0u8; 256];
     let mut rtt = Vec::with_capacity(EXCHANGES);
+    let began = Instant::now();
     for _ in 0..EXCHANGES {
         let t = Instant::now();
         a.send_to(&msg, ba).unwrap();
@@ -65,12 +75,13 @@ fn baseline() -> Vec<f64> {
         }
         rtt.push(t.elapsed().as_secs_f64() * 1e6);
     }
+    let rate = EXCHANGES as f64 / began.elapsed().as_secs_f64();
     quit.store(true, Ordering::Relaxed);
     echo.join().unwrap();
-    rtt
+    Run { rtt, rate, lost: 0 }
 }
 
-fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
+fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> Run {
     let mut ep = RobotEndpoint::bind(
         "127.0.0.1:0".parse().unwrap(),
         MANIPULATOR,
@@ -114,19 +125,25 @@ fn protocol_run(busy_poll: bool, robot_busy_poll: bool) -> (Vec<f64>, u64) {
     };
     let mut rtt = Vec::with_capacity(EXCHANGES);
     let v = [0.5; SLOTS];
+    let began = Instant::now();
     for _ in 0..EXCHANGES {
         if let Exchange::Reply { round_trip, .. } = link.exchange(&v, waiting).unwrap() {
             rtt.push(round_trip.as_secs_f64() * 1e6);
         }
     }
+    let rate = EXCHANGES as f64 / began.elapsed().as_secs_f64();
     link.bye().unwrap();
     quit.store(true, Ordering::Relaxed);
     robot.join().unwrap();
-    (rtt, link.counters.lost)
+    Run {
+        rtt,
+        rate,
+        lost: link.counters.lost,
+    }
 }
 
 /// Exchanges as fast as they go with the emulator process, both sides busy-polling.
-fn emulator_run(rig: Rig, args: &[&str], period: f64) -> Option<(Vec<f64>, u64)> {
+fn emulator_run(rig: Rig, args: &[&str], period: f64) -> Option<Run> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let exe = root.join("target/release/robot-emulator");
     if !exe.exists() || !root.join("target/fmus/aquarium.fmu").exists() {
@@ -176,24 +193,32 @@ fn emulator_run(rig: Rig, args: &[&str], period: f64) -> Option<(Vec<f64>, u64)>
     let mut rtt = Vec::with_capacity(EXCHANGES);
     // A small torque / a target at the start pose: the rig stays in its range.
     let v = [0.0; SLOTS];
+    let began = Instant::now();
     for _ in 0..EXCHANGES {
         if let Exchange::Reply { round_trip, .. } = link.exchange(&v, waiting).unwrap() {
             rtt.push(round_trip.as_secs_f64() * 1e6);
         }
     }
+    let rate = EXCHANGES as f64 / began.elapsed().as_secs_f64();
     link.bye().unwrap();
     let _ = child.wait();
-    Some((rtt, link.counters.lost))
+    Some(Run {
+        rtt,
+        rate,
+        lost: link.counters.lost,
+    })
 }
 
 fn main() {
     let started = Instant::now();
-    let base = percentiles(baseline());
+    let base_run = baseline();
+    let base_rate = base_run.rate;
     let mut text = format!(
-        "loopback exchanges, {EXCHANGES} each; round trip in us; ratio = mean / baseline mean\n{:<52} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>6} {:>6}\n",
+        "loopback exchanges, {EXCHANGES} each; round trip in us; rate = exchanges (lost included) / wall time; ratio = rate / baseline rate\n{:<52} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>6} {:>6}\n",
         "", "mean", "p50", "p99", "p99.9", "max", "rate Hz", "ratio", "lost"
     );
-    let mut row = |name: &str, p: (f64, f64, f64, f64, f64), lost: u64| {
+    let mut row = |name: &str, run: Run| {
+        let p = percentiles(run.rtt);
         text += &format!(
             "{:<52} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>6.2} {:>6}\n",
             name,
@@ -202,19 +227,18 @@ fn main() {
             p.2,
             p.3,
             p.4,
-            1e6 / p.0,
-            p.0 / base.0,
-            lost
+            run.rate,
+            run.rate / base_rate,
+            run.lost
         );
     };
-    row("baseline: bare UDP ping-pong (spinning receiver)", base, 0);
+    row("baseline: bare UDP ping-pong (spinning receiver)", base_run);
     for (master, robot, name) in [
         (true, true, "protocol: both sides busy-poll"),
         (true, false, "protocol: master busy-polls, robot blocks"),
         (false, false, "protocol: both sides block"),
     ] {
-        let (rtt, lost) = protocol_run(master, robot);
-        row(name, percentiles(rtt), lost);
+        row(name, protocol_run(master, robot));
     }
     for (rig, args, period, name) in [
         (
@@ -231,7 +255,7 @@ fn main() {
         ),
     ] {
         match emulator_run(rig, args, period) {
-            Some((rtt, lost)) => row(name, percentiles(rtt), lost),
+            Some(run) => row(name, run),
             None => eprintln!(
                 "{name}: skipped (build target/release/robot-emulator and package the FMUs first)"
             ),

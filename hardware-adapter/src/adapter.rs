@@ -50,6 +50,7 @@ pub struct Vars {
     pub loss_window: Integer,
     pub max_window_losses: Integer,
     pub decay_time: Real,
+    pub handshake_timeout: Real,
     /// Command channels (inputs), by slot.
     pub commands: [Option<Real>; SLOTS],
     /// Reply channels (outputs), by slot, and their loss policies.
@@ -61,6 +62,11 @@ pub struct Vars {
     pub losses: Integer,
     pub late: Integer,
     pub refused: Integer,
+    pub corrupted: Integer,
+    pub wrong_version: Integer,
+    pub foreign: Integer,
+    pub duplicated: Integer,
+    pub reordered: Integer,
     pub success_rate: Real,
     pub status: Integer,
     pub connected: Boolean,
@@ -180,13 +186,21 @@ impl<R: RigFmu> Adapter<R> {
             window_limit: s[v.max_window_losses].max(0) as u32,
         };
         let slowdown = s[v.slowdown];
+        if s[v.timeout] < period * slowdown * (1.0 - 1e-9) {
+            return Err(ModelError::new(format!(
+                "reply_timeout = {} s is shorter than one exchange period (step {period} s x slowdown {slowdown} = {} s): a reply could never be on time; set reply_timeout to at least {} s",
+                s[v.timeout],
+                period * slowdown,
+                period * slowdown
+            )));
+        }
         let (link, welcome) = RobotLink::connect(
             local,
             robot,
             &R::RIG,
             period * slowdown,
             slowdown,
-            Duration::from_secs_f64(s[v.timeout].max(1e-3) * 50.0),
+            Duration::from_secs_f64(s[v.handshake_timeout]),
             limits,
         )
         .map_err(|e| ModelError::new(format!("connecting to the robot at {robot}: {e}")))?;
@@ -269,7 +283,7 @@ impl<R: RigFmu> Model for Adapter<R> {
             )
             .handle();
         let timeout = t
-            .parameter_real("reply_timeout", 2e-3, "s", "How long a step waits for the robot's reply; keep it between one exchange period and a hard bound")
+            .parameter_real("reply_timeout", 2e-3, "s", "How long a step waits for the robot's reply: at least one exchange period (step x slowdown, checked at the first step), at most 1 s")
             .min(1e-5)
             .max(1.0)
             .handle();
@@ -315,6 +329,16 @@ impl<R: RigFmu> Model for Adapter<R> {
                 "Time constant of the decay policy: a decaying output is multiplied by exp(-step / decay_time) per lost reply",
             )
             .min(1e-9)
+            .handle();
+        let handshake_timeout = t
+            .parameter_real(
+                "handshake_timeout",
+                1.0,
+                "s",
+                "How long the first step waits for the robot's welcome and channels",
+            )
+            .min(1e-3)
+            .max(60.0)
             .handle();
         let mut policies = [None; SLOTS];
         for c in R::RIG.channels(Direction::Reply) {
@@ -373,6 +397,25 @@ impl<R: RigFmu> Model for Adapter<R> {
         let refused = t
             .output_integer("link.refused", "Datagrams refused: corrupted, another version, another address, duplicated, reordered")
             .handle();
+        let mut kind =
+            |name: &str, what: &str| t.output_integer(&format!("link.{name}"), what).handle();
+        let corrupted = kind(
+            "corrupted",
+            "Datagrams from the robot refused as corrupted: length, magic, CRC or a field",
+        );
+        let wrong_version = kind("wrong_version", "Datagrams of another protocol version");
+        let foreign = kind(
+            "foreign",
+            "Datagrams from any address but the robot's, ignored",
+        );
+        let duplicated = kind(
+            "duplicated",
+            "Frames whose sequence was already seen, and second replies to one command",
+        );
+        let reordered = kind(
+            "reordered",
+            "Frames older than the newest seen (reordered in the network)",
+        );
         let success_rate = t
             .output_real(
                 "link.success_rate",
@@ -400,6 +443,7 @@ impl<R: RigFmu> Model for Adapter<R> {
             loss_window,
             max_window_losses,
             decay_time,
+            handshake_timeout,
             commands,
             replies,
             policies,
@@ -409,6 +453,11 @@ impl<R: RigFmu> Model for Adapter<R> {
             losses,
             late,
             refused,
+            corrupted,
+            wrong_version,
+            foreign,
+            duplicated,
+            reordered,
             success_rate,
             status,
             connected,
@@ -462,7 +511,11 @@ impl<R: RigFmu> Model for Adapter<R> {
             timeout: Duration::from_secs_f64(s[v.timeout]),
             busy_poll: s[v.busy_poll],
         };
-        let result = l.exchange(&command, waiting);
+        // The step's length in ns of physical time, for a lock-step robot.
+        let step_ns = (step * s[v.slowdown] * 1e9)
+            .round()
+            .clamp(0.0, u32::MAX as f64) as u32;
+        let result = l.exchange_step(&command, step_ns, waiting);
         let c = l.counters;
         let count = |n: u64| n.min(i32::MAX as u64) as i32;
         s[v.on_time] = count(c.on_time);
@@ -470,6 +523,11 @@ impl<R: RigFmu> Model for Adapter<R> {
         s[v.late] = count(c.late);
         s[v.refused] =
             count(c.corrupted + c.wrong_version + c.foreign + c.duplicated + c.reordered);
+        s[v.corrupted] = count(c.corrupted);
+        s[v.wrong_version] = count(c.wrong_version);
+        s[v.foreign] = count(c.foreign);
+        s[v.duplicated] = count(c.duplicated);
+        s[v.reordered] = count(c.reordered);
         s[v.success_rate] = l.success_rate();
         drop(guard);
         match result.map_err(|e| ModelError::new(format!("the robot link: {e}")))? {
@@ -494,7 +552,7 @@ impl<R: RigFmu> Model for Adapter<R> {
                 s[v.status] = status.0 as i32;
                 if status.has(Status::EMERGENCY_STOP) {
                     return Err(ModelError::new(
-                        "the robot's emergency stop is engaged (a force or workspace limit, or its button): release it on the robot before running again",
+                        "the robot's emergency stop is engaged (a force limit, its button, or a fault on the robot: see the robot's log): release it on the robot before running again",
                     ));
                 }
             }

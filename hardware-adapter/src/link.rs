@@ -37,6 +37,10 @@ pub enum LinkError {
     Version { robot: u16, ours: u16 },
     #[error("the robot refused the session: {0}")]
     Rejected(String),
+    #[error(
+        "the robot ended the session (it sent bye): it was stopped or shut down on its side; restart it and run again"
+    )]
+    RobotEnded,
     #[error("the robot is a {robot} rig, the experiment expects a {expected} rig")]
     WrongRig { robot: String, expected: String },
     #[error("the robot's channels differ from the {rig} rig's: {difference}")]
@@ -142,6 +146,8 @@ pub struct RobotLink {
     consecutive: u32,
     recent: VecDeque<bool>,
     nonblocking: bool,
+    /// The robot sent bye: the session is over.
+    robot_ended: bool,
 }
 
 /// What the robot said in its welcome.
@@ -177,6 +183,7 @@ impl RobotLink {
             consecutive: 0,
             recent: VecDeque::with_capacity(limits.window + 1),
             nonblocking: false,
+            robot_ended: false,
         };
         let hello = link.send(Message::Hello {
             rig: rig.name.into(),
@@ -339,14 +346,32 @@ impl RobotLink {
         }
     }
 
-    /// Sends `values` as a command and waits for its reply.
+    /// Sends `values` as a command and waits for its reply (the step is the
+    /// announced exchange period).
     pub fn exchange(
         &mut self,
         values: &[f64; SLOTS],
         waiting: Waiting,
     ) -> Result<Exchange, LinkError> {
+        self.exchange_step(values, 0, waiting)
+    }
+
+    /// [`RobotLink::exchange`] for a step `step_ns` long (ns of physical time; 0: the
+    /// announced exchange period), which the command carries.
+    pub fn exchange_step(
+        &mut self,
+        values: &[f64; SLOTS],
+        step_ns: u32,
+        waiting: Waiting,
+    ) -> Result<Exchange, LinkError> {
+        if self.robot_ended {
+            return Err(LinkError::RobotEnded);
+        }
         let sent_at = Instant::now();
-        let seq = self.send(Message::Command { values: *values })?;
+        let seq = self.send(Message::Command {
+            values: *values,
+            step_ns,
+        })?;
         let deadline = sent_at + waiting.timeout;
         let mut answer = None;
         let mut buf = [0u8; FRAME_LEN + 1];
@@ -392,6 +417,9 @@ impl RobotLink {
                 self.nonblocking = true;
                 self.drain(seq, sent_at, &mut answer)?;
             }
+        }
+        if self.robot_ended && answer.is_none() {
+            return Err(LinkError::RobotEnded);
         }
         self.account(answer.is_some())?;
         Ok(answer.unwrap_or(Exchange::Lost))
@@ -440,6 +468,7 @@ impl RobotLink {
             }
             Message::Reply { .. } => self.counters.late += 1,
             Message::Heartbeat => {}
+            Message::Bye => self.robot_ended = true,
             _ => self.counters.unexpected += 1,
         }
     }
@@ -567,6 +596,12 @@ pub trait RobotSide {
     fn hello(&mut self, _exchange_period: f64, _slowdown: f64) {}
     /// The command's values (by slot); returns the status and the reply's values.
     fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]);
+    /// [`RobotSide::command`] with the step's length the command carries (ns of
+    /// physical time; 0: the announced exchange period). A lock-step robot advances
+    /// by it; the default ignores it.
+    fn command_step(&mut self, values: &[f64; SLOTS], _step_ns: u32) -> (Status, [f64; SLOTS]) {
+        self.command(values)
+    }
     /// The watchdog fired: stop (hold, zero torque).
     fn stop(&mut self);
 }
@@ -582,7 +617,12 @@ pub struct RobotEndpoint {
     sequence: u32,
     started: Instant,
     last_command: Option<Instant>,
+    /// The newest command sequence taken in this session.
+    newest_command: Option<u32>,
+    last_sent: Instant,
     stopped: bool,
+    /// The watchdog stopped the robot and no reply has said so yet.
+    report_watchdog: bool,
     pub faults: Faults,
     dice: Dice,
     held: Option<(Vec<u8>, SocketAddr)>,
@@ -611,7 +651,10 @@ impl RobotEndpoint {
             sequence: 0,
             started: Instant::now(),
             last_command: None,
+            newest_command: None,
+            last_sent: Instant::now(),
             stopped: false,
+            report_watchdog: false,
             faults: Faults::default(),
             dice: Dice::new(0x5eed),
             held: None,
@@ -645,6 +688,16 @@ impl RobotEndpoint {
     fn send(&mut self, bytes: &[u8], to: SocketAddr) {
         if self.socket.send_to(bytes, to).is_ok() {
             self.counters.sent += 1;
+            self.last_sent = Instant::now();
+        }
+    }
+
+    /// Ends the session from the robot's side (shutting down): the master's next
+    /// exchange fails naming it.
+    pub fn bye(&mut self) {
+        if let Some(m) = self.master.take() {
+            let bytes = self.frame(0, Message::Bye);
+            self.send(&bytes, m);
         }
     }
 
@@ -659,7 +712,15 @@ impl RobotEndpoint {
                 && now.duration_since(t) > self.watchdog
             {
                 self.stopped = true;
+                self.report_watchdog = true;
                 side.stop();
+            }
+            // Alive while nothing else is sent (the master's watchdog, if any).
+            if let Some(m) = self.master
+                && now.duration_since(self.last_sent) > self.watchdog / 2
+            {
+                let bytes = self.frame(0, Message::Heartbeat);
+                self.send(&bytes, m);
             }
             if now >= until {
                 return Ok(true);
@@ -744,6 +805,8 @@ impl RobotEndpoint {
                         continue;
                     }
                     self.master = Some(from);
+                    self.newest_command = None;
+                    self.report_watchdog = false;
                     side.hello(exchange_period, slowdown);
                     let welcome = Message::Welcome {
                         rig: self.rig.name.into(),
@@ -766,12 +829,29 @@ impl RobotEndpoint {
                         self.send(&bytes, from);
                     }
                 }
-                Message::Command { values } => {
+                Message::Command { values, step_ns } => {
+                    if self.master.is_none() {
+                        // No session: a command without a hello is not served.
+                        self.counters.unexpected += 1;
+                        continue;
+                    }
+                    if let Some(newest) = self.newest_command {
+                        let d = frame.sequence.wrapping_sub(newest) as i32;
+                        if d == 0 {
+                            self.counters.duplicated += 1;
+                            continue;
+                        }
+                        if d < 0 {
+                            self.counters.reordered += 1;
+                            continue;
+                        }
+                    }
+                    self.newest_command = Some(frame.sequence);
                     self.last_command = Some(Instant::now());
                     self.stopped = false;
                     self.counters.on_time += 1;
-                    let (mut status, reply) = side.command(&values);
-                    if self.stopped {
+                    let (mut status, reply) = side.command_step(&values, step_ns);
+                    if std::mem::take(&mut self.report_watchdog) {
                         status.0 |= Status::WATCHDOG;
                     }
                     let bytes = self.frame(

@@ -148,8 +148,11 @@ pub enum Message {
         name: String,
         unit: String,
     },
-    /// Master to robot: the command channels' values.
-    Command { values: [f64; SLOTS] },
+    /// Master to robot: the command channels' values, and how long (ns of physical
+    /// time) the step this command starts lasts; 0: the exchange period announced in
+    /// the hello. A robot on its own clock ignores it; a lock-step robot (the
+    /// emulator) advances by it, so variable (measured-interval) steps stay in step.
+    Command { values: [f64; SLOTS], step_ns: u32 },
     /// Robot to master: the reply channels' values, and the robot's status.
     Reply {
         status: Status,
@@ -269,10 +272,20 @@ fn put_f64(buf: &mut [u8], at: usize, x: f64) {
 }
 
 fn get_f64(buf: &[u8], at: usize, what: &str) -> Result<f64, DecodeError> {
+    get_value(buf, at, what, None)
+}
+
+/// The f64 at `at`, which must be finite; `index` names a value of a list. Nothing
+/// is allocated unless it fails (decoding runs in the real-time loop).
+fn get_value(buf: &[u8], at: usize, what: &str, index: Option<usize>) -> Result<f64, DecodeError> {
     let x = f64::from_le_bytes(buf[at..at + 8].try_into().expect("8 bytes"));
     if x.is_finite() {
         Ok(x)
     } else {
+        let what = match index {
+            Some(i) => format!("{what} value {i}"),
+            None => what.to_owned(),
+        };
         Err(DecodeError::Field(format!(
             "{what} is {x}, not a finite number"
         )))
@@ -361,8 +374,9 @@ pub fn encode_version(frame: &Frame, version: u16) -> Result<[u8; FRAME_LEN], En
             put_text(&mut p[34..34 + UNIT_LEN], unit, "unit")?;
             aux_value = *index;
         }
-        Message::Command { values } => {
+        Message::Command { values, step_ns } => {
             finite(values, "command")?;
+            aux_value = *step_ns;
             for (i, x) in values.iter().enumerate() {
                 put_f64(p, 8 * i, *x);
             }
@@ -435,7 +449,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
     let values = |what: &str| -> Result<[f64; SLOTS], DecodeError> {
         let mut v = [0.0; SLOTS];
         for (i, x) in v.iter_mut().enumerate() {
-            *x = get_f64(p, 8 * i, &format!("{what} value {i}"))?;
+            *x = get_value(p, 8 * i, what, Some(i))?;
         }
         Ok(v)
     };
@@ -475,6 +489,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
         }
         Kind::Command => Message::Command {
             values: values("command")?,
+            step_ns: aux,
         },
         Kind::Reply => {
             if flags & !Status::KNOWN != 0 {
@@ -541,7 +556,10 @@ mod tests {
                 name: "wrench.my".into(),
                 unit: "N.m".into(),
             },
-            Message::Command { values },
+            Message::Command {
+                values,
+                step_ns: 1_000_000,
+            },
             Message::Reply {
                 status: Status(Status::OK | Status::LIMIT),
                 values,
@@ -569,6 +587,7 @@ mod tests {
             timestamp_ns: 0x1122_3344_5566_7788,
             message: Message::Command {
                 values: [1.5; SLOTS],
+                step_ns: 0,
             },
         };
         let b = encode(&f).unwrap();
@@ -626,9 +645,16 @@ mod tests {
         // A non-finite value is refused both ways.
         let mut v = [0.0; SLOTS];
         v[3] = f64::NAN;
-        assert!(encode(&frame(Message::Command { values: v })).is_err());
+        assert!(
+            encode(&frame(Message::Command {
+                values: v,
+                step_ns: 0
+            }))
+            .is_err()
+        );
         let mut b = encode(&frame(Message::Command {
             values: [0.0; SLOTS],
+            step_ns: 0,
         }))
         .unwrap();
         b[28 + 24..28 + 32].copy_from_slice(&f64::INFINITY.to_le_bytes());

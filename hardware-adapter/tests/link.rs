@@ -513,8 +513,8 @@ fn the_loss_limits_end_the_run() {
 }
 
 /// The master goes silent: the robot's watchdog stops it within its time (50 ms,
-/// plus the 2 ms slices of its loop), and the next reply carries the watchdog bit
-/// until commands resume.
+/// plus the 2 ms slices of its loop), and the first reply after commands resume
+/// carries the watchdog bit.
 #[test]
 fn the_watchdog_stops_the_robot_when_commands_stop() {
     let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_millis(50));
@@ -536,5 +536,132 @@ fn the_watchdog_stops_the_robot_when_commands_stop() {
         "{after:?}"
     );
     assert_eq!(robot.stops.load(Ordering::SeqCst), 1);
+    // Commands resume: the first reply says the watchdog had stopped the robot, the
+    // next ones do not.
+    let status = |link: &mut RobotLink| match link.exchange(&[0.0; SLOTS], BLOCKING).unwrap() {
+        Exchange::Reply { status, .. } => status,
+        Exchange::Lost => panic!("lost on a clean loopback"),
+    };
+    let first = status(&mut link);
+    assert!(
+        first.has(Status::WATCHDOG) && first.has(Status::OK),
+        "{first:?}"
+    );
+    let next = status(&mut link);
+    assert!(!next.has(Status::WATCHDOG), "{next:?}");
     robot.stop();
+}
+
+/// The robot's end never answers a command twice: a duplicated command (the same
+/// sequence sent again) and an older one are dropped and counted; a command from an
+/// address that said no hello is not served.
+#[test]
+fn the_robot_answers_each_command_once_and_only_in_a_session() {
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
+    let stranger = UdpSocket::bind(loopback()).unwrap();
+    stranger
+        .set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let command = |sequence: u32| {
+        protocol::encode(&Frame {
+            sequence,
+            echo: 0,
+            timestamp_ns: 0,
+            message: Message::Command {
+                values: [1.0; SLOTS],
+                step_ns: 0,
+            },
+        })
+        .unwrap()
+    };
+    // No hello: not served.
+    stranger.send_to(&command(1), robot.addr).unwrap();
+    let mut buf = [0u8; 256];
+    assert!(
+        stranger.recv_from(&mut buf).is_err(),
+        "a command without a hello was answered"
+    );
+    // A session by hand: hello, then commands 10, 10 (duplicate), 9 (older), 11.
+    let hello = protocol::encode(&Frame {
+        sequence: 5,
+        echo: 0,
+        timestamp_ns: 0,
+        message: Message::Hello {
+            rig: "manipulator".into(),
+            exchange_period: 1e-3,
+            slowdown: 1.0,
+        },
+    })
+    .unwrap();
+    stranger.send_to(&hello, robot.addr).unwrap();
+    // The welcome and one channel frame per channel.
+    for _ in 0..=MANIPULATOR.channels.len() {
+        stranger.recv_from(&mut buf).unwrap();
+    }
+    for seq in [10, 10, 9, 11] {
+        stranger.send_to(&command(seq), robot.addr).unwrap();
+    }
+    let mut echoes = Vec::new();
+    while let Ok((n, _)) = stranger.recv_from(&mut buf) {
+        if let Ok(Frame {
+            echo,
+            message: Message::Reply { .. },
+            ..
+        }) = protocol::decode(&buf[..n])
+        {
+            echoes.push(echo);
+        }
+    }
+    assert_eq!(echoes, vec![10, 11], "one reply per new command");
+    let counters = robot.stop();
+    assert_eq!(
+        (counters.duplicated, counters.reordered, counters.unexpected),
+        (1, 1, 1),
+        "{counters:?}"
+    );
+}
+
+/// A robot that ends the session (bye) fails the master's next exchange at once,
+/// naming it, instead of after the loss limit.
+#[test]
+fn a_robot_that_says_bye_ends_the_session_at_once() {
+    let mut ep =
+        RobotEndpoint::bind(loopback(), MANIPULATOR, 1e4, 2e4, Duration::from_secs(1)).unwrap();
+    let addr = ep.local_addr().unwrap();
+    let robot = thread::spawn(move || {
+        let mut side = Doubler {
+            stops: Arc::new(AtomicU64::new(0)),
+        };
+        // Serve the hello and a few commands, then say bye.
+        let until = Instant::now() + Duration::from_millis(300);
+        ep.serve(&mut side, until).unwrap();
+        ep.bye();
+    });
+    let (mut link, _) = RobotLink::connect(
+        loopback(),
+        addr,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        Duration::from_millis(500),
+        LossLimits::default(),
+    )
+    .unwrap();
+    let waiting = Waiting {
+        timeout: Duration::from_millis(100),
+        busy_poll: false,
+    };
+    let started = Instant::now();
+    let error = loop {
+        match link.exchange(&[0.0; SLOTS], waiting) {
+            Ok(_) => assert!(started.elapsed() < Duration::from_secs(2), "no bye seen"),
+            Err(e) => break e,
+        }
+    };
+    robot.join().unwrap();
+    assert!(matches!(error, LinkError::RobotEnded), "{error}");
+    assert!(
+        error.to_string().contains("the robot ended the session"),
+        "{error}"
+    );
 }

@@ -1,7 +1,9 @@
 //! Random and corrupted frames never crash the decoder and are refused: any byte
 //! string of a frame's length that is not a valid frame is rejected with a reason,
 //! and every single-byte corruption of a valid frame is caught (by the CRC, or before
-//! it by the magic).
+//! it by the magic). Random fields behind a valid magic, version and CRC (what a
+//! buggy robot sends) reach the field checks: each is decoded or refused with a
+//! reason, and whatever decodes encodes back to the same bytes.
 
 use hardware_adapter::protocol::{self, DecodeError, FRAME_LEN, Frame, Message, SLOTS, Status};
 use proptest::prelude::*;
@@ -48,5 +50,38 @@ proptest! {
         let mut longer = b.to_vec();
         longer.push(0);
         prop_assert_eq!(protocol::decode(&longer), Err(DecodeError::Length(FRAME_LEN + 1)));
+    }
+
+    #[test]
+    fn random_fields_behind_a_valid_crc_are_decoded_or_refused_never_crash(
+        kind in 0..10u8,
+        flags in any::<u8>(),
+        payload in proptest::collection::vec(any::<u8>(), 100),
+        special in proptest::collection::vec((0..12usize, prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(1.5f64)]), 0..3),
+    ) {
+        let mut b = [0u8; FRAME_LEN];
+        b[0..4].copy_from_slice(b"RHAP");
+        b[4..6].copy_from_slice(&protocol::VERSION.to_le_bytes());
+        b[6] = kind;
+        // Mostly no flags (only replies may carry them), sometimes any.
+        b[7] = if flags % 4 == 0 { flags } else { 0 };
+        b[8..124].copy_from_slice(&[&[0u8; 16][..], &payload[..]].concat());
+        for (slot, x) in special {
+            b[28 + 8 * slot..36 + 8 * slot].copy_from_slice(&x.to_le_bytes());
+        }
+        let crc = crc32fast::hash(&b[..124]);
+        b[124..].copy_from_slice(&crc.to_le_bytes());
+        match protocol::decode(&b) {
+            Ok(frame) => {
+                // Valid: it says the same when encoded again (text fields NUL-padded).
+                let again = protocol::encode(&frame).unwrap();
+                prop_assert_eq!(protocol::decode(&again).unwrap(), frame);
+            }
+            Err(e) => {
+                let reason = e.to_string();
+                prop_assert!(!reason.is_empty());
+                prop_assert!(!matches!(e, DecodeError::Magic(_) | DecodeError::Crc { .. } | DecodeError::Length(_)), "{e:?}");
+            }
+        }
     }
 }

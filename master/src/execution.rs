@@ -37,6 +37,8 @@ pub struct RunSummary {
     /// With telemetry: p50, p99, p99.9 and max of each instance's per-step `doStep`
     /// time, in instance order.
     pub do_step: Vec<(String, Percentiles)>,
+    /// With telemetry: the same of each hardware instance's round trip.
+    pub round_trip: Vec<(String, Percentiles)>,
     /// When the first step was due: the origin of the telemetry's and the hardware
     /// recordings' wall times.
     pub started: Instant,
@@ -82,6 +84,15 @@ impl RunSummary {
         for (name, p) in &self.do_step {
             s += &format!(
                 "    doStep {name:<8} p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us\n",
+                p.p50 * 1e6,
+                p.p99 * 1e6,
+                p.p999 * 1e6,
+                p.max * 1e6
+            );
+        }
+        for (name, p) in &self.round_trip {
+            s += &format!(
+                "    round trip {name:<8} p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us\n",
                 p.p50 * 1e6,
                 p.p99 * 1e6,
                 p.p999 * 1e6,
@@ -291,6 +302,10 @@ pub fn run_timed(
         do_step: telemetry
             .as_deref()
             .map(Telemetry::do_step_percentiles)
+            .unwrap_or_default(),
+        round_trip: telemetry
+            .as_deref()
+            .map(Telemetry::round_trip_percentiles)
             .unwrap_or_default(),
         started,
         replay: Vec::new(),

@@ -475,9 +475,15 @@ impl Pacer for Paced {
         })
     }
 
-    fn after_step(&mut self, _: u64) {
+    fn after_step(&mut self, n: u64) {
         if self.step_wall.len() < self.step_wall.capacity() {
             self.step_wall.push(self.step_began.elapsed().as_secs_f64());
+        }
+        if n == 0 {
+            // Step 0 is the warm-up: the hardware's handshake and the instances'
+            // first calls happen in it. If it overran its period, the deadlines
+            // count from its end rather than every later step starting late.
+            self.t0 += Instant::now().saturating_duration_since(self.deadline(1));
         }
     }
 
@@ -657,9 +663,17 @@ impl Pacer for Measured {
         })
     }
 
-    fn after_step(&mut self, _: u64) {
+    fn after_step(&mut self, n: u64) {
         if self.step_wall.len() < self.step_wall.capacity() {
             self.step_wall.push(self.step_began.elapsed().as_secs_f64());
+        }
+        if n == 0 {
+            // Step 0 is the warm-up (the hardware's handshake happens in it): if it
+            // overran its period, the next interval is measured from its end, so the
+            // handshake does not become one long step of simulated time.
+            let overrun = Instant::now().saturating_duration_since(self.previous + self.period);
+            self.t0 += overrun;
+            self.previous += overrun;
         }
     }
 

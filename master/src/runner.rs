@@ -203,7 +203,13 @@ pub struct Prepared {
     pub telemetry: Option<Telemetry>,
     /// When the last run's first step was due (the origin of the wall times written).
     pub started: Option<std::time::Instant>,
+    /// The hardware instances' round-trip outputs (instance index, value reference,
+    /// name), read into the telemetry after every step.
+    pub round_trips: Vec<(usize, u32, String)>,
 }
+
+/// The output a hardware instance reports its last round trip in (the adapter FMUs').
+pub const ROUND_TRIP: &str = "link.round_trip";
 
 /// An instance swapped for its recording (`cosim run --replay`).
 #[derive(Debug, Clone)]
@@ -249,6 +255,8 @@ pub fn prepare_with(
     options: &RunOptions,
     replays: Vec<Replay>,
 ) -> Result<Prepared, RunnerError> {
+    let mut resolved = resolved;
+    slowdown_from_realtime(fmus, &mut resolved)?;
     let grid =
         TimeGrid::new(resolved.start, resolved.stop, resolved.step).map_err(RunnerError::Setup)?;
     let names = || {
@@ -293,10 +301,20 @@ pub fn prepare_with(
     let mut replayed: Vec<Arc<Recording>> = Vec::new();
     let mut replays: Vec<Option<Replay>> = replays.into_iter().map(Some).collect();
     let mut slaves: Vec<Box<dyn Slave>> = Vec::new();
+    let mut round_trips = Vec::new();
     for (index, inst) in resolved.instances.iter().enumerate() {
         let description = fmus
             .description(&inst.name)
             .ok_or_else(|| RunnerError::Setup(format!("instance '{}' has no FMU", inst.name)))?;
+        // A hardware instance's round trip (the adapter FMUs' `link.round_trip`),
+        // into the per-step telemetry.
+        if inst.hardware
+            && let Some(v) = description.variable(ROUND_TRIP)
+            && v.causality == crate::description::Causality::Output
+            && matches!(v.kind, crate::description::VariableKind::Real { .. })
+        {
+            round_trips.push((index, v.value_reference, inst.name.clone()));
+        }
         if let Some(r) = replays
             .iter_mut()
             .find(|r| r.as_ref().is_some_and(|r| r.instance == inst.name))
@@ -474,7 +492,55 @@ pub fn prepare_with(
         schedule,
         telemetry: None,
         started: None,
+        round_trips,
     })
+}
+
+/// The slow-down has one source, the experiment's `[realtime] slowdown`: a hardware
+/// instance with a Real parameter `slowdown` (the adapter FMUs' exchange period is
+/// step x slowdown) gets it when the experiment does not set it, and a different
+/// value is refused.
+fn slowdown_from_realtime(
+    fmus: &LoadedFmus,
+    resolved: &mut ResolvedExperiment,
+) -> Result<(), RunnerError> {
+    let Some(slowdown) = resolved.realtime.map(|r| r.slowdown) else {
+        return Ok(());
+    };
+    for inst in resolved.instances.iter_mut().filter(|i| i.hardware) {
+        let Some(v) = fmus
+            .description(&inst.name)
+            .and_then(|d| d.variable("slowdown"))
+            .filter(|v| {
+                v.causality == crate::description::Causality::Parameter
+                    && matches!(v.kind, crate::description::VariableKind::Real { .. })
+            })
+        else {
+            continue;
+        };
+        match inst
+            .start_values
+            .iter()
+            .find(|sv| sv.vr == v.value_reference)
+        {
+            Some(sv) => match sv.value {
+                Value::Real(x) if (x - slowdown).abs() <= 1e-12 * slowdown.abs() => {}
+                ref other => {
+                    return Err(RunnerError::Setup(format!(
+                        "instance '{}': its parameter slowdown = {other:?} differs from [realtime] slowdown = {slowdown}: the robot's exchange period is step x slowdown and the master paces step x slowdown, so they must agree; set it in [realtime] only (the instance takes it from there)",
+                        inst.name
+                    )));
+                }
+            },
+            None => inst.start_values.push(crate::experiment::StartValue {
+                name: "slowdown".into(),
+                vr: v.value_reference,
+                base_type: crate::description::BaseType::Real,
+                value: Value::Real(slowdown),
+            }),
+        }
+    }
+    Ok(())
 }
 
 /// Refuses what an FMU's capability flags rule out.
@@ -580,6 +646,7 @@ pub fn execute(
         schedule,
         telemetry,
         started,
+        round_trips,
         ..
     } = prepared;
     algorithm::initialize(system, grid, None, |s| apply_start_values(s, resolved))
@@ -614,7 +681,7 @@ pub fn execute(
         None => live.as_mut(),
     };
     // Allocated before the run: nothing per step.
-    *telemetry = realtime.map(|_| Telemetry::for_run(system, grid));
+    *telemetry = realtime.map(|_| Telemetry::for_run(system, grid).with_round_trips(round_trips));
     let result = execution::run_timed(
         system,
         algorithm.as_mut(),

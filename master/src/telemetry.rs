@@ -36,6 +36,9 @@ pub struct StepRecord<'a> {
     pub step_wall: f64,
     /// Each instance's `doStep` wall time in this step (s), in instance order.
     pub do_step: &'a [f64],
+    /// Each hardware instance's last round trip after this step (s), in the order of
+    /// [`Telemetry::round_trip_instances`].
+    pub round_trip: &'a [f64],
 }
 
 /// Per-step telemetry buffers.
@@ -56,6 +59,10 @@ pub struct Telemetry {
     last: Vec<Duration>,
     /// Steps not kept (beyond the capacity).
     dropped: u64,
+    /// Hardware instances' round-trip outputs: (instance index, value reference, name).
+    round_trips: Vec<(usize, u32, String)>,
+    /// `round_trips.len()` values per step.
+    round_trip: Vec<f64>,
 }
 
 impl Telemetry {
@@ -76,7 +83,23 @@ impl Telemetry {
             last: vec![Duration::ZERO; k],
             dropped: 0,
             names,
+            round_trips: Vec::new(),
+            round_trip: Vec::new(),
         }
+    }
+
+    /// Also records, after every step, these Real outputs (instance index, value
+    /// reference, instance name): the hardware instances' round trips.
+    pub fn with_round_trips(mut self, probes: &[(usize, u32, String)]) -> Telemetry {
+        self.round_trip = Vec::with_capacity(self.capacity.saturating_mul(probes.len()));
+        self.round_trips = probes.to_vec();
+        self
+    }
+
+    /// The instances whose round trips are recorded, in the order of
+    /// [`StepRecord::round_trip`].
+    pub fn round_trip_instances(&self) -> impl Iterator<Item = &str> {
+        self.round_trips.iter().map(|(_, _, n)| n.as_str())
     }
 
     /// Buffers for a run of `system` over `grid` (see [`crate::realtime::kept_steps`]).
@@ -102,7 +125,7 @@ impl Telemetry {
         began: Duration,
         lateness: f64,
         step_wall: Duration,
-        system: &System,
+        system: &mut System,
     ) {
         let keep = self.from.len() < self.capacity;
         if !keep {
@@ -115,6 +138,12 @@ impl Telemetry {
             *last = d;
         }
         if keep {
+            for (i, vr, _) in &self.round_trips {
+                let mut x = [f64::NAN];
+                // A failed read leaves NaN: telemetry never stops a run.
+                let _ = system.slave(*i).get_real(&[*vr], &mut x);
+                self.round_trip.push(x[0]);
+            }
             self.from.push(from);
             self.h.push(to - from);
             self.wall.push(began.as_secs_f64());
@@ -159,6 +188,8 @@ impl Telemetry {
             lateness: self.lateness[i],
             step_wall: self.step_wall[i],
             do_step: &self.do_step[i * k..(i + 1) * k],
+            round_trip: &self.round_trip
+                [i * self.round_trips.len()..(i + 1) * self.round_trips.len()],
         }
     }
 
@@ -179,14 +210,39 @@ impl Telemetry {
             .collect()
     }
 
+    /// p50, p99, p99.9 and max of each hardware instance's round trip, over its
+    /// steps (a round trip repeats after a lost reply, as the adapter outputs it).
+    pub fn round_trip_percentiles(&self) -> Vec<(String, Percentiles)> {
+        let k = self.round_trips.len();
+        self.round_trips
+            .iter()
+            .enumerate()
+            .map(|(j, (_, _, name))| {
+                let mut v: Vec<f64> = self
+                    .round_trip
+                    .iter()
+                    .skip(j)
+                    .step_by(k)
+                    .copied()
+                    .filter(|x| x.is_finite() && *x > 0.0)
+                    .collect();
+                (name.clone(), Percentiles::of(&mut v))
+            })
+            .collect()
+    }
+
     /// Writes the kept steps as CSV (through a temporary file, so a file that exists
-    /// is complete): `step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_<instance>_s...`.
+    /// is complete): `step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_<instance>_s...,
+    /// round_trip_<hardware instance>_s...`.
     /// Reals are written in their shortest exact form.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         write_atomically(path, |w| {
             write!(w, "step,t_s,h_s,wall_s,lateness_s,step_wall_s")?;
             for n in &self.names {
                 write!(w, ",dostep_{n}_s")?;
+            }
+            for (_, _, n) in &self.round_trips {
+                write!(w, ",round_trip_{n}_s")?;
             }
             writeln!(w)?;
             for r in self.steps() {
@@ -200,7 +256,7 @@ impl Telemetry {
                     r.lateness,
                     r.step_wall
                 )?;
-                for d in r.do_step {
+                for d in r.do_step.iter().chain(r.round_trip) {
                     write!(w, ",{d:?}")?;
                 }
                 writeln!(w)?;

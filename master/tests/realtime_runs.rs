@@ -453,3 +453,66 @@ fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
         "the CPU affinity is back"
     );
 }
+
+/// Step 0 is the warm-up (a hardware adapter's handshake, an emulator building its
+/// rig): when it takes 20 ms of a 1 ms period, the deadlines count from its end, so
+/// the later steps are on time instead of all late and run back to back; in
+/// measured-interval mode the next step is one period long, not the 20 ms the
+/// handshake took.
+#[test]
+fn a_slow_first_step_is_a_warm_up_not_a_run_of_missed_deadlines() {
+    let slow_start = |n: u64| {
+        if n == 0 {
+            Duration::from_millis(20)
+        } else {
+            Duration::ZERO
+        }
+    };
+    let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let mut system = pair(
+        Box::new(sleeper("adapter", slow_start)),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::from_micros(500),
+    );
+    let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let p = s.pacing.unwrap();
+    let walls: Vec<f64> = telemetry.steps().map(|r| r.wall).collect();
+    println!(
+        "missed {}, step 1 at {:.3} ms, step 49 at {:.3} ms",
+        p.missed,
+        walls[1] * 1e3,
+        walls[49] * 1e3
+    );
+    assert!(p.missed <= 2, "{} missed after the warm-up", p.missed);
+    // Step n (n >= 1) starts (n - 1) periods after step 0 ended (20 ms).
+    assert!(walls[1] >= 0.020 && walls[1] < 0.0215, "{}", walls[1]);
+    let spread = walls[49] - walls[1];
+    assert!((spread - 0.048).abs() < 1e-3, "48 periods took {spread} s");
+
+    let mut system = pair(
+        Box::new(sleeper("adapter", slow_start)),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200));
+    let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let m = s.pacing.unwrap().measured.unwrap();
+    let h1 = telemetry.step(1).h_ticks as f64 * NS;
+    println!(
+        "measured: step 1 is {:.3} ms, {} overruns",
+        h1 * 1e3,
+        m.overruns
+    );
+    assert!(
+        h1 < 1.5e-3,
+        "step 1 is {h1} s: the handshake became simulated time"
+    );
+    assert_eq!(m.overruns, 0);
+}

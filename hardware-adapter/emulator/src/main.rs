@@ -82,6 +82,10 @@ struct Args {
     /// The rig's step (s of robot time): its control loop period.
     #[arg(long, default_value_t = 1e-4)]
     step: f64,
+    /// The fastest exchange it announces (Hz): an adapter asking for more is refused.
+    /// `cargo bench -p hardware-adapter --bench exchange` measures what it sustains.
+    #[arg(long, default_value_t = 50_000.0)]
+    max_exchange_rate: f64,
     /// Stop the robot when commands stop for this long (s).
     #[arg(long, default_value_t = 0.1)]
     watchdog: f64,
@@ -405,6 +409,8 @@ struct Side {
     clipped: bool,
     last_reply: [f64; SLOTS],
     commands: u64,
+    /// Lock-step: rig steps owed to the master's time (a fraction of a step).
+    owed: f64,
     emergency_stop: bool,
     watchdog_stopped: bool,
     /// Real-time clock: ticks run, and ticks that started more than a step late.
@@ -416,8 +422,13 @@ struct Side {
 }
 
 impl Side {
+    /// The rig's simulation failed: as a real controller's internal fault, the robot
+    /// stops and reports an emergency stop (latched for the session), and says why
+    /// on its log.
     fn fail(&mut self, e: String) -> (Status, [f64; SLOTS]) {
-        eprintln!("robot-emulator: the rig failed: {e}");
+        eprintln!(
+            "robot-emulator: fault: the rig's simulation failed ({e}); emergency stop until the next session"
+        );
         self.error = Some(e);
         self.emergency_stop = true;
         (Status(Status::EMERGENCY_STOP), [0.0; SLOTS])
@@ -483,17 +494,22 @@ impl RobotSide for Side {
         // A new session: fresh instances; the rig starts again at the first command.
         self.period = exchange_period;
         self.commands = 0;
+        self.owed = 0.0;
+        // A new session starts afresh, also after a failure of the last one.
+        self.error = None;
         self.emergency_stop = false;
         self.watchdog_stopped = false;
         self.clipped = false;
-        if self.error.is_none()
-            && let Err(e) = self.sim.instantiate()
-        {
+        if let Err(e) = self.sim.instantiate() {
             self.fail(e);
         }
     }
 
     fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]) {
+        self.command_step(values, 0)
+    }
+
+    fn command_step(&mut self, values: &[f64; SLOTS], step_ns: u32) -> (Status, [f64; SLOTS]) {
         if self.error.is_some() {
             return (Status(Status::EMERGENCY_STOP), [0.0; SLOTS]);
         }
@@ -524,8 +540,18 @@ impl RobotSide for Side {
         }
         let result = match self.clock {
             Clock::Lockstep => {
-                // Advance by the exchange period with this command held.
-                let steps = (self.period / self.sim.step_seconds()).round().max(1.0) as u64;
+                // Advance by this step's length (the command says; else the exchange
+                // period of the hello) with this command held, in whole rig steps;
+                // the rest carries over to the next command.
+                let length = if step_ns > 0 {
+                    step_ns as f64 * 1e-9
+                } else {
+                    self.period
+                };
+                let due = self.owed + length / self.sim.step_seconds();
+                let steps = due.round().max(0.0);
+                self.owed = due - steps;
+                let steps = steps as u64;
                 let c = self.effective_command();
                 let mut r = self.sim.set_command(&c);
                 for _ in 0..steps {
@@ -605,7 +631,7 @@ fn main() {
         args.bind,
         plan.rig,
         1.0 / args.step,
-        20_000.0,
+        args.max_exchange_rate,
         Duration::from_secs_f64(args.watchdog),
     ) {
         Ok(ep) => ep,
@@ -658,6 +684,7 @@ fn main() {
         clipped: false,
         last_reply: [0.0; SLOTS],
         commands: 0,
+        owed: 0.0,
         emergency_stop: false,
         watchdog_stopped: false,
         ticks: 0,

@@ -196,10 +196,19 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
     let killer = std::thread::spawn(move || {
         std::thread::sleep(std::time::Duration::from_millis(600));
         let _ = Command::new("kill").arg("-9").arg(pid.to_string()).status();
+        std::time::Instant::now()
     });
     let sets = [format!("robot.robot.port={port}"), "stop=2.0".to_string()];
     let (result, csv) = run("rh_emulator.toml", &sets, &dir.join("killed.csv"));
-    killer.join().unwrap();
+    let killed_at = killer.join().unwrap();
+    // Reported within its loss limit: 11 replies of reply_timeout = 50 ms in a row,
+    // plus the steps' own time.
+    let after = killed_at.elapsed();
+    eprintln!("the run stopped {after:?} after the kill");
+    assert!(
+        after < std::time::Duration::from_millis(11 * 50 + 300),
+        "{after:?}"
+    );
     let _ = child.wait();
     let e = result.unwrap_err();
     eprintln!("{e}");
@@ -568,6 +577,11 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
     );
     let checked = check_policies(&t, "robot.wrench.fz", "robot.ee.x", 1e-3, 2e-3);
     eprintln!("{checked} extrapolations checked");
+    // Most losses come after two received steps (isolated at 5 %).
+    assert!(
+        checked as f64 >= 0.5 * losses,
+        "{checked} of {losses} checked"
+    );
     let (child, port) = emulator(&[
         "--rig",
         "aquarium",
@@ -664,7 +678,22 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
     let jump = jump.unwrap();
     let t = table(&csv);
     let refused = *column(&t, "robot.link.refused").last().unwrap();
+    let corrupted = *column(&t, "robot.link.corrupted").last().unwrap();
+    let foreign = *column(&t, "robot.link.foreign").last().unwrap();
     let losses = metric(&jump, "losses");
+    eprintln!("the adapter counted {corrupted} corrupted replies and {foreign} foreign datagrams");
+    // Each corrupted reply is refused and the step is a loss (or a late reply).
+    assert!(
+        corrupted >= 1.0 && corrupted <= losses + 2.0,
+        "{corrupted} corrupted, {losses} lost"
+    );
+    // The spammer sent one datagram every 0.5 ms for the 0.2 s run (and before and
+    // after it): the adapter's socket saw most of those of the run.
+    assert!(
+        foreign >= 100.0 && foreign <= sent as f64,
+        "{foreign} foreign of {sent} sent"
+    );
+    assert_eq!(refused, corrupted + foreign, "every refusal is of one kind");
     eprintln!(
         "{sent} foreign datagrams to each side; the adapter refused {refused}, lost {losses}; emulator: {emulator_log}"
     );
@@ -840,4 +869,29 @@ fn record_then_replay_reproduces_the_live_runs_results() {
             assert!((t.last().unwrap() - 0.2).abs() < 1e-12, "it lands on stop");
         }
     }
+}
+
+/// The slow-down has one source, `[realtime] slowdown`: the adapter takes it from
+/// there, and an adapter `slowdown` that disagrees is refused before anything runs.
+#[test]
+fn an_adapter_slowdown_that_disagrees_with_the_experiments_is_refused() {
+    packaged();
+    let mut exp = variant("rh_emulator.toml", &[]);
+    exp.apply_override("robot.slowdown=20").unwrap();
+    let cache = std::env::temp_dir().join("hardware-loop-cache");
+    let fmus = LoadedFmus::load(&exp, &cache).unwrap();
+    let resolved = fmus.resolve(&exp).unwrap();
+    let options = RunOptions {
+        cache_dir: cache,
+        fmi_log: false,
+        fmu_debug_log: false,
+    };
+    let e = runner::prepare(&exp, &fmus, resolved, &options)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("instance 'robot': its parameter slowdown = Real(20.0) differs from [realtime] slowdown = 1"),
+        "{e}"
+    );
 }

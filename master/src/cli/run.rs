@@ -277,6 +277,11 @@ fn summary_json(
         .iter()
         .map(|(n, q)| format!("{}:{}", json_string(n), pct(q)))
         .collect();
+    let round_trip: Vec<String> = s
+        .round_trip
+        .iter()
+        .map(|(n, q)| format!("{}:{}", json_string(n), pct(q)))
+        .collect();
     let pacing = match &s.pacing {
         None => "null".to_string(),
         Some(p) => {
@@ -291,7 +296,7 @@ fn summary_json(
                 ),
             };
             format!(
-                "{{\"mode\":{},\"slowdown\":{},\"on_missed\":{},\"scheduling\":{},\"missed\":{},\"skipped\":{},\"lateness_s\":{},\"step_wall_s\":{},\"do_step_s\":{{{}}}{}}}",
+                "{{\"mode\":{},\"slowdown\":{},\"on_missed\":{},\"scheduling\":{},\"missed\":{},\"skipped\":{},\"lateness_s\":{},\"step_wall_s\":{},\"do_step_s\":{{{}}},\"round_trip_s\":{{{}}}{}}}",
                 json_string(if p.measured.is_some() {
                     "measured"
                 } else {
@@ -305,6 +310,7 @@ fn summary_json(
                 pct(&p.lateness),
                 pct(&p.step_wall),
                 do_step.join(","),
+                round_trip.join(","),
                 measured
             )
         }
