@@ -15,6 +15,17 @@ use cosim::slave::{Slave, StepOutcome};
 use cosim::system::System;
 use cosim::time::TimeGrid;
 
+/// The machine's CPU time stolen by the hypervisor so far (s), from /proc/stat
+/// (`steal`, the 8th number of the `cpu` line, in USER_HZ = 100 ticks per second):
+/// time a virtual CPU was ready but not running, which no scheduling class inside
+/// the machine prevents.
+fn steal_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let cpu = stat.lines().next()?;
+    let steal: f64 = cpu.split_whitespace().nth(8)?.parse().ok()?;
+    Some(steal / 100.0)
+}
+
 fn main() {
     let seconds: f64 = std::env::var("REALTIME_SECONDS")
         .ok()
@@ -66,6 +77,7 @@ fn main() {
     )
     .with_os_scheduling(os, os);
     let started = Instant::now();
+    let steal_before = steal_seconds();
     let s = execution::run_paced(
         &mut system,
         &mut Jacobi::new(Parallel::Never),
@@ -77,6 +89,7 @@ fn main() {
     )
     .unwrap();
     let p = s.pacing.unwrap();
+    let stolen = steal_before.zip(steal_seconds()).map(|(a, b)| b - a);
     let us = |q: &Percentiles| {
         format!(
             "p50 {:7.1}  p99 {:7.1}  p99.9 {:7.1}  max {:8.1} us",
@@ -102,6 +115,12 @@ fn main() {
     );
     println!("  step wall time: {}", us(&p.step_wall));
     println!("  scheduling: {}", p.scheduling);
+    if let Some(stolen) = stolen {
+        println!(
+            "  CPU time stolen by the hypervisor during the paced run (both vCPUs): {:.3} s",
+            stolen
+        );
+    }
     println!(
         "  ratio of p99 lateness, paced / baseline: {:.3}",
         p.lateness.p99 / b.p99.max(1e-9)
