@@ -335,7 +335,7 @@ impl<R: RigFmu> Model for Adapter<R> {
                 "handshake_timeout",
                 1.0,
                 "s",
-                "How long the first step waits for the robot's welcome and channels",
+                "How long the first step waits for the robot's welcome and channels, and then for the reply to its first command (the robot starts its rig)",
             )
             .min(1e-3)
             .max(60.0)
@@ -507,8 +507,17 @@ impl<R: RigFmu> Model for Adapter<R> {
                 command[slot] = s[*h];
             }
         }
+        // The first command starts the robot's rig (the emulator initializes its
+        // models there): its reply may take up to the handshake timeout, like the
+        // handshake, in the master's warm-up step.
+        let first = l.counters.on_time + l.counters.lost == 0;
+        let timeout = if first {
+            s[v.handshake_timeout].max(s[v.timeout])
+        } else {
+            s[v.timeout]
+        };
         let waiting = Waiting {
-            timeout: Duration::from_secs_f64(s[v.timeout]),
+            timeout: Duration::from_secs_f64(timeout),
             busy_poll: s[v.busy_poll],
         };
         // The step's length in ns of physical time, for a lock-step robot.
