@@ -610,6 +610,7 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
     );
     let t = table(&csv);
     let checked = check_policies(&t, "water.F_normal", "water.theta", 1e-4, 2e-3);
+    eprintln!("swim: {checked} extrapolations checked");
     assert!(checked > 50, "{checked} extrapolations checked");
     let (sim, _) = run("swim.toml", &[], &dir.join("swim_sim.csv"));
     compare(
