@@ -56,6 +56,13 @@ fn emulator(extra: &[&str]) -> (Child, u16) {
     (child, port)
 }
 
+/// A run's metrics by name, or why it failed.
+type Metrics = Result<Vec<(String, f64)>, String>;
+
+/// An experiment, the instance it talks to the emulator through, the emulator's
+/// arguments and the experiment file's text replacements.
+type Case<'a> = (&'a str, &'a str, Vec<&'a str>, Vec<(&'a str, &'a str)>);
+
 /// The loops pace themselves and the emulators spin: one at a time on 2 cores.
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -322,6 +329,36 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The jump through the adapter at 10 kHz (`rh_emulator.toml` with a 0.1 ms step,
+/// busy-polling), run against the emulator on `port`.
+fn jump_through_udp_at_10_khz(port: u16, csv: &Path) -> Result<Vec<(String, f64)>, String> {
+    let exp = variant(
+        "rh_emulator.toml",
+        &[
+            ("step = 1e-3", "step = 1e-4"),
+            ("tolerance = 2e-4", "tolerance = 5e-5"),
+        ],
+    );
+    let sets = [
+        format!("robot.robot.port={port}"),
+        "robot.busy_poll=true".into(),
+    ];
+    run_exp(exp, &sets, csv).0
+}
+
+/// The same jump with the simulated robot (`rh_1ms.toml`, the jumper exchanging
+/// every 0.1 ms).
+fn simulated_jump_at_10_khz(csv: &Path) -> Vec<(String, f64)> {
+    let sim = variant(
+        "rh_1ms.toml",
+        &[(
+            "step = 0.001            # the model",
+            "step = 0.0001            # the model",
+        )],
+    );
+    run_exp(sim, &[], csv).0.unwrap()
+}
+
 /// The jump at 10 kHz: the jumper exchanges with the robot every 0.1 ms (paced,
 /// both sides busy-polling), against `rh_1ms.toml` with the jumper's exchange at
 /// 0.1 ms. Measured: height 0.1966 vs 0.1969 m (-0.2 %), peak force -0.1 %.
@@ -331,25 +368,13 @@ fn the_jump_at_10_khz_through_the_emulator_agrees_with_the_simulated_robot() {
     packaged();
     let dir = temp_dir("jump10k");
     let (child, port) = emulator(&["--once", "--busy-poll"]);
-    let exp = variant("rh_emulator.toml", &[("step = 1e-3", "step = 1e-4")]);
-    let sets = [
-        format!("robot.robot.port={port}"),
-        "robot.busy_poll=true".into(),
-    ];
-    let (live, _) = run_exp(exp, &sets, &dir.join("live.csv"));
+    let live = jump_through_udp_at_10_khz(port, &dir.join("live.csv"));
     finish(child);
     let live = live.unwrap();
-    let sim = variant(
-        "rh_1ms.toml",
-        &[(
-            "step = 0.001            # the model",
-            "step = 0.0001            # the model",
-        )],
-    );
-    let (sim, _) = run_exp(sim, &[], &dir.join("sim.csv"));
+    let sim = simulated_jump_at_10_khz(&dir.join("sim.csv"));
     compare(
         &live,
-        &sim.unwrap(),
+        &sim,
         &[
             ("jump_height_m", 0.03),
             ("peak_ground_force_N", 0.05),
@@ -443,42 +468,21 @@ fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium()
 /// (rh_50us -> rh_1ms): measured +4.2 % to +6.5 % in the jump height at 10 kHz
 /// (bound 10 %). The swim measured +0.03 % on a quiet machine and -3.0 % while the
 /// shared machine stalled (its hypervisor took the CPUs for milliseconds: the rig
-/// runs on in real time while the master is late, as a real one would; bound 5 %). At 1 kHz the extra millisecond gave +1 % to
-/// +19 % over runs, depending on the phase of the two clocks: the reverse-haptics
-/// loop wants the fast exchange.
+/// runs on in real time while the master is late, as a real one would; bound 5 %).
+/// At 1 kHz the extra millisecond gave +1 % to +19 % over runs, depending on the
+/// phase of the two clocks: the reverse-haptics loop wants the fast exchange.
 #[test]
 fn both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
     let _one = serial();
     packaged();
     let dir = temp_dir("realtime");
     let (child, port) = emulator(&["--once", "--clock", "realtime"]);
-    let exp = variant(
-        "rh_emulator.toml",
-        &[
-            ("step = 1e-3", "step = 1e-4"),
-            ("tolerance = 2e-4", "tolerance = 5e-5"),
-        ],
-    );
-    let (live, _) = run_exp(
-        exp,
-        &[
-            format!("robot.robot.port={port}"),
-            "robot.busy_poll=true".into(),
-        ],
-        &dir.join("jump.csv"),
-    );
+    let live = jump_through_udp_at_10_khz(port, &dir.join("jump.csv"));
     let log = finish(child);
-    let sim = variant(
-        "rh_1ms.toml",
-        &[(
-            "step = 0.001            # the model",
-            "step = 0.0001            # the model",
-        )],
-    );
-    let (sim, _) = run_exp(sim, &[], &dir.join("jump_sim.csv"));
+    let sim = simulated_jump_at_10_khz(&dir.join("jump_sim.csv"));
     compare(
         &live.unwrap(),
-        &sim.unwrap(),
+        &sim,
         &[("jump_height_m", 0.10), ("takeoff_velocity_m_s", 0.05)],
     );
     eprintln!("{log}");
@@ -751,7 +755,7 @@ fn run_recorded(
     sets: &[String],
     csv: &Path,
     replays: Vec<runner::Replay>,
-) -> (Result<Vec<(String, f64)>, String>, Vec<(String, PathBuf)>) {
+) -> (Metrics, Vec<(String, PathBuf)>) {
     for s in sets {
         exp.apply_override(s).unwrap();
     }
@@ -804,7 +808,7 @@ fn record_then_replay_reproduces_the_live_runs_results() {
     let _one = serial();
     packaged();
     let dir = temp_dir("replay");
-    let cases: [(&str, &str, Vec<&str>, Vec<(&str, &str)>); 2] = [
+    let cases: [Case; 2] = [
         (
             "rh_emulator.toml",
             "robot",
