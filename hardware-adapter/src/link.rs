@@ -129,6 +129,26 @@ pub enum Exchange {
     Lost,
 }
 
+/// Whether `sequence` is newer than the newest seen (sequence numbers wrap: the
+/// signed difference decides); a repeat counts as duplicated, an older one as
+/// reordered.
+fn fresh(sequence: u32, newest: Option<u32>, counters: &mut Counters) -> bool {
+    let Some(newest) = newest else {
+        return true;
+    };
+    match (sequence.wrapping_sub(newest) as i32).cmp(&0) {
+        std::cmp::Ordering::Greater => true,
+        std::cmp::Ordering::Equal => {
+            counters.duplicated += 1;
+            false
+        }
+        std::cmp::Ordering::Less => {
+            counters.reordered += 1;
+            false
+        }
+    }
+}
+
 /// A decoded datagram and where it came from.
 fn receive(socket: &UdpSocket, buf: &mut [u8; FRAME_LEN + 1]) -> io::Result<(usize, SocketAddr)> {
     socket.recv_from(buf)
@@ -320,17 +340,8 @@ impl RobotLink {
         }
         match protocol::decode(bytes) {
             Ok(f) => {
-                if let Some(newest) = self.newest_peer_sequence {
-                    // Sequence numbers wrap: compare the signed difference.
-                    let d = f.sequence.wrapping_sub(newest) as i32;
-                    if d == 0 {
-                        self.counters.duplicated += 1;
-                        return None;
-                    }
-                    if d < 0 {
-                        self.counters.reordered += 1;
-                        return None;
-                    }
+                if !fresh(f.sequence, self.newest_peer_sequence, &mut self.counters) {
+                    return None;
                 }
                 self.newest_peer_sequence = Some(f.sequence);
                 Some(f)
@@ -625,7 +636,7 @@ pub struct RobotEndpoint {
     report_watchdog: bool,
     pub faults: Faults,
     dice: Dice,
-    held: Option<(Vec<u8>, SocketAddr)>,
+    held: Option<([u8; FRAME_LEN], SocketAddr)>,
     pub counters: Counters,
     /// Spin on a non-blocking socket instead of sleeping in `recv` (a few us of
     /// response instead of tens).
@@ -672,7 +683,8 @@ impl RobotEndpoint {
         self.stopped
     }
 
-    fn frame(&mut self, echo: u32, message: Message) -> Vec<u8> {
+    /// One frame of the robot's, on the stack (a reply allocates nothing).
+    fn frame(&mut self, echo: u32, message: Message) -> [u8; FRAME_LEN] {
         self.sequence = self.sequence.wrapping_add(1);
         let f = Frame {
             sequence: self.sequence,
@@ -680,9 +692,7 @@ impl RobotEndpoint {
             timestamp_ns: self.started.elapsed().as_nanos() as u64,
             message,
         };
-        protocol::encode(&f)
-            .expect("the robot's own frames encode")
-            .to_vec()
+        protocol::encode(&f).expect("the robot's own frames encode")
     }
 
     fn send(&mut self, bytes: &[u8], to: SocketAddr) {
@@ -835,16 +845,8 @@ impl RobotEndpoint {
                         self.counters.unexpected += 1;
                         continue;
                     }
-                    if let Some(newest) = self.newest_command {
-                        let d = frame.sequence.wrapping_sub(newest) as i32;
-                        if d == 0 {
-                            self.counters.duplicated += 1;
-                            continue;
-                        }
-                        if d < 0 {
-                            self.counters.reordered += 1;
-                            continue;
-                        }
+                    if !fresh(frame.sequence, self.newest_command, &mut self.counters) {
+                        continue;
                     }
                     self.newest_command = Some(frame.sequence);
                     self.last_command = Some(Instant::now());
@@ -875,7 +877,7 @@ impl RobotEndpoint {
         }
     }
 
-    fn reply_with_faults(&mut self, bytes: Vec<u8>, to: SocketAddr) {
+    fn reply_with_faults(&mut self, mut bytes: [u8; FRAME_LEN], to: SocketAddr) {
         let f = self.faults;
         let delay = f.delay + f.jitter * self.dice.roll();
         if delay > 0.0 {
@@ -885,7 +887,6 @@ impl RobotEndpoint {
             self.counters.lost += 1;
             return;
         }
-        let mut bytes = bytes;
         if self.dice.roll() < f.corrupt {
             let bit = (self.dice.roll() * (bytes.len() * 8) as f64) as usize;
             bytes[bit / 8] ^= 1 << (bit % 8);

@@ -310,12 +310,20 @@ impl Drop for OsScheduling {
     }
 }
 
-/// Pins the current thread to the last core and asks for SCHED_FIFO (at its lowest
+/// Which CPU [`os_scheduling`] pins the thread to: the master's loop takes the last,
+/// a process beside it on the same machine (the robot emulator) the first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cpu {
+    First,
+    Last,
+}
+
+/// Pins the current thread to `pin`'s CPU and asks for SCHED_FIFO (at its lowest
 /// priority, so it preempts ordinary threads without starving the kernel's); says
-/// what was granted, and returns what to restore after the run. Neither is
+/// what was granted, and returns what to restore (when dropped). Neither is
 /// required: a system that refuses (no privilege, a container) gets one warning and
 /// the run carries on.
-pub fn os_scheduling(pin: bool, realtime_class: bool) -> (String, OsScheduling) {
+pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsScheduling) {
     use thread_priority::ThreadPriority;
     use thread_priority::unix::{
         RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
@@ -327,9 +335,13 @@ pub fn os_scheduling(pin: bool, realtime_class: bool) -> (String, OsScheduling) 
         policy: None,
     };
     let mut parts = Vec::new();
-    if pin {
+    if let Some(which) = pin {
         let before = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).ok();
-        match core_affinity::get_core_ids().and_then(|ids| ids.last().copied()) {
+        let core = core_affinity::get_core_ids().and_then(|ids| match which {
+            Cpu::First => ids.first().copied(),
+            Cpu::Last => ids.last().copied(),
+        });
+        match core {
             Some(core) if core_affinity::set_for_current(core) => {
                 restore.affinity = before;
                 parts.push(format!("pinned to CPU {}", core.id))
@@ -417,7 +429,7 @@ impl Pacer for Paced {
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         if self.pin || self.realtime_class {
-            let (said, restore) = os_scheduling(self.pin, self.realtime_class);
+            let (said, restore) = os_scheduling(self.pin.then_some(Cpu::Last), self.realtime_class);
             self.scheduling = said;
             self.restore = Some(restore);
         }
@@ -602,7 +614,7 @@ impl Pacer for Measured {
         self.lateness = Vec::with_capacity(n);
         self.step_wall = Vec::with_capacity(n);
         if self.pin || self.realtime_class {
-            let (said, restore) = os_scheduling(self.pin, self.realtime_class);
+            let (said, restore) = os_scheduling(self.pin.then_some(Cpu::Last), self.realtime_class);
             self.scheduling = said;
             self.restore = Some(restore);
         }

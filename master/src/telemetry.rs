@@ -199,36 +199,17 @@ impl Telemetry {
 
     /// p50, p99, p99.9 and max of each instance's per-step `doStep` time.
     pub fn do_step_percentiles(&self) -> Vec<(String, Percentiles)> {
-        let k = self.names.len();
-        self.names
-            .iter()
-            .enumerate()
-            .map(|(j, name)| {
-                let mut v: Vec<f64> = self.do_step.iter().skip(j).step_by(k).copied().collect();
-                (name.clone(), Percentiles::of(&mut v))
-            })
-            .collect()
+        column_percentiles(self.names.iter(), &self.do_step, |_| true)
     }
 
     /// p50, p99, p99.9 and max of each hardware instance's round trip, over its
     /// steps (a round trip repeats after a lost reply, as the adapter outputs it).
     pub fn round_trip_percentiles(&self) -> Vec<(String, Percentiles)> {
-        let k = self.round_trips.len();
-        self.round_trips
-            .iter()
-            .enumerate()
-            .map(|(j, (_, _, name))| {
-                let mut v: Vec<f64> = self
-                    .round_trip
-                    .iter()
-                    .skip(j)
-                    .step_by(k)
-                    .copied()
-                    .filter(|x| x.is_finite() && *x > 0.0)
-                    .collect();
-                (name.clone(), Percentiles::of(&mut v))
-            })
-            .collect()
+        column_percentiles(
+            self.round_trips.iter().map(|(_, _, n)| n),
+            &self.round_trip,
+            |x| x.is_finite() && x > 0.0,
+        )
     }
 
     /// Writes the kept steps as CSV (through a temporary file, so a file that exists
@@ -264,6 +245,29 @@ impl Telemetry {
             Ok(())
         })
     }
+}
+
+/// Percentiles of each column of `values` (one row per step, a column per name),
+/// over the values `keep` accepts.
+fn column_percentiles<'a>(
+    names: impl ExactSizeIterator<Item = &'a String>,
+    values: &[f64],
+    keep: impl Fn(f64) -> bool,
+) -> Vec<(String, Percentiles)> {
+    let k = names.len();
+    names
+        .enumerate()
+        .map(|(j, name)| {
+            let mut v: Vec<f64> = values
+                .iter()
+                .skip(j)
+                .step_by(k)
+                .copied()
+                .filter(|x| keep(*x))
+                .collect();
+            (name.clone(), Percentiles::of(&mut v))
+        })
+        .collect()
 }
 
 /// Writes `path` through `path.tmp` and a rename, so that a file that exists under

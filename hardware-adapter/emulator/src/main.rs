@@ -582,31 +582,6 @@ impl RobotSide for Side {
     }
 }
 
-/// Pins the emulator to the first CPU (the master's paced loop pins itself to the
-/// last) and, if asked, asks for SCHED_FIFO; says what was granted. Neither is
-/// required.
-fn os_scheduling(realtime_class: bool) -> String {
-    use thread_priority::ThreadPriority;
-    use thread_priority::unix::{
-        RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
-        thread_native_id,
-    };
-    let pinned = match core_affinity::get_core_ids().and_then(|ids| ids.first().copied()) {
-        Some(core) if core_affinity::set_for_current(core) => format!("pinned to CPU {}", core.id),
-        _ => "not pinned".into(),
-    };
-    if !realtime_class {
-        return format!("{pinned}, normal scheduling");
-    }
-    let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
-    let class =
-        match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
-            Ok(()) => "SCHED_FIFO".to_string(),
-            Err(e) => format!("normal scheduling (real-time class refused: {e:?})"),
-        };
-    format!("{pinned}, {class}")
-}
-
 fn main() {
     let args = Args::parse();
     let plan = plan(&args);
@@ -692,12 +667,14 @@ fn main() {
         lost_ticks: 0,
         error: None,
     };
-    if args.clock == Clock::Realtime {
-        eprintln!(
-            "robot-emulator: real-time loop: {}",
-            os_scheduling(args.realtime_class)
-        );
-    }
+    // The real-time loop takes the first CPU (the master's paced loop pins itself
+    // to the last); SCHED_FIFO only if asked. Kept until the emulator exits.
+    let _scheduling = (args.clock == Clock::Realtime).then(|| {
+        let (said, restore) =
+            cosim::realtime::os_scheduling(Some(cosim::realtime::Cpu::First), args.realtime_class);
+        eprintln!("robot-emulator: real-time loop: {said}");
+        restore
+    });
     let step = Duration::from_secs_f64(args.step);
     let mut next = Instant::now() + step;
     loop {
