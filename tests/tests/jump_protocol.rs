@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use cosim::experiment::{self, Value};
+use cosim_core::experiment::Value;
 use substrate::contact::{Config, ContactModel, Pose, Twist};
 use substrate::presets::Preset;
 
@@ -87,7 +87,7 @@ fn the_jump_trials_start_around_barely_touching() {
     assert!(soft_first(Preset::Turf, Preset::Sponge) && soft_first(Preset::Sponge, Preset::Rubber));
 
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/jump.toml");
-    let exp = experiment::load(&file).unwrap();
+    let exp = cosim_file::load(&file).unwrap();
     let sweep = exp.sweep.as_ref().expect("jump.toml has a [sweep]");
     let list = |key: &str| -> Vec<f64> {
         sweep

@@ -9,7 +9,7 @@ use std::process::Command;
 use std::sync::{Arc, Mutex};
 
 use common::{packaged, workspace_root};
-use cosim::fmu::{Fmi2Binary, Fmi2Instance, LogRecord, LogSink, StatusKind};
+use cosim_fmi::fmu::{Fmi2Binary, Fmi2Instance, LogRecord, LogSink, StatusKind};
 
 fn unpack(fmu: &Path) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
@@ -110,7 +110,7 @@ fn binaries_depend_only_on_the_c_runtime() {
 fn musculotendon_runs_a_full_call_sequence_from_the_unpacked_fmu() {
     let dir = unpack(&fmu("musculotendon"));
     let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
-    let header = fmu_package::read_header(&xml).unwrap();
+    let header = fmu_package::read_header(&xml, &dir.path().join("modelDescription.xml")).unwrap();
     let binary = Fmi2Binary::load(&dir.path().join("binaries/linux64/musculotendon.so")).unwrap();
     let (sink, log) = recording_sink();
 

@@ -16,6 +16,9 @@
 //!
 //! Start reading at [`Model`], then [`TableBuilder`].
 
+// The derive's expansion names `::fmu_kit`, also inside this crate.
+extern crate self as fmu_kit;
+
 pub mod description;
 pub mod ffi;
 pub mod instance;
@@ -39,8 +42,72 @@ pub use variables::{
     VariableTable,
 };
 
-/// Exports a [`Model`] as the FMI 2.0 co-simulation C API of this cdylib, and adds
-/// a test that fails when the committed `modeldescriptions/<id>.xml` is stale.
+/// Declares a group of variables on its handle struct: one attribute per field
+/// carries everything the modelDescription says about the variable, and the
+/// derive adds `pub fn declare(table: &mut TableBuilder, <args>) -> Self`, which
+/// declares the fields in their order (value references follow it).
+///
+/// ```
+/// use fmu_kit::{Integer, Real, TableBuilder, Variables};
+///
+/// #[derive(Debug, Clone, Copy, Variables)]
+/// #[variables(prefix = "{side}.", args(side: &str, fmax: f64))]
+/// pub struct MuscleVars {
+///     /// Maximum isometric force of the {side} muscle
+///     #[parameter(start = fmax, unit = "N", min = 0.0)]
+///     pub fmax: Real,
+///     /// Excitation (clamped to [0, 1])
+///     #[input(start = 0.0, name = "u_{side}")]
+///     pub u: Real,
+///     /// Force
+///     #[output(unit = "N")]
+///     pub force: Real,
+/// }
+///
+/// #[derive(Debug, Clone, Copy, Variables)]
+/// pub struct Vars {
+///     /// Number of steps taken
+///     #[output]
+///     pub steps: Integer,
+///     #[nested(each = ["flexor", "extensor"], args(each, 100.0))]
+///     pub muscles: [MuscleVars; 2],
+/// }
+///
+/// let mut t = TableBuilder::new();
+/// let vars = Vars::declare(&mut t);
+/// let table = t.finish().unwrap();
+/// let names: Vec<&str> = table.variables().iter().map(|v| v.name.as_str()).collect();
+/// assert_eq!(names[..4], ["steps", "flexor.fmax", "u_flexor", "flexor.force"]);
+/// assert_eq!(vars.muscles[1].force.value_reference(), 6);
+/// assert_eq!(table.variables()[1].description, "Maximum isometric force of the flexor muscle");
+/// ```
+///
+/// * The causality: `#[parameter(..)]`, `#[input(..)]`, `#[output(..)]`,
+///   `#[local(..)]`, or `#[nested(..)]` for a group (a struct that derives
+///   `Variables` itself); the base type is the field's handle type (`Real`,
+///   `Integer`, `Boolean`, `StringVar`).
+/// * `name = "..."`: the variable's name (default: the struct's `prefix` and the
+///   field's name); `description = "..."` (default: the doc comment); both may
+///   interpolate the struct's `args` and, in arrays, `each` and `i` (`{side}`).
+/// * `start = EXPR` (parameters and inputs), `unit = "..."` (Reals; default `"1"`),
+///   `min = EXPR`, `max = EXPR`, `tunable` (a parameter that may change between
+///   steps), `fixed` (a local computed at initialization).
+/// * `each = EXPR` on an array field `[T; N]`: element `i` is declared with `each`
+///   bound to `EXPR[i]` and `i` to its index.
+/// * `#[nested(args(EXPR, ..))]`: the arguments of the group's `declare`.
+/// * `#[variables(prefix = "...", args(name: Type, ..))]` on the struct: the names'
+///   prefix and the extra arguments of its `declare`.
+pub use fmu_kit_derive::Variables;
+
+/// Exports a [`Model`] as the FMI 2.0 co-simulation C API of the crate's packaged
+/// binary, and adds a test that fails when the committed
+/// `modeldescriptions/<id>.xml` is stale.
+///
+/// The C functions exist only with the crate's feature `fmi-export`, which the
+/// packager turns on when it builds the crate as a cdylib: without it the crate is
+/// a plain Rust library, and any number of model crates link into one program (an
+/// importer runs them in process with `cosim_core::model::linked`). Every model
+/// crate declares the feature: `[features] fmi-export = []`.
 ///
 /// The crate's `[lib] name` must equal the model's `model_identifier` (the binary
 /// inside the FMU is `binaries/linux64/<modelIdentifier>.so`); the generated test
@@ -48,7 +115,13 @@ pub use variables::{
 #[macro_export]
 macro_rules! export_fmu {
     ($model:ty) => {
-        $crate::export_functions!($model);
+        #[cfg(feature = "fmi-export")]
+        #[doc(hidden)]
+        pub mod __fmu_kit_exports {
+            #[allow(unused_imports)]
+            use super::*;
+            $crate::export_functions!($model);
+        }
 
         #[cfg(test)]
         #[test]

@@ -9,192 +9,127 @@ pub mod leg;
 
 use fmu_kit::{
     Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StepOutcome, Store,
-    TableBuilder,
+    TableBuilder, Variables,
 };
 use leg::{Kinematics, MUSCLES, MuscleOutput, MuscleParameters};
 use muscle::{Bilinear, FibreState};
 
-/// Handles of one muscle's variables.
-#[derive(Debug, Clone, Copy)]
+/// Handles of one muscle's variables: `<name>.<field>`, with its parameters'
+/// defaults `p`.
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "{name}.", args(name: &str, pretty: &str, p: &MuscleParameters))]
 pub struct MuscleVars {
+    /// Maximum isometric force of {pretty}
+    #[parameter(start = p.max_isometric_force, unit = "N", min = 0.0)]
     pub max_isometric_force: Real,
+    /// Optimal fibre length l0
+    #[parameter(start = p.optimal_fibre_length, unit = "m", min = 1e-4)]
     pub optimal_fibre_length: Real,
+    /// Tendon slack length
+    #[parameter(start = p.tendon_slack_length, unit = "m", min = 1e-4)]
     pub tendon_slack_length: Real,
+    /// Pennation angle at optimal fibre length
+    #[parameter(start = p.pennation_angle, unit = "rad", min = 0.0, max = 1.2)]
     pub pennation_angle: Real,
+    /// Maximum shortening velocity, in optimal fibre lengths per second
+    #[parameter(start = p.max_contraction_velocity, unit = "1/s", min = 0.1)]
     pub max_contraction_velocity: Real,
+    /// Ankle moment arm (positive: dorsiflexor)
+    #[parameter(start = p.ankle_moment_arm, unit = "m", min = -0.2, max = 0.2)]
     pub ankle_moment_arm: Real,
+    /// Knee moment arm (positive: knee flexor)
+    #[parameter(start = p.knee_moment_arm, unit = "m", min = -0.2, max = 0.2)]
     pub knee_moment_arm: Real,
+    /// Musculotendon length with ankle and knee angles at 0
+    #[parameter(start = p.reference_length, unit = "m", min = 1e-3)]
     pub reference_length: Real,
+    /// Activation at the start time
+    #[parameter(start = 0.0, min = 0.0, max = 1.0)]
     pub initial_activation: Real,
+    /// Normalised EMG excitation (clamped to [0, 1])
+    #[input(start = 0.0)]
     pub excitation: Real,
+    /// Activation
+    #[output]
     pub activation: Real,
+    /// Musculotendon (tendon) force
+    #[output(unit = "N")]
     pub force: Real,
+    /// Musculotendon length
+    #[local(unit = "m")]
     pub musculotendon_length: Real,
+    /// Musculotendon lengthening velocity
+    #[local(unit = "m/s")]
     pub musculotendon_velocity: Real,
+    /// Fibre length
+    #[local(unit = "m")]
     pub fibre_length: Real,
+    /// Fibre length over optimal fibre length
+    #[local]
     pub normalised_fibre_length: Real,
+    /// Fibre shortening velocity, in optimal fibre lengths per second
+    #[local(unit = "1/s")]
     pub shortening_velocity: Real,
+    /// Current pennation angle
+    #[local(unit = "rad")]
     pub pennation: Real,
+    /// Active fibre force a F0 FL FV
+    #[local(unit = "N")]
     pub active_force: Real,
+    /// Passive fibre force F0 PE
+    #[local(unit = "N")]
     pub passive_force: Real,
 }
 
-#[derive(Debug, Clone, Copy)]
-pub struct Vars {
-    pub activation_time_constant: Real,
-    pub passive_shape_factor: Real,
-    pub passive_strain_at_f0: Real,
-    pub tendon_strain_at_f0: Real,
-    pub deactivation_time_constant: Real,
-    pub tendon_model: Integer,
-    pub internal_step: Real,
-    pub ankle_angle: Real,
-    pub ankle_velocity: Real,
-    pub knee_angle: Real,
-    pub knee_velocity: Real,
-    pub muscles: [MuscleVars; 3],
-    pub ankle_moment: Real,
-    pub knee_moment: Real,
-}
+const ANGLE: f64 = std::f64::consts::PI;
 
-fn declare_muscle(t: &mut TableBuilder, name: &str, p: &MuscleParameters) -> MuscleVars {
-    let n = |v: &str| format!("{name}.{v}");
-    let pretty = name.replace('_', " ");
-    MuscleVars {
-        max_isometric_force: t
-            .parameter_real(
-                &n("max_isometric_force"),
-                p.max_isometric_force,
-                "N",
-                &format!("Maximum isometric force of {pretty}"),
-            )
-            .min(0.0)
-            .handle(),
-        optimal_fibre_length: t
-            .parameter_real(
-                &n("optimal_fibre_length"),
-                p.optimal_fibre_length,
-                "m",
-                "Optimal fibre length l0",
-            )
-            .min(1e-4)
-            .handle(),
-        tendon_slack_length: t
-            .parameter_real(
-                &n("tendon_slack_length"),
-                p.tendon_slack_length,
-                "m",
-                "Tendon slack length",
-            )
-            .min(1e-4)
-            .handle(),
-        pennation_angle: t
-            .parameter_real(
-                &n("pennation_angle"),
-                p.pennation_angle,
-                "rad",
-                "Pennation angle at optimal fibre length",
-            )
-            .min(0.0)
-            .max(1.2)
-            .handle(),
-        max_contraction_velocity: t
-            .parameter_real(
-                &n("max_contraction_velocity"),
-                p.max_contraction_velocity,
-                "1/s",
-                "Maximum shortening velocity, in optimal fibre lengths per second",
-            )
-            .min(0.1)
-            .handle(),
-        ankle_moment_arm: t
-            .parameter_real(
-                &n("ankle_moment_arm"),
-                p.ankle_moment_arm,
-                "m",
-                "Ankle moment arm (positive: dorsiflexor)",
-            )
-            .min(-0.2)
-            .max(0.2)
-            .handle(),
-        knee_moment_arm: t
-            .parameter_real(
-                &n("knee_moment_arm"),
-                p.knee_moment_arm,
-                "m",
-                "Knee moment arm (positive: knee flexor)",
-            )
-            .min(-0.2)
-            .max(0.2)
-            .handle(),
-        reference_length: t
-            .parameter_real(
-                &n("reference_length"),
-                p.reference_length,
-                "m",
-                "Musculotendon length with ankle and knee angles at 0",
-            )
-            .min(1e-3)
-            .handle(),
-        initial_activation: t
-            .parameter_real(
-                &n("initial_activation"),
-                0.0,
-                "1",
-                "Activation at the start time",
-            )
-            .min(0.0)
-            .max(1.0)
-            .handle(),
-        excitation: t
-            .input_real(
-                &n("excitation"),
-                0.0,
-                "1",
-                "Normalised EMG excitation (clamped to [0, 1])",
-            )
-            .handle(),
-        activation: t.output_real(&n("activation"), "1", "Activation").handle(),
-        force: t
-            .output_real(&n("force"), "N", "Musculotendon (tendon) force")
-            .handle(),
-        musculotendon_length: t
-            .local_real(&n("musculotendon_length"), "m", "Musculotendon length")
-            .handle(),
-        musculotendon_velocity: t
-            .local_real(
-                &n("musculotendon_velocity"),
-                "m/s",
-                "Musculotendon lengthening velocity",
-            )
-            .handle(),
-        fibre_length: t
-            .local_real(&n("fibre_length"), "m", "Fibre length")
-            .handle(),
-        normalised_fibre_length: t
-            .local_real(
-                &n("normalised_fibre_length"),
-                "1",
-                "Fibre length over optimal fibre length",
-            )
-            .handle(),
-        shortening_velocity: t
-            .local_real(
-                &n("shortening_velocity"),
-                "1/s",
-                "Fibre shortening velocity, in optimal fibre lengths per second",
-            )
-            .handle(),
-        pennation: t
-            .local_real(&n("pennation"), "rad", "Current pennation angle")
-            .handle(),
-        active_force: t
-            .local_real(&n("active_force"), "N", "Active fibre force a F0 FL FV")
-            .handle(),
-        passive_force: t
-            .local_real(&n("passive_force"), "N", "Passive fibre force F0 PE")
-            .handle(),
-    }
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct Vars {
+    /// Activation time constant of the bilinear activation dynamics
+    #[parameter(start = Bilinear::default().tau_act, unit = "s", min = 1e-4)]
+    pub activation_time_constant: Real,
+    /// Deactivation time constant
+    #[parameter(start = Bilinear::default().tau_deact, unit = "s", min = 1e-4)]
+    pub deactivation_time_constant: Real,
+    /// Shape factor kPE of the passive force-length curve (F0 (exp(kPE (l - 1)/e0) - 1)/(exp(kPE) - 1))
+    #[parameter(start = MuscleParameters::defaults()[0].passive_shape_factor, min = 0.1, max = 20.0)]
+    pub passive_shape_factor: Real,
+    /// Fibre strain e0 at which the passive element pulls F0
+    #[parameter(start = MuscleParameters::defaults()[0].passive_strain_at_f0, min = 0.05, max = 2.0)]
+    pub passive_strain_at_f0: Real,
+    /// Tendon strain at F0 (elastic tendon)
+    #[parameter(start = MuscleParameters::defaults()[0].tendon_strain_at_f0, min = 0.005, max = 0.2)]
+    pub tendon_strain_at_f0: Real,
+    /// 0: rigid tendon; 1: elastic tendon (Thelen 2003 force-strain curve)
+    #[parameter(start = 0, min = 0, max = 1)]
+    pub tendon_model: Integer,
+    /// Largest internal step of the elastic-tendon fibre dynamics
+    #[parameter(start = 1e-3, unit = "s", min = 1e-6, max = 0.1)]
+    pub internal_step: Real,
+    /// Ankle angle, dorsiflexion positive, 0 with the foot perpendicular to the shank
+    #[input(name = "ankle.angle", start = 0.0, unit = "rad", min = -ANGLE, max = ANGLE)]
+    pub ankle_angle: Real,
+    /// Ankle angular velocity, dorsiflexion positive
+    #[input(name = "ankle.velocity", start = 0.0, unit = "rad/s")]
+    pub ankle_velocity: Real,
+    /// Knee angle, flexion positive, 0 at full extension
+    #[input(name = "knee.angle", start = 0.0, unit = "rad", min = -ANGLE, max = ANGLE)]
+    pub knee_angle: Real,
+    /// Knee angular velocity, flexion positive
+    #[input(name = "knee.velocity", start = 0.0, unit = "rad/s")]
+    pub knee_velocity: Real,
+    #[nested(
+        each = MUSCLES,
+        args(each, &each.replace('_', " "), &MuscleParameters::defaults()[i])
+    )]
+    pub muscles: [MuscleVars; 3],
+    /// Ankle moment of the three muscles, dorsiflexion positive
+    #[output(name = "ankle.moment", unit = "N.m")]
+    pub ankle_moment: Real,
+    /// Knee moment of the gastrocnemii, flexion positive
+    #[output(name = "knee.moment", unit = "N.m")]
+    pub knee_moment: Real,
 }
 
 /// The model: all its state is in the store (activations, fibre lengths).
@@ -304,137 +239,7 @@ impl Model for Musculotendon {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let defaults = MuscleParameters::defaults();
-        let activation_time_constant = t
-            .parameter_real(
-                "activation_time_constant",
-                Bilinear::default().tau_act,
-                "s",
-                "Activation time constant of the bilinear activation dynamics",
-            )
-            .min(1e-4)
-            .handle();
-        let deactivation_time_constant = t
-            .parameter_real(
-                "deactivation_time_constant",
-                Bilinear::default().tau_deact,
-                "s",
-                "Deactivation time constant",
-            )
-            .min(1e-4)
-            .handle();
-        let passive_shape_factor = t
-            .parameter_real("passive_shape_factor", defaults[0].passive_shape_factor, "1", "Shape factor kPE of the passive force-length curve (F0 (exp(kPE (l - 1)/e0) - 1)/(exp(kPE) - 1))")
-            .min(0.1)
-            .max(20.0)
-            .handle();
-        let passive_strain_at_f0 = t
-            .parameter_real(
-                "passive_strain_at_f0",
-                defaults[0].passive_strain_at_f0,
-                "1",
-                "Fibre strain e0 at which the passive element pulls F0",
-            )
-            .min(0.05)
-            .max(2.0)
-            .handle();
-        let tendon_strain_at_f0 = t
-            .parameter_real(
-                "tendon_strain_at_f0",
-                defaults[0].tendon_strain_at_f0,
-                "1",
-                "Tendon strain at F0 (elastic tendon)",
-            )
-            .min(0.005)
-            .max(0.2)
-            .handle();
-        let tendon_model = t
-            .parameter_integer(
-                "tendon_model",
-                0,
-                "0: rigid tendon; 1: elastic tendon (Thelen 2003 force-strain curve)",
-            )
-            .min(0)
-            .max(1)
-            .handle();
-        let internal_step = t
-            .parameter_real(
-                "internal_step",
-                1e-3,
-                "s",
-                "Largest internal step of the elastic-tendon fibre dynamics",
-            )
-            .min(1e-6)
-            .max(0.1)
-            .handle();
-        let angle = std::f64::consts::PI;
-        let ankle_angle = t
-            .input_real(
-                "ankle.angle",
-                0.0,
-                "rad",
-                "Ankle angle, dorsiflexion positive, 0 with the foot perpendicular to the shank",
-            )
-            .min(-angle)
-            .max(angle)
-            .handle();
-        let ankle_velocity = t
-            .input_real(
-                "ankle.velocity",
-                0.0,
-                "rad/s",
-                "Ankle angular velocity, dorsiflexion positive",
-            )
-            .handle();
-        let knee_angle = t
-            .input_real(
-                "knee.angle",
-                0.0,
-                "rad",
-                "Knee angle, flexion positive, 0 at full extension",
-            )
-            .min(-angle)
-            .max(angle)
-            .handle();
-        let knee_velocity = t
-            .input_real(
-                "knee.velocity",
-                0.0,
-                "rad/s",
-                "Knee angular velocity, flexion positive",
-            )
-            .handle();
-        let muscles = [0, 1, 2].map(|i| declare_muscle(t, MUSCLES[i], &defaults[i]));
-        let ankle_moment = t
-            .output_real(
-                "ankle.moment",
-                "N.m",
-                "Ankle moment of the three muscles, dorsiflexion positive",
-            )
-            .handle();
-        let knee_moment = t
-            .output_real(
-                "knee.moment",
-                "N.m",
-                "Knee moment of the gastrocnemii, flexion positive",
-            )
-            .handle();
-        Vars {
-            activation_time_constant,
-            passive_shape_factor,
-            passive_strain_at_f0,
-            tendon_strain_at_f0,
-            deactivation_time_constant,
-            tendon_model,
-            internal_step,
-            ankle_angle,
-            ankle_velocity,
-            knee_angle,
-            knee_velocity,
-            muscles,
-            ankle_moment,
-            knee_moment,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

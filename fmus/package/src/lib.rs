@@ -1,5 +1,6 @@
-//! Packaging: builds every FMU crate of the workspace (a `cdylib` that depends on
-//! `fmu-kit`) and writes `target/fmus/<modelIdentifier>.fmu`:
+//! Packaging: builds every FMU crate of the workspace (a crate with the feature
+//! `fmi-export`, which turns on the FMI C functions of `fmu_kit::export_fmu!`) as a
+//! `cdylib` and writes `target/fmus/<modelIdentifier>.fmu`:
 //!
 //! ```text
 //! modelDescription.xml              from modeldescriptions/<id>.xml (committed, generated)
@@ -22,6 +23,9 @@ use std::process::Command;
 
 use serde::Deserialize;
 
+/// The feature of an FMU crate that turns its C functions on.
+pub const EXPORT_FEATURE: &str = "fmi-export";
+
 /// Why packaging failed.
 #[derive(Debug, thiserror::Error)]
 pub enum PackageError {
@@ -39,7 +43,7 @@ pub enum PackageError {
         package: String,
         message: String,
     },
-    #[error("no FMU crates found in the workspace (a cdylib depending on fmu-kit)")]
+    #[error("no FMU crates found in the workspace (a library with the feature `fmi-export`)")]
     NoFmus,
 }
 
@@ -73,13 +77,8 @@ struct Metadata {
 struct MetaPackage {
     name: String,
     manifest_path: PathBuf,
-    dependencies: Vec<MetaDependency>,
+    features: std::collections::BTreeMap<String, Vec<String>>,
     targets: Vec<MetaTarget>,
-}
-
-#[derive(Deserialize)]
-struct MetaDependency {
-    name: String,
 }
 
 #[derive(Deserialize)]
@@ -118,12 +117,12 @@ impl Workspace {
         let mut fmus: Vec<FmuCrate> = meta
             .packages
             .iter()
-            .filter(|p| p.dependencies.iter().any(|d| d.name == "fmu-kit"))
+            .filter(|p| p.features.contains_key(EXPORT_FEATURE))
             .filter_map(|p| {
                 let lib = p
                     .targets
                     .iter()
-                    .find(|t| t.crate_types.iter().any(|c| c == "cdylib"))?;
+                    .find(|t| t.crate_types.iter().any(|c| c == "lib" || c == "rlib"))?;
                 Some(FmuCrate {
                     package: p.name.clone(),
                     model_identifier: lib.name.replace('-', "_"),
@@ -151,23 +150,27 @@ impl Workspace {
             .join(format!("{model_identifier}.xml"))
     }
 
-    /// `cargo build --release --lib` of every FMU crate, in one invocation.
+    /// Builds every FMU crate's release cdylib with its C functions:
+    /// `cargo rustc --release --lib -p <crate> --features <crate>/fmi-export
+    /// --crate-type cdylib` (one crate per invocation, as `cargo rustc` takes).
     pub fn build(&self) -> Result<(), PackageError> {
-        let mut cmd = Command::new(cargo());
-        cmd.args(["build", "--release", "--lib"])
-            .current_dir(&self.root);
         for f in &self.fmus {
-            cmd.args(["-p", &f.package]);
-        }
-        let status = cmd.status().map_err(|e| PackageError::Command {
-            command: format!("{cmd:?}"),
-            message: e.to_string(),
-        })?;
-        if !status.success() {
-            return Err(PackageError::Command {
+            let mut cmd = Command::new(cargo());
+            cmd.args(["rustc", "--release", "--lib", "-p", &f.package])
+                .arg("--features")
+                .arg(format!("{}/{EXPORT_FEATURE}", f.package))
+                .args(["--crate-type", "cdylib"])
+                .current_dir(&self.root);
+            let status = cmd.status().map_err(|e| PackageError::Command {
                 command: format!("{cmd:?}"),
-                message: status.to_string(),
-            });
+                message: e.to_string(),
+            })?;
+            if !status.success() {
+                return Err(PackageError::Command {
+                    command: format!("{cmd:?}"),
+                    message: status.to_string(),
+                });
+            }
         }
         Ok(())
     }
@@ -187,54 +190,25 @@ pub struct DescriptionHeader {
     pub model_identifier: String,
 }
 
-/// Reads the GUID and the co-simulation model identifier from a modelDescription.
-pub fn read_header(xml: &str) -> Result<DescriptionHeader, String> {
-    use quick_xml::events::Event;
-    let mut reader = quick_xml::Reader::from_str(xml);
-    let (mut guid, mut id) = (None, None);
-    loop {
-        match reader.read_event() {
-            Ok(Event::Start(e) | Event::Empty(e)) => {
-                let attr = |name: &[u8]| -> Result<Option<String>, String> {
-                    for a in e.attributes() {
-                        let a = a.map_err(|err| err.to_string())?;
-                        if a.key.as_ref() == name {
-                            return Ok(Some(
-                                a.unescape_value()
-                                    .map_err(|err| err.to_string())?
-                                    .into_owned(),
-                            ));
-                        }
-                    }
-                    Ok(None)
-                };
-                match e.name().as_ref() {
-                    b"fmiModelDescription" => guid = attr(b"guid")?,
-                    b"CoSimulation" => id = attr(b"modelIdentifier")?,
-                    _ => {}
-                }
-            }
-            Ok(Event::Eof) => break,
-            Ok(_) => {}
-            Err(e) => {
-                return Err(format!(
-                    "malformed XML at byte {}: {e}",
-                    reader.error_position()
-                ));
-            }
-        }
-    }
+/// Reads the GUID and the co-simulation model identifier from a modelDescription
+/// (`file` names it in messages), with the importer's parser.
+pub fn read_header(xml: &str, file: &Path) -> Result<DescriptionHeader, String> {
+    let md = cosim_fmi::description::parse(xml, file).map_err(|e| e.to_string())?;
+    let id = md
+        .model_identifier()
+        .ok_or("no <CoSimulation modelIdentifier=...> element")?
+        .to_string();
     Ok(DescriptionHeader {
-        guid: guid.ok_or("no guid attribute on <fmiModelDescription>")?,
-        model_identifier: id.ok_or("no <CoSimulation modelIdentifier=...> element")?,
+        guid: md.guid,
+        model_identifier: id,
     })
 }
 
 /// Checks that the binary accepts the XML's GUID (fmi2Instantiate refuses otherwise).
 pub fn verify_guid(binary: &Path, guid: &str) -> Result<(), String> {
-    use cosim::fmu::{Fmi2Binary, Fmi2Instance};
+    use cosim_fmi::fmu::{Fmi2Binary, Fmi2Instance};
     let lib = Fmi2Binary::load(binary).map_err(|e| e.to_string())?;
-    let sink: cosim::fmu::LogSink = std::sync::Arc::new(|_: &cosim::fmu::LogRecord| {});
+    let sink: cosim_fmi::fmu::LogSink = std::sync::Arc::new(|_: &cosim_fmi::fmu::LogRecord| {});
     Fmi2Instance::instantiate(lib, "fmu-package-check", guid, None, false, sink)
         .map(drop)
         .map_err(|e| e.to_string())
@@ -300,7 +274,7 @@ pub fn package(ws: &Workspace, fmu: &FmuCrate) -> Result<PathBuf, PackageError> 
         message,
     };
     let xml = fs::read_to_string(&xml_path).map_err(|e| stale(format!("cannot be read ({e})")))?;
-    let header = read_header(&xml).map_err(stale)?;
+    let header = read_header(&xml, &xml_path).map_err(stale)?;
     if header.model_identifier != *id {
         return Err(stale(format!(
             "its modelIdentifier is \"{}\" but the crate's library is \"{id}\"",
@@ -396,24 +370,19 @@ mod tests {
 
     #[test]
     fn header_is_read_and_errors_are_located() {
-        let xml = r#"<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" guid="{g}" modelName="m"><CoSimulation modelIdentifier="m"/></fmiModelDescription>"#;
+        let xml = r#"<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" guid="{g}" modelName="m"><CoSimulation modelIdentifier="m"/><ModelVariables/><ModelStructure/></fmiModelDescription>"#;
+        let file = Path::new("m.xml");
         assert_eq!(
-            read_header(xml).unwrap(),
+            read_header(xml, file).unwrap(),
             DescriptionHeader {
                 guid: "{g}".into(),
                 model_identifier: "m".into()
             }
         );
-        assert!(
-            read_header("<fmiModelDescription guid=\"x\"></fmiModelDescription>")
-                .unwrap_err()
-                .contains("CoSimulation")
-        );
-        assert!(
-            read_header("<fmiModelDescription guid=\"x\"><a></b>")
-                .unwrap_err()
-                .contains("malformed XML")
-        );
+        let no_cs = xml.replace(r#"<CoSimulation modelIdentifier="m"/>"#, "");
+        assert!(read_header(&no_cs, file).unwrap_err().contains("CoSimulation"));
+        let err = read_header("<fmiModelDescription guid=\"x\"><a></b>", file).unwrap_err();
+        assert!(err.starts_with("m.xml:1:"), "{err}");
     }
 
     #[test]

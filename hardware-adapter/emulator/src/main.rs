@@ -35,8 +35,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
-use cosim::experiment::{Experiment, ResolvedExperiment};
-use cosim::runner::{self, LoadedFmus, Prepared, RunOptions};
+use cosim_core::experiment::{AlgorithmName, Experiment, InstanceSpec};
+use cosim_core::{Reals, Session, SessionOptions, Setup, Variable};
 use hardware_adapter::link::{Faults, RobotEndpoint, RobotSide};
 use hardware_adapter::protocol::{Direction, SLOTS, Status};
 use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
@@ -132,39 +132,41 @@ struct Args {
 /// How one rig maps the protocol's channels onto its FMUs.
 struct RigPlan {
     rig: Rig,
-    /// The co-simulation the emulator steps (instance 0 takes the commands and gives
-    /// the replies).
-    experiment: String,
-    /// Instance 0's variables for the command channels and the reply channels, by slot.
+    /// The co-simulation the emulator steps (its first instance takes the commands
+    /// and gives the replies).
+    experiment: Experiment,
+    /// That instance's variables for the command channels and the reply channels,
+    /// by slot (a reply may be followed by the instance's limit flag).
     command_vars: Vec<&'static str>,
     reply_vars: Vec<&'static str>,
 }
 
 fn plan(args: &Args) -> RigPlan {
-    let fmu = |n: &str| args.fmus.join(format!("{n}.fmu")).display().to_string();
-    let step = args.step;
+    let fmu = |n: &str| args.fmus.join(format!("{n}.fmu"));
+    let rig_experiment = |name: &str| {
+        Experiment::new(0.0, 1e6, args.step)
+            .named(name)
+            .algorithm(AlgorithmName::Jacobi)
+            .record(Vec::<&str>::new())
+    };
     match args.rig {
         RigName::Manipulator => {
-            let mut s = format!(
-                "name = \"robot emulator: manipulator rig\"\nstop = 1e6\nstep = {step:e}\nalgorithm = \"jacobi\"\n\
-                 [instances.robot]\nfmu = {:?}\n[instances.ground]\nfmu = {:?}\n[instances.ground.parameters]\npreset = {}\n",
-                fmu("manipulator"),
-                fmu("substrate"),
-                args.substrate
-            );
-            for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
-                s += &format!(
-                    "[[connections]]\nfrom = \"robot.ee.{a}\"\nto = \"ground.foot.{a}\"\n"
+            let mut experiment = rig_experiment("robot emulator: manipulator rig")
+                .instance("robot", InstanceSpec::fmu(fmu("manipulator")))
+                .instance(
+                    "ground",
+                    InstanceSpec::fmu(fmu("substrate")).parameter("preset", args.substrate),
                 );
+            for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
+                experiment = experiment.connect(&format!("robot.ee.{a}"), &format!("ground.foot.{a}"));
             }
             for a in ["fx", "fz", "my"] {
-                s += &format!(
-                    "[[connections]]\nfrom = \"ground.contact.{a}\"\nto = \"robot.contact.{a}\"\n"
-                );
+                experiment =
+                    experiment.connect(&format!("ground.contact.{a}"), &format!("robot.contact.{a}"));
             }
             RigPlan {
                 rig: MANIPULATOR,
-                experiment: s + "[record]\nvariables = []\n",
+                experiment,
                 command_vars: MANIPULATOR
                     .channels(Direction::Command)
                     .map(|c| c.name)
@@ -186,11 +188,9 @@ fn plan(args: &Args) -> RigPlan {
         }
         RigName::Aquarium => RigPlan {
             rig: AQUARIUM,
-            experiment: format!(
-                "name = \"robot emulator: aquarium rig\"\nstop = 1e6\nstep = {step:e}\nalgorithm = \"jacobi\"\n\
-                 [instances.water]\nfmu = {:?}\n[instances.water.parameters]\n\"foot.preset\" = {}\n[record]\nvariables = []\n",
-                fmu("aquarium"),
-                args.foot
+            experiment: rig_experiment("robot emulator: aquarium rig").instance(
+                "water",
+                InstanceSpec::fmu(fmu("aquarium")).parameter("foot.preset", args.foot),
             ),
             command_vars: AQUARIUM
                 .channels(Direction::Command)
@@ -250,108 +250,78 @@ impl Safety {
 
 /// The rig as one co-simulation the emulator steps.
 struct RigSim {
-    exp: Experiment,
-    fmus: LoadedFmus,
-    resolved: ResolvedExperiment,
-    options: RunOptions,
+    /// The rig's FMUs, loaded once; each session of the protocol gets fresh instances.
+    setup: Setup,
     /// The rig of the current session (instantiated at its hello, initialized at
     /// its first command).
-    prepared: Option<Prepared>,
+    session: Option<Session>,
     initialized: bool,
-    tick: i64,
-    command_vrs: Vec<u32>,
-    reply_vrs: Vec<u32>,
-    /// Instance 0's limit flag (the manipulator's workspace_clamped), if it has one.
-    limit_vr: Option<u32>,
+    step_seconds: f64,
+    /// The first instance's command and reply channels.
+    command: Reals,
+    reply: Reals,
+    /// Its limit flag (the manipulator's workspace_clamped), if it has one.
+    limit: Option<Variable>,
 }
 
 impl RigSim {
     fn load(plan: &RigPlan) -> Result<Self, String> {
-        let here = std::env::current_dir()
-            .map_err(|e| e.to_string())?
-            .join("robot-emulator.toml");
-        let exp = Experiment::from_toml(&plan.experiment, &here).map_err(|e| e.to_string())?;
-        let cache = std::env::temp_dir().join("robot-emulator-cache");
-        let fmus = LoadedFmus::load(&exp, &cache).map_err(|e| e.to_string())?;
-        let name = exp
+        let options = SessionOptions {
+            cache_dir: std::env::temp_dir().join("robot-emulator-cache"),
+            companions: false,
+            ..SessionOptions::default()
+        };
+        let setup = Setup::new(&plan.experiment, &options).map_err(|e| e.to_string())?;
+        let first = setup
+            .resolved()
             .instances
-            .keys()
-            .next()
-            .map(str::to_owned)
+            .first()
+            .map(|i| i.name.clone())
             .ok_or("no instance")?;
-        let fmu = fmus.fmu(&name).ok_or("no FMU")?;
-        let vr = |v: &str| {
-            fmu.description
-                .variable(v)
-                .map(|v| v.value_reference)
-                .ok_or_else(|| format!("the {name} FMU has no variable {v}"))
-        };
-        let command_vrs = plan
-            .command_vars
-            .iter()
-            .map(|v| vr(v))
-            .collect::<Result<_, _>>()?;
         let n = plan.rig.channels(Direction::Reply).count();
-        let reply_vrs = plan.reply_vars[..n]
-            .iter()
-            .map(|v| vr(v))
-            .collect::<Result<_, _>>()?;
-        let limit_vr = plan.reply_vars.get(n).map(|v| vr(v)).transpose()?;
-        let resolved = fmus.resolve(&exp).map_err(|e| e.to_string())?;
-        let options = RunOptions {
-            cache_dir: cache,
-            fmi_log: false,
-            fmu_debug_log: false,
-        };
+        let qualified = |v: &&str| format!("{first}.{v}");
+        let command_names: Vec<String> = plan.command_vars.iter().map(qualified).collect();
+        let reply_names: Vec<String> = plan.reply_vars[..n].iter().map(qualified).collect();
+        let limit_name = plan.reply_vars.get(n).map(qualified);
+        // Found once: every session of the setup has the same variables.
+        let (command, reply, limit) = groups(&setup, &command_names, &reply_names, &limit_name)?;
         Ok(RigSim {
-            exp,
-            fmus,
-            resolved,
-            options,
-            prepared: None,
+            step_seconds: setup.resolved().step,
+            setup,
+            session: None,
             initialized: false,
-            tick: 0,
-            command_vrs,
-            reply_vrs,
-            limit_vr,
+            command,
+            reply,
+            limit,
         })
     }
 
     /// Fresh instances for a new session.
     fn instantiate(&mut self) -> Result<(), String> {
-        self.prepared = None;
-        let p = runner::prepare(&self.exp, &self.fmus, self.resolved.clone(), &self.options)
-            .map_err(|e| e.to_string())?;
-        let first = self.exp.instances.keys().next().unwrap_or_default();
-        if p.system.name(0) != first {
-            return Err(format!(
-                "the rig's first instance is {}, expected {first}",
-                p.system.name(0)
-            ));
-        }
-        self.prepared = Some(p);
+        self.session = None;
+        self.session = Some(self.setup.session().map_err(|e| e.to_string())?);
         self.initialized = false;
-        self.tick = 0;
         Ok(())
     }
 
     fn set_command(&mut self, command: &[f64; SLOTS]) -> Result<(), String> {
-        let p = self.prepared.as_mut().ok_or("no session")?;
-        let n = self.command_vrs.len();
-        p.system
-            .slave(0)
-            .set_real(&self.command_vrs, &command[..n])
+        let s = self.session.as_mut().ok_or("no session")?;
+        let n = self.command.len();
+        s.set_reals(&self.command, &command[..n])
             .map_err(|e| e.to_string())
     }
 
     /// The first command: the rig starts at rest there (the manipulator at its
     /// target's IK, as the manipulator FMU starts at its target inputs).
     fn initialize(&mut self, command: &[f64; SLOTS]) -> Result<(), String> {
-        if self.prepared.is_none() {
+        if self.session.is_none() {
             self.instantiate()?;
         }
         self.set_command(command)?;
-        runner::initialize(self.prepared.as_mut().expect("instantiated"))
+        self.session
+            .as_mut()
+            .expect("instantiated")
+            .initialize()
             .map_err(|e| e.to_string())?;
         self.initialized = true;
         Ok(())
@@ -359,42 +329,61 @@ impl RigSim {
 
     /// One step of the rig.
     fn step(&mut self) -> Result<(), String> {
-        let p = self.prepared.as_mut().ok_or("no session")?;
-        let (from, to) = (
-            self.tick * p.grid.step_ticks,
-            (self.tick + 1) * p.grid.step_ticks,
-        );
-        p.algorithm
-            .step(&mut p.system, &p.grid, from, to)
-            .map_err(|e| e.to_string())?;
-        self.tick += 1;
-        Ok(())
+        let s = self.session.as_mut().ok_or("no session")?;
+        s.step().map_err(|e| e.to_string())
     }
 
     fn step_seconds(&self) -> f64 {
-        self.prepared
-            .as_ref()
-            .map_or(1e-4, |p| p.grid.step_seconds())
+        self.step_seconds
     }
 
     /// The reply channels now, and whether the rig flags a limit.
     fn reply(&mut self) -> Result<([f64; SLOTS], bool), String> {
-        let p = self.prepared.as_mut().ok_or("no session")?;
+        let s = self.session.as_mut().ok_or("no session")?;
         let mut out = [0.0; SLOTS];
-        let m = self.reply_vrs.len();
-        p.system
-            .slave(0)
-            .get_real(&self.reply_vrs, &mut out[..m])
+        let m = self.reply.len();
+        s.get_reals(&self.reply, &mut out[..m])
             .map_err(|e| e.to_string())?;
-        let mut limit = [false];
-        if let Some(vr) = self.limit_vr {
-            p.system
-                .slave(0)
-                .get_boolean(&[vr], &mut limit)
-                .map_err(|e| e.to_string())?;
-        }
-        Ok((out, limit[0]))
+        let limit = match self.limit {
+            Some(v) => s
+                .get_value(v)
+                .map_err(|e| e.to_string())?
+                .as_bool()
+                .unwrap_or(false),
+            None => false,
+        };
+        Ok((out, limit))
     }
+
+    /// Ends the current session's rig.
+    fn end(&mut self) {
+        self.session = None;
+        self.initialized = false;
+    }
+}
+
+/// The command and reply groups and the limit flag of the rig's sessions.
+fn groups(
+    session: &Setup,
+    command: &[String],
+    reply: &[String],
+    limit: &Option<String>,
+) -> Result<(Reals, Reals, Option<Variable>), String> {
+    fn names(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
+    let command = session
+        .reals(&names(command))
+        .map_err(|e| format!("the rig's command channels: {e}"))?;
+    let reply = session
+        .reals(&names(reply))
+        .map_err(|e| format!("the rig's reply channels: {e}"))?;
+    let limit = limit
+        .as_deref()
+        .map(|n| session.variable(n))
+        .transpose()
+        .map_err(|e| format!("the rig's limit flag: {e}"))?;
+    Ok((command, reply, limit))
 }
 
 /// The robot's side of the protocol: the rig, its clock and its safety.
@@ -671,7 +660,7 @@ fn main() {
     // to the last); SCHED_FIFO only if asked. Kept until the emulator exits.
     let _scheduling = (args.clock == Clock::Realtime).then(|| {
         let (said, restore) =
-            cosim::realtime::os_scheduling(Some(cosim::realtime::Cpu::First), args.realtime_class);
+            cosim_core::realtime::os_scheduling(Some(cosim_core::realtime::Cpu::First), args.realtime_class);
         eprintln!("robot-emulator: real-time loop: {said}");
         restore
     });
@@ -698,8 +687,7 @@ fn main() {
                         String::new()
                     }
                 );
-                side.sim.prepared = None;
-                side.sim.initialized = false;
+                side.sim.end();
                 if args.once {
                     break;
                 }

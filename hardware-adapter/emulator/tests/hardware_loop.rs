@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
 
-use cosim::experiment::{self, Experiment};
-use cosim::observer::{CsvWriter, Observer};
-use cosim::runner::{self, LoadedFmus, RunOptions};
+use cosim_core::experiment::Experiment;
+use cosim_core::observer::CsvWriter;
+use cosim_core::{Replay, SessionOptions, Setup};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -77,7 +77,7 @@ fn variant(file: &str, replace: &[(&str, &str)]) -> Experiment {
         assert!(text.contains(from), "{file} has no {from:?}");
         text = text.replacen(from, to, 1);
     }
-    Experiment::from_toml(&text, &path).unwrap()
+    cosim_file::from_toml(&text, &path).unwrap().experiment
 }
 
 /// Waits for an emulator started with `--once` to end (the master's bye ends it), at
@@ -108,39 +108,16 @@ fn finish(mut child: Child) -> String {
 
 /// Runs an experiment file with overrides; returns its metrics (or the error) and the CSV.
 fn run(file: &str, sets: &[String], csv: &Path) -> (Result<Vec<(String, f64)>, String>, PathBuf) {
-    let exp = Experiment::load(&root().join("experiments").join(file)).unwrap();
+    let exp = cosim_file::load_experiment(&root().join("experiments").join(file)).unwrap();
     run_exp(exp, sets, csv)
 }
 
 fn run_exp(
-    mut exp: Experiment,
+    exp: Experiment,
     sets: &[String],
     csv: &Path,
 ) -> (Result<Vec<(String, f64)>, String>, PathBuf) {
-    for s in sets {
-        exp.apply_override(s).unwrap();
-    }
-    let cache = std::env::temp_dir().join("hardware-loop-cache");
-    let fmus = LoadedFmus::load(&exp, &cache).unwrap();
-    let resolved = fmus.resolve(&exp).unwrap();
-    let metrics = resolved.metrics.clone();
-    let options = RunOptions {
-        cache_dir: cache,
-        fmi_log: false,
-        fmu_debug_log: false,
-    };
-    let mut prepared = runner::prepare(&exp, &fmus, resolved, &options).unwrap();
-    let mut writer = CsvWriter::create(csv).unwrap();
-    let result = runner::execute(&mut prepared, &mut [&mut writer as &mut dyn Observer]);
-    drop(writer);
-    drop(prepared); // frees the instances: the adapter says bye
-    if let Err(e) = &result {
-        eprintln!("the run failed: {e}");
-    }
-    let values = result.map_err(|e| e.to_string()).and_then(|_| {
-        let v = experiment::metric_values(csv, &metrics)?;
-        Ok(metrics.iter().map(|m| m.name.clone()).zip(v).collect())
-    });
+    let (values, _) = run_recorded(exp, sets, csv, Vec::new());
     (values, csv.to_path_buf())
 }
 
@@ -762,42 +739,35 @@ fn the_emergency_stop_and_the_workspace_limit_reach_the_master() {
     assert_eq!(status[1], 1.0, "ok while in the box");
 }
 
-/// A live run that writes its hardware recordings beside the results (as `cosim run`
-/// does); returns the metrics (or the error) and the files written.
+/// A run (live, or replaying `replays`) that writes its hardware recordings beside
+/// the results, as `cosim run` does; returns the metrics (or the error) and the
+/// files written.
 fn run_recorded(
     mut exp: Experiment,
     sets: &[String],
     csv: &Path,
-    replays: Vec<runner::Replay>,
+    replays: Vec<Replay>,
 ) -> (Metrics, Vec<(String, PathBuf)>) {
     for s in sets {
-        exp.apply_override(s).unwrap();
+        cosim_file::apply_set(&mut exp, s).unwrap();
     }
-    let cache = std::env::temp_dir().join("hardware-loop-cache");
-    let replayed: Vec<String> = replays.iter().map(|r| r.instance.clone()).collect();
-    let replayed: Vec<&str> = replayed.iter().map(String::as_str).collect();
-    let fmus = LoadedFmus::load_for_replay(&exp, &cache, &replayed).unwrap();
-    let resolved = fmus.resolve(&exp).unwrap();
-    let metrics = resolved.metrics.clone();
-    let options = RunOptions {
-        cache_dir: cache,
-        fmi_log: false,
-        fmu_debug_log: false,
+    // The tests start the emulators themselves (with their ports and faults).
+    let options = SessionOptions {
+        cache_dir: std::env::temp_dir().join("hardware-loop-cache"),
+        replays,
+        companions: false,
+        ..SessionOptions::default()
     };
-    let mut prepared = runner::prepare_with(&exp, &fmus, resolved, &options, replays).unwrap();
-    let mut writer = CsvWriter::create(csv).unwrap();
-    let result = runner::execute(&mut prepared, &mut [&mut writer as &mut dyn Observer]);
-    drop(writer);
-    let files = runner::write_run_files(&prepared, csv, result.is_ok()).unwrap();
-    drop(prepared);
+    let mut session = Setup::new(&exp, &options).unwrap().session().unwrap();
+    session.observe(Box::new(CsvWriter::create(csv).unwrap()));
+    let result = session.run();
+    let files = session.write_run_files(csv, result.is_ok()).unwrap();
+    // Frees the instances: the adapter says bye.
+    drop(session);
     if let Err(e) = &result {
         eprintln!("the run failed: {e}");
     }
-    let values = result.map_err(|e| e.to_string()).and_then(|_| {
-        let v = experiment::metric_values(csv, &metrics)?;
-        Ok(metrics.iter().map(|m| m.name.clone()).zip(v).collect())
-    });
-    (values, files)
+    (result.map(|s| s.metrics).map_err(|e| e.to_string()), files)
 }
 
 fn recording_of(files: &[(String, PathBuf)], instance: &str) -> PathBuf {
@@ -856,9 +826,9 @@ fn record_then_replay_reproduces_the_live_runs_results() {
             variant(file, &replace),
             &[],
             &replay_csv,
-            vec![runner::Replay {
+            vec![Replay {
                 instance: instance.into(),
-                recording: cosim::recording::Recording::read(&recording).unwrap(),
+                recording: cosim_core::recording::Recording::read(&recording).unwrap(),
             }],
         );
         replayed.unwrap();
@@ -898,19 +868,12 @@ fn record_then_replay_reproduces_the_live_runs_results() {
 fn an_adapter_slowdown_that_disagrees_with_the_experiments_is_refused() {
     packaged();
     let mut exp = variant("rh_emulator.toml", &[]);
-    exp.apply_override("robot.slowdown=20").unwrap();
-    let cache = std::env::temp_dir().join("hardware-loop-cache");
-    let fmus = LoadedFmus::load(&exp, &cache).unwrap();
-    let resolved = fmus.resolve(&exp).unwrap();
-    let options = RunOptions {
-        cache_dir: cache,
-        fmi_log: false,
-        fmu_debug_log: false,
+    cosim_file::apply_set(&mut exp, "robot.slowdown=20").unwrap();
+    let options = SessionOptions {
+        cache_dir: std::env::temp_dir().join("hardware-loop-cache"),
+        ..SessionOptions::default()
     };
-    let e = runner::prepare(&exp, &fmus, resolved, &options)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = Setup::new(&exp, &options).err().unwrap().to_string();
     assert!(
         e.contains("instance 'robot': its parameter slowdown = Real(20.0) differs from [realtime] slowdown = 1"),
         "{e}"

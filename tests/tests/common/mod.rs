@@ -37,7 +37,7 @@ pub fn minimal_fmu(dir: &Path) -> PathBuf {
 
 /// The C test FMU with its modelDescription passed through `edit` first.
 pub fn minimal_fmu_with(dir: &Path, name: &str, edit: impl FnOnce(String) -> String) -> PathBuf {
-    let fixtures = workspace_root().join("master/tests/fixtures/cfmu");
+    let fixtures = workspace_root().join("master/fixtures/cfmu");
     let so = dir.join("minimal.so");
     let compiler = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let out = Command::new(&compiler)

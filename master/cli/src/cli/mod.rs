@@ -1,0 +1,105 @@
+//! The `cosim` command line: one module per subcommand.
+//!
+//! Exit codes: 0 success; 1 the simulation failed after it started (results up
+//! to the failure are kept); 2 invalid input (experiment file, FMU,
+//! modelDescription problems, command-line usage); 3 a sweep finished with
+//! failed runs.
+
+pub mod inspect;
+pub mod run;
+pub mod sweep;
+pub mod validate;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub const EXIT_OK: u8 = 0;
+pub const EXIT_RUN_FAILED: u8 = 1;
+pub const EXIT_INVALID_INPUT: u8 = 2;
+pub const EXIT_SWEEP_PARTIAL: u8 = 3;
+
+#[derive(Parser)]
+#[command(
+    name = "cosim",
+    version,
+    about = "Co-simulation master for FMI 2.0 co-simulation FMUs"
+)]
+pub struct Cli {
+    /// Log level: error, warn, info, debug or trace (or a tracing filter such as "fmu=debug").
+    #[arg(long, global = true, default_value = "warn")]
+    pub log_level: String,
+    /// Where .fmu files are unpacked (default: ~/.cache/cosim).
+    #[arg(long, global = true)]
+    pub cache: Option<PathBuf>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Run an experiment file.
+    Run(run::Args),
+    /// Run an experiment's sweep: many runs in parallel worker processes.
+    Sweep(sweep::Args),
+    /// Check an FMU: archive, modelDescription, binary, GUID.
+    Validate(validate::Args),
+    /// List an FMU's variables.
+    Inspect(inspect::Args),
+}
+
+const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
+
+/// Checks a `--log-level` value: a level, or a tracing filter of `target=level`
+/// directives (a bare word that is not a level would silently mean a target).
+pub fn check_log_level(level: &str) -> Result<(), String> {
+    for directive in level.split(',').map(str::trim) {
+        let lvl = directive.rsplit('=').next().unwrap_or(directive);
+        if !LEVELS.contains(&lvl.to_ascii_lowercase().as_str()) {
+            return Err(format!(
+                "--log-level \"{level}\": \"{directive}\" is not a level; use one of {} or target=level (e.g. fmu=debug)",
+                LEVELS.join(", ")
+            ));
+        }
+    }
+    tracing_subscriber::EnvFilter::try_new(level)
+        .map(drop)
+        .map_err(|e| format!("--log-level \"{level}\": {e}"))
+}
+
+/// Sets up logging to stderr at `level` (already checked).
+pub fn init_logging(level: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_new(level)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(true)
+        .try_init();
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Err(e) = check_log_level(&cli.log_level) {
+        eprintln!("cosim: {e}");
+        return ExitCode::from(EXIT_INVALID_INPUT);
+    }
+    // --fmi-log traces at info level under the target "fmi", whatever the level.
+    let level = match &cli.command {
+        Command::Run(a) if a.fmi_log => format!("{},fmi=info", cli.log_level),
+        _ => cli.log_level.clone(),
+    };
+    init_logging(&level);
+    let cache = cli
+        .cache
+        .clone()
+        .unwrap_or_else(cosim_core::default_cache_dir);
+    let code = match &cli.command {
+        Command::Run(a) => run::run(a, &cache),
+        Command::Sweep(a) => sweep::run(a, &cache, &cli.log_level),
+        Command::Validate(a) => validate::run(a, &cache),
+        Command::Inspect(a) => inspect::run(a, &cache),
+    };
+    ExitCode::from(code)
+}

@@ -1,0 +1,237 @@
+//! Jacobi: every slave gets its inputs from the outputs at `t`, then all step,
+//! one after the other or in parallel on persistent worker threads
+//! ([`super::Workers`]). Either way the values are the same: each slave steps from
+//! the same inputs.
+//!
+//! With [`Parallel::Auto`] the run measures both: after the first step (which may
+//! hold a hardware handshake or other one-off work, and is not counted) it takes
+//! alternate steps one way and the other, [`AUTO_PROBE_STEPS`] of each, compares
+//! their wall times and keeps the faster for the rest of the run. The summary says
+//! what was chosen and what was measured.
+
+use std::time::{Duration, Instant};
+
+use super::{Algorithm, RunError, Workers, outcome_error};
+use crate::slave::StepOutcome;
+use crate::system::System;
+use crate::time::TimeGrid;
+
+/// When to step the slaves in parallel threads (`[algorithm_options] parallel`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Parallel {
+    /// Measure both in the run, keep the faster.
+    Auto,
+    Always,
+    Never,
+}
+
+/// Steps measured each way before `Parallel::Auto` decides.
+pub const AUTO_PROBE_STEPS: u32 = 32;
+/// Parallel is kept only if it is at least this much faster (threads cost CPU time
+/// another process on the machine could use).
+const AUTO_MARGIN: f64 = 0.9;
+
+/// How the slaves are being stepped.
+#[derive(Debug, Clone, PartialEq)]
+enum Mode {
+    /// Auto, still measuring: the wall time of the steps taken each way.
+    Probing {
+        serial: (Duration, u32),
+        parallel: (Duration, u32),
+    },
+    Serial,
+    Parallel,
+}
+
+pub struct Jacobi {
+    pub parallel: Parallel,
+    workers: Option<Workers>,
+    mode: Mode,
+    /// Why the mode is what it is, for the summary.
+    reason: String,
+}
+
+impl Jacobi {
+    pub fn new(parallel: Parallel) -> Self {
+        Jacobi {
+            parallel,
+            workers: None,
+            mode: Mode::Serial,
+            reason: String::new(),
+        }
+    }
+
+    /// One communication step of a multi-rate system: the slaves due at `from`
+    /// (every `m`-th step for a slave of step multiple `m`) take their inputs from
+    /// the outputs at `from` and step over their own step; a slave's outputs are
+    /// read when the others reach the end of its step, not before, so every slave
+    /// sees the others' values of the same time, as in single-rate Jacobi.
+    fn multirate_step(
+        system: &mut System,
+        grid: &TimeGrid,
+        from: i64,
+        to: i64,
+    ) -> Result<(), RunError> {
+        let (t, _) = grid.interval(from, to);
+        let (n, n_to) = (
+            (from / grid.step_ticks) as u64,
+            (to / grid.step_ticks) as u64,
+        );
+        let due = |system: &System, i: usize| n % system.step_multiple(i) == 0;
+        for i in 0..system.len() {
+            if due(system, i) {
+                system.compute_inputs(i, t);
+                system.write_inputs(i)?;
+            }
+        }
+        for i in 0..system.len() {
+            if !due(system, i) {
+                continue;
+            }
+            let m = system.step_multiple(i);
+            let h = grid.step_seconds() * m as f64;
+            match system.step_slave(i, t, h)? {
+                StepOutcome::Complete => {}
+                outcome => return Err(outcome_error(system, i, t, outcome)),
+            }
+            system.set_pending(i, m > 1);
+        }
+        for i in 0..system.len() {
+            let m = system.step_multiple(i);
+            if m == 1 || (system.is_pending(i) && n_to % m == 0) {
+                system.read_outputs(i)?;
+                system.set_pending(i, false);
+            }
+        }
+        Ok(())
+    }
+
+    /// One Jacobi exchange and step, used by the other algorithms too; `workers`
+    /// steps the slaves in parallel.
+    pub(crate) fn exchange_and_step(
+        system: &mut System,
+        t: f64,
+        h: f64,
+        workers: Option<&mut Workers>,
+    ) -> Result<Option<(usize, StepOutcome)>, RunError> {
+        for i in 0..system.len() {
+            system.compute_inputs(i, t);
+            system.write_inputs(i)?;
+        }
+        let first_incomplete = match workers {
+            Some(w) => system.step_all_parallel(w, t, h)?,
+            None => system.step_all_sequential(t, h)?,
+        };
+        if first_incomplete.is_none() {
+            system.read_all_outputs()?;
+        }
+        Ok(first_incomplete)
+    }
+}
+
+impl Algorithm for Jacobi {
+    fn name(&self) -> &'static str {
+        "jacobi"
+    }
+
+    fn prepare(&mut self, system: &mut System) -> Result<(), RunError> {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let (mode, reason) = match self.parallel {
+            Parallel::Never => (Mode::Serial, "one after the other (parallel = \"never\")".into()),
+            _ if system.len() < 2 => (Mode::Serial, "one after the other (one instance)".into()),
+            _ if system.is_multirate() => (
+                Mode::Serial,
+                "one after the other (instances with their own steps)".into(),
+            ),
+            Parallel::Auto if cpus < 2 => {
+                (Mode::Serial, "one after the other (one CPU)".into())
+            }
+            Parallel::Always => (Mode::Parallel, "in parallel (parallel = \"always\")".into()),
+            Parallel::Auto => (
+                Mode::Probing {
+                    serial: (Duration::ZERO, 0),
+                    parallel: (Duration::ZERO, 0),
+                },
+                String::new(),
+            ),
+        };
+        if mode != Mode::Serial && self.workers.is_none() {
+            // Started here, before the pacer pins the loop thread and raises its
+            // scheduling class, so that the workers inherit neither.
+            let threads = cpus.saturating_sub(1).max(1);
+            self.workers = Some(Workers::new(system.len(), threads).map_err(|e| {
+                RunError::Setup(format!("starting the Jacobi worker threads: {e}"))
+            })?);
+        }
+        self.mode = mode;
+        self.reason = reason;
+        Ok(())
+    }
+
+    fn stepping(&self) -> Option<String> {
+        let threads = self.workers.as_ref().map_or(0, Workers::threads);
+        Some(match &self.mode {
+            Mode::Probing { .. } => "still measuring parallel against one after the other".into(),
+            Mode::Parallel if self.reason.is_empty() => {
+                format!("in parallel on {threads} worker thread(s)")
+            }
+            _ => self
+                .reason
+                .replace("in parallel", &format!("in parallel on {threads} worker thread(s)")),
+        })
+    }
+
+    fn step(
+        &mut self,
+        system: &mut System,
+        grid: &TimeGrid,
+        from: i64,
+        to: i64,
+    ) -> Result<(), RunError> {
+        if system.is_multirate() {
+            return Self::multirate_step(system, grid, from, to);
+        }
+        let (t, h) = grid.interval(from, to);
+        let parallel = match &self.mode {
+            Mode::Serial => false,
+            Mode::Parallel => true,
+            // The first step is not measured (one-off work: a handshake, a rig's
+            // start); then the steps alternate.
+            Mode::Probing { .. } => from != 0 && (from / grid.step_ticks) % 2 == 0,
+        };
+        let probing = matches!(self.mode, Mode::Probing { .. }) && from != 0;
+        let started = probing.then(Instant::now);
+        let workers = if parallel {
+            self.workers.as_mut()
+        } else {
+            None
+        };
+        let result = Self::exchange_and_step(system, t, h, workers)?;
+        if let (Some(started), Mode::Probing { serial, parallel: par }) = (started, &mut self.mode) {
+            let took = started.elapsed();
+            let side = if parallel { &mut *par } else { &mut *serial };
+            side.0 += took;
+            side.1 += 1;
+            if serial.1 >= AUTO_PROBE_STEPS && par.1 >= AUTO_PROBE_STEPS {
+                let per = |(d, n): (Duration, u32)| d.as_secs_f64() / f64::from(n.max(1));
+                let (s, p) = (per(*serial), per(*par));
+                let threads = self.workers.as_ref().map_or(0, Workers::threads);
+                let faster = p < AUTO_MARGIN * s;
+                self.reason = format!(
+                    "{} (measured: {:.1} us per step in parallel on {threads} worker thread(s), {:.1} us one after the other, over {} steps each from step 1)",
+                    if faster { "in parallel" } else { "one after the other" },
+                    p * 1e6,
+                    s * 1e6,
+                    AUTO_PROBE_STEPS
+                );
+                // An idle worker costs nothing; it is not joined on the loop thread.
+                self.mode = if faster { Mode::Parallel } else { Mode::Serial };
+            }
+        }
+        match result {
+            None => Ok(()),
+            Some((i, outcome)) => Err(outcome_error(system, i, t, outcome)),
+        }
+    }
+}

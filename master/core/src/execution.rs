@@ -1,0 +1,437 @@
+//! The run loop: pacer -> algorithm step -> advance time -> observers (and metrics),
+//! with a summary of where the wall time went.
+//!
+//! The [`Pacer`] says when each step starts and where it ends: on the grid
+//! (free running, paced) or wherever measured intervals or a recording put it
+//! (measured mode, replay); the loop runs until the grid's stop. [`Progress`] is the
+//! loop taken one step at a time (a [`crate::Session`] steps with it); [`run`],
+//! [`run_paced`] and [`run_timed`] run it to the end.
+
+use std::time::{Duration, Instant};
+
+use crate::algorithm::{Algorithm, RunError};
+use crate::experiment::{Accumulator, Metric};
+use crate::observer::{Column, Observer, Observers};
+use crate::realtime::{FreeRunning, Pacer, PacingSummary, Percentiles};
+use crate::recording::ReplayReport;
+use crate::system::System;
+use crate::telemetry::Telemetry;
+use crate::time::TimeGrid;
+
+/// Where a run's wall time went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub algorithm: &'static str,
+    /// Communication steps completed.
+    pub steps: u64,
+    /// Simulation time reached (s).
+    pub final_time: f64,
+    pub wall: Duration,
+    /// Time inside each instance's `do_step`, and its number of calls (Jacobi
+    /// without threads reads the clock once between consecutive calls, so the
+    /// few instructions between two calls count as the second one's).
+    pub per_instance: Vec<(String, Duration, u64)>,
+    /// Time spent by observers (writing results).
+    pub output: Duration,
+    /// Everything else: exchanging values, the algorithm's own work, get/set calls.
+    pub overhead: Duration,
+    /// A paced (real-time) run's deadlines, lateness and step times.
+    pub pacing: Option<PacingSummary>,
+    /// With telemetry: p50, p99, p99.9 and max of each instance's per-step `doStep`
+    /// time, in instance order.
+    pub do_step: Vec<(String, Percentiles)>,
+    /// With telemetry: the same of each hardware instance's round trip.
+    pub round_trip: Vec<(String, Percentiles)>,
+    /// When the first step was due: the origin of the telemetry's and the hardware
+    /// recordings' wall times.
+    pub started: Instant,
+    /// Instances replayed from recordings: whether the inputs they were given were
+    /// the recorded ones.
+    pub replay: Vec<ReplayReport>,
+    /// The metrics computed from the recorded rows, by name (empty without metrics).
+    pub metrics: Vec<(String, f64)>,
+    /// How the algorithm stepped the instances (Jacobi: in parallel or one after
+    /// the other, and what decided it), when it says.
+    pub stepping: Option<String>,
+}
+
+impl RunSummary {
+    /// A human-readable table.
+    pub fn report(&self) -> String {
+        let pct = |d: Duration| 100.0 * d.as_secs_f64() / self.wall.as_secs_f64().max(1e-12);
+        let mut s = format!(
+            "{} steps ({}) to t = {} s in {:.3} ms wall time\n",
+            self.steps,
+            self.algorithm,
+            self.final_time,
+            self.wall.as_secs_f64() * 1e3
+        );
+        for (name, d, n) in &self.per_instance {
+            s += &format!(
+                "  {name:<24} doStep {:>10.3} ms  {:5.1} %  ({n} calls, {:.2} us each)\n",
+                d.as_secs_f64() * 1e3,
+                pct(*d),
+                d.as_secs_f64() * 1e6 / (*n).max(1) as f64
+            );
+        }
+        s += &format!(
+            "  {:<24} {:>17.3} ms  {:5.1} %\n",
+            "output writing",
+            self.output.as_secs_f64() * 1e3,
+            pct(self.output)
+        );
+        s += &format!(
+            "  {:<24} {:>17.3} ms  {:5.1} %\n",
+            "master overhead",
+            self.overhead.as_secs_f64() * 1e3,
+            pct(self.overhead)
+        );
+        if let Some(p) = &self.pacing {
+            s += &p.report();
+        }
+        for (name, p) in &self.do_step {
+            s += &format!(
+                "    doStep {name:<8} p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us\n",
+                p.p50 * 1e6,
+                p.p99 * 1e6,
+                p.p999 * 1e6,
+                p.max * 1e6
+            );
+        }
+        for (name, p) in &self.round_trip {
+            s += &format!(
+                "    round trip {name:<8} p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us\n",
+                p.p50 * 1e6,
+                p.p99 * 1e6,
+                p.p999 * 1e6,
+                p.max * 1e6
+            );
+        }
+        if let Some(how) = &self.stepping {
+            s += &format!("  stepping: {how}\n");
+        }
+        for r in &self.replay {
+            s += &r.report();
+        }
+        s
+    }
+}
+
+/// A failed run: the error and the summary up to the failure (results written so
+/// far stay valid: observers were finished).
+#[derive(Debug, Clone)]
+pub struct RunFailure {
+    pub error: RunError,
+    pub summary: RunSummary,
+}
+
+impl std::fmt::Display for RunFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (results up to t = {} s were kept)",
+            self.error, self.summary.final_time
+        )
+    }
+}
+
+impl std::error::Error for RunFailure {}
+
+/// The parts of a run the loop drives.
+pub struct Parts<'a> {
+    pub system: &'a mut System,
+    pub algorithm: &'a mut dyn Algorithm,
+    pub grid: &'a TimeGrid,
+    pub observers: &'a mut dyn Observers,
+    pub pacer: &'a mut dyn Pacer,
+    /// Filled with every step (buffers allocated before; see [`Telemetry::for_run`]).
+    pub telemetry: Option<&'a mut Telemetry>,
+}
+
+/// A run in progress: where it is, and what it has measured so far. Nothing in it
+/// allocates per step.
+pub struct Progress {
+    decimation: u64,
+    /// When the run was set going (the summary's wall time starts here).
+    start: Instant,
+    /// When its first step was due: the origin of telemetry and recordings.
+    started: Instant,
+    base_step_time: Duration,
+    output: Duration,
+    row: Vec<f64>,
+    metrics: Vec<(String, Accumulator)>,
+    steps: u64,
+    /// The tick reached.
+    reached: i64,
+    end: i64,
+    /// The next multiple of `decimation` (counting up instead of a division per step).
+    next_record: u64,
+}
+
+/// Reads the recorded variables and gives the row to the observers and the metrics.
+fn record(
+    parts: &mut Parts<'_>,
+    progress: &mut Progress,
+    time: f64,
+) -> Result<(), RunError> {
+    parts.system.sample(&mut progress.row)?;
+    for (_, m) in &mut progress.metrics {
+        m.add(time, &progress.row);
+    }
+    // Timing costs two clock reads (tens of ns): skip it when nobody observes.
+    if parts.observers.is_empty() {
+        return Ok(());
+    }
+    let t = Instant::now();
+    let row = &progress.row;
+    parts.observers.each(&mut |o| o.observe(time, row))?;
+    progress.output += t.elapsed();
+    Ok(())
+}
+
+impl Progress {
+    /// Starts a run of an initialized system: the algorithm's checks, the observers'
+    /// headers, the first row (the initial state), the pacer. On failure the
+    /// observers have not been finished: call [`Progress::finish`].
+    pub fn begin(
+        parts: &mut Parts<'_>,
+        columns: &[Column],
+        decimation: u64,
+        metrics: &[Metric],
+    ) -> (Progress, Result<(), RunError>) {
+        let start = Instant::now();
+        let mut progress = Progress {
+            decimation: decimation.max(1),
+            start,
+            started: start,
+            base_step_time: parts.system.total_step_time(),
+            output: Duration::ZERO,
+            row: Vec::with_capacity(parts.system.probe_count()),
+            metrics: metrics
+                .iter()
+                .map(|m| (m.name.clone(), Accumulator::new(m)))
+                .collect(),
+            steps: 0,
+            reached: 0,
+            end: parts.grid.steps as i64 * parts.grid.step_ticks,
+            next_record: decimation.max(1),
+        };
+        let result = (|| -> Result<(), RunError> {
+            parts.algorithm.prepare(parts.system)?;
+            let t = Instant::now();
+            parts.observers.each(&mut |o| o.start(columns))?;
+            progress.output += t.elapsed();
+            record(parts, &mut progress, parts.grid.start)?;
+            parts.pacer.start(parts.grid);
+            progress.started = Instant::now();
+            if let Some(t) = parts.telemetry.as_deref_mut() {
+                t.start(parts.system, parts.grid, progress.started);
+            }
+            Ok(())
+        })();
+        (progress, result)
+    }
+
+    /// Whether the run has reached its stop.
+    pub fn is_done(&self) -> bool {
+        self.reached >= self.end
+    }
+
+    /// Communication steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The tick reached.
+    pub fn reached(&self) -> i64 {
+        self.reached
+    }
+
+    /// When the first step was due.
+    pub fn started(&self) -> Instant {
+        self.started
+    }
+
+    /// The next step: the pacer's wait, the algorithm's step, the telemetry, and
+    /// the row if this step is recorded (every `decimation`-th and the last).
+    pub fn step(&mut self, parts: &mut Parts<'_>) -> Result<(), RunError> {
+        let (grid, end) = (parts.grid, self.end);
+        let n = self.steps;
+        let from = self.reached;
+        let due = parts.pacer.before_step(n, from, grid)?;
+        let to = due.to;
+        if !(from < to && to <= end) {
+            return Err(RunError::Setup(format!(
+                "the pacer ended step {n} (from tick {from}) at tick {to}, outside ({from}, {end}]: a bug in the pacer"
+            )));
+        }
+        let began = parts.telemetry.is_some().then(Instant::now);
+        parts
+            .algorithm
+            .step(parts.system, grid, from, to)
+            .map_err(|e| match e {
+                // Name the time of failures that do not carry one (get/set, FMU state).
+                RunError::Slave(s) if s.time.is_none() => RunError::Slave(s.at(grid.at_ticks(from))),
+                other => other,
+            })?;
+        parts.pacer.after_step(n);
+        if let (Some(t), Some(began)) = (parts.telemetry.as_deref_mut(), began) {
+            t.record(
+                from,
+                to,
+                began - self.started,
+                due.lateness,
+                began.elapsed(),
+                parts.system,
+            );
+        }
+        self.steps = n + 1;
+        self.reached = to;
+        let due = self.steps == self.next_record;
+        if due {
+            self.next_record = self.next_record.saturating_add(self.decimation);
+        }
+        if due || to == end {
+            record(parts, self, grid.at_ticks(to))?;
+        }
+        Ok(())
+    }
+
+    /// Finishes the observers (also after a failure) and sums up the run; `result`
+    /// is how the steps went.
+    pub fn finish(
+        &mut self,
+        parts: &mut Parts<'_>,
+        result: Result<(), RunError>,
+    ) -> Result<RunSummary, RunFailure> {
+        let t = Instant::now();
+        let finish: std::io::Result<()> = parts.observers.each(&mut |o| o.finish());
+        self.output += t.elapsed();
+        let summary = self.summary(parts);
+        match result.and(finish.map_err(RunError::from)) {
+            Ok(()) => Ok(summary),
+            Err(error) => Err(RunFailure { error, summary }),
+        }
+    }
+
+    /// The summary so far.
+    pub fn summary(&self, parts: &mut Parts<'_>) -> RunSummary {
+        let wall = self.start.elapsed();
+        let per_instance: Vec<(String, Duration, u64)> = parts
+            .system
+            .step_times()
+            .map(|(n, d, c)| (n.to_owned(), d, c))
+            .collect();
+        let in_steps = parts
+            .system
+            .total_step_time()
+            .saturating_sub(self.base_step_time);
+        RunSummary {
+            algorithm: parts.algorithm.name(),
+            steps: self.steps,
+            final_time: parts.grid.at_ticks(self.reached),
+            wall,
+            per_instance,
+            output: self.output,
+            overhead: wall.saturating_sub(in_steps).saturating_sub(self.output),
+            pacing: parts.pacer.summary(),
+            do_step: parts
+                .telemetry
+                .as_deref()
+                .map(Telemetry::do_step_percentiles)
+                .unwrap_or_default(),
+            round_trip: parts
+                .telemetry
+                .as_deref()
+                .map(Telemetry::round_trip_percentiles)
+                .unwrap_or_default(),
+            started: self.started,
+            replay: Vec::new(),
+            metrics: self
+                .metrics
+                .iter()
+                .map(|(n, m)| (n.clone(), m.value()))
+                .collect(),
+            stepping: parts.algorithm.stepping(),
+        }
+    }
+}
+
+/// Runs an initialized system over the grid, recording every `decimation`-th step
+/// (and the initial state) to every observer.
+pub fn run(
+    system: &mut System,
+    algorithm: &mut dyn Algorithm,
+    grid: &TimeGrid,
+    columns: &[Column],
+    observers: &mut [&mut dyn Observer],
+    decimation: u64,
+) -> Result<RunSummary, RunFailure> {
+    run_paced(
+        system,
+        algorithm,
+        grid,
+        columns,
+        observers,
+        decimation,
+        &mut FreeRunning,
+    )
+}
+
+/// [`run`] with every step held by `pacer` (real time).
+pub fn run_paced(
+    system: &mut System,
+    algorithm: &mut dyn Algorithm,
+    grid: &TimeGrid,
+    columns: &[Column],
+    observers: &mut [&mut dyn Observer],
+    decimation: u64,
+    pacer: &mut dyn Pacer,
+) -> Result<RunSummary, RunFailure> {
+    run_timed(
+        system,
+        algorithm,
+        grid,
+        columns,
+        observers,
+        decimation,
+        Timing {
+            pacer,
+            telemetry: None,
+        },
+    )
+}
+
+/// What times a run: the pacer, and per-step telemetry if wanted.
+pub struct Timing<'a> {
+    pub pacer: &'a mut dyn Pacer,
+    /// Filled with every step (buffers allocated before; see [`Telemetry::for_run`]).
+    pub telemetry: Option<&'a mut Telemetry>,
+}
+
+/// [`run_paced`] with telemetry: the general run loop. Steps go from the grid's
+/// start to its stop; the pacer says where each ends. Every `decimation`-th step
+/// and the last are recorded, at their end times.
+pub fn run_timed(
+    system: &mut System,
+    algorithm: &mut dyn Algorithm,
+    grid: &TimeGrid,
+    columns: &[Column],
+    observers: &mut [&mut dyn Observer],
+    decimation: u64,
+    timing: Timing<'_>,
+) -> Result<RunSummary, RunFailure> {
+    let mut parts = Parts {
+        system,
+        algorithm,
+        grid,
+        observers: &mut &mut *observers,
+        pacer: timing.pacer,
+        telemetry: timing.telemetry,
+    };
+    let (mut progress, mut result) = Progress::begin(&mut parts, columns, decimation, &[]);
+    while result.is_ok() && !progress.is_done() {
+        result = progress.step(&mut parts);
+    }
+    progress.finish(&mut parts, result)
+}

@@ -1,0 +1,522 @@
+//! The wired system: slaves, the connections between their ports, the signal
+//! sources driving unconnected inputs, and the buffers values travel through.
+//!
+//! Connections are compiled at construction into per-slave port lists, so that a
+//! step moves values with one `get`/`set` call per slave and base type and no
+//! allocation.
+
+use std::time::{Duration, Instant};
+
+use crate::slave::{Slave, SlaveResult, StepOutcome};
+
+/// The base types that can be connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PortType {
+    Real,
+    Integer,
+    Boolean,
+}
+
+/// A variable of a slave: slave index and value reference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Port {
+    pub slave: usize,
+    pub vr: u32,
+}
+
+/// `to = from * gain + offset` (Integer and Boolean connections copy unchanged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Connection {
+    pub from: Port,
+    pub to: Port,
+    pub kind: PortType,
+    pub gain: f64,
+    pub offset: f64,
+}
+
+/// A time signal driving an input.
+pub type SignalFn = Box<dyn Fn(f64) -> f64 + Send + Sync>;
+
+pub struct Source {
+    pub to: Port,
+    pub kind: PortType,
+    pub signal: SignalFn,
+}
+
+/// A variable to record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    pub port: Port,
+    pub kind: PortType,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    src_slave: usize,
+    src_index: usize,
+    dst_index: usize,
+    gain: f64,
+    offset: f64,
+}
+
+/// One typed group of variables of one slave: value references and values.
+#[derive(Debug, Default, Clone)]
+struct Group<T> {
+    vrs: Vec<u32>,
+    values: Vec<T>,
+}
+
+impl<T: Default + Clone> Group<T> {
+    /// Index of `vr`, adding it if new.
+    fn index(&mut self, vr: u32) -> usize {
+        match self.vrs.iter().position(|&v| v == vr) {
+            Some(i) => i,
+            None => {
+                self.vrs.push(vr);
+                self.values.push(T::default());
+                self.vrs.len() - 1
+            }
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct Ports {
+    out_real: Group<f64>,
+    out_int: Group<i32>,
+    out_bool: Group<bool>,
+    in_real: Group<f64>,
+    in_int: Group<i32>,
+    in_bool: Group<bool>,
+    /// Links ending at this slave, by type.
+    real_links: Vec<Link>,
+    int_links: Vec<Link>,
+    bool_links: Vec<Link>,
+    /// Sources driving this slave: (source index, input index).
+    sources: Vec<(usize, usize, PortType)>,
+    /// Recorded variables: (group, index) per probe, into `rec_*`.
+    rec_real: Group<f64>,
+    rec_int: Group<i32>,
+    rec_bool: Group<bool>,
+}
+
+/// Where a probe's value lives.
+#[derive(Debug, Clone, Copy)]
+struct ProbeSlot {
+    slave: usize,
+    kind: PortType,
+    index: usize,
+}
+
+/// A copy of every slave's output buffers, for rollback.
+#[derive(Debug, Default, Clone)]
+pub struct OutputBuffers {
+    real: Vec<f64>,
+    int: Vec<i32>,
+    bool: Vec<bool>,
+}
+
+/// The wired system the algorithms step.
+pub struct System {
+    slaves: Vec<Box<dyn Slave>>,
+    ports: Vec<Ports>,
+    sources: Vec<Source>,
+    probes: Vec<ProbeSlot>,
+    /// Time spent inside each slave's `do_step`.
+    step_time: Vec<Duration>,
+    step_calls: Vec<u64>,
+    /// Each slave's communication step in experiment steps (multi-rate; 1: every step).
+    step_multiple: Vec<u64>,
+    /// Slaves that have stepped past the current time: their outputs, connected and
+    /// recorded, stay as they were until the others reach the end of that step.
+    pending: Vec<bool>,
+}
+
+impl System {
+    /// Wires `slaves` with `connections` and `sources`, and prepares recording of `probes`.
+    pub fn new(
+        slaves: Vec<Box<dyn Slave>>,
+        connections: &[Connection],
+        sources: Vec<Source>,
+        probes: &[Probe],
+    ) -> Self {
+        let n = slaves.len();
+        let mut ports: Vec<Ports> = (0..n).map(|_| Ports::default()).collect();
+        for c in connections {
+            let (src_index, dst_index) = match c.kind {
+                PortType::Real => (
+                    ports[c.from.slave].out_real.index(c.from.vr),
+                    ports[c.to.slave].in_real.index(c.to.vr),
+                ),
+                PortType::Integer => (
+                    ports[c.from.slave].out_int.index(c.from.vr),
+                    ports[c.to.slave].in_int.index(c.to.vr),
+                ),
+                PortType::Boolean => (
+                    ports[c.from.slave].out_bool.index(c.from.vr),
+                    ports[c.to.slave].in_bool.index(c.to.vr),
+                ),
+            };
+            let link = Link {
+                src_slave: c.from.slave,
+                src_index,
+                dst_index,
+                gain: c.gain,
+                offset: c.offset,
+            };
+            let p = &mut ports[c.to.slave];
+            match c.kind {
+                PortType::Real => p.real_links.push(link),
+                PortType::Integer => p.int_links.push(link),
+                PortType::Boolean => p.bool_links.push(link),
+            }
+        }
+        for (i, s) in sources.iter().enumerate() {
+            let p = &mut ports[s.to.slave];
+            let index = match s.kind {
+                PortType::Real => p.in_real.index(s.to.vr),
+                PortType::Integer => p.in_int.index(s.to.vr),
+                PortType::Boolean => p.in_bool.index(s.to.vr),
+            };
+            p.sources.push((i, index, s.kind));
+        }
+        let probes = probes
+            .iter()
+            .map(|pr| {
+                let p = &mut ports[pr.port.slave];
+                let index = match pr.kind {
+                    PortType::Real => p.rec_real.index(pr.port.vr),
+                    PortType::Integer => p.rec_int.index(pr.port.vr),
+                    PortType::Boolean => p.rec_bool.index(pr.port.vr),
+                };
+                ProbeSlot {
+                    slave: pr.port.slave,
+                    kind: pr.kind,
+                    index,
+                }
+            })
+            .collect();
+        System {
+            slaves,
+            ports,
+            sources,
+            probes,
+            step_time: vec![Duration::ZERO; n],
+            step_calls: vec![0; n],
+            step_multiple: vec![1; n],
+            pending: vec![false; n],
+        }
+    }
+
+    /// Gives slave `i` a communication step of `multiples[i]` experiment steps.
+    pub fn set_step_multiples(&mut self, multiples: &[u64]) {
+        assert_eq!(multiples.len(), self.len());
+        assert!(multiples.iter().all(|&m| m >= 1));
+        self.step_multiple = multiples.to_vec();
+    }
+
+    /// Slave `i`'s communication step, in experiment steps.
+    pub fn step_multiple(&self, i: usize) -> u64 {
+        self.step_multiple[i]
+    }
+
+    /// Whether some slave steps less often than every communication point.
+    pub fn is_multirate(&self) -> bool {
+        self.step_multiple.iter().any(|&m| m > 1)
+    }
+
+    /// Marks slave `i` as having stepped past the current time (or not any more).
+    pub fn set_pending(&mut self, i: usize, pending: bool) {
+        self.pending[i] = pending;
+    }
+
+    pub fn is_pending(&self, i: usize) -> bool {
+        self.pending[i]
+    }
+
+    pub fn len(&self) -> usize {
+        self.slaves.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slaves.is_empty()
+    }
+
+    pub fn slave(&mut self, i: usize) -> &mut dyn Slave {
+        self.slaves[i].as_mut()
+    }
+
+    pub fn slaves_mut(&mut self) -> &mut [Box<dyn Slave>] {
+        &mut self.slaves
+    }
+
+    pub fn name(&self, i: usize) -> &str {
+        self.slaves[i].name()
+    }
+
+    /// Whether slave `to` reads any output of slave `from` (for ordering).
+    pub fn depends_on(&self, to: usize, from: usize) -> bool {
+        let p = &self.ports[to];
+        p.real_links
+            .iter()
+            .chain(&p.int_links)
+            .chain(&p.bool_links)
+            .any(|l| l.src_slave == from)
+    }
+
+    /// Reads the connected outputs of slave `i`.
+    pub fn read_outputs(&mut self, i: usize) -> SlaveResult<()> {
+        let (s, p) = (&mut self.slaves[i], &mut self.ports[i]);
+        if !p.out_real.vrs.is_empty() {
+            s.get_real(&p.out_real.vrs, &mut p.out_real.values)?;
+        }
+        if !p.out_int.vrs.is_empty() {
+            s.get_integer(&p.out_int.vrs, &mut p.out_int.values)?;
+        }
+        if !p.out_bool.vrs.is_empty() {
+            s.get_boolean(&p.out_bool.vrs, &mut p.out_bool.values)?;
+        }
+        Ok(())
+    }
+
+    pub fn read_all_outputs(&mut self) -> SlaveResult<()> {
+        (0..self.len()).try_for_each(|i| self.read_outputs(i))
+    }
+
+    /// Computes slave `i`'s connected inputs from the current output buffers and
+    /// its sourced inputs at time `t` (no call into any slave).
+    pub fn compute_inputs(&mut self, i: usize, t: f64) {
+        for k in 0..self.ports[i].real_links.len() {
+            let l = self.ports[i].real_links[k];
+            let v = self.ports[l.src_slave].out_real.values[l.src_index];
+            self.ports[i].in_real.values[l.dst_index] = v * l.gain + l.offset;
+        }
+        for k in 0..self.ports[i].int_links.len() {
+            let l = self.ports[i].int_links[k];
+            self.ports[i].in_int.values[l.dst_index] =
+                self.ports[l.src_slave].out_int.values[l.src_index];
+        }
+        for k in 0..self.ports[i].bool_links.len() {
+            let l = self.ports[i].bool_links[k];
+            self.ports[i].in_bool.values[l.dst_index] =
+                self.ports[l.src_slave].out_bool.values[l.src_index];
+        }
+        let p = &mut self.ports[i];
+        for &(src, index, kind) in &p.sources {
+            let v = (self.sources[src].signal)(t);
+            match kind {
+                PortType::Real => p.in_real.values[index] = v,
+                PortType::Integer => p.in_int.values[index] = v.round() as i32,
+                PortType::Boolean => p.in_bool.values[index] = v != 0.0,
+            }
+        }
+    }
+
+    /// Sets slave `i`'s inputs from the input buffers.
+    pub fn write_inputs(&mut self, i: usize) -> SlaveResult<()> {
+        let (s, p) = (&mut self.slaves[i], &self.ports[i]);
+        if !p.in_real.vrs.is_empty() {
+            s.set_real(&p.in_real.vrs, &p.in_real.values)?;
+        }
+        if !p.in_int.vrs.is_empty() {
+            s.set_integer(&p.in_int.vrs, &p.in_int.values)?;
+        }
+        if !p.in_bool.vrs.is_empty() {
+            s.set_boolean(&p.in_bool.vrs, &p.in_bool.values)?;
+        }
+        Ok(())
+    }
+
+    /// Real input values of every slave, concatenated (for convergence checks).
+    pub fn real_inputs(&self, out: &mut Vec<f64>) {
+        out.clear();
+        for p in &self.ports {
+            out.extend_from_slice(&p.in_real.values);
+        }
+    }
+
+    /// Overwrites the Real input buffers from a vector made by [`System::real_inputs`].
+    pub fn set_real_input_buffers(&mut self, values: &[f64]) {
+        let mut k = 0;
+        for p in &mut self.ports {
+            let n = p.in_real.values.len();
+            p.in_real.values.copy_from_slice(&values[k..k + n]);
+            k += n;
+        }
+    }
+
+    /// Copies every slave's output buffers (for rollback).
+    pub fn save_output_buffers(&self, into: &mut OutputBuffers) {
+        into.real.clear();
+        into.int.clear();
+        into.bool.clear();
+        for p in &self.ports {
+            into.real.extend_from_slice(&p.out_real.values);
+            into.int.extend_from_slice(&p.out_int.values);
+            into.bool.extend_from_slice(&p.out_bool.values);
+        }
+    }
+
+    /// Puts back output buffers saved by [`System::save_output_buffers`].
+    pub fn restore_output_buffers(&mut self, from: &OutputBuffers) {
+        let (mut r, mut i, mut b) = (0, 0, 0);
+        for p in &mut self.ports {
+            let (nr, ni, nb) = (
+                p.out_real.values.len(),
+                p.out_int.values.len(),
+                p.out_bool.values.len(),
+            );
+            p.out_real.values.copy_from_slice(&from.real[r..r + nr]);
+            p.out_int.values.copy_from_slice(&from.int[i..i + ni]);
+            p.out_bool.values.copy_from_slice(&from.bool[b..b + nb]);
+            (r, i, b) = (r + nr, i + ni, b + nb);
+        }
+    }
+
+    /// Slave and value reference of the `k`-th value of [`System::real_outputs`].
+    pub fn real_output_port(&self, k: usize) -> Option<Port> {
+        let mut k = k;
+        for (slave, p) in self.ports.iter().enumerate() {
+            if k < p.out_real.vrs.len() {
+                return Some(Port {
+                    slave,
+                    vr: p.out_real.vrs[k],
+                });
+            }
+            k -= p.out_real.vrs.len();
+        }
+        None
+    }
+
+    /// Real output buffers of every slave, concatenated.
+    pub fn real_outputs(&self, out: &mut Vec<f64>) {
+        out.clear();
+        for p in &self.ports {
+            out.extend_from_slice(&p.out_real.values);
+        }
+    }
+
+    /// Steps slave `i`, timing the call; a discard or failure is an error naming
+    /// the instance, the function and the time.
+    pub fn step_slave(&mut self, i: usize, t: f64, h: f64) -> SlaveResult<StepOutcome> {
+        let start = Instant::now();
+        let r = self.slaves[i].do_step(t, h);
+        self.step_time[i] += start.elapsed();
+        self.step_calls[i] += 1;
+        r
+    }
+
+    /// Steps every slave in index order (Jacobi without threads), as calling
+    /// [`System::step_slave`] for each would, but with one clock read per call
+    /// plus one instead of two per call: the end of one call's timing is the
+    /// start of the next one's (the few instructions between two calls count as
+    /// the next call's). A failure stops the loop at once, naming the slave; the
+    /// first non-complete outcome is returned with its slave index, and the
+    /// slaves after it still step.
+    pub fn step_all_sequential(
+        &mut self,
+        t: f64,
+        h: f64,
+    ) -> SlaveResult<Option<(usize, StepOutcome)>> {
+        let mut first_incomplete = None;
+        let mut last = Instant::now();
+        let timing = self.step_time.iter_mut().zip(self.step_calls.iter_mut());
+        for (i, (s, (time, calls))) in self.slaves.iter_mut().zip(timing).enumerate() {
+            let r = s.do_step(t, h);
+            let now = Instant::now();
+            *time += now.duration_since(last);
+            *calls += 1;
+            last = now;
+            let outcome = r?;
+            if outcome != StepOutcome::Complete && first_incomplete.is_none() {
+                first_incomplete = Some((i, outcome));
+            }
+        }
+        Ok(first_incomplete)
+    }
+
+    /// Steps every slave on `workers`' threads (for Jacobi), as
+    /// [`System::step_all_sequential`] does one after the other: a failure is
+    /// returned after every slave is back (the first by slave index), else the
+    /// first non-complete outcome with its slave index.
+    pub fn step_all_parallel(
+        &mut self,
+        workers: &mut crate::algorithm::Workers,
+        t: f64,
+        h: f64,
+    ) -> SlaveResult<Option<(usize, StepOutcome)>> {
+        let mut first_incomplete = None;
+        let (times, calls) = (&mut self.step_time, &mut self.step_calls);
+        workers.step_all(
+            &mut self.slaves,
+            t,
+            h,
+            |i, d| {
+                times[i] += d;
+                calls[i] += 1;
+            },
+            |i, r| {
+                let outcome = r?;
+                if outcome != StepOutcome::Complete && first_incomplete.is_none() {
+                    first_incomplete = Some((i, outcome));
+                }
+                Ok(())
+            },
+        )?;
+        Ok(first_incomplete)
+    }
+
+    /// Reads every recorded variable into `row` (as f64), one call per slave and type.
+    /// A slave in the middle of a longer step of its own keeps its last recorded
+    /// values (its outputs already belong to the end of that step).
+    pub fn sample(&mut self, row: &mut Vec<f64>) -> SlaveResult<()> {
+        for ((s, p), &pending) in self
+            .slaves
+            .iter_mut()
+            .zip(&mut self.ports)
+            .zip(&self.pending)
+        {
+            if pending {
+                continue;
+            }
+            if !p.rec_real.vrs.is_empty() {
+                s.get_real(&p.rec_real.vrs, &mut p.rec_real.values)?;
+            }
+            if !p.rec_int.vrs.is_empty() {
+                s.get_integer(&p.rec_int.vrs, &mut p.rec_int.values)?;
+            }
+            if !p.rec_bool.vrs.is_empty() {
+                s.get_boolean(&p.rec_bool.vrs, &mut p.rec_bool.values)?;
+            }
+        }
+        row.clear();
+        // `extend` of an exact-size iterator: one capacity check, not one per probe.
+        let ports = &self.ports;
+        row.extend(self.probes.iter().map(|pr| {
+            let p = &ports[pr.slave];
+            match pr.kind {
+                PortType::Real => p.rec_real.values[pr.index],
+                PortType::Integer => p.rec_int.values[pr.index] as f64,
+                PortType::Boolean => p.rec_bool.values[pr.index] as u8 as f64,
+            }
+        }));
+        Ok(())
+    }
+
+    pub fn probe_count(&self) -> usize {
+        self.probes.len()
+    }
+
+    /// Time spent in each slave's `do_step` so far, and the number of calls.
+    pub fn step_times(&self) -> impl Iterator<Item = (&str, Duration, u64)> {
+        self.slaves
+            .iter()
+            .zip(&self.step_time)
+            .zip(&self.step_calls)
+            .map(|((s, d), n)| (s.name(), *d, *n))
+    }
+
+    pub fn total_step_time(&self) -> Duration {
+        self.step_time.iter().sum()
+    }
+}

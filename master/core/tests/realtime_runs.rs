@@ -1,0 +1,518 @@
+//! Real-time runs against mock slaves: per-step telemetry, and measured-interval
+//! steps (`[realtime] mode = "measured"`).
+
+// A failed run carries its summary (once per run, off the hot path), as in the library.
+#![allow(clippy::result_large_err)]
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use cosim_core::algorithm::{self, Jacobi, Parallel};
+use cosim_core::execution::{self, RunSummary, Timing};
+use cosim_core::mock::MockSlave;
+use cosim_core::realtime::{Measured, MissedDeadline, Paced, Pacer};
+use cosim_core::scaled::TimeScaled;
+use cosim_core::slave::{Slave, StepOutcome};
+use cosim_core::system::{Connection, Port, PortType, System};
+use cosim_core::telemetry::Telemetry;
+use cosim_core::time::TimeGrid;
+
+const NS: f64 = 1e-9;
+
+/// A slave whose `do_step` sleeps `sleep(n)` at its n-th call.
+fn sleeper(name: &str, sleep: impl Fn(u64) -> Duration + Send + 'static) -> MockSlave {
+    let mut n = 0u64;
+    MockSlave::new(
+        name,
+        1,
+        1,
+        vec![0.0],
+        move |x, u, _t, h| {
+            std::thread::sleep(sleep(n));
+            n += 1;
+            x[0] += u[0] * h;
+            StepOutcome::Complete
+        },
+        |x, _u, y| y[0] = x[0],
+    )
+}
+
+/// `a.y -> b.u`, `b.y -> a.u`.
+fn pair(a: Box<dyn Slave>, b: Box<dyn Slave>) -> System {
+    let link = |from: usize, to: usize| Connection {
+        from: Port {
+            slave: from,
+            vr: MockSlave::output(1, 0),
+        },
+        to: Port {
+            slave: to,
+            vr: MockSlave::input(0),
+        },
+        kind: PortType::Real,
+        gain: 1.0,
+        offset: 0.0,
+    };
+    System::new(vec![a, b], &[link(0, 1), link(1, 0)], Vec::new(), &[])
+}
+
+fn run(
+    system: &mut System,
+    grid: &TimeGrid,
+    pacer: &mut dyn Pacer,
+    telemetry: &mut Telemetry,
+) -> Result<RunSummary, execution::RunFailure> {
+    algorithm::initialize(system, grid, None, |_| Ok(())).unwrap();
+    execution::run_timed(
+        system,
+        &mut Jacobi::new(Parallel::Never),
+        grid,
+        &[],
+        &mut [],
+        1,
+        Timing {
+            pacer,
+            telemetry: Some(telemetry),
+        },
+    )
+}
+
+/// Paced at 1 kHz over 100 steps, with one slave sleeping 300 us per step: the
+/// telemetry has one row per step with its grid time, a wall time no earlier than
+/// its deadline, and each instance's doStep time in that step (the slow one's at
+/// least 300 us, the two within the step's wall time, their sums equal to the
+/// totals the system measured); the summary gives each instance's percentiles; the
+/// CSV reads back bit-exactly.
+#[test]
+fn telemetry_records_every_step_with_each_instances_do_step_time() {
+    let slow = sleeper("slow", |_| Duration::from_micros(300));
+    let fast = sleeper("fast", |_| Duration::ZERO);
+    let mut system = pair(Box::new(slow), Box::new(fast));
+    let grid = TimeGrid::new(0.0, 0.1, 1e-3).unwrap();
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::from_micros(500),
+    );
+    let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    println!("{}", s.report());
+    assert_eq!(telemetry.len(), 100);
+    assert_eq!(telemetry.instances(), ["slow", "fast"]);
+    let mut previous_wall = -1.0;
+    let (mut sum_slow, mut sum_fast) = (0.0, 0.0);
+    for (n, r) in telemetry.steps().enumerate() {
+        assert_eq!(r.step, n as u64);
+        assert_eq!(r.t, grid.at(n as u64), "step {n} starts on the grid");
+        assert_eq!(r.h_ticks, grid.step_ticks);
+        // Never before its deadline n ms (the loop's clock starts a few us after
+        // the pacer's).
+        assert!(r.wall >= n as f64 * 1e-3 - 50e-6, "step {n} at {}", r.wall);
+        assert!(r.wall > previous_wall);
+        previous_wall = r.wall;
+        assert!(r.lateness >= 0.0);
+        assert!(r.do_step[0] >= 300e-6, "step {n}: slow {}", r.do_step[0]);
+        // Both doSteps happen inside the step (1 us for the clock reads).
+        assert!(
+            r.do_step[0] + r.do_step[1] <= r.step_wall + 1e-6,
+            "step {n}: {r:?}"
+        );
+        sum_slow += r.do_step[0];
+        sum_fast += r.do_step[1];
+    }
+    let totals: Vec<f64> = system
+        .step_times()
+        .map(|(_, d, _)| d.as_secs_f64())
+        .collect();
+    assert!(
+        (sum_slow - totals[0]).abs() < 1e-9,
+        "{sum_slow} {}",
+        totals[0]
+    );
+    assert!(
+        (sum_fast - totals[1]).abs() < 1e-9,
+        "{sum_fast} {}",
+        totals[1]
+    );
+    assert_eq!(s.do_step.len(), 2);
+    let (name, p) = &s.do_step[0];
+    assert_eq!(name, "slow");
+    assert!(p.p50 >= 300e-6 && p.p50 <= p.p99 && p.p99 <= p.p999 && p.p999 <= p.max);
+    assert!(s.do_step[1].1.p50 < 300e-6, "{:?}", s.do_step[1]);
+    assert!(s.report().contains("doStep slow"), "{}", s.report());
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.telemetry.csv");
+    telemetry.write_csv(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_slow_s,dostep_fast_s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 100);
+    for (r, t) in rows.iter().zip(telemetry.steps()) {
+        assert_eq!(
+            r[..],
+            [
+                t.step as f64,
+                t.t,
+                t.h_ticks as f64 * NS,
+                t.wall,
+                t.lateness,
+                t.step_wall,
+                t.do_step[0],
+                t.do_step[1]
+            ],
+            "the CSV reads back bit-exactly"
+        );
+    }
+    assert!(!dir.path().join("run.telemetry.csv.tmp").exists());
+}
+
+/// A run that fails midway keeps the telemetry of the steps before the failure.
+#[test]
+fn telemetry_of_a_failed_run_keeps_the_steps_before_the_failure() {
+    let mut failing = sleeper("failing", |_| Duration::ZERO);
+    failing.fail_at = Some(0.0205);
+    let mut system = pair(
+        Box::new(failing),
+        Box::new(sleeper("b", |_| Duration::ZERO)),
+    );
+    let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::from_millis(1),
+    );
+    let f = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap_err();
+    assert_eq!(f.summary.steps, 20);
+    assert_eq!(telemetry.len(), 20, "steps 0..19 completed; step 20 failed");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("x.telemetry.csv");
+    telemetry.write_csv(&path).unwrap();
+    assert_eq!(std::fs::read_to_string(&path).unwrap().lines().count(), 21);
+}
+
+/// The steps of a measured-interval run and the pacer that took them.
+struct MeasuredRun {
+    summary: RunSummary,
+    telemetry: Telemetry,
+    pacer: Measured,
+    grid: TimeGrid,
+}
+
+/// Slow-down 2 and a 1 ms step (a 2 ms period); the first slave sleeps `sleep(n)`
+/// at its n-th step.
+fn measured_run(max_step: f64, sleep: impl Fn(u64) -> Duration + Send + 'static) -> MeasuredRun {
+    let mut system = pair(
+        Box::new(sleeper("rig", sleep)),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let grid = TimeGrid::new(0.0, 0.1, 1e-3).unwrap();
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Measured::new(1e-3, max_step, 2.0, Duration::from_micros(200));
+    let summary = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    println!("{}", summary.report());
+    MeasuredRun {
+        summary,
+        telemetry,
+        pacer,
+        grid,
+    }
+}
+
+/// Exchanges that take 0, 3 or 7 ms against a 2 ms period (slow-down 2, step 1 ms):
+/// each step is as long as the wall interval since the previous step's start over
+/// the slow-down, within one tick (1 ns; rounding against the run's start, so it
+/// never adds up); the steps sum exactly to stop - start in ticks, the last one
+/// shortened to land on it; simulated time at each step's start stays within one
+/// step of wall time / slow-down (the exact relation t_n - W_n/s = step - I_n/s,
+/// I_n the measured interval, holds within 100 us, for the delay between the
+/// pacer's and the loop's clock reads: simulated time leads or lags wall time /
+/// slow-down by at most one step's difference from the nominal one); the
+/// run keeps sim/wall at 1/slowdown within 4 % (the one step the simulation leads
+/// or lags by, of 3.5 ms at most, over a run of 0.1 s).
+#[test]
+fn measured_steps_are_the_wall_intervals_over_the_slowdown_and_land_on_stop() {
+    let r = measured_run(0.05, |n| match n % 10 {
+        3 => Duration::from_millis(3),
+        7 => Duration::from_millis(7),
+        _ => Duration::ZERO,
+    });
+    let (t, grid) = (&r.telemetry, &r.grid);
+    let n = t.len();
+    assert_eq!(r.summary.steps, n as u64);
+    let total: i64 = t.steps().map(|s| s.h_ticks).sum();
+    assert_eq!(
+        total,
+        grid.steps as i64 * grid.step_ticks,
+        "exactly stop - start"
+    );
+    assert!(
+        n < 90,
+        "{n} steps: the long exchanges made longer steps than the 100 nominal ones"
+    );
+    let last = t.step(n - 1);
+    assert_eq!(
+        last.from_ticks + last.h_ticks,
+        100_000_000,
+        "the last step ends on stop"
+    );
+    for s in t.steps() {
+        assert_eq!(s.t, grid.at_ticks(s.from_ticks));
+    }
+    assert_eq!(
+        t.step(0).h_ticks,
+        grid.step_ticks,
+        "the first step is nominal"
+    );
+    let intervals = r.pacer.intervals();
+    assert_eq!(intervals.len(), n - 1);
+    let mut long = 0;
+    for k in 1..n - 1 {
+        let h = t.step(k).h_ticks as f64;
+        let interval = intervals[k - 1] as f64;
+        assert!(
+            (h - interval / 2.0).abs() <= 1.0,
+            "step {k}: h = {h} ns, interval / 2 = {} ns",
+            interval / 2.0
+        );
+        // Never shorter than the period over the slow-down (bar one tick).
+        assert!(h >= (grid.step_ticks - 1) as f64, "step {k}: {h}");
+        if h > 2.5e6 {
+            long += 1;
+        }
+    }
+    assert!(long >= 6, "{long} steps after the 7 ms exchanges");
+    for s in t.steps() {
+        let (sim, wall) = (s.t, s.wall / 2.0);
+        // step - h_n, with h_n the measured interval / 2 (the last step is shortened).
+        let lead = match s.step {
+            0 => 0.0,
+            k => grid.step_seconds() - intervals[k as usize - 1] as f64 * NS / 2.0,
+        };
+        assert!(
+            (sim - wall - lead).abs() < 100e-6,
+            "step {}: t = {sim}, wall / 2 = {wall}, step - h = {lead}",
+            s.step
+        );
+    }
+    let p = r.summary.pacing.as_ref().unwrap();
+    let m = p.measured.as_ref().unwrap();
+    assert_eq!(m.overruns, 0);
+    assert!(
+        (m.sim_per_wall * 2.0 - 1.0).abs() < 0.04,
+        "sim/wall {}",
+        m.sim_per_wall
+    );
+    assert!(m.interval.max >= 7e-3 && m.interval.p50 >= 2e-3, "{m:?}");
+    assert!(p.report().contains("measured intervals"), "{}", p.report());
+}
+
+/// An exchange of 26 ms is 13 ms of simulated time at slow-down 2, more than
+/// max_step = 10 ms: that step is cut to 10 ms and counted as an overrun, simulated
+/// time stays 3 ms behind wall time / slow-down from then on, and the steps still
+/// sum exactly to the run.
+#[test]
+fn a_step_longer_than_max_step_is_capped_and_counted() {
+    let r = measured_run(10e-3, |n| {
+        if n == 20 {
+            Duration::from_millis(26)
+        } else {
+            Duration::ZERO
+        }
+    });
+    let t = &r.telemetry;
+    let max_ticks = 10_000_000;
+    let capped: Vec<usize> = (0..t.len())
+        .filter(|&k| t.step(k).h_ticks == max_ticks)
+        .collect();
+    let m = r.summary.pacing.as_ref().unwrap().measured.clone().unwrap();
+    // A loaded machine may add a hiccup of its own; the sleep's is always there.
+    assert!(
+        m.overruns >= 1 && capped.len() as u64 == m.overruns,
+        "{m:?} {capped:?}"
+    );
+    assert!(
+        capped.contains(&21),
+        "the step after the 26 ms exchange: {capped:?}"
+    );
+    let total: i64 = t.steps().map(|s| s.h_ticks).sum();
+    assert_eq!(total, r.grid.steps as i64 * r.grid.step_ticks);
+    // After it, the lag is what was cut: interval / 2 - max_step.
+    let cut = r.pacer.intervals()[20] as f64 * NS / 2.0 - 10e-3;
+    assert!((cut - 3e-3).abs() < 1e-3, "cut {cut}");
+    if m.overruns == 1 {
+        for k in 22..t.len() {
+            let s = t.step(k);
+            let lead = r.grid.step_seconds() - r.pacer.intervals()[k - 1] as f64 * NS / 2.0;
+            let lag = s.wall / 2.0 - s.t + lead;
+            assert!((lag - cut).abs() < 100e-6, "step {k}: lag {lag}, cut {cut}");
+        }
+    }
+    assert!(
+        m.sim_per_wall * 2.0 < 0.99,
+        "fell behind real time: {}",
+        m.sim_per_wall
+    );
+}
+
+/// `time_scale` with measured intervals: the wrapper scales every variable step, so
+/// the rig's own steps sum to scale x (stop - start).
+#[test]
+fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
+    let received = Arc::new(AtomicU64::new(0));
+    let sum = received.clone();
+    let rig = MockSlave::new(
+        "rig",
+        1,
+        1,
+        vec![0.0],
+        move |_, _, _t, h| {
+            // h in rig time, as whole ns of rig time.
+            sum.fetch_add((h * 1e9).round() as u64, Ordering::Relaxed);
+            std::thread::sleep(Duration::from_micros(if h > 0.021 { 0 } else { 2500 }));
+            StepOutcome::Complete
+        },
+        |x, _u, y| y[0] = x[0],
+    );
+    let rig = TimeScaled::new(Box::new(rig), 20.0).unwrap();
+    let mut system = pair(
+        Box::new(rig),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200));
+    run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    assert!(
+        telemetry.steps().any(|s| s.h_ticks > 2_000_000),
+        "variable steps"
+    );
+    let rig_time = received.load(Ordering::Relaxed) as f64 * NS;
+    // 20 x 0.05 s; each scaled step rounds to whole ns of rig time.
+    assert!(
+        (rig_time - 1.0).abs() < telemetry.len() as f64 * NS,
+        "{rig_time}"
+    );
+}
+
+/// A paced run pins its thread and asks for SCHED_FIFO, and gives both back when
+/// it ends: a thread left real-time and pinned would hand both to every process it
+/// starts afterwards (a companion, the next run of a sweep), and a busy-waiting
+/// real-time thread starves a child pinned to its CPU.
+#[test]
+fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
+    use thread_priority::unix::{thread_native_id, thread_schedule_policy_param};
+    let before_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
+    let before_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    let grid = TimeGrid::new(0.0, 0.01, 1e-3).unwrap();
+    let mut system = pair(
+        Box::new(sleeper("a", |_| Duration::ZERO)),
+        Box::new(sleeper("b", |_| Duration::ZERO)),
+    );
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::ZERO,
+    )
+    .with_os_scheduling(true, true);
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let summary = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let granted = summary.pacing.unwrap().scheduling;
+    eprintln!("granted during the run: {granted}");
+    let after_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
+    let after_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    assert_eq!(
+        after_policy.0, before_policy.0,
+        "the scheduling class is back"
+    );
+    assert_eq!(
+        after_policy.1.sched_priority, before_policy.1.sched_priority,
+        "the priority is back"
+    );
+    let cpus = |s: &nix::sched::CpuSet| {
+        (0..nix::sched::CpuSet::count())
+            .filter(|&i| s.is_set(i).unwrap_or(false))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        cpus(&after_cpus),
+        cpus(&before_cpus),
+        "the CPU affinity is back"
+    );
+}
+
+/// Step 0 is the warm-up (a hardware adapter's handshake, an emulator building its
+/// rig): when it takes 20 ms of a 1 ms period, the deadlines count from its end, so
+/// the later steps are on time instead of all late and run back to back; in
+/// measured-interval mode the next step is one period long, not the 20 ms the
+/// handshake took.
+#[test]
+fn a_slow_first_step_is_a_warm_up_not_a_run_of_missed_deadlines() {
+    let slow_start = |n: u64| {
+        if n == 0 {
+            Duration::from_millis(20)
+        } else {
+            Duration::ZERO
+        }
+    };
+    let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let mut system = pair(
+        Box::new(sleeper("adapter", slow_start)),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Paced::new(
+        1e-3,
+        1.0,
+        Duration::from_micros(200),
+        MissedDeadline::Warn,
+        Duration::from_micros(500),
+    );
+    let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let p = s.pacing.unwrap();
+    let walls: Vec<f64> = telemetry.steps().map(|r| r.wall).collect();
+    println!(
+        "missed {}, step 1 at {:.3} ms, step 49 at {:.3} ms",
+        p.missed,
+        walls[1] * 1e3,
+        walls[49] * 1e3
+    );
+    assert!(p.missed <= 2, "{} missed after the warm-up", p.missed);
+    // Step n (n >= 1) starts (n - 1) periods after step 0 ended (20 ms).
+    assert!(walls[1] >= 0.020 && walls[1] < 0.0215, "{}", walls[1]);
+    let spread = walls[49] - walls[1];
+    assert!((spread - 0.048).abs() < 1e-3, "48 periods took {spread} s");
+
+    let mut system = pair(
+        Box::new(sleeper("adapter", slow_start)),
+        Box::new(sleeper("model", |_| Duration::ZERO)),
+    );
+    let mut telemetry = Telemetry::for_run(&system, &grid);
+    let mut pacer = Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200));
+    let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
+    let m = s.pacing.unwrap().measured.unwrap();
+    let h1 = telemetry.step(1).h_ticks as f64 * NS;
+    println!(
+        "measured: step 1 is {:.3} ms, {} overruns",
+        h1 * 1e3,
+        m.overruns
+    );
+    assert!(
+        h1 < 1.5e-3,
+        "step 1 is {h1} s: the handshake became simulated time"
+    );
+    assert_eq!(m.overruns, 0);
+}
