@@ -27,12 +27,12 @@ in the results folder. Every file is written to a temporary name and renamed.
 """
 
 import argparse
-import csv
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+
+from cosim_results import read_results, read_summary, replace_into
 
 DEG = math.pi / 180
 # The optimisation's amplitudes (experiments/antagonist_optimise.toml).
@@ -45,18 +45,9 @@ FIT_WINDOW = 0.5
 FIT_TOLERANCES = [1, 2, 5, 10]
 
 
-def replace_into(out, write):
-    tmp = out.with_name(out.stem + ".partial" + out.suffix)
-    write(tmp)
-    os.replace(tmp, out)
-
-
 def summary(sweep):
     path = sweep / "summary.csv"
-    if not path.exists():
-        raise SystemExit(f"{path} missing: run the sweep first (see the docstring)")
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_summary(path)
     bad = [r for r in rows if r["status"] != "ok"]
     if bad:
         raise SystemExit(f"{path}: {len(bad)} runs failed, e.g. run {bad[0]['run']}: {bad[0]['message']}")
@@ -64,11 +55,7 @@ def summary(sweep):
 
 
 def read_run(sweep, run):
-    with open(sweep / f"run-{int(run):04d}.csv", newline="") as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
-    data = np.array([[float(x) for x in r] for r in rows[1:]])
-    return {n: data[:, k] for k, n in enumerate(names)}
+    return read_results(sweep / f"run-{int(run):04d}.csv")[0]
 
 
 def f(r, k):

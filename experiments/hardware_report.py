@@ -12,7 +12,6 @@ live run byte for byte, and a figure of round trip and lateness over the run.
     python experiments/hardware_report.py results/rh_emulator.csv results/swim_emulator.csv --out results/hardware
 """
 import argparse
-import csv
 import filecmp
 import glob
 from pathlib import Path
@@ -23,15 +22,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from cosim_results import read_table  # noqa: E402
+
 
 def table(path):
-    with open(path) as f:
-        rows = [r for r in f if not r.startswith("#")]
-    reader = csv.reader(rows)
-    names = next(reader)
-    # A recording's "init" line (the outputs at initialization) is not a step.
-    data = np.array([[float(x) for x in r] for r in reader if r and r[0] != "init"], dtype=float)
-    return {n: data[:, i] for i, n in enumerate(names)}
+    return read_table(path)
 
 
 def percentiles(x):

@@ -27,39 +27,24 @@ name and renamed, so a reader never sees half of one.
 import argparse
 import csv
 import math
-import os
 from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
+
+from cosim_results import group_runs, read_results, read_summary, replace_into
 
 SUBSTRATES = ["rubber", "cardboard", "foam", "turf", "sponge"]
 GROUP = "ground.preset"
 
 
 def read_run(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
-    data = np.array([[float(x) for x in r] for r in rows[1:]])
-    return {n: data[:, k] for k, n in enumerate(names)}
-
-
-def replace_into(out, write):
-    tmp = out.with_name(out.stem + ".partial" + out.suffix)
-    write(tmp)
-    os.replace(tmp, out)
+    return read_results(path)[0]
 
 
 def groups(sweep):
-    with open(sweep / "summary.csv", newline="") as f:
-        summary = list(csv.DictReader(f))
-    if not summary or GROUP not in summary[0]:
-        raise SystemExit(f"{sweep}/summary.csv: no {GROUP} column: is this the jump sweep?")
-    by = OrderedDict()
-    for run in summary:
-        by.setdefault(run[GROUP], []).append(run)
-    return summary, by
+    summary = read_summary(sweep)
+    return summary, group_runs(summary, GROUP)
 
 
 def label(value):

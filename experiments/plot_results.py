@@ -8,24 +8,20 @@ name and renamed, so an interrupted run never leaves a half-written plot.
 """
 
 import argparse
-import csv
 import os
-import re
 from collections import OrderedDict
 from pathlib import Path
 
+from cosim_results import read_results, split_unit
+
 
 def read(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    header, data = rows[0], rows[1:]
-    columns = [[float(r[k]) for r in data] for k in range(len(header))]
-    return header, columns
+    columns, units = read_results(path)
+    header = [f"{n} [{u}]" if u != "1" or n == "time" else n for n, u in units.items()]
+    return header, [list(c) for c in columns.values()]
 
 
-def split(name):
-    m = re.match(r"^(.*) \[(.*)\]$", name)
-    return (m.group(1), m.group(2)) if m else (name, "1")
+split = split_unit
 
 
 def main():

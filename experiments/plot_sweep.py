@@ -9,18 +9,14 @@ written to a temporary name and renamed.
 """
 
 import argparse
-import csv
 import os
 from pathlib import Path
 
+from cosim_results import read_results, read_summary
+
 
 def read(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
-    units = {h.split(" [")[0]: (h.split(" [")[1].rstrip("]") if " [" in h else "1") for h in rows[0]}
-    data = {n: [float(r[k]) for r in rows[1:]] for k, n in enumerate(names)}
-    return data, units
+    return read_results(path)
 
 
 def main():
@@ -32,8 +28,7 @@ def main():
     p.add_argument("--title", default=None)
     args = p.parse_args()
     sweep = Path(args.sweep)
-    with open(sweep / "summary.csv", newline="") as f:
-        summary = list(csv.DictReader(f))
+    summary = read_summary(sweep)
     names = {}
     if args.label:
         key, values = args.label.split("=", 1)

@@ -15,22 +15,19 @@ relative to the table's largest force), each through a temporary name.
 """
 
 import argparse
-import csv
 import os
 from pathlib import Path
 
 import numpy as np
+
+from cosim_results import read_results
 
 NAMES = ["rubber", "cardboard", "foam", "turf", "sponge"]
 TOUCH = 0.1  # N
 
 
 def read(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
-    data = np.array([[float(x) for x in r] for r in rows[1:]])
-    return {n: data[:, k] for k, n in enumerate(names)}
+    return read_results(path)[0]
 
 
 def curve(d):

@@ -30,11 +30,12 @@ renamed, so a reader never sees half of one.
 import argparse
 import csv
 import math
-import os
 from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
+
+from cosim_results import group_runs, read_results, read_summary, replace_into
 
 FEET = ["AR 0.74", "AR 1.4 (natural)", "AR 2.9", "AR 4.9"]
 MODELS = ["A*FV*FL (full)", "A only", "A*FL", "A*FV"]
@@ -66,28 +67,11 @@ def metric_value(run, col):
 
 
 def read_run(path):
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    names = [h.split(" [")[0] for h in rows[0]]
-    data = np.array([[float(x) for x in r] for r in rows[1:]])
-    return {n: data[:, k] for k, n in enumerate(names)}
-
-
-def replace_into(out, write):
-    tmp = out.with_name(out.stem + ".partial" + out.suffix)
-    write(tmp)
-    os.replace(tmp, out)
+    return read_results(path)[0]
 
 
 def groups(sweep, group):
-    with open(sweep / "summary.csv", newline="") as f:
-        summary = list(csv.DictReader(f))
-    if not summary or group not in summary[0]:
-        raise SystemExit(f"{sweep}/summary.csv: no {group} column: is this the right sweep?")
-    by = OrderedDict()
-    for run in summary:
-        by.setdefault(run[group], []).append(run)
-    return by
+    return group_runs(read_summary(sweep), group)
 
 
 def labeller(names, group):

@@ -40,25 +40,24 @@ fi
 cargo build -q --release -p cosim
 cargo run -q --release -p fmu-package >/dev/null
 
-# run_all TREE OUT: every offline experiment of TREE with TREE's master, into OUT.
+# run_all TREE OUT: every offline experiment of the earlier commit (by name: files
+# added since, such as a base other files extend, are not runs of their own), from
+# TREE with TREE's master, into OUT.
 run_all() {
   local tree=$1 out=$2
   local cosim=$tree/target/release/cosim
   rm -rf "$out"
   mkdir -p "$out"
-  for f in "$tree"/experiments/*.toml; do
-    local name
-    name=$(basename "$f" .toml)
+  for base_file in "$base_tree"/experiments/*.toml; do
+    local name f
+    name=$(basename "$base_file" .toml)
+    f=$tree/experiments/$name.toml
     if grep -q '^hardware *= *true' "$f"; then
-      continue
-    fi
-    # Files an experiment only includes (no instances of its own) are not runs.
-    if ! grep -q '^\[instances\.' "$f" && ! grep -q '^extends *=' "$f"; then
       continue
     fi
     echo "  $name" >&2
     "$cosim" run "$f" -q -o "$out/$name.csv"
-    if grep -q '^\[sweep[].]' "$f"; then
+    if grep -q '^\[sweep[].]' "$f" || grep -q '^\[sweep[].]' "$base_file"; then
       "$cosim" sweep "$f" --jobs 2 --out "$out/$name-sweep" 2>"$out/$name-sweep.log"
     fi
   done
@@ -102,9 +101,44 @@ for rel in files:
     else:
         differ.append(rel)
 extra = sorted(p.relative_to(current) for p in current.rglob("*.csv") if not (base / p.relative_to(current)).exists())
+def deviation(a, b):
+    """Largest difference of two numeric CSVs of one shape, relative to the largest
+    magnitude of its column (None when they differ in shape or text)."""
+    def rows(p):
+        with open(p, newline="") as f:
+            return list(csv.reader(f))
+    ra, rb = rows(a), rows(b)
+    if len(ra) != len(rb) or ra[:1] != rb[:1]:
+        return None
+    header = ra[0]
+    skip = {k for k, h in enumerate(header) if h in ("wall_s", "message")}
+    scale = [0.0] * len(header)
+    for x in ra[1:]:
+        for col, u in enumerate(x):
+            try:
+                scale[col] = max(scale[col], abs(float(u)))
+            except ValueError:
+                pass
+    worst = (0.0, None)
+    for k, (x, y) in enumerate(zip(ra[1:], rb[1:]), start=2):
+        if len(x) != len(y):
+            return None
+        for col, (u, v) in enumerate(zip(x, y)):
+            if u == v or col in skip:
+                continue
+            try:
+                d = abs(float(u) - float(v)) / max(scale[col], 1e-300)
+            except ValueError:
+                return None
+            if d > worst[0]:
+                worst = (d, f"line {k}, column {header[col]}")
+    return worst
+
 print(f"compare: {same} of {len(files)} results files identical")
 for rel in differ:
-    print(f"  differs: {rel}")
+    d = deviation(base / rel, current / rel)
+    what = "" if d is None else f" (largest difference {d[0]:.1e} of its column's magnitude, at {d[1]})"
+    print(f"  differs: {rel}{what}")
 for rel in missing:
     print(f"  missing in this checkout: {rel}")
 for rel in extra:

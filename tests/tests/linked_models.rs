@@ -26,7 +26,11 @@ fn rows(exp: &Experiment, cache: &std::path::Path) -> (Vec<Vec<u64>>, Vec<(Strin
         .zip(&rec.rows)
         .map(|(t, r)| std::iter::once(t).chain(r).map(|x| x.to_bits()).collect())
         .collect();
-    let metrics = summary.metrics.iter().map(|(n, v)| (n.clone(), v.to_bits())).collect();
+    let metrics = summary
+        .metrics
+        .iter()
+        .map(|(n, v)| (n.clone(), v.to_bits()))
+        .collect();
     (rows, metrics)
 }
 

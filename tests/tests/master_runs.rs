@@ -528,9 +528,7 @@ fn the_jumper_jumps_from_every_substrate_in_every_trial() {
         ],
     );
     assert!(out.status.success(), "{}", stderr(&out));
-    let text = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (header, rows) = common::read_table(&out_dir.join("summary.csv"));
     let col = |name: &str| {
         header
             .iter()
@@ -545,8 +543,8 @@ fn the_jumper_jumps_from_every_substrate_in_every_trial() {
         col("status"),
     );
     let mut per_preset = [0; 5];
-    for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
+    for f in &rows {
+        let line = f.join(",");
         assert_eq!(f[status], "ok", "{line}");
         let num = |k: usize| f[k].parse::<f64>().unwrap();
         let p = num(preset) as usize;

@@ -257,20 +257,10 @@ impl Hinge {
 
     /// One classic RK4 step of `dt` (s); activations are kept in [0, 1].
     pub fn rk4_step(&self, x: &State, input: &Inputs, pulse: [f64; 2], dt: f64) -> State {
-        let f = |y: &[f64; N]| {
+        let next = ode::rk4(&x.to_array(), dt, |y| {
             self.derivative(&State::from_array(y), input, pulse)
                 .to_array()
-        };
-        let axpy = |y: &[f64; N], k: &[f64; N], h: f64| -> [f64; N] {
-            std::array::from_fn(|i| y[i] + h * k[i])
-        };
-        let y = x.to_array();
-        let k1 = f(&y);
-        let k2 = f(&axpy(&y, &k1, 0.5 * dt));
-        let k3 = f(&axpy(&y, &k2, 0.5 * dt));
-        let k4 = f(&axpy(&y, &k3, dt));
-        let next: [f64; N] =
-            std::array::from_fn(|i| y[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        });
         let mut s = State::from_array(&next);
         for a in &mut s.activation {
             *a = a.clamp(0.0, 1.0);
@@ -304,7 +294,7 @@ impl Hinge {
             } else {
                 [0.0; 2]
             };
-            let n = ((t1 - t0) / internal_step - 1e-9).ceil().max(1.0) as usize;
+            let n = ode::substeps(t1 - t0, internal_step);
             let dt = (t1 - t0) / n as f64;
             for _ in 0..n {
                 s = self.rk4_step(&s, input, pulse, dt);

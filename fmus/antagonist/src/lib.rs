@@ -23,12 +23,12 @@ pub mod reach;
 use control::{ControlMode, Lambda, Pulses};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StepOutcome,
-    Store, TableBuilder,
+    Store, TableBuilder, Variables,
 };
 use hinge::{Hinge, Inputs, Segment, State};
 use limits::Stops;
 use muscle::{ActiveForceLength, Bilinear, PassiveElastic, Thelen2003};
-use muscles::{Curves, Muscle, SIDES, Side};
+use muscles::{Curves, Muscle, SIDES};
 use perturbation::PerturbationRecord;
 use reach::{ReachCriteria, ReachRecord};
 
@@ -37,335 +37,348 @@ pub const MODE_DIRECT: i32 = ControlMode::Direct as i32;
 pub const MODE_LAMBDA: i32 = ControlMode::Lambda as i32;
 pub const MODE_PULSES: i32 = ControlMode::Pulses as i32;
 
-/// Handles of one muscle.
-#[derive(Debug, Clone, Copy)]
+/// Handles of one muscle: `<n>.<field>`, with its parameters' defaults `m`.
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "{n}.", args(n: &str, m: &Muscle))]
 pub struct MuscleVars {
+    /// Maximum isometric force F0
+    #[parameter(start = m.f0, unit = "N", min = 0.0)]
     pub f0: Real,
+    /// Optimal (resting) fibre length l0
+    #[parameter(start = m.l0, unit = "m", min = 1e-4)]
     pub l0: Real,
+    /// Constant moment arm r (default 0.25 l0 / 80 deg: lengths 0.6-1.1 l0 over +-80 deg)
+    #[parameter(start = m.moment_arm, unit = "m", min = 0.0)]
     pub moment_arm: Real,
+    /// Muscle length at joint angle 0 (default 0.85 l0)
+    #[parameter(start = m.length_at_zero, unit = "m", min = 0.0)]
     pub length_at_zero: Real,
+    /// Excitation of the {n} (control_mode 0; added to the pulses in mode 2)
+    #[input(name = "u_{n}", start = 0.0, min = 0.0, max = 1.0)]
     pub u: Real,
+    /// Length threshold lambda of the {n} (control_mode 1)
+    #[input(name = "lambda_{n}", start = m.length_at_zero, unit = "m")]
     pub lambda: Real,
+    /// Muscle length L
+    #[output(unit = "m")]
     pub length: Real,
+    /// L / l0
+    #[output]
     pub relative_length: Real,
+    /// Shortening velocity in l0/s (positive = shortening)
+    #[output(unit = "1/s")]
     pub shortening_velocity: Real,
+    /// Excitation u of the control mode
+    #[output]
     pub excitation: Real,
+    /// Activation a (A2)
+    #[output]
     pub activation: Real,
+    /// a F0 FL(l) FV(v)
+    #[output(unit = "N")]
     pub active_force: Real,
+    /// F0 PE(l)
+    #[output(unit = "N")]
     pub passive_force: Real,
+    /// Total muscle force
+    #[output(unit = "N")]
     pub force: Real,
+    /// Torque on the joint, positive in flexion
+    #[output(unit = "N.m")]
     pub torque: Real,
+    /// Work of the active force on the joint since the start (negative while braking)
+    #[output(unit = "J")]
     pub active_work: Real,
 }
 
 /// Handles of the reaching analysis ([`reach`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "reach.")]
 pub struct ReachVars {
+    /// Target angle of the reaching score
+    #[parameter(start = ReachCriteria::default().target, unit = "rad")]
     pub target: Real,
+    /// Half-width of the band around the target
+    #[parameter(start = ReachCriteria::default().tolerance, unit = "rad", min = 0.0)]
     pub tolerance: Real,
+    /// Largest rate that counts as stopped
+    #[parameter(start = ReachCriteria::default().rate_tolerance, unit = "rad/s", min = 0.0)]
     pub rate_tolerance: Real,
+    /// reach.settle_time while the joint has not settled in the band
+    #[parameter(start = ReachCriteria::default().penalty, unit = "s")]
     pub penalty: Real,
+    /// Joint range of the score: a run that ever has |angle| > reach.range fails
+    #[parameter(start = ReachCriteria::default().range, unit = "rad", min = 0.0)]
     pub range: Real,
+    /// |angle - reach.target| <= reach.tolerance
+    #[output]
     pub in_band: Boolean,
+    /// |angle| has exceeded reach.range (the run failed)
+    #[output]
     pub left_range: Boolean,
+    /// 1 when in band and slower than reach.rate_tolerance (and never out of reach.range),
+    /// else 0
+    #[output]
     pub settled: Integer,
+    /// First communication point after the last violation of the band or rate criterion
+    /// while settled, else reach.penalty: the fitness (final value)
+    #[output(unit = "s")]
     pub settle_time: Real,
+    /// angle - reach.target
+    #[output(unit = "rad")]
     pub error: Real,
+    /// First communication point after the last violation of the band or rate criterion
+    /// (valid while reach.settled = 1)
+    #[local(unit = "s")]
     pub settled_since: Real,
 }
 
 /// Handles of the perturbation analysis ([`perturbation`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "perturbation.")]
 pub struct PerturbationVars {
+    /// Hysteresis of the crossing count
+    #[parameter(start = 1e-4, unit = "rad", min = 0.0)]
     pub band: Real,
+    /// Communication points at which torque_ext changed
+    #[output]
     pub onsets: Integer,
+    /// Sign changes of perturbation.deflection (beyond perturbation.band) since the first
+    /// onset
+    #[output]
     pub crossings: Integer,
+    /// Angle at the first onset of torque_ext (the angle itself before it)
+    #[output(unit = "rad")]
     pub rest_angle: Real,
+    /// Analytic stiffness (N.m per rad) at the first onset
+    #[output(unit = "N.m")]
     pub rest_stiffness: Real,
+    /// angle - perturbation.rest_angle
+    #[output(unit = "rad")]
     pub deflection: Real,
+    /// torque_ext / perturbation.deflection (N.m per rad) while a torque is applied, else 0
+    #[output(unit = "N.m")]
     pub stiffness: Real,
+    /// torque_ext over the last step
+    #[local(unit = "N.m")]
     pub previous_torque: Real,
+    /// Side of the rest angle last seen beyond the band: -1, 0, +1
+    #[local]
     pub side: Real,
 }
 
-#[derive(Debug, Clone, Copy)]
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
+    /// 0 direct excitations u_flexor/u_extensor, 1 lambda model u = [k (L - lambda + mu
+    /// dL/dt)/l0]+, 2 square pulses (pulse.*) plus the u inputs
+    #[parameter(start = MODE_DIRECT, min = 0, max = 2)]
     pub control_mode: Integer,
+    /// Force-velocity dependence FV3 on; false: FV = 1 (non-viscous muscles)
+    #[parameter(start = true)]
     pub viscosity: Boolean,
+    /// Moment of inertia about the joint
+    #[parameter(start = Hinge::default().segment.inertia, unit = "kg.m2", min = 1e-9)]
     pub inertia: Real,
+    /// Segment mass (gravity only)
+    #[parameter(
+        name = "segment.mass",
+        start = Hinge::default().segment.mass,
+        unit = "kg",
+        min = 0.0
+    )]
     pub mass: Real,
+    /// Distance of the segment's centre of mass from the joint
+    #[parameter(
+        name = "segment.com_distance",
+        start = Hinge::default().segment.com_distance,
+        unit = "m",
+        min = 0.0
+    )]
     pub com_distance: Real,
+    /// Gravitational acceleration; 0 = off. The segment is horizontal at angle 0, flexion
+    /// lifts it
+    #[parameter(start = Hinge::default().segment.gravity, unit = "m/s2", min = 0.0)]
     pub gravity: Real,
+    /// Joint angle at the start
+    #[parameter(name = "initial.angle", start = 0.0, unit = "rad")]
     pub initial_angle: Real,
+    /// Joint rate at the start
+    #[parameter(name = "initial.rate", start = 0.0, unit = "rad/s")]
     pub initial_rate: Real,
+    /// FV3 maximum shortening velocity, l0/s
+    #[parameter(name = "muscle.vmax", start = Thelen2003::default().vmax, unit = "1/s", min = 1e-3)]
     pub vmax: Real,
+    /// FV3 concentric shape factor af
+    #[parameter(name = "muscle.af", start = Thelen2003::default().af, min = 1e-3)]
     pub af: Real,
+    /// FV3 eccentric plateau flen
+    #[parameter(name = "muscle.flen", start = Thelen2003::default().flen, min = 1.0)]
     pub flen: Real,
+    /// FL2 half-width w: FL = max(0, 1 - ((l - 1)/w)^2)
+    #[parameter(name = "muscle.fl_half_width", start = 0.5, min = 1e-3)]
     pub fl_half_width: Real,
+    /// PE slack length, in l0
+    #[parameter(name = "muscle.pe_slack", start = PassiveElastic::default().slack, min = 0.0)]
     pub pe_slack: Real,
+    /// PE exponential shape factor k_pe
+    #[parameter(name = "muscle.pe_k", start = PassiveElastic::default().k_pe, min = 0.0)]
     pub pe_k: Real,
+    /// PE strain beyond slack at which the passive force is F0
+    #[parameter(
+        name = "muscle.pe_strain",
+        start = PassiveElastic::default().strain_at_f0,
+        min = 1e-3
+    )]
     pub pe_strain: Real,
+    /// A2 activation time constant
+    #[parameter(
+        name = "activation.tau_act",
+        start = Hinge::default().activation.tau_act,
+        unit = "s",
+        min = 1e-5
+    )]
     pub tau_act: Real,
+    /// A2 deactivation time constant
+    #[parameter(
+        name = "activation.tau_deact",
+        start = Hinge::default().activation.tau_deact,
+        unit = "s",
+        min = 1e-5
+    )]
     pub tau_deact: Real,
+    /// Lambda model: excitation per l0 of stretch beyond lambda (k)
+    #[parameter(name = "lambda.gain", start = Hinge::default().lambda.gain, min = 0.0)]
     pub lambda_gain: Real,
+    /// Lambda model: reflex damping gain mu (lengthening velocity counts as stretch)
+    #[parameter(name = "lambda.mu", start = Hinge::default().lambda.mu, unit = "s", min = 0.0)]
     pub lambda_mu: Real,
+    /// Start of the agonist (flexor) pulse
+    #[parameter(name = "pulse.start", start = Hinge::default().pulses.start, unit = "s")]
     pub pulse_start: Real,
+    /// Agonist (flexor) pulse amplitude
+    #[parameter(name = "pulse.a1", start = Hinge::default().pulses.a1, min = 0.0, max = 1.0)]
     pub a1: Real,
+    /// Agonist pulse duration
+    #[parameter(name = "pulse.d1", start = Hinge::default().pulses.d1, unit = "s", min = 0.0)]
     pub d1: Real,
+    /// Antagonist (extensor) pulse amplitude
+    #[parameter(name = "pulse.a2", start = Hinge::default().pulses.a2, min = 0.0, max = 1.0)]
     pub a2: Real,
+    /// Antagonist pulse duration
+    #[parameter(name = "pulse.d2", start = Hinge::default().pulses.d2, unit = "s", min = 0.0)]
     pub d2: Real,
+    /// Antagonist delay: its pulse starts at pulse.start + pulse.t2
+    #[parameter(name = "pulse.t2", start = Hinge::default().pulses.t2, unit = "s", min = 0.0)]
     pub t2: Real,
+    /// Largest step of the internal RK4 integrator
+    #[parameter(start = 1e-4, unit = "s", min = 1e-7, max = 1e-2)]
     pub internal_step: Real,
+    /// Lower end stop (extension) of the joint range
+    #[parameter(name = "limit.min", start = Stops::default().min, unit = "rad")]
     pub limit_min: Real,
+    /// Upper end stop (flexion) of the joint range
+    #[parameter(name = "limit.max", start = Stops::default().max, unit = "rad")]
     pub limit_max: Real,
+    /// End-stop stiffness k (N.m per rad); 0 removes the stops
+    #[parameter(
+        name = "limit.stiffness",
+        start = Stops::default().stiffness,
+        unit = "N.m",
+        min = 0.0
+    )]
     pub limit_stiffness: Real,
+    /// End-stop damping time t_d: damping k t_d; the stop pushes k max(0, e + t_d de/dt),
+    /// never pulls
+    #[parameter(
+        name = "limit.damping_time",
+        start = Stops::default().damping_time,
+        unit = "s",
+        min = 0.0
+    )]
     pub limit_damping_time: Real,
+    #[nested(each = SIDES, args(each.name(), &Muscle::default_for(*each)))]
     pub muscles: [MuscleVars; 2],
+    /// External torque on the joint, positive in flexion (perturbations)
+    #[input(start = 0.0, unit = "N.m")]
     pub torque_ext: Real,
+    /// Joint angle, 0 mid-range, positive in flexion
+    #[output(unit = "rad")]
     pub angle: Real,
+    /// Joint rate
+    #[output(unit = "rad/s")]
     pub rate: Real,
+    /// Joint acceleration
+    #[output(unit = "rad/s2")]
     pub acceleration: Real,
+    /// Torque of both muscles
+    #[output(unit = "N.m")]
     pub muscle_torque: Real,
+    /// -m g c cos(angle)
+    #[output(unit = "N.m")]
     pub gravity_torque: Real,
+    /// Torque of the end stops (0 inside the range)
+    #[output(unit = "N.m")]
     pub limit_torque: Real,
+    /// Muscles + gravity + end stops + torque_ext
+    #[output(unit = "N.m")]
     pub net_torque: Real,
+    /// Analytic static joint stiffness -d(torque)/d(angle) at rest, N.m per rad (muscles
+    /// incl. the lambda reflex, end stop, gravity)
+    #[output(unit = "N.m")]
     pub stiffness: Real,
+    /// B / (2 sqrt(K I)) of small motions (B: muscle viscosity at rest, plus the reflex
+    /// damping k mu in lambda mode and an engaged stop's damper; 0 where K <= 0)
+    #[output]
     pub damping_ratio: Real,
+    /// I rate^2 / 2
+    #[output(name = "energy.kinetic", unit = "J")]
     pub kinetic: Real,
+    /// Passive elastic energy of both muscles
+    #[output(name = "energy.elastic", unit = "J")]
     pub elastic: Real,
+    /// m g c sin(angle)
+    #[output(name = "energy.gravitational", unit = "J")]
     pub gravitational: Real,
+    /// Kinetic + elastic + gravitational
+    #[output(name = "energy.mechanical", unit = "J")]
     pub mechanical: Real,
+    /// Elastic energy held by the end stops (not in energy.mechanical)
+    #[output(name = "energy.stops", unit = "J")]
     pub stop_energy: Real,
+    /// Energy dissipated by the end stops' dampers: -work.limit - energy.stops
+    #[output(name = "energy.stops_dissipated", unit = "J")]
     pub stop_dissipated: Real,
+    /// Work of both active forces on the joint
+    #[output(name = "work.active", unit = "J")]
     pub work_active: Real,
+    /// Work of torque_ext
+    #[output(name = "work.external", unit = "J")]
     pub work_external: Real,
+    /// Work of the passive forces (integrated): minus the change of energy.elastic
+    #[output(name = "work.passive", unit = "J")]
     pub work_passive: Real,
+    /// Work of gravity (integrated): minus the change of energy.gravitational
+    #[output(name = "work.gravity", unit = "J")]
     pub work_gravity: Real,
+    /// Work of the end stops on the joint (integrated)
+    #[output(name = "work.limit", unit = "J")]
     pub work_limit: Real,
+    /// Change of energy.mechanical minus work.active, work.external and work.limit: 0 up to
+    /// the integration error
+    #[output(name = "energy.balance_error", unit = "J")]
     pub balance_error: Real,
+    /// Integral of the summed activations (the optimisation's energy cost: a proxy for
+    /// metabolic energy)
+    #[output(unit = "s")]
     pub effort: Real,
+    #[nested]
     pub reach: ReachVars,
+    #[nested]
     pub perturbation: PerturbationVars,
+    /// energy.mechanical at the start
+    #[local(name = "energy.initial_mechanical", unit = "J")]
     pub initial_mechanical: Real,
-}
-
-fn declare_muscle(t: &mut TableBuilder, side: Side) -> MuscleVars {
-    let m = Muscle::default_for(side);
-    let n = side.name();
-    let p = |x: &str| format!("{n}.{x}");
-    MuscleVars {
-        f0: t
-            .parameter_real(&p("f0"), m.f0, "N", "Maximum isometric force F0")
-            .min(0.0)
-            .handle(),
-        l0: t
-            .parameter_real(&p("l0"), m.l0, "m", "Optimal (resting) fibre length l0")
-            .min(1e-4)
-            .handle(),
-        moment_arm: t
-            .parameter_real(
-                &p("moment_arm"),
-                m.moment_arm,
-                "m",
-                "Constant moment arm r (default 0.25 l0 / 80 deg: lengths 0.6-1.1 l0 over +-80 deg)",
-            )
-            .min(0.0)
-            .handle(),
-        length_at_zero: t
-            .parameter_real(
-                &p("length_at_zero"),
-                m.length_at_zero,
-                "m",
-                "Muscle length at joint angle 0 (default 0.85 l0)",
-            )
-            .min(0.0)
-            .handle(),
-        u: t.input_real(
-            &format!("u_{n}"),
-            0.0,
-            "1",
-            &format!("Excitation of the {n} (control_mode 0; added to the pulses in mode 2)"),
-        )
-        .min(0.0)
-        .max(1.0)
-        .handle(),
-        lambda: t
-            .input_real(
-                &format!("lambda_{n}"),
-                m.length_at_zero,
-                "m",
-                &format!("Length threshold lambda of the {n} (control_mode 1)"),
-            )
-            .handle(),
-        length: t.output_real(&p("length"), "m", "Muscle length L").handle(),
-        relative_length: t
-            .output_real(&p("relative_length"), "1", "L / l0")
-            .handle(),
-        shortening_velocity: t
-            .output_real(
-                &p("shortening_velocity"),
-                "1/s",
-                "Shortening velocity in l0/s (positive = shortening)",
-            )
-            .handle(),
-        excitation: t
-            .output_real(&p("excitation"), "1", "Excitation u of the control mode")
-            .handle(),
-        activation: t
-            .output_real(&p("activation"), "1", "Activation a (A2)")
-            .handle(),
-        active_force: t
-            .output_real(&p("active_force"), "N", "a F0 FL(l) FV(v)")
-            .handle(),
-        passive_force: t
-            .output_real(&p("passive_force"), "N", "F0 PE(l)")
-            .handle(),
-        force: t
-            .output_real(&p("force"), "N", "Total muscle force")
-            .handle(),
-        torque: t
-            .output_real(&p("torque"), "N.m", "Torque on the joint, positive in flexion")
-            .handle(),
-        active_work: t
-            .output_real(
-                &p("active_work"),
-                "J",
-                "Work of the active force on the joint since the start (negative while braking)",
-            )
-            .handle(),
-    }
-}
-
-fn declare_reach(t: &mut TableBuilder) -> ReachVars {
-    let c = ReachCriteria::default();
-    ReachVars {
-        target: t
-            .parameter_real("reach.target", c.target, "rad", "Target angle of the reaching score")
-            .handle(),
-        tolerance: t
-            .parameter_real("reach.tolerance", c.tolerance, "rad", "Half-width of the band around the target")
-            .min(0.0)
-            .handle(),
-        rate_tolerance: t
-            .parameter_real(
-                "reach.rate_tolerance",
-                c.rate_tolerance,
-                "rad/s",
-                "Largest rate that counts as stopped",
-            )
-            .min(0.0)
-            .handle(),
-        penalty: t
-            .parameter_real(
-                "reach.penalty",
-                c.penalty,
-                "s",
-                "reach.settle_time while the joint has not settled in the band",
-            )
-            .handle(),
-        range: t
-            .parameter_real(
-                "reach.range",
-                c.range,
-                "rad",
-                "Joint range of the score: a run that ever has |angle| > reach.range fails",
-            )
-            .min(0.0)
-            .handle(),
-        in_band: t
-            .output_boolean("reach.in_band", "|angle - reach.target| <= reach.tolerance")
-            .handle(),
-        left_range: t
-            .output_boolean("reach.left_range", "|angle| has exceeded reach.range (the run failed)")
-            .handle(),
-        settled: t
-            .output_integer(
-                "reach.settled",
-                "1 when in band and slower than reach.rate_tolerance (and never out of reach.range), else 0",
-            )
-            .handle(),
-        settle_time: t
-            .output_real(
-                "reach.settle_time",
-                "s",
-                "First communication point after the last violation of the band or rate criterion while settled, else reach.penalty: the fitness (final value)",
-            )
-            .handle(),
-        error: t
-            .output_real("reach.error", "rad", "angle - reach.target")
-            .handle(),
-        settled_since: t
-            .local_real(
-                "reach.settled_since",
-                "s",
-                "First communication point after the last violation of the band or rate criterion (valid while reach.settled = 1)",
-            )
-            .handle(),
-    }
-}
-
-fn declare_perturbation(t: &mut TableBuilder) -> PerturbationVars {
-    PerturbationVars {
-        band: t
-            .parameter_real(
-                "perturbation.band",
-                1e-4,
-                "rad",
-                "Hysteresis of the crossing count",
-            )
-            .min(0.0)
-            .handle(),
-        onsets: t
-            .output_integer(
-                "perturbation.onsets",
-                "Communication points at which torque_ext changed",
-            )
-            .handle(),
-        crossings: t
-            .output_integer(
-                "perturbation.crossings",
-                "Sign changes of perturbation.deflection (beyond perturbation.band) since the first onset",
-            )
-            .handle(),
-        rest_angle: t
-            .output_real(
-                "perturbation.rest_angle",
-                "rad",
-                "Angle at the first onset of torque_ext (the angle itself before it)",
-            )
-            .handle(),
-        rest_stiffness: t
-            .output_real(
-                "perturbation.rest_stiffness",
-                "N.m",
-                "Analytic stiffness (N.m per rad) at the first onset",
-            )
-            .handle(),
-        deflection: t
-            .output_real(
-                "perturbation.deflection",
-                "rad",
-                "angle - perturbation.rest_angle",
-            )
-            .handle(),
-        stiffness: t
-            .output_real(
-                "perturbation.stiffness",
-                "N.m",
-                "torque_ext / perturbation.deflection (N.m per rad) while a torque is applied, else 0",
-            )
-            .handle(),
-        previous_torque: t
-            .local_real("perturbation.previous_torque", "N.m", "torque_ext over the last step")
-            .handle(),
-        side: t
-            .local_real(
-                "perturbation.side",
-                "1",
-                "Side of the rest angle last seen beyond the band: -1, 0, +1",
-            )
-            .handle(),
-    }
 }
 
 /// The model. Its whole state is in the store.
@@ -611,439 +624,7 @@ impl Model for Antagonist {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let h = Hinge::default();
-        let seg = h.segment;
-        let fv = Thelen2003::default();
-        let pe = PassiveElastic::default();
-        let control_mode = t
-            .parameter_integer(
-                "control_mode",
-                MODE_DIRECT,
-                "0 direct excitations u_flexor/u_extensor, 1 lambda model u = [k (L - lambda + mu dL/dt)/l0]+, 2 square pulses (pulse.*) plus the u inputs",
-            )
-            .min(0)
-            .max(2)
-            .handle();
-        let viscosity = t
-            .parameter_boolean(
-                "viscosity",
-                true,
-                "Force-velocity dependence FV3 on; false: FV = 1 (non-viscous muscles)",
-            )
-            .handle();
-        let inertia = t
-            .parameter_real(
-                "inertia",
-                seg.inertia,
-                "kg.m2",
-                "Moment of inertia about the joint",
-            )
-            .min(1e-9)
-            .handle();
-        let mass = t
-            .parameter_real(
-                "segment.mass",
-                seg.mass,
-                "kg",
-                "Segment mass (gravity only)",
-            )
-            .min(0.0)
-            .handle();
-        let com_distance = t
-            .parameter_real(
-                "segment.com_distance",
-                seg.com_distance,
-                "m",
-                "Distance of the segment's centre of mass from the joint",
-            )
-            .min(0.0)
-            .handle();
-        let gravity = t
-            .parameter_real(
-                "gravity",
-                seg.gravity,
-                "m/s2",
-                "Gravitational acceleration; 0 = off. The segment is horizontal at angle 0, flexion lifts it",
-            )
-            .min(0.0)
-            .handle();
-        let initial_angle = t
-            .parameter_real("initial.angle", 0.0, "rad", "Joint angle at the start")
-            .handle();
-        let initial_rate = t
-            .parameter_real("initial.rate", 0.0, "rad/s", "Joint rate at the start")
-            .handle();
-        let vmax = t
-            .parameter_real(
-                "muscle.vmax",
-                fv.vmax,
-                "1/s",
-                "FV3 maximum shortening velocity, l0/s",
-            )
-            .min(1e-3)
-            .handle();
-        let af = t
-            .parameter_real("muscle.af", fv.af, "1", "FV3 concentric shape factor af")
-            .min(1e-3)
-            .handle();
-        let flen = t
-            .parameter_real("muscle.flen", fv.flen, "1", "FV3 eccentric plateau flen")
-            .min(1.0)
-            .handle();
-        let fl_half_width = t
-            .parameter_real(
-                "muscle.fl_half_width",
-                0.5,
-                "1",
-                "FL2 half-width w: FL = max(0, 1 - ((l - 1)/w)^2)",
-            )
-            .min(1e-3)
-            .handle();
-        let pe_slack = t
-            .parameter_real("muscle.pe_slack", pe.slack, "1", "PE slack length, in l0")
-            .min(0.0)
-            .handle();
-        let pe_k = t
-            .parameter_real(
-                "muscle.pe_k",
-                pe.k_pe,
-                "1",
-                "PE exponential shape factor k_pe",
-            )
-            .min(0.0)
-            .handle();
-        let pe_strain = t
-            .parameter_real(
-                "muscle.pe_strain",
-                pe.strain_at_f0,
-                "1",
-                "PE strain beyond slack at which the passive force is F0",
-            )
-            .min(1e-3)
-            .handle();
-        let tau_act = t
-            .parameter_real(
-                "activation.tau_act",
-                h.activation.tau_act,
-                "s",
-                "A2 activation time constant",
-            )
-            .min(1e-5)
-            .handle();
-        let tau_deact = t
-            .parameter_real(
-                "activation.tau_deact",
-                h.activation.tau_deact,
-                "s",
-                "A2 deactivation time constant",
-            )
-            .min(1e-5)
-            .handle();
-        let lambda_gain = t
-            .parameter_real(
-                "lambda.gain",
-                h.lambda.gain,
-                "1",
-                "Lambda model: excitation per l0 of stretch beyond lambda (k)",
-            )
-            .min(0.0)
-            .handle();
-        let lambda_mu = t
-            .parameter_real(
-                "lambda.mu",
-                h.lambda.mu,
-                "s",
-                "Lambda model: reflex damping gain mu (lengthening velocity counts as stretch)",
-            )
-            .min(0.0)
-            .handle();
-        let p = h.pulses;
-        let pulse_start = t
-            .parameter_real(
-                "pulse.start",
-                p.start,
-                "s",
-                "Start of the agonist (flexor) pulse",
-            )
-            .handle();
-        let a1 = t
-            .parameter_real("pulse.a1", p.a1, "1", "Agonist (flexor) pulse amplitude")
-            .min(0.0)
-            .max(1.0)
-            .handle();
-        let d1 = t
-            .parameter_real("pulse.d1", p.d1, "s", "Agonist pulse duration")
-            .min(0.0)
-            .handle();
-        let a2 = t
-            .parameter_real(
-                "pulse.a2",
-                p.a2,
-                "1",
-                "Antagonist (extensor) pulse amplitude",
-            )
-            .min(0.0)
-            .max(1.0)
-            .handle();
-        let d2 = t
-            .parameter_real("pulse.d2", p.d2, "s", "Antagonist pulse duration")
-            .min(0.0)
-            .handle();
-        let t2 = t
-            .parameter_real(
-                "pulse.t2",
-                p.t2,
-                "s",
-                "Antagonist delay: its pulse starts at pulse.start + pulse.t2",
-            )
-            .min(0.0)
-            .handle();
-        let internal_step = t
-            .parameter_real(
-                "internal_step",
-                1e-4,
-                "s",
-                "Largest step of the internal RK4 integrator",
-            )
-            .min(1e-7)
-            .max(1e-2)
-            .handle();
-        let stops = Stops::default();
-        let limit_min = t
-            .parameter_real(
-                "limit.min",
-                stops.min,
-                "rad",
-                "Lower end stop (extension) of the joint range",
-            )
-            .handle();
-        let limit_max = t
-            .parameter_real(
-                "limit.max",
-                stops.max,
-                "rad",
-                "Upper end stop (flexion) of the joint range",
-            )
-            .handle();
-        let limit_stiffness = t
-            .parameter_real(
-                "limit.stiffness",
-                stops.stiffness,
-                "N.m",
-                "End-stop stiffness k (N.m per rad); 0 removes the stops",
-            )
-            .min(0.0)
-            .handle();
-        let limit_damping_time = t
-            .parameter_real(
-                "limit.damping_time",
-                stops.damping_time,
-                "s",
-                "End-stop damping time t_d: damping k t_d; the stop pushes k max(0, e + t_d de/dt), never pulls",
-            )
-            .min(0.0)
-            .handle();
-        let muscles = SIDES.map(|side| declare_muscle(t, side));
-        let torque_ext = t
-            .input_real(
-                "torque_ext",
-                0.0,
-                "N.m",
-                "External torque on the joint, positive in flexion (perturbations)",
-            )
-            .handle();
-        let angle = t
-            .output_real(
-                "angle",
-                "rad",
-                "Joint angle, 0 mid-range, positive in flexion",
-            )
-            .handle();
-        let rate = t.output_real("rate", "rad/s", "Joint rate").handle();
-        let acceleration = t
-            .output_real("acceleration", "rad/s2", "Joint acceleration")
-            .handle();
-        let muscle_torque = t
-            .output_real("muscle_torque", "N.m", "Torque of both muscles")
-            .handle();
-        let gravity_torque = t
-            .output_real("gravity_torque", "N.m", "-m g c cos(angle)")
-            .handle();
-        let limit_torque = t
-            .output_real(
-                "limit_torque",
-                "N.m",
-                "Torque of the end stops (0 inside the range)",
-            )
-            .handle();
-        let net_torque = t
-            .output_real(
-                "net_torque",
-                "N.m",
-                "Muscles + gravity + end stops + torque_ext",
-            )
-            .handle();
-        let stiffness = t
-            .output_real(
-                "stiffness",
-                "N.m",
-                "Analytic static joint stiffness -d(torque)/d(angle) at rest, N.m per rad (muscles incl. the lambda reflex, end stop, gravity)",
-            )
-            .handle();
-        let damping_ratio = t
-            .output_real(
-                "damping_ratio",
-                "1",
-                "B / (2 sqrt(K I)) of small motions (B: muscle viscosity at rest, plus the reflex damping k mu in lambda mode and an engaged stop's damper; 0 where K <= 0)",
-            )
-            .handle();
-        let kinetic = t
-            .output_real("energy.kinetic", "J", "I rate^2 / 2")
-            .handle();
-        let elastic = t
-            .output_real(
-                "energy.elastic",
-                "J",
-                "Passive elastic energy of both muscles",
-            )
-            .handle();
-        let gravitational = t
-            .output_real("energy.gravitational", "J", "m g c sin(angle)")
-            .handle();
-        let mechanical = t
-            .output_real(
-                "energy.mechanical",
-                "J",
-                "Kinetic + elastic + gravitational",
-            )
-            .handle();
-        let stop_energy = t
-            .output_real(
-                "energy.stops",
-                "J",
-                "Elastic energy held by the end stops (not in energy.mechanical)",
-            )
-            .handle();
-        let stop_dissipated = t
-            .output_real(
-                "energy.stops_dissipated",
-                "J",
-                "Energy dissipated by the end stops' dampers: -work.limit - energy.stops",
-            )
-            .handle();
-        let work_active = t
-            .output_real(
-                "work.active",
-                "J",
-                "Work of both active forces on the joint",
-            )
-            .handle();
-        let work_external = t
-            .output_real("work.external", "J", "Work of torque_ext")
-            .handle();
-        let work_passive = t
-            .output_real(
-                "work.passive",
-                "J",
-                "Work of the passive forces (integrated): minus the change of energy.elastic",
-            )
-            .handle();
-        let work_gravity = t
-            .output_real(
-                "work.gravity",
-                "J",
-                "Work of gravity (integrated): minus the change of energy.gravitational",
-            )
-            .handle();
-        let work_limit = t
-            .output_real(
-                "work.limit",
-                "J",
-                "Work of the end stops on the joint (integrated)",
-            )
-            .handle();
-        let balance_error = t
-            .output_real(
-                "energy.balance_error",
-                "J",
-                "Change of energy.mechanical minus work.active, work.external and work.limit: 0 up to the integration error",
-            )
-            .handle();
-        let effort = t
-            .output_real(
-                "effort",
-                "s",
-                "Integral of the summed activations (the optimisation's energy cost: a proxy for metabolic energy)",
-            )
-            .handle();
-        let reach = declare_reach(t);
-        let perturbation = declare_perturbation(t);
-        let initial_mechanical = t
-            .local_real(
-                "energy.initial_mechanical",
-                "J",
-                "energy.mechanical at the start",
-            )
-            .handle();
-        Vars {
-            control_mode,
-            viscosity,
-            inertia,
-            mass,
-            com_distance,
-            gravity,
-            initial_angle,
-            initial_rate,
-            vmax,
-            af,
-            flen,
-            fl_half_width,
-            pe_slack,
-            pe_k,
-            pe_strain,
-            tau_act,
-            tau_deact,
-            lambda_gain,
-            lambda_mu,
-            pulse_start,
-            a1,
-            d1,
-            a2,
-            d2,
-            t2,
-            internal_step,
-            limit_min,
-            limit_max,
-            limit_stiffness,
-            limit_damping_time,
-            muscles,
-            torque_ext,
-            angle,
-            rate,
-            acceleration,
-            muscle_torque,
-            gravity_torque,
-            limit_torque,
-            net_torque,
-            stiffness,
-            damping_ratio,
-            kinetic,
-            elastic,
-            gravitational,
-            mechanical,
-            stop_energy,
-            stop_dissipated,
-            work_active,
-            work_external,
-            work_passive,
-            work_gravity,
-            work_limit,
-            balance_error,
-            effort,
-            reach,
-            perturbation,
-            initial_mechanical,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

@@ -68,13 +68,24 @@ pub struct State {
 }
 
 impl State {
-    fn add(&self, d: &State, h: f64) -> State {
+    fn to_array(self) -> [f64; 5] {
+        [
+            self.theta,
+            self.rate,
+            self.torque_work,
+            self.water_work,
+            self.stop_work,
+        ]
+    }
+
+    fn from_array(a: [f64; 5]) -> State {
+        let [theta, rate, torque_work, water_work, stop_work] = a;
         State {
-            theta: self.theta + h * d.theta,
-            rate: self.rate + h * d.rate,
-            torque_work: self.torque_work + h * d.torque_work,
-            water_work: self.water_work + h * d.water_work,
-            stop_work: self.stop_work + h * d.stop_work,
+            theta,
+            rate,
+            torque_work,
+            water_work,
+            stop_work,
         }
     }
 }
@@ -155,31 +166,22 @@ impl Foot {
         }
     }
 
+    /// The right-hand side as the integrator takes it.
+    fn rhs(&self, y: &[f64; 5], drive: &Drive) -> [f64; 5] {
+        self.derivative(&State::from_array(*y), drive).to_array()
+    }
+
     /// One classic RK4 step of `h` (s) with the drive held.
     pub fn rk4(&self, x: &State, drive: &Drive, h: f64) -> State {
-        let k1 = self.derivative(x, drive);
-        let k2 = self.derivative(&x.add(&k1, 0.5 * h), drive);
-        let k3 = self.derivative(&x.add(&k2, 0.5 * h), drive);
-        let k4 = self.derivative(&x.add(&k3, h), drive);
-        let mut out = *x;
-        for (k, w) in [(k1, 1.0), (k2, 2.0), (k3, 2.0), (k4, 1.0)] {
-            out = out.add(&k, w * h / 6.0);
-        }
-        out
+        State::from_array(ode::rk4(&x.to_array(), h, |y| self.rhs(y, drive)))
     }
 
     /// Advances `step` (s) in equal RK4 steps no longer than `internal_step`.
     pub fn advance(&self, x: &State, drive: &Drive, step: f64, internal_step: f64) -> State {
-        let n = substeps(step, internal_step);
-        let h = step / n as f64;
-        (0..n).fold(*x, |x, _| self.rk4(&x, drive, h))
+        State::from_array(ode::rk4_over(&x.to_array(), step, internal_step, |y| {
+            self.rhs(y, drive)
+        }))
     }
-}
-
-/// Number of equal sub-steps of at most `internal` in `step` (a hair of rounding
-/// slack so that 1e-4/1e-5 is 10, not 11).
-pub fn substeps(step: f64, internal: f64) -> usize {
-    ((step / internal) * (1.0 - 1e-12)).ceil().max(1.0) as usize
 }
 
 #[cfg(test)]
@@ -194,14 +196,6 @@ mod tests {
             plate_inertia: 1e-6,
             stop: Stop::default(),
         }
-    }
-
-    #[test]
-    fn substeps_round_sensibly() {
-        assert_eq!(substeps(1e-4, 1e-5), 10);
-        assert_eq!(substeps(1e-4, 1e-4), 1);
-        assert_eq!(substeps(1.37e-4, 1e-5), 14);
-        assert_eq!(substeps(1e-9, 1e-5), 1);
     }
 
     #[test]

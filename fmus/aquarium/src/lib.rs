@@ -16,7 +16,7 @@ pub mod planform;
 use blade::{BladeElements, Water};
 use fmu_kit::{
     Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StepOutcome, Store,
-    StringVar, TableBuilder,
+    StringVar, TableBuilder, Variables,
 };
 use foot::{Drive, Foot, State, Stop};
 use planform::{Planform, Preset};
@@ -29,39 +29,130 @@ pub const PRESET_TABLE: i32 = 4;
 /// `foot.table`'s start value (a placeholder: used only with `foot.preset = 4`).
 pub const DEFAULT_TABLE: &str = "0 0.01; 0.03 0.03";
 
-#[derive(Debug, Clone, Copy)]
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
+    /// Planform: 0 AR 0.74, 1 AR 1.4 (natural Xenopus foot), 2 AR 2.9, 3 AR 4.9 (trapezoids of
+    /// 6 cm2, toe 3x heel width, heel on the ankle axis), 4 the table foot.table
+    #[parameter(name = "foot.preset", start = Preset::Natural as i32, min = 0, max = PRESET_TABLE)]
     pub preset: Integer,
+    /// Planform table used with foot.preset = 4: "r c; r c; ...", chord width c (m) at
+    /// distance r (m) from the ankle, linear in between, r increasing
+    #[parameter(name = "foot.table", start = DEFAULT_TABLE)]
     pub table: StringVar,
+    /// Moment of inertia of the plate about the ankle (without added mass)
+    #[parameter(name = "foot.inertia", start = 1e-6, unit = "kg.m2", min = 1e-12)]
     pub plate_inertia: Real,
+    /// Foot angle at the start (45 deg: pointing anterior-medially)
+    #[parameter(name = "foot.initial_angle", start = 45.0 * DEG, unit = "rad")]
     pub initial_angle: Real,
+    /// Foot rate at the start
+    #[parameter(name = "foot.initial_rate", start = 0.0, unit = "rad/s")]
     pub initial_rate: Real,
+    /// Rotation stop: largest foot angle before the stop pushes back
+    #[parameter(name = "stop.max_angle", start = Stop::default().max_angle, unit = "rad")]
     pub max_angle: Real,
+    /// Rotation stop stiffness, N.m per rad of overtravel
+    #[parameter(
+        name = "stop.stiffness",
+        start = Stop::default().stiffness,
+        unit = "N.m",
+        min = 0.0
+    )]
     pub stop_stiffness: Real,
+    /// Rotation stop damping time: damping = stiffness * damping_time
+    #[parameter(
+        name = "stop.damping_time",
+        start = Stop::default().damping_time,
+        unit = "s",
+        min = 0.0
+    )]
     pub stop_damping_time: Real,
+    /// Water density rho
+    #[parameter(
+        name = "water.density",
+        start = Water::default().density,
+        unit = "kg/m3",
+        min = 0.0
+    )]
     pub density: Real,
+    /// Normal-force coefficient Cn of the flat plate
+    #[parameter(name = "water.Cn", start = Water::default().normal_coefficient, min = 0.0)]
     pub normal_coefficient: Real,
+    /// Step of the internal fixed-step RK4 integrator (communication steps are split into
+    /// equal steps no longer than this)
+    #[parameter(start = 1e-5, unit = "s", min = 1e-8, max = 1e-3)]
     pub internal_step: Real,
+    /// Torque on the foot about the ankle, positive in the propulsive direction (increasing
+    /// theta)
+    #[input(start = 0.0, unit = "N.m")]
     pub torque: Real,
+    /// Forward velocity of the body (the sled): the oncoming flow
+    #[input(start = 0.0, unit = "m/s")]
     pub body_velocity: Real,
+    /// Foot angle from the forward direction; the propulsive rotation increases it
+    #[output(unit = "rad")]
     pub theta: Real,
+    /// dtheta/dt
+    #[output(unit = "rad/s")]
     pub rate: Real,
+    /// Normal force of the water on the foot (quasi-steady + added mass), positive against
+    /// the propulsive rotation: its forward component is F_normal sin(theta)
+    #[output(name = "F_normal", unit = "N")]
     pub normal_force: Real,
+    /// Hydrodynamic moment about the ankle (quasi-steady + added mass), positive against the
+    /// propulsive rotation
+    #[output(unit = "N.m")]
     pub moment: Real,
+    /// d2theta/dt2
+    #[output(unit = "rad/s2")]
     pub acceleration: Real,
+    /// Quasi-steady (velocity-squared) part of the moment: the one that does work on the
+    /// water
+    #[output(name = "moment_quasi_steady", unit = "N.m")]
     pub quasi_steady_moment: Real,
+    /// Quasi-steady (velocity-squared) part of F_normal, without the added mass's reaction:
+    /// positive (thrust for 0 < theta < pi) while the foot outruns the oncoming flow enough
+    /// that integral c r u_n |u_n| dr > 0
+    #[output(name = "F_normal_quasi_steady", unit = "N")]
     pub quasi_steady_force: Real,
+    /// Torque of the rotation stop on the foot (0 or negative)
+    #[output(name = "stop.torque", unit = "N.m")]
     pub stop_torque: Real,
+    /// Normal velocity of the toe relative to the water, L_foot rate - Vb sin(theta): the
+    /// foot outruns the oncoming flow while it is positive
+    #[output(unit = "m/s")]
     pub toe_normal_velocity: Real,
+    /// Forward force of this foot on the body, F_normal sin(theta)
+    #[output(name = "thrust_one_foot", unit = "N")]
     pub thrust_share: Real,
+    /// Kinetic energy of the foot and its added mass, (I + I_added) rate^2/2
+    #[output(name = "energy.kinetic", unit = "J")]
     pub kinetic_energy: Real,
+    /// Cumulative work of the input torque on the foot
+    #[output(name = "energy.torque_work", unit = "J")]
     pub torque_work: Real,
+    /// Cumulative work done on the water by the quasi-steady hydrodynamic moment
+    #[output(name = "energy.water_work", unit = "J")]
     pub water_work: Real,
+    /// Cumulative work of the rotation stop on the foot
+    #[output(name = "energy.stop_work", unit = "J")]
     pub stop_work: Real,
+    /// torque_work + stop_work - water_work - (kinetic - kinetic at the start): 0 up to the
+    /// integrator's error
+    #[output(name = "energy.residual", unit = "J")]
     pub energy_residual: Real,
+    /// Distance L_foot of the toe from the ankle axis
+    #[output(name = "foot.length", unit = "m")]
     pub length: Real,
+    /// Planform area
+    #[output(name = "foot.area", unit = "m2")]
     pub area: Real,
+    /// L_foot^2 / area
+    #[output(name = "foot.aspect_ratio")]
     pub aspect_ratio: Real,
+    /// Added moment of inertia, integral of rho pi c^2/4 r^2 dr
+    #[output(name = "foot.added_inertia", unit = "kg.m2")]
     pub added_inertia: Real,
 }
 
@@ -192,222 +283,7 @@ impl Model for Aquarium {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let stop = Stop::default();
-        let water = Water::default();
-        Vars {
-            preset: t
-                .parameter_integer(
-                    "foot.preset",
-                    Preset::Natural as i32,
-                    "Planform: 0 AR 0.74, 1 AR 1.4 (natural Xenopus foot), 2 AR 2.9, 3 AR 4.9 (trapezoids of 6 cm2, toe 3x heel width, heel on the ankle axis), 4 the table foot.table",
-                )
-                .min(0)
-                .max(PRESET_TABLE)
-                .handle(),
-            table: t
-                .parameter_string(
-                    "foot.table",
-                    DEFAULT_TABLE,
-                    "Planform table used with foot.preset = 4: \"r c; r c; ...\", chord width c (m) at distance r (m) from the ankle, linear in between, r increasing",
-                )
-                .handle(),
-            plate_inertia: t
-                .parameter_real(
-                    "foot.inertia",
-                    1e-6,
-                    "kg.m2",
-                    "Moment of inertia of the plate about the ankle (without added mass)",
-                )
-                .min(1e-12)
-                .handle(),
-            initial_angle: t
-                .parameter_real(
-                    "foot.initial_angle",
-                    45.0 * DEG,
-                    "rad",
-                    "Foot angle at the start (45 deg: pointing anterior-medially)",
-                )
-                .handle(),
-            initial_rate: t
-                .parameter_real("foot.initial_rate", 0.0, "rad/s", "Foot rate at the start")
-                .handle(),
-            max_angle: t
-                .parameter_real(
-                    "stop.max_angle",
-                    stop.max_angle,
-                    "rad",
-                    "Rotation stop: largest foot angle before the stop pushes back",
-                )
-                .handle(),
-            stop_stiffness: t
-                .parameter_real(
-                    "stop.stiffness",
-                    stop.stiffness,
-                    "N.m",
-                    "Rotation stop stiffness, N.m per rad of overtravel",
-                )
-                .min(0.0)
-                .handle(),
-            stop_damping_time: t
-                .parameter_real(
-                    "stop.damping_time",
-                    stop.damping_time,
-                    "s",
-                    "Rotation stop damping time: damping = stiffness * damping_time",
-                )
-                .min(0.0)
-                .handle(),
-            density: t
-                .parameter_real("water.density", water.density, "kg/m3", "Water density rho")
-                .min(0.0)
-                .handle(),
-            normal_coefficient: t
-                .parameter_real(
-                    "water.Cn",
-                    water.normal_coefficient,
-                    "1",
-                    "Normal-force coefficient Cn of the flat plate",
-                )
-                .min(0.0)
-                .handle(),
-            internal_step: t
-                .parameter_real(
-                    "internal_step",
-                    1e-5,
-                    "s",
-                    "Step of the internal fixed-step RK4 integrator (communication steps are split into equal steps no longer than this)",
-                )
-                .min(1e-8)
-                .max(1e-3)
-                .handle(),
-            torque: t
-                .input_real(
-                    "torque",
-                    0.0,
-                    "N.m",
-                    "Torque on the foot about the ankle, positive in the propulsive direction (increasing theta)",
-                )
-                .handle(),
-            body_velocity: t
-                .input_real(
-                    "body_velocity",
-                    0.0,
-                    "m/s",
-                    "Forward velocity of the body (the sled): the oncoming flow",
-                )
-                .handle(),
-            theta: t
-                .output_real(
-                    "theta",
-                    "rad",
-                    "Foot angle from the forward direction; the propulsive rotation increases it",
-                )
-                .handle(),
-            rate: t.output_real("rate", "rad/s", "dtheta/dt").handle(),
-            normal_force: t
-                .output_real(
-                    "F_normal",
-                    "N",
-                    "Normal force of the water on the foot (quasi-steady + added mass), positive against the propulsive rotation: its forward component is F_normal sin(theta)",
-                )
-                .handle(),
-            moment: t
-                .output_real(
-                    "moment",
-                    "N.m",
-                    "Hydrodynamic moment about the ankle (quasi-steady + added mass), positive against the propulsive rotation",
-                )
-                .handle(),
-            acceleration: t
-                .output_real("acceleration", "rad/s2", "d2theta/dt2")
-                .handle(),
-            quasi_steady_moment: t
-                .output_real(
-                    "moment_quasi_steady",
-                    "N.m",
-                    "Quasi-steady (velocity-squared) part of the moment: the one that does work on the water",
-                )
-                .handle(),
-            quasi_steady_force: t
-                .output_real(
-                    "F_normal_quasi_steady",
-                    "N",
-                    "Quasi-steady (velocity-squared) part of F_normal, without the added mass's reaction: positive (thrust for 0 < theta < pi) while the foot outruns the oncoming flow enough that integral c r u_n |u_n| dr > 0",
-                )
-                .handle(),
-            stop_torque: t
-                .output_real(
-                    "stop.torque",
-                    "N.m",
-                    "Torque of the rotation stop on the foot (0 or negative)",
-                )
-                .handle(),
-            toe_normal_velocity: t
-                .output_real(
-                    "toe_normal_velocity",
-                    "m/s",
-                    "Normal velocity of the toe relative to the water, L_foot rate - Vb sin(theta): the foot outruns the oncoming flow while it is positive",
-                )
-                .handle(),
-            thrust_share: t
-                .output_real(
-                    "thrust_one_foot",
-                    "N",
-                    "Forward force of this foot on the body, F_normal sin(theta)",
-                )
-                .handle(),
-            kinetic_energy: t
-                .output_real(
-                    "energy.kinetic",
-                    "J",
-                    "Kinetic energy of the foot and its added mass, (I + I_added) rate^2/2",
-                )
-                .handle(),
-            torque_work: t
-                .output_real(
-                    "energy.torque_work",
-                    "J",
-                    "Cumulative work of the input torque on the foot",
-                )
-                .handle(),
-            water_work: t
-                .output_real(
-                    "energy.water_work",
-                    "J",
-                    "Cumulative work done on the water by the quasi-steady hydrodynamic moment",
-                )
-                .handle(),
-            stop_work: t
-                .output_real(
-                    "energy.stop_work",
-                    "J",
-                    "Cumulative work of the rotation stop on the foot",
-                )
-                .handle(),
-            energy_residual: t
-                .output_real(
-                    "energy.residual",
-                    "J",
-                    "torque_work + stop_work - water_work - (kinetic - kinetic at the start): 0 up to the integrator's error",
-                )
-                .handle(),
-            length: t
-                .output_real("foot.length", "m", "Distance L_foot of the toe from the ankle axis")
-                .handle(),
-            area: t
-                .output_real("foot.area", "m2", "Planform area")
-                .handle(),
-            aspect_ratio: t
-                .output_real("foot.aspect_ratio", "1", "L_foot^2 / area")
-                .handle(),
-            added_inertia: t
-                .output_real(
-                    "foot.added_inertia",
-                    "kg.m2",
-                    "Added moment of inertia, integral of rho pi c^2/4 r^2 dr",
-                )
-                .handle(),
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

@@ -52,12 +52,17 @@ pub struct State {
 }
 
 impl State {
-    fn add(&self, d: &State, h: f64) -> State {
+    fn to_array(self) -> [f64; 4] {
+        [self.velocity, self.distance, self.com_work, self.drag_work]
+    }
+
+    fn from_array(a: [f64; 4]) -> State {
+        let [velocity, distance, com_work, drag_work] = a;
         State {
-            velocity: self.velocity + h * d.velocity,
-            distance: self.distance + h * d.distance,
-            com_work: self.com_work + h * d.com_work,
-            drag_work: self.drag_work + h * d.drag_work,
+            velocity,
+            distance,
+            com_work,
+            drag_work,
         }
     }
 }
@@ -94,24 +99,21 @@ impl Body {
         }
     }
 
+    /// The right-hand side as the integrator takes it.
+    fn rhs(&self, y: &[f64; 4], thrust: f64) -> [f64; 4] {
+        self.derivative(&State::from_array(*y), thrust).to_array()
+    }
+
     /// One classic RK4 step of `h` (s) with `thrust` (N) held.
     pub fn rk4(&self, x: &State, thrust: f64, h: f64) -> State {
-        let k1 = self.derivative(x, thrust);
-        let k2 = self.derivative(&x.add(&k1, 0.5 * h), thrust);
-        let k3 = self.derivative(&x.add(&k2, 0.5 * h), thrust);
-        let k4 = self.derivative(&x.add(&k3, h), thrust);
-        let mut out = *x;
-        for (k, w) in [(k1, 1.0), (k2, 2.0), (k3, 2.0), (k4, 1.0)] {
-            out = out.add(&k, w * h / 6.0);
-        }
-        out
+        State::from_array(ode::rk4(&x.to_array(), h, |y| self.rhs(y, thrust)))
     }
 
     /// Advances `step` (s) in equal RK4 steps no longer than `internal_step`.
     pub fn advance(&self, x: &State, thrust: f64, step: f64, internal_step: f64) -> State {
-        let n = ((step / internal_step) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
-        let h = step / n as f64;
-        (0..n).fold(*x, |x, _| self.rk4(&x, thrust, h))
+        State::from_array(ode::rk4_over(&x.to_array(), step, internal_step, |y| {
+            self.rhs(y, thrust)
+        }))
     }
 }
 

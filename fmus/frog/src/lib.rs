@@ -14,7 +14,7 @@ pub mod swim;
 use body::{Body, State};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StepOutcome,
-    Store, TableBuilder,
+    Store, TableBuilder, Variables,
 };
 use muscle::{Hill, Otten};
 use muscle_drive::{MuscleModel, MuscleState, Plantaris};
@@ -23,80 +23,220 @@ use swim::{StepSample, SwimSummary};
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// Handles of the muscle.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "muscle.")]
 pub struct MuscleVars {
+    /// Force model: 0 A*FV*FL (full), 1 A only, 2 A*FL, 3 A*FV (partial models to decompose
+    /// the effects)
+    #[parameter(start = MuscleModel::Full as i32, min = 0, max = 3)]
     pub model: Integer,
+    /// Optimal fibre length Lo
+    #[parameter(
+        name = "muscle.Lo",
+        start = Plantaris::default().optimal_length,
+        unit = "m",
+        min = 1e-4
+    )]
     pub optimal_length: Real,
+    /// Moment arm r of the muscle about the ankle
+    #[parameter(start = Plantaris::default().moment_arm, unit = "m", min = 0.0)]
     pub moment_arm: Real,
+    /// Muscle length at muscle.theta0, in Lo (L_start/Lo)
+    #[parameter(start = Plantaris::default().start_length, min = 0.0)]
     pub start_length: Real,
+    /// Foot angle at which the muscle has length L_start (45 deg)
+    #[parameter(start = Plantaris::default().theta0, unit = "rad")]
     pub theta0: Real,
+    /// Maximum shortening velocity of FV2, in Lo/s
+    #[parameter(start = Plantaris::default().fv.vmax, unit = "1/s", min = 0.01)]
     pub vmax: Real,
+    /// The 2.61 Lo/s of FV2, (2.61 - V 2.61/vmax)/(V + 2.61): Hill's h = fv_constant/vmax
+    #[parameter(start = 2.61, unit = "1/s", min = 1e-6)]
     pub fv_constant: Real,
+    /// FL1 (Otten) exponent b
+    #[parameter(start = Plantaris::default().fl.b)]
     pub fl_b: Real,
+    /// FL1 (Otten) width s
+    #[parameter(start = Plantaris::default().fl.s)]
     pub fl_s: Real,
+    /// FL1 (Otten) roundness a
+    #[parameter(start = Plantaris::default().fl.a, min = 1e-3)]
     pub fl_a: Real,
+    /// Muscle mass for work per kilogram (1060 kg/m3 x 0.285 cm2 x Lo)
+    #[parameter(
+        start = Plantaris::default_mass(Plantaris::default().optimal_length),
+        unit = "kg",
+        min = 1e-9
+    )]
     pub mass: Real,
+    /// Muscle force F (of the selected muscle.model)
+    #[output(unit = "N")]
     pub force: Real,
+    /// Muscle length L/Lo
+    #[output]
     pub length: Real,
+    /// Shortening velocity V = r rate/Lo, in Lo/s (positive = shortening)
+    #[output(unit = "1/s")]
     pub shortening_velocity: Real,
+    /// Force-length gain FL1(L/Lo) (reported for every muscle.model)
+    #[output]
     pub fl: Real,
+    /// Force-velocity gain FV2(V) (reported for every muscle.model)
+    #[output]
     pub fv: Real,
+    /// Ratio FL/FV of the two gains (above 1: the velocity effect limits the force more than
+    /// the length effect)
+    #[output]
     pub fl_over_fv: Real,
+    /// Mechanical power F r rate (positive while shortening)
+    #[output(unit = "W")]
     pub power: Real,
+    /// Cumulative muscle work since the start
+    #[output(unit = "J")]
     pub work: Real,
+    /// muscle.work per kilogram of muscle
+    #[output(unit = "J/kg")]
     pub work_per_kg: Real,
+    /// Cumulative muscle impulse, integral of F dt
+    #[output(unit = "N.s")]
     pub impulse: Real,
 }
 
 /// Handles of the body.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "body.")]
 pub struct BodyVars {
+    /// Body mass m
+    #[parameter(start = Body::default().mass, unit = "kg", min = 1e-6)]
     pub mass: Real,
+    /// Added-mass coefficient Ca of the body
+    #[parameter(name = "body.Ca", start = Body::default().added_mass_coefficient, min = 0.0)]
     pub added_mass_coefficient: Real,
+    /// Drag coefficient Cd of the body
+    #[parameter(name = "body.Cd", start = Body::default().drag_coefficient, min = 0.0)]
     pub drag_coefficient: Real,
+    /// Frontal area of the body
+    #[parameter(start = Body::default().frontal_area, unit = "m2", min = 0.0)]
     pub frontal_area: Real,
+    /// Water density rho
+    #[parameter(name = "water.density", start = Body::default().density, unit = "kg/m3", min = 0.0)]
     pub density: Real,
+    /// Feet pushing the body, each like the one simulated and driven by its own plantaris:
+    /// thrust = feet sin(theta) F_normal
+    #[parameter(start = 2, min = 1, max = 4)]
     pub feet: Integer,
+    /// Body velocity Vb at the start (0: the protocol's body at rest; a body already swimming
+    /// meets the oncoming flow from the start)
+    #[parameter(start = 0.0, unit = "m/s")]
     pub initial_velocity: Real,
+    /// Thrust of the feet, feet sin(theta) F_normal (negative: drag of the feet)
+    #[output(unit = "N")]
     pub thrust: Real,
+    /// Distance travelled since the start
+    #[output(unit = "m")]
     pub distance: Real,
+    /// Kinetic energy m (1 + Ca) Vb^2/2
+    #[output(unit = "J")]
     pub kinetic_energy: Real,
+    /// Cumulative work of the thrust on the centre of mass, integral thrust Vb dt
+    #[output(unit = "J")]
     pub com_work: Real,
+    /// Energy dissipated by the body's drag, integral K |Vb|^3 dt
+    #[output(unit = "J")]
     pub drag_work: Real,
+    /// Cumulative thrust impulse, integral of thrust dt
+    #[output(unit = "N.s")]
     pub thrust_impulse: Real,
 }
 
+/// The tail of the swim summary's descriptions.
+const ACTIVE_PERIOD: &str = "over the period of active muscle force (steps with the muscle force above swim.threshold x swim.Po)";
+
 /// Handles of the swim summary ([`swim`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "swim.")]
 pub struct SwimVars {
+    /// Active muscle force: a step counts while the muscle force exceeds this fraction of
+    /// swim.Po (1 %)
+    #[parameter(start = 0.01, min = 0.0)]
     pub threshold: Real,
+    /// Reference force of the activity threshold: Po, the maximal isometric force (the S Po
+    /// of the A3 pulse)
+    #[parameter(name = "swim.Po", start = 5.7, unit = "N", min = 0.0)]
     pub reference_force: Real,
+    /// The muscle force exceeded swim.threshold x swim.Po over the last step
+    #[output]
     pub active: Boolean,
+    /// Number of active communication steps so far
+    #[output]
     pub active_steps: Integer,
+    /// Start of the first active step (0 before any)
+    #[output(unit = "s")]
     pub start_time: Real,
+    /// End of the last active step (0 before any)
+    #[output(unit = "s")]
     pub end_time: Real,
+    /// Muscle impulse {ACTIVE_PERIOD}
+    #[output(unit = "N.s")]
     pub muscle_impulse: Real,
+    /// Peak shortening velocity (Lo/s) {ACTIVE_PERIOD}
+    #[output(unit = "1/s")]
     pub peak_shortening_velocity: Real,
+    /// Net muscle work {ACTIVE_PERIOD}
+    #[output(unit = "J")]
     pub net_work: Real,
+    /// Net muscle work per kg of muscle {ACTIVE_PERIOD}
+    #[output(unit = "J/kg")]
     pub net_work_per_kg: Real,
+    /// Hydrodynamic thrust impulse of the feet {ACTIVE_PERIOD}
+    #[output(unit = "N.s")]
     pub thrust_impulse: Real,
+    /// Peak swimming velocity {ACTIVE_PERIOD}
+    #[output(unit = "m/s")]
     pub peak_velocity: Real,
+    /// Distance travelled {ACTIVE_PERIOD}
+    #[output(unit = "m")]
     pub distance: Real,
+    /// Work of the thrust on the centre of mass {ACTIVE_PERIOD}
+    #[output(unit = "J")]
     pub com_work: Real,
+    /// Muscle-propulsive efficiency swim.com_work / (body.feet swim.net_work) {ACTIVE_PERIOD}
+    #[output]
     pub efficiency: Real,
 }
 
-#[derive(Debug, Clone, Copy)]
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
+    /// Step of the internal fixed-step RK4 integrator of the body (communication steps are
+    /// split into equal steps no longer than this)
+    #[parameter(start = 1e-4, unit = "s", min = 1e-8, max = 1e-2)]
     pub internal_step: Real,
+    /// A3 activation A(t), a force envelope: the muscle's force at FV = FL = 1 (drive it with
+    /// a cosine_pulse of amplitude S Po = 5.7 N, duration 0.15 s)
+    #[input(start = 0.0, unit = "N", min = 0.0)]
     pub activation: Real,
+    /// Foot angle (from the foot servo or the aquarium); the propulsive rotation increases it
+    #[input(start = 45.0 * DEG, unit = "rad")]
     pub theta: Real,
+    /// Foot rate dtheta/dt
+    #[input(start = 0.0, unit = "rad/s")]
     pub rate: Real,
+    /// Hydrodynamic normal force on one foot (from the sensor or the aquarium), positive
+    /// against the propulsive rotation
+    #[input(name = "F_normal", start = 0.0, unit = "N")]
     pub normal_force: Real,
+    /// Torque command on the foot, r F (positive in the propulsive direction)
+    #[output(unit = "N.m")]
     pub torque: Real,
+    /// Forward body velocity Vb (the sled's command)
+    #[output(name = "body_velocity", unit = "m/s")]
     pub velocity: Real,
+    #[nested]
     pub muscle: MuscleVars,
+    #[nested]
     pub body: BodyVars,
+    #[nested]
     pub swim: SwimVars,
 }
 
@@ -218,285 +358,6 @@ impl Frog {
     }
 }
 
-fn declare_muscle(t: &mut TableBuilder) -> MuscleVars {
-    let p = Plantaris::default();
-    MuscleVars {
-        model: t
-            .parameter_integer(
-                "muscle.model",
-                MuscleModel::Full as i32,
-                "Force model: 0 A*FV*FL (full), 1 A only, 2 A*FL, 3 A*FV (partial models to decompose the effects)",
-            )
-            .min(0)
-            .max(3)
-            .handle(),
-        optimal_length: t
-            .parameter_real("muscle.Lo", p.optimal_length, "m", "Optimal fibre length Lo")
-            .min(1e-4)
-            .handle(),
-        moment_arm: t
-            .parameter_real("muscle.moment_arm", p.moment_arm, "m", "Moment arm r of the muscle about the ankle")
-            .min(0.0)
-            .handle(),
-        start_length: t
-            .parameter_real(
-                "muscle.start_length",
-                p.start_length,
-                "1",
-                "Muscle length at muscle.theta0, in Lo (L_start/Lo)",
-            )
-            .min(0.0)
-            .handle(),
-        theta0: t
-            .parameter_real(
-                "muscle.theta0",
-                p.theta0,
-                "rad",
-                "Foot angle at which the muscle has length L_start (45 deg)",
-            )
-            .handle(),
-        vmax: t
-            .parameter_real(
-                "muscle.vmax",
-                p.fv.vmax,
-                "1/s",
-                "Maximum shortening velocity of FV2, in Lo/s",
-            )
-            .min(0.01)
-            .handle(),
-        fv_constant: t
-            .parameter_real(
-                "muscle.fv_constant",
-                2.61,
-                "1/s",
-                "The 2.61 Lo/s of FV2, (2.61 - V 2.61/vmax)/(V + 2.61): Hill's h = fv_constant/vmax",
-            )
-            .min(1e-6)
-            .handle(),
-        fl_b: t
-            .parameter_real("muscle.fl_b", p.fl.b, "1", "FL1 (Otten) exponent b")
-            .handle(),
-        fl_s: t
-            .parameter_real("muscle.fl_s", p.fl.s, "1", "FL1 (Otten) width s")
-            .handle(),
-        fl_a: t
-            .parameter_real("muscle.fl_a", p.fl.a, "1", "FL1 (Otten) roundness a")
-            .min(1e-3)
-            .handle(),
-        mass: t
-            .parameter_real(
-                "muscle.mass",
-                Plantaris::default_mass(p.optimal_length),
-                "kg",
-                "Muscle mass for work per kilogram (1060 kg/m3 x 0.285 cm2 x Lo)",
-            )
-            .min(1e-9)
-            .handle(),
-        force: t
-            .output_real("muscle.force", "N", "Muscle force F (of the selected muscle.model)")
-            .handle(),
-        length: t
-            .output_real("muscle.length", "1", "Muscle length L/Lo")
-            .handle(),
-        shortening_velocity: t
-            .output_real(
-                "muscle.shortening_velocity",
-                "1/s",
-                "Shortening velocity V = r rate/Lo, in Lo/s (positive = shortening)",
-            )
-            .handle(),
-        fl: t
-            .output_real("muscle.fl", "1", "Force-length gain FL1(L/Lo) (reported for every muscle.model)")
-            .handle(),
-        fv: t
-            .output_real("muscle.fv", "1", "Force-velocity gain FV2(V) (reported for every muscle.model)")
-            .handle(),
-        fl_over_fv: t
-            .output_real(
-                "muscle.fl_over_fv",
-                "1",
-                "Ratio FL/FV of the two gains (above 1: the velocity effect limits the force more than the length effect)",
-            )
-            .handle(),
-        power: t
-            .output_real("muscle.power", "W", "Mechanical power F r rate (positive while shortening)")
-            .handle(),
-        work: t
-            .output_real("muscle.work", "J", "Cumulative muscle work since the start")
-            .handle(),
-        work_per_kg: t
-            .output_real("muscle.work_per_kg", "J/kg", "muscle.work per kilogram of muscle")
-            .handle(),
-        impulse: t
-            .output_real("muscle.impulse", "N.s", "Cumulative muscle impulse, integral of F dt")
-            .handle(),
-    }
-}
-
-fn declare_body(t: &mut TableBuilder) -> BodyVars {
-    let b = Body::default();
-    BodyVars {
-        mass: t
-            .parameter_real("body.mass", b.mass, "kg", "Body mass m")
-            .min(1e-6)
-            .handle(),
-        added_mass_coefficient: t
-            .parameter_real("body.Ca", b.added_mass_coefficient, "1", "Added-mass coefficient Ca of the body")
-            .min(0.0)
-            .handle(),
-        drag_coefficient: t
-            .parameter_real("body.Cd", b.drag_coefficient, "1", "Drag coefficient Cd of the body")
-            .min(0.0)
-            .handle(),
-        frontal_area: t
-            .parameter_real("body.frontal_area", b.frontal_area, "m2", "Frontal area of the body")
-            .min(0.0)
-            .handle(),
-        density: t
-            .parameter_real("water.density", b.density, "kg/m3", "Water density rho")
-            .min(0.0)
-            .handle(),
-        feet: t
-            .parameter_integer(
-                "body.feet",
-                2,
-                "Feet pushing the body, each like the one simulated and driven by its own plantaris: thrust = feet sin(theta) F_normal",
-            )
-            .min(1)
-            .max(4)
-            .handle(),
-        initial_velocity: t
-            .parameter_real(
-                "body.initial_velocity",
-                0.0,
-                "m/s",
-                "Body velocity Vb at the start (0: the protocol's body at rest; a body already swimming meets the oncoming flow from the start)",
-            )
-            .handle(),
-        thrust: t
-            .output_real("body.thrust", "N", "Thrust of the feet, feet sin(theta) F_normal (negative: drag of the feet)")
-            .handle(),
-        distance: t
-            .output_real("body.distance", "m", "Distance travelled since the start")
-            .handle(),
-        kinetic_energy: t
-            .output_real("body.kinetic_energy", "J", "Kinetic energy m (1 + Ca) Vb^2/2")
-            .handle(),
-        com_work: t
-            .output_real("body.com_work", "J", "Cumulative work of the thrust on the centre of mass, integral thrust Vb dt")
-            .handle(),
-        drag_work: t
-            .output_real("body.drag_work", "J", "Energy dissipated by the body's drag, integral K |Vb|^3 dt")
-            .handle(),
-        thrust_impulse: t
-            .output_real("body.thrust_impulse", "N.s", "Cumulative thrust impulse, integral of thrust dt")
-            .handle(),
-    }
-}
-
-fn declare_swim(t: &mut TableBuilder) -> SwimVars {
-    let d = "over the period of active muscle force (steps with the muscle force above swim.threshold x swim.Po)";
-    SwimVars {
-        threshold: t
-            .parameter_real(
-                "swim.threshold",
-                0.01,
-                "1",
-                "Active muscle force: a step counts while the muscle force exceeds this fraction of swim.Po (1 %)",
-            )
-            .min(0.0)
-            .handle(),
-        reference_force: t
-            .parameter_real(
-                "swim.Po",
-                5.7,
-                "N",
-                "Reference force of the activity threshold: Po, the maximal isometric force (the S Po of the A3 pulse)",
-            )
-            .min(0.0)
-            .handle(),
-        active: t
-            .output_boolean(
-                "swim.active",
-                "The muscle force exceeded swim.threshold x swim.Po over the last step",
-            )
-            .handle(),
-        active_steps: t
-            .output_integer(
-                "swim.active_steps",
-                "Number of active communication steps so far",
-            )
-            .handle(),
-        start_time: t
-            .output_real(
-                "swim.start_time",
-                "s",
-                "Start of the first active step (0 before any)",
-            )
-            .handle(),
-        end_time: t
-            .output_real(
-                "swim.end_time",
-                "s",
-                "End of the last active step (0 before any)",
-            )
-            .handle(),
-        muscle_impulse: t
-            .output_real("swim.muscle_impulse", "N.s", &format!("Muscle impulse {d}"))
-            .handle(),
-        peak_shortening_velocity: t
-            .output_real(
-                "swim.peak_shortening_velocity",
-                "1/s",
-                &format!("Peak shortening velocity (Lo/s) {d}"),
-            )
-            .handle(),
-        net_work: t
-            .output_real("swim.net_work", "J", &format!("Net muscle work {d}"))
-            .handle(),
-        net_work_per_kg: t
-            .output_real(
-                "swim.net_work_per_kg",
-                "J/kg",
-                &format!("Net muscle work per kg of muscle {d}"),
-            )
-            .handle(),
-        thrust_impulse: t
-            .output_real(
-                "swim.thrust_impulse",
-                "N.s",
-                &format!("Hydrodynamic thrust impulse of the feet {d}"),
-            )
-            .handle(),
-        peak_velocity: t
-            .output_real(
-                "swim.peak_velocity",
-                "m/s",
-                &format!("Peak swimming velocity {d}"),
-            )
-            .handle(),
-        distance: t
-            .output_real("swim.distance", "m", &format!("Distance travelled {d}"))
-            .handle(),
-        com_work: t
-            .output_real(
-                "swim.com_work",
-                "J",
-                &format!("Work of the thrust on the centre of mass {d}"),
-            )
-            .handle(),
-        efficiency: t
-            .output_real(
-                "swim.efficiency",
-                "1",
-                &format!(
-                    "Muscle-propulsive efficiency swim.com_work / (body.feet swim.net_work) {d}"
-                ),
-            )
-            .handle(),
-    }
-}
-
 impl Model for Frog {
     type Vars = Vars;
 
@@ -515,73 +376,7 @@ impl Model for Frog {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let internal_step = t
-            .parameter_real(
-                "internal_step",
-                1e-4,
-                "s",
-                "Step of the internal fixed-step RK4 integrator of the body (communication steps are split into equal steps no longer than this)",
-            )
-            .min(1e-8)
-            .max(1e-2)
-            .handle();
-        let activation = t
-            .input_real(
-                "activation",
-                0.0,
-                "N",
-                "A3 activation A(t), a force envelope: the muscle's force at FV = FL = 1 (drive it with a cosine_pulse of amplitude S Po = 5.7 N, duration 0.15 s)",
-            )
-            .min(0.0)
-            .handle();
-        let theta = t
-            .input_real(
-                "theta",
-                45.0 * DEG,
-                "rad",
-                "Foot angle (from the foot servo or the aquarium); the propulsive rotation increases it",
-            )
-            .handle();
-        let rate = t
-            .input_real("rate", 0.0, "rad/s", "Foot rate dtheta/dt")
-            .handle();
-        let normal_force = t
-            .input_real(
-                "F_normal",
-                0.0,
-                "N",
-                "Hydrodynamic normal force on one foot (from the sensor or the aquarium), positive against the propulsive rotation",
-            )
-            .handle();
-        let torque = t
-            .output_real(
-                "torque",
-                "N.m",
-                "Torque command on the foot, r F (positive in the propulsive direction)",
-            )
-            .handle();
-        let velocity = t
-            .output_real(
-                "body_velocity",
-                "m/s",
-                "Forward body velocity Vb (the sled's command)",
-            )
-            .handle();
-        let muscle = declare_muscle(t);
-        let body = declare_body(t);
-        let swim = declare_swim(t);
-        Vars {
-            internal_step,
-            activation,
-            theta,
-            rate,
-            normal_force,
-            torque,
-            velocity,
-            muscle,
-            body,
-            swim,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

@@ -181,27 +181,23 @@ impl Jumper {
         input: &Inputs,
         dt: f64,
     ) -> Result<State, DynamicsError> {
-        let x = s.to_vector();
-        let f = |x: &SVector<f64, N>| -> Result<SVector<f64, N>, DynamicsError> {
-            Ok(self
-                .derivative_with(chain, &State::from_vector(x), input)?
-                .to_vector())
-        };
-        let k1 = f(&x)?;
-        let k2 = f(&(x + k1 * (0.5 * dt)))?;
-        let k3 = f(&(x + k2 * (0.5 * dt)))?;
-        let k4 = f(&(x + k3 * dt))?;
-        let mut next = State::from_vector(&(x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)));
+        let x: [f64; N] = s.to_vector().into();
+        let next = ode::try_rk4(&x, dt, |y| {
+            let state = State::from_vector(&SVector::from(*y));
+            Ok::<[f64; N], DynamicsError>(
+                self.derivative_with(chain, &state, input)?
+                    .to_vector()
+                    .into(),
+            )
+        })?;
+        let mut next = State::from_vector(&SVector::from(next));
         for a in &mut next.activation {
             *a = a.clamp(0.0, 1.0);
         }
         Ok(next)
     }
 
-    /// Advances by `h` (s) with internal steps of `internal_step` (s): as many whole
-    /// internal steps as fit, then one shorter step for the remainder. A remainder
-    /// below 1e-9 internal steps (rounding: `h` = 1e-3 arrives as
-    /// 0.0010000000000000002) is folded into the last whole step instead.
+    /// Advances by `h` (s) in equal RK4 steps of at most `internal_step` (s).
     pub fn advance(
         &self,
         s: &State,
@@ -210,8 +206,10 @@ impl Jumper {
         internal_step: f64,
     ) -> Result<State, DynamicsError> {
         let chain = self.body.chain();
+        let n = ode::substeps(h, internal_step);
+        let dt = h / n as f64;
         let mut state = *s;
-        for dt in internal_steps(h, internal_step) {
+        for _ in 0..n {
             state = self.rk4_step_with(&chain, &state, input, dt)?;
         }
         Ok(state)
@@ -306,31 +304,6 @@ fn not_positive_definite(q: &Coordinates) -> DynamicsError {
         "the mass matrix is not positive definite at q = {:?} (check the masses and lengths)",
         q.as_slice()
     ))
-}
-
-/// The internal step lengths that make up a communication step `h`.
-pub fn internal_steps(h: f64, internal_step: f64) -> impl Iterator<Item = f64> {
-    let ratio = h / internal_step;
-    let mut whole = (ratio + 1e-9).floor() as u64;
-    let mut remainder = h - whole as f64 * internal_step;
-    let tiny = 1e-9 * internal_step;
-    let mut last = None;
-    if whole == 0 {
-        last = Some(h);
-    } else if remainder.abs() <= tiny {
-        whole -= 1;
-        last = Some(internal_step + remainder);
-        remainder = 0.0;
-    }
-    let extra = if whole > 0 && remainder > tiny {
-        Some(remainder)
-    } else {
-        None
-    };
-    (0..whole)
-        .map(move |_| internal_step)
-        .chain(last.filter(|&x| x > 0.0))
-        .chain(extra)
 }
 
 #[cfg(test)]
@@ -440,22 +413,5 @@ mod tests {
             let dv = fast.to_vector() - slow.to_vector();
             prop_assert!(dv.amax() < 1e-12 * (1.0 + slow.to_vector().amax()), "{dv}");
         }
-    }
-
-    #[test]
-    fn internal_steps_cover_the_communication_step() {
-        for (h, dt, n) in [
-            (1e-3, 1e-5, 100),
-            (0.0010000000000000002, 1e-5, 100),
-            (1.05e-4, 1e-5, 11),
-            (3e-6, 1e-5, 1),
-            (1e-5, 1e-5, 1),
-        ] {
-            let steps: Vec<f64> = internal_steps(h, dt).collect();
-            assert_eq!(steps.len(), n, "{h} {dt}: {steps:?}");
-            assert!((steps.iter().sum::<f64>() - h).abs() < 1e-15, "{h}");
-            assert!(steps.iter().all(|&s| s > 0.0 && s <= dt * (1.0 + 1e-9)));
-        }
-        assert_eq!(internal_steps(0.0, 1e-5).count(), 0);
     }
 }

@@ -17,329 +17,289 @@ use body::{Body, Wrench};
 use dynamics::{Inputs, Jumper as Physics, State};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
-    StateReader, StateWriter, StepOutcome, Store, TableBuilder,
+    StateReader, StateWriter, StepOutcome, Store, TableBuilder, Variables,
 };
 use jump::{JumpRecord, Sample, TakeOff};
 use limits::{LimitLaw, Range};
 use muscle::{Hill, StateDependent};
 use muscles::{Extensor, NAMES};
 use nalgebra::Vector4;
+use std::f64::consts::PI;
 
-const DEG: f64 = std::f64::consts::PI / 180.0;
+const DEG: f64 = PI / 180.0;
 
-/// Handles of one joint and its extensor.
-#[derive(Debug, Clone, Copy)]
+/// Handles of one joint and its extensor: `<j>.<field>`, the extensor's
+/// `<j>_extensor.<field>`, with the defaults `range` and `m`.
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "{j}.", args(j: &str, range: &Range, m: &Extensor))]
 pub struct JointVars {
-    /// Parameters.
+    /// Lower limit of the {j} folding angle (full extension side)
+    #[parameter(start = range.min, unit = "rad", min = -PI, max = PI)]
     pub min_angle: Real,
+    /// Upper limit of the {j} folding angle (folded side)
+    #[parameter(start = range.max, unit = "rad", min = -PI, max = PI)]
     pub max_angle: Real,
+    /// Maximum isometric force
+    #[parameter(name = "{j}_extensor.fmax", start = m.fmax, unit = "N", min = 0.0)]
     pub fmax: Real,
+    /// Maximum shortening velocity, in resting lengths l0 per second
+    #[parameter(name = "{j}_extensor.vmax", start = m.fv.vmax, unit = "1/s", min = 0.01)]
     pub vmax: Real,
+    /// Hill constant h of FV1 (large h: linear, motor-like)
+    #[parameter(name = "{j}_extensor.h", start = m.fv.h, min = 1e-3, max = 1e12)]
     pub hill_constant: Real,
+    /// Resting length l0
+    #[parameter(name = "{j}_extensor.l0", start = m.l0, unit = "m", min = 1e-4)]
     pub l0: Real,
+    /// Radius of the wrapping cylinder: the constant moment arm
+    #[parameter(name = "{j}_extensor.r0", start = m.r0, unit = "m", min = 0.0, max = 0.1)]
     pub r0: Real,
-    /// Input.
+    /// Excitation of the {j} extensor
+    #[input(name = "u_{j}", start = 0.0, min = 0.0, max = 1.0)]
     pub u: Real,
-    /// Outputs.
+    /// {j} folding angle, 0 = full extension
+    #[output(unit = "rad")]
     pub angle: Real,
+    /// Rate of the folding angle
+    #[output(unit = "rad/s")]
     pub rate: Real,
+    /// Activation (A1)
+    #[output(name = "{j}_extensor.activation")]
     pub activation: Real,
+    /// Force a FV1(v) fmax
+    #[output(name = "{j}_extensor.force", unit = "N")]
     pub force: Real,
+    /// Shortening velocity -r0 dq/dt / l0, in l0/s
+    #[output(name = "{j}_extensor.shortening_velocity", unit = "1/s")]
     pub shortening_velocity: Real,
+    /// Mechanical power f v l0 (positive when shortening)
+    #[output(name = "{j}_extensor.power", unit = "W")]
     pub power: Real,
+    /// Cumulative mechanical work since the start
+    #[output(name = "{j}_extensor.work", unit = "J")]
     pub work: Real,
+    /// Work done up to the last take-off (see jump.takeoff_time)
+    #[output(name = "{j}_extensor.takeoff_work", unit = "J")]
     pub takeoff_work: Real,
+    /// Generalized force of the joint limit on the folding angle
+    #[output(unit = "N.m")]
     pub limit_torque: Real,
 }
 
 /// Handles of the jump analysis ([`jump`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "jump.")]
 pub struct JumpVars {
+    /// The foot touches while the external force exceeds this (take-off detection)
+    #[parameter(start = 0.1, unit = "N", min = 0.0)]
     pub contact_threshold: Real,
+    /// Centre-of-mass height at the start
+    #[local(unit = "m")]
     pub start_com_z: Real,
+    /// Total mass times gravity
+    #[output(name = "body_weight", unit = "N")]
     pub body_weight: Real,
+    /// The external force exceeded jump.contact_threshold at the last communication point
+    #[output]
     pub in_contact: Boolean,
+    /// Number of take-offs (losses of contact while the centre of mass rises); the last one
+    /// is the jump
+    #[output]
     pub takeoffs: Integer,
+    /// Time of the last take-off (0 before any: see jump.takeoffs)
+    #[output(unit = "s")]
     pub takeoff_time: Real,
+    /// Centre-of-mass height at the last take-off
+    #[output(unit = "m")]
     pub takeoff_com_z: Real,
+    /// Centre-of-mass vertical velocity at the last take-off
+    #[output(unit = "m/s")]
     pub takeoff_com_vz: Real,
+    /// Jump height: ballistic apex of the centre of mass after the last take-off, above its
+    /// start height (0 before any take-off)
+    #[output(unit = "m")]
     pub height: Real,
+    /// Time of the first take-off (0 before any); differs from jump.takeoff_time when the
+    /// foot touched again
+    #[output(unit = "s")]
     pub first_takeoff_time: Real,
+    /// Ballistic apex of the centre of mass after the first take-off, above its start height
+    #[output(unit = "m")]
     pub first_height: Real,
+    /// Centre-of-mass height at the first take-off
+    #[local(unit = "m")]
     pub first_com_z: Real,
+    /// Centre-of-mass vertical velocity at the first take-off
+    #[local(unit = "m/s")]
     pub first_com_vz: Real,
+    /// Total muscle work up to the last take-off
+    #[output(unit = "J")]
     pub takeoff_work: Real,
+    /// Largest vertical external force on the foot so far (peak ground reaction force)
+    #[output(unit = "N")]
     pub peak_force: Real,
+    /// jump.peak_force in body weights
+    #[output]
     pub peak_force_bw: Real,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct Vars {
-    pub body_mass: Real,
-    pub segment_mass: [Real; 3],
-    pub segment_length: [Real; 3],
-    pub segment_radius: Real,
-    pub gravity: Real,
-    pub activation_time_constant: Real,
-    pub deactivation_time_constant: Real,
-    pub limit_stiffness: Real,
-    pub limit_damping_time: Real,
-    pub initial_knee_angle: Real,
-    pub initial_ankle_angle: Real,
-    pub tip_height0: Real,
-    pub internal_step: Real,
-    pub joints: [JointVars; 3],
-    pub tip_fx: Real,
-    pub tip_fz: Real,
-    pub tip_my: Real,
-    pub tip_x: Real,
-    pub tip_z: Real,
-    pub tip_pitch: Real,
-    pub tip_vx: Real,
-    pub tip_vz: Real,
-    pub tip_pitch_rate: Real,
-    pub body_height: Real,
-    pub body_vz: Real,
-    pub com_z: Real,
-    pub com_vz: Real,
-    pub apex: Real,
-    pub muscle_work: Real,
-    pub kinetic_energy: Real,
-    pub potential_energy: Real,
-    pub contact_work: Real,
-    pub limit_work: Real,
-    pub jump: JumpVars,
-    pub initial_hip_angle: Real,
-    pub solver: Integer,
-    pub rtol: Real,
-    pub atol: Real,
 }
 
 const SEGMENTS: [&str; 3] = ["thigh", "shank", "foot"];
 
-fn declare_joint(t: &mut TableBuilder, i: usize, range: &Range, m: &Extensor) -> JointVars {
-    let j = NAMES[i];
-    let e = format!("{j}_extensor");
-    JointVars {
-        min_angle: t
-            .parameter_real(
-                &format!("{j}.min_angle"),
-                range.min,
-                "rad",
-                &format!("Lower limit of the {j} folding angle (full extension side)"),
-            )
-            .min(-std::f64::consts::PI)
-            .max(std::f64::consts::PI)
-            .handle(),
-        max_angle: t
-            .parameter_real(
-                &format!("{j}.max_angle"),
-                range.max,
-                "rad",
-                &format!("Upper limit of the {j} folding angle (folded side)"),
-            )
-            .min(-std::f64::consts::PI)
-            .max(std::f64::consts::PI)
-            .handle(),
-        fmax: t
-            .parameter_real(&format!("{e}.fmax"), m.fmax, "N", "Maximum isometric force")
-            .min(0.0)
-            .handle(),
-        vmax: t
-            .parameter_real(
-                &format!("{e}.vmax"),
-                m.fv.vmax,
-                "1/s",
-                "Maximum shortening velocity, in resting lengths l0 per second",
-            )
-            .min(0.01)
-            .handle(),
-        hill_constant: t
-            .parameter_real(
-                &format!("{e}.h"),
-                m.fv.h,
-                "1",
-                "Hill constant h of FV1 (large h: linear, motor-like)",
-            )
-            .min(1e-3)
-            .max(1e12)
-            .handle(),
-        l0: t
-            .parameter_real(&format!("{e}.l0"), m.l0, "m", "Resting length l0")
-            .min(1e-4)
-            .handle(),
-        r0: t
-            .parameter_real(
-                &format!("{e}.r0"),
-                m.r0,
-                "m",
-                "Radius of the wrapping cylinder: the constant moment arm",
-            )
-            .min(0.0)
-            .max(0.1)
-            .handle(),
-        u: t.input_real(
-            &format!("u_{j}"),
-            0.0,
-            "1",
-            &format!("Excitation of the {j} extensor"),
-        )
-        .min(0.0)
-        .max(1.0)
-        .handle(),
-        angle: t
-            .output_real(
-                &format!("{j}.angle"),
-                "rad",
-                &format!("{j} folding angle, 0 = full extension"),
-            )
-            .handle(),
-        rate: t
-            .output_real(&format!("{j}.rate"), "rad/s", "Rate of the folding angle")
-            .handle(),
-        activation: t
-            .output_real(&format!("{e}.activation"), "1", "Activation (A1)")
-            .handle(),
-        force: t
-            .output_real(&format!("{e}.force"), "N", "Force a FV1(v) fmax")
-            .handle(),
-        shortening_velocity: t
-            .output_real(
-                &format!("{e}.shortening_velocity"),
-                "1/s",
-                "Shortening velocity -r0 dq/dt / l0, in l0/s",
-            )
-            .handle(),
-        power: t
-            .output_real(
-                &format!("{e}.power"),
-                "W",
-                "Mechanical power f v l0 (positive when shortening)",
-            )
-            .handle(),
-        work: t
-            .output_real(
-                &format!("{e}.work"),
-                "J",
-                "Cumulative mechanical work since the start",
-            )
-            .handle(),
-        takeoff_work: t
-            .output_real(
-                &format!("{e}.takeoff_work"),
-                "J",
-                "Work done up to the last take-off (see jump.takeoff_time)",
-            )
-            .handle(),
-        limit_torque: t
-            .output_real(
-                &format!("{j}.limit_torque"),
-                "N.m",
-                "Generalized force of the joint limit on the folding angle",
-            )
-            .handle(),
-    }
-}
-
-fn declare_jump(t: &mut TableBuilder) -> JumpVars {
-    JumpVars {
-        contact_threshold: t
-            .parameter_real(
-                "jump.contact_threshold",
-                0.1,
-                "N",
-                "The foot touches while the external force exceeds this (take-off detection)",
-            )
-            .min(0.0)
-            .handle(),
-        start_com_z: t
-            .local_real("jump.start_com_z", "m", "Centre-of-mass height at the start")
-            .handle(),
-        body_weight: t
-            .output_real("body_weight", "N", "Total mass times gravity")
-            .handle(),
-        in_contact: t
-            .output_boolean(
-                "jump.in_contact",
-                "The external force exceeded jump.contact_threshold at the last communication point",
-            )
-            .handle(),
-        takeoffs: t
-            .output_integer(
-                "jump.takeoffs",
-                "Number of take-offs (losses of contact while the centre of mass rises); the last one is the jump",
-            )
-            .handle(),
-        takeoff_time: t
-            .output_real(
-                "jump.takeoff_time",
-                "s",
-                "Time of the last take-off (0 before any: see jump.takeoffs)",
-            )
-            .handle(),
-        takeoff_com_z: t
-            .output_real(
-                "jump.takeoff_com_z",
-                "m",
-                "Centre-of-mass height at the last take-off",
-            )
-            .handle(),
-        takeoff_com_vz: t
-            .output_real(
-                "jump.takeoff_com_vz",
-                "m/s",
-                "Centre-of-mass vertical velocity at the last take-off",
-            )
-            .handle(),
-        height: t
-            .output_real(
-                "jump.height",
-                "m",
-                "Jump height: ballistic apex of the centre of mass after the last take-off, above its start height (0 before any take-off)",
-            )
-            .handle(),
-        first_takeoff_time: t
-            .output_real(
-                "jump.first_takeoff_time",
-                "s",
-                "Time of the first take-off (0 before any); differs from jump.takeoff_time when the foot touched again",
-            )
-            .handle(),
-        first_height: t
-            .output_real(
-                "jump.first_height",
-                "m",
-                "Ballistic apex of the centre of mass after the first take-off, above its start height",
-            )
-            .handle(),
-        first_com_z: t
-            .local_real("jump.first_com_z", "m", "Centre-of-mass height at the first take-off")
-            .handle(),
-        first_com_vz: t
-            .local_real("jump.first_com_vz", "m/s", "Centre-of-mass vertical velocity at the first take-off")
-            .handle(),
-        takeoff_work: t
-            .output_real(
-                "jump.takeoff_work",
-                "J",
-                "Total muscle work up to the last take-off",
-            )
-            .handle(),
-        peak_force: t
-            .output_real(
-                "jump.peak_force",
-                "N",
-                "Largest vertical external force on the foot so far (peak ground reaction force)",
-            )
-            .handle(),
-        peak_force_bw: t
-            .output_real(
-                "jump.peak_force_bw",
-                "1",
-                "jump.peak_force in body weights",
-            )
-            .handle(),
-    }
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct Vars {
+    /// Mass of the body, a point mass at the hip
+    #[parameter(name = "body.mass", start = Body::default().body_mass, unit = "kg", min = 1e-6)]
+    pub body_mass: Real,
+    /// Mass of the segment (uniform capsule)
+    #[parameter(
+        each = SEGMENTS,
+        name = "{each}.mass",
+        start = Body::default().segment_mass[i],
+        unit = "kg",
+        min = 1e-6
+    )]
+    pub segment_mass: [Real; 3],
+    /// Segment length, joint to joint (foot: ankle to tip)
+    #[parameter(
+        each = SEGMENTS,
+        name = "{each}.length",
+        start = Body::default().segment_length[i],
+        unit = "m",
+        min = 1e-4
+    )]
+    pub segment_length: [Real; 3],
+    /// Radius of every segment capsule (inertia only)
+    #[parameter(start = Body::default().segment_radius, unit = "m", min = 0.0)]
+    pub segment_radius: Real,
+    /// Gravitational acceleration, along -z
+    #[parameter(start = Physics::default().gravity, unit = "m/s2", min = 0.0)]
+    pub gravity: Real,
+    /// tau_act of A1
+    #[parameter(start = Physics::default().activation.tau_act, unit = "s", min = 1e-5)]
+    pub activation_time_constant: Real,
+    /// tau_deact of A1
+    #[parameter(start = Physics::default().activation.tau_deact, unit = "s", min = 1e-5)]
+    pub deactivation_time_constant: Real,
+    /// Joint-limit stiffness, N.m per rad of penetration
+    #[parameter(
+        name = "limit.stiffness",
+        start = Physics::default().limits.stiffness,
+        unit = "N.m",
+        min = 0.0
+    )]
+    pub limit_stiffness: Real,
+    /// Joint-limit damping time: damping = stiffness * damping_time
+    #[parameter(
+        name = "limit.damping_time",
+        start = Physics::default().limits.damping_time,
+        unit = "s",
+        min = 0.0
+    )]
+    pub limit_damping_time: Real,
+    /// Knee folding angle at the start
+    #[parameter(
+        name = "initial.knee_angle",
+        start = 135.0 * DEG,
+        unit = "rad",
+        min = -PI,
+        max = PI
+    )]
+    pub initial_knee_angle: Real,
+    /// Ankle folding angle at the start
+    #[parameter(
+        name = "initial.ankle_angle",
+        start = 135.0 * DEG,
+        unit = "rad",
+        min = -PI,
+        max = PI
+    )]
+    pub initial_ankle_angle: Real,
+    /// Height of the foot tip at the start (sets the body height)
+    #[parameter(start = 0.0, unit = "m")]
+    pub tip_height0: Real,
+    /// Step of the internal fixed-step RK4 integrator
+    #[parameter(start = 1e-5, unit = "s", min = 1e-8, max = 1e-3)]
+    pub internal_step: Real,
+    #[nested(
+        each = NAMES,
+        args(each, &Physics::default().ranges[i], &Physics::default().muscles[i])
+    )]
+    pub joints: [JointVars; 3],
+    /// External force on the foot tip, x (world frame)
+    #[input(name = "tip.fx", start = 0.0, unit = "N")]
+    pub tip_fx: Real,
+    /// External force on the foot tip, z (world frame)
+    #[input(name = "tip.fz", start = 0.0, unit = "N")]
+    pub tip_fz: Real,
+    /// External moment on the foot about +y (conjugate to -pitch)
+    #[input(name = "tip.my", start = 0.0, unit = "N.m")]
+    pub tip_my: Real,
+    /// Foot tip x
+    #[output(name = "tip.x", unit = "m")]
+    pub tip_x: Real,
+    /// Foot tip z
+    #[output(name = "tip.z", unit = "m")]
+    pub tip_z: Real,
+    /// Foot direction phi3, from -z towards +x (rotation about -y)
+    #[output(name = "tip.pitch", unit = "rad")]
+    pub tip_pitch: Real,
+    /// Foot tip velocity x
+    #[output(name = "tip.vx", unit = "m/s")]
+    pub tip_vx: Real,
+    /// Foot tip velocity z
+    #[output(name = "tip.vz", unit = "m/s")]
+    pub tip_vz: Real,
+    /// d(tip.pitch)/dt
+    #[output(name = "tip.pitch_rate", unit = "rad/s")]
+    pub tip_pitch_rate: Real,
+    /// Height zb of the hip point
+    #[output(name = "body.height", unit = "m")]
+    pub body_height: Real,
+    /// Vertical velocity of the hip point
+    #[output(name = "body.vz", unit = "m/s")]
+    pub body_vz: Real,
+    /// Height of the whole-body centre of mass
+    #[output(name = "com.z", unit = "m")]
+    pub com_z: Real,
+    /// Vertical velocity of the whole-body centre of mass
+    #[output(name = "com.vz", unit = "m/s")]
+    pub com_vz: Real,
+    /// Predicted ballistic apex z_com + max(vz, 0)^2/(2 g)
+    #[output(name = "com.ballistic_apex", unit = "m")]
+    pub apex: Real,
+    /// Total cumulative work of the three extensors
+    #[output(unit = "J")]
+    pub muscle_work: Real,
+    /// Kinetic energy of the rigid bodies
+    #[output(name = "energy.kinetic", unit = "J")]
+    pub kinetic_energy: Real,
+    /// Gravitational potential energy, 0 at the start
+    #[output(name = "energy.potential", unit = "J")]
+    pub potential_energy: Real,
+    /// Cumulative work of the external wrench on the jumper: negative while the ground
+    /// absorbs energy, rising as it returns it
+    #[output(name = "energy.contact_work", unit = "J")]
+    pub contact_work: Real,
+    /// Cumulative work of the joint-limit torques: minus the energy the limits dissipated or
+    /// hold
+    #[output(name = "energy.limit_work", unit = "J")]
+    pub limit_work: Real,
+    #[nested]
+    pub jump: JumpVars,
+    /// Hip folding angle at the start: puts the tip under the hip
+    #[local(name = "initial.hip_angle", unit = "rad")]
+    pub initial_hip_angle: Real,
+    /// Integrator inside doStep: 0 CVODE (BDF, dense direct solver, tolerances rtol/atol), 1
+    /// fixed-step RK4 with internal_step
+    #[parameter(start = SOLVER_CVODE, min = 0, max = 1)]
+    pub solver: Integer,
+    /// Relative tolerance of CVODE (solver 0)
+    #[parameter(start = 1e-6, min = 1e-14, max = 0.1)]
+    pub rtol: Real,
+    /// Absolute tolerance of CVODE (solver 0), on every state (m, rad, m/s, rad/s, 1, J)
+    #[parameter(start = 1e-8, min = 1e-20, max = 1.0)]
+    pub atol: Real,
 }
 
 /// `solver` values.
@@ -581,298 +541,7 @@ impl Model for Jumper {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let b = Body::default();
-        let phys = Physics::default();
-        let body_mass = t
-            .parameter_real(
-                "body.mass",
-                b.body_mass,
-                "kg",
-                "Mass of the body, a point mass at the hip",
-            )
-            .min(1e-6)
-            .handle();
-        let segment_mass = [0, 1, 2].map(|i| {
-            t.parameter_real(
-                &format!("{}.mass", SEGMENTS[i]),
-                b.segment_mass[i],
-                "kg",
-                "Mass of the segment (uniform capsule)",
-            )
-            .min(1e-6)
-            .handle()
-        });
-        let segment_length = [0, 1, 2].map(|i| {
-            t.parameter_real(
-                &format!("{}.length", SEGMENTS[i]),
-                b.segment_length[i],
-                "m",
-                "Segment length, joint to joint (foot: ankle to tip)",
-            )
-            .min(1e-4)
-            .handle()
-        });
-        let segment_radius = t
-            .parameter_real(
-                "segment_radius",
-                b.segment_radius,
-                "m",
-                "Radius of every segment capsule (inertia only)",
-            )
-            .min(0.0)
-            .handle();
-        let gravity = t
-            .parameter_real(
-                "gravity",
-                phys.gravity,
-                "m/s2",
-                "Gravitational acceleration, along -z",
-            )
-            .min(0.0)
-            .handle();
-        let activation_time_constant = t
-            .parameter_real(
-                "activation_time_constant",
-                phys.activation.tau_act,
-                "s",
-                "tau_act of A1",
-            )
-            .min(1e-5)
-            .handle();
-        let deactivation_time_constant = t
-            .parameter_real(
-                "deactivation_time_constant",
-                phys.activation.tau_deact,
-                "s",
-                "tau_deact of A1",
-            )
-            .min(1e-5)
-            .handle();
-        let limit_stiffness = t
-            .parameter_real(
-                "limit.stiffness",
-                phys.limits.stiffness,
-                "N.m",
-                "Joint-limit stiffness, N.m per rad of penetration",
-            )
-            .min(0.0)
-            .handle();
-        let limit_damping_time = t
-            .parameter_real(
-                "limit.damping_time",
-                phys.limits.damping_time,
-                "s",
-                "Joint-limit damping time: damping = stiffness * damping_time",
-            )
-            .min(0.0)
-            .handle();
-        let initial_knee_angle = t
-            .parameter_real(
-                "initial.knee_angle",
-                135.0 * DEG,
-                "rad",
-                "Knee folding angle at the start",
-            )
-            .min(-std::f64::consts::PI)
-            .max(std::f64::consts::PI)
-            .handle();
-        let initial_ankle_angle = t
-            .parameter_real(
-                "initial.ankle_angle",
-                135.0 * DEG,
-                "rad",
-                "Ankle folding angle at the start",
-            )
-            .min(-std::f64::consts::PI)
-            .max(std::f64::consts::PI)
-            .handle();
-        let tip_height0 = t
-            .parameter_real(
-                "tip_height0",
-                0.0,
-                "m",
-                "Height of the foot tip at the start (sets the body height)",
-            )
-            .handle();
-        let internal_step = t
-            .parameter_real(
-                "internal_step",
-                1e-5,
-                "s",
-                "Step of the internal fixed-step RK4 integrator",
-            )
-            .min(1e-8)
-            .max(1e-3)
-            .handle();
-        let joints = [0, 1, 2].map(|i| declare_joint(t, i, &phys.ranges[i], &phys.muscles[i]));
-        let tip_fx = t
-            .input_real(
-                "tip.fx",
-                0.0,
-                "N",
-                "External force on the foot tip, x (world frame)",
-            )
-            .handle();
-        let tip_fz = t
-            .input_real(
-                "tip.fz",
-                0.0,
-                "N",
-                "External force on the foot tip, z (world frame)",
-            )
-            .handle();
-        let tip_my = t
-            .input_real(
-                "tip.my",
-                0.0,
-                "N.m",
-                "External moment on the foot about +y (conjugate to -pitch)",
-            )
-            .handle();
-        let tip_x = t.output_real("tip.x", "m", "Foot tip x").handle();
-        let tip_z = t.output_real("tip.z", "m", "Foot tip z").handle();
-        let tip_pitch = t
-            .output_real(
-                "tip.pitch",
-                "rad",
-                "Foot direction phi3, from -z towards +x (rotation about -y)",
-            )
-            .handle();
-        let tip_vx = t
-            .output_real("tip.vx", "m/s", "Foot tip velocity x")
-            .handle();
-        let tip_vz = t
-            .output_real("tip.vz", "m/s", "Foot tip velocity z")
-            .handle();
-        let tip_pitch_rate = t
-            .output_real("tip.pitch_rate", "rad/s", "d(tip.pitch)/dt")
-            .handle();
-        let body_height = t
-            .output_real("body.height", "m", "Height zb of the hip point")
-            .handle();
-        let body_vz = t
-            .output_real("body.vz", "m/s", "Vertical velocity of the hip point")
-            .handle();
-        let com_z = t
-            .output_real("com.z", "m", "Height of the whole-body centre of mass")
-            .handle();
-        let com_vz = t
-            .output_real(
-                "com.vz",
-                "m/s",
-                "Vertical velocity of the whole-body centre of mass",
-            )
-            .handle();
-        let apex = t
-            .output_real(
-                "com.ballistic_apex",
-                "m",
-                "Predicted ballistic apex z_com + max(vz, 0)^2/(2 g)",
-            )
-            .handle();
-        let muscle_work = t
-            .output_real(
-                "muscle_work",
-                "J",
-                "Total cumulative work of the three extensors",
-            )
-            .handle();
-        let kinetic_energy = t
-            .output_real("energy.kinetic", "J", "Kinetic energy of the rigid bodies")
-            .handle();
-        let potential_energy = t
-            .output_real(
-                "energy.potential",
-                "J",
-                "Gravitational potential energy, 0 at the start",
-            )
-            .handle();
-        let contact_work = t
-            .output_real(
-                "energy.contact_work",
-                "J",
-                "Cumulative work of the external wrench on the jumper: negative while the ground absorbs energy, rising as it returns it",
-            )
-            .handle();
-        let limit_work = t
-            .output_real(
-                "energy.limit_work",
-                "J",
-                "Cumulative work of the joint-limit torques: minus the energy the limits dissipated or hold",
-            )
-            .handle();
-        let jump = declare_jump(t);
-        let initial_hip_angle = t
-            .local_real(
-                "initial.hip_angle",
-                "rad",
-                "Hip folding angle at the start: puts the tip under the hip",
-            )
-            .handle();
-        let solver = t
-            .parameter_integer(
-                "solver",
-                SOLVER_CVODE,
-                "Integrator inside doStep: 0 CVODE (BDF, dense direct solver, tolerances rtol/atol), 1 fixed-step RK4 with internal_step",
-            )
-            .min(0)
-            .max(1)
-            .handle();
-        let rtol = t
-            .parameter_real("rtol", 1e-6, "1", "Relative tolerance of CVODE (solver 0)")
-            .min(1e-14)
-            .max(0.1)
-            .handle();
-        let atol = t
-            .parameter_real(
-                "atol",
-                1e-8,
-                "1",
-                "Absolute tolerance of CVODE (solver 0), on every state (m, rad, m/s, rad/s, 1, J)",
-            )
-            .min(1e-20)
-            .max(1.0)
-            .handle();
-        Vars {
-            body_mass,
-            segment_mass,
-            segment_length,
-            segment_radius,
-            gravity,
-            activation_time_constant,
-            deactivation_time_constant,
-            limit_stiffness,
-            limit_damping_time,
-            initial_knee_angle,
-            initial_ankle_angle,
-            tip_height0,
-            internal_step,
-            joints,
-            tip_fx,
-            tip_fz,
-            tip_my,
-            tip_x,
-            tip_z,
-            tip_pitch,
-            tip_vx,
-            tip_vz,
-            tip_pitch_rate,
-            body_height,
-            body_vz,
-            com_z,
-            com_vz,
-            apex,
-            muscle_work,
-            kinetic_energy,
-            potential_energy,
-            contact_work,
-            limit_work,
-            jump,
-            initial_hip_angle,
-            solver,
-            rtol,
-            atol,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

@@ -323,18 +323,18 @@ impl Plant {
         contact: &Wrench,
         dt: f64,
     ) -> JointState {
-        let f = |s: &JointState| (s.qd, self.acceleration(s, motor_torque, contact));
-        let at = |k: &(Vector3<f64>, Vector3<f64>), h: f64| JointState {
-            q: x.q + k.0 * h,
-            qd: x.qd + k.1 * h,
-        };
-        let k1 = f(x);
-        let k2 = f(&at(&k1, dt / 2.0));
-        let k3 = f(&at(&k2, dt / 2.0));
-        let k4 = f(&at(&k3, dt));
+        let y = [x.q.x, x.q.y, x.q.z, x.qd.x, x.qd.y, x.qd.z];
+        let next = ode::rk4(&y, dt, |y| {
+            let s = JointState {
+                q: Vector3::new(y[0], y[1], y[2]),
+                qd: Vector3::new(y[3], y[4], y[5]),
+            };
+            let qdd = self.acceleration(&s, motor_torque, contact);
+            [s.qd.x, s.qd.y, s.qd.z, qdd.x, qdd.y, qdd.z]
+        });
         JointState {
-            q: x.q + (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0) * (dt / 6.0),
-            qd: x.qd + (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1) * (dt / 6.0),
+            q: Vector3::new(next[0], next[1], next[2]),
+            qd: Vector3::new(next[3], next[4], next[5]),
         }
     }
 
@@ -350,7 +350,7 @@ impl Plant {
         if duration <= 0.0 {
             return *x;
         }
-        let n = ((duration / max_step) * (1.0 - 1e-9)).ceil().max(1.0) as u64;
+        let n = ode::substeps(duration, max_step);
         let dt = duration / n as f64;
         let mut s = *x;
         for _ in 0..n {

@@ -19,7 +19,7 @@ use control::Controller;
 use dynamics::{Dynamics, GearDrag, Plant, PlantInertia};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
-    StateReader, StateWriter, StepOutcome, Store, TableBuilder,
+    StateReader, StateWriter, StepOutcome, Store, TableBuilder, Variables,
 };
 use kinematics::{Arm, Attachment, FrameMap, JointRanges, LINKS, Pose, Solution, Wrench, wrap};
 use nalgebra::Vector3;
@@ -38,176 +38,402 @@ pub const MOTOR_LIMIT: [f64; 3] = [0.5, 0.5, 2.0];
 /// parallelogram folding flat (singular Jacobian).
 pub const MAX_PARALLELOGRAM_ANGLE: f64 = 85.0 * PI / 180.0;
 
-/// Handles of one joint.
-#[derive(Debug, Clone, Copy)]
+/// What joint angle `i` is measured from, for its description.
+const ANGLE_ORIGIN: [&str; 3] = [
+    "from the vertical (link 0 upright at 0, positive towards +x)",
+    "from the horizontal (link 1 along +x at 0, positive towards +z)",
+    "relative to link 1 (the EE axis is at q1 + q2)",
+];
+
+/// Handles of one joint: `<j>.<field>`, joint `i`, its angle measured `origin`.
+#[derive(Debug, Clone, Copy, Variables)]
+#[variables(prefix = "{j}.", args(j: &str, i: usize, origin: &str))]
 pub struct JointVars {
+    /// Lower end of the joint range
+    #[parameter(start = JointRanges::default().min[i], unit = "rad", min = -PI, max = PI)]
     pub min_angle: Real,
+    /// Upper end of the joint range
+    #[parameter(start = JointRanges::default().max[i], unit = "rad", min = -PI, max = PI)]
     pub max_angle: Real,
+    /// PD position gain on the commanded acceleration, rad/s2 per rad (default (2 pi f)^2,
+    /// f = 30 Hz; wrist 100 Hz)
+    #[parameter(start = control::default_kp(i), unit = "1/s2", min = 0.0)]
     pub kp: Real,
+    /// PD rate gain on the commanded acceleration, rad/s2 per rad/s (default 2 (2 pi f):
+    /// critically damped)
+    #[parameter(start = control::default_kd(i), unit = "1/s", min = 0.0)]
     pub kd: Real,
+    /// Integral gain on the commanded acceleration, rad/s2 per rad s (default 0: the rig's
+    /// PD law; stable below kp kd)
+    #[parameter(start = 0.0, unit = "1/s3", min = 0.0)]
     pub ki: Real,
+    /// Motor revolutions per joint revolution
+    #[parameter(start = GEAR[i], min = 1e-3)]
     pub gear_ratio: Real,
+    /// Motor torque limit (symmetric), at the motor
+    #[parameter(start = MOTOR_LIMIT[i], unit = "N.m", min = 0.0)]
     pub motor_torque_limit: Real,
+    /// Joint angle q{i}, {origin}
+    #[output(unit = "rad")]
     pub angle: Real,
+    /// Joint rate
+    #[output(unit = "rad/s")]
     pub rate: Real,
+    /// Torque the motor applies at the joint (motor torque x gear ratio)
+    #[output(unit = "N.m")]
     pub torque: Real,
+    /// Motor torque, held between control ticks
+    #[output(unit = "N.m")]
     pub motor_torque: Real,
+    /// Target joint angle: inverse kinematics of the (clamped) target pose
+    #[output(unit = "rad")]
     pub target_angle: Real,
+    /// Encoder reading at the last control tick
+    #[output(unit = "rad")]
     pub measured_angle: Real,
 }
 
-/// Handles of a planar pose or wrench triple.
-#[derive(Debug, Clone, Copy)]
-pub struct Triple {
+/// Handles of the F/T sensor's bias (sensor frame).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct FtBiasVars {
+    /// Unloaded transducer reading, sensor x (offset removed by zeroing at the start)
+    #[parameter(name = "ft.bias_fx", start = 0.3, unit = "N")]
     pub a: Real,
+    /// Unloaded transducer reading, sensor z
+    #[parameter(name = "ft.bias_fz", start = -0.4, unit = "N")]
     pub b: Real,
+    /// Unloaded transducer reading, moment about the wrist axis
+    #[parameter(name = "ft.bias_my", start = 0.01, unit = "N.m")]
     pub c: Real,
 }
 
-#[derive(Debug, Clone, Copy)]
+/// Handles of the target pose (inputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct TargetVars {
+    /// Target x of the foot tip, interface frame
+    #[input(name = "target.x", start = 0.0, unit = "m")]
+    pub a: Real,
+    /// Target z of the foot tip, interface frame
+    #[input(name = "target.z", start = 0.0, unit = "m")]
+    pub b: Real,
+    /// Target foot pitch: direction heel to tip, from -z towards +x (the jumper's tip.pitch)
+    #[input(name = "target.pitch", start = 0.0, unit = "rad")]
+    pub c: Real,
+}
+
+/// Handles of the target pose's rate (inputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct TargetRateVars {
+    /// Target velocity x, interface frame
+    #[input(name = "target.vx", start = 0.0, unit = "m/s")]
+    pub a: Real,
+    /// Target velocity z, interface frame
+    #[input(name = "target.vz", start = 0.0, unit = "m/s")]
+    pub b: Real,
+    /// d(target.pitch)/dt
+    #[input(name = "target.pitch_rate", start = 0.0, unit = "rad/s")]
+    pub c: Real,
+}
+
+/// Handles of the contact wrench (inputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct ContactVars {
+    /// Contact force on the foot at its tip, x, interface frame (from the substrate)
+    #[input(name = "contact.fx", start = 0.0, unit = "N")]
+    pub a: Real,
+    /// Contact force on the foot at its tip, z, interface frame
+    #[input(name = "contact.fz", start = 0.0, unit = "N")]
+    pub b: Real,
+    /// Contact moment on the foot about +y at its tip
+    #[input(name = "contact.my", start = 0.0, unit = "N.m")]
+    pub c: Real,
+}
+
+/// Handles of the foot's pose (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct EeVars {
+    /// Foot tip x, interface frame (to the substrate's foot.x)
+    #[output(name = "ee.x", unit = "m")]
+    pub a: Real,
+    /// Foot tip z, interface frame
+    #[output(name = "ee.z", unit = "m")]
+    pub b: Real,
+    /// Foot pitch, from -z towards +x
+    #[output(name = "ee.pitch", unit = "rad")]
+    pub c: Real,
+}
+
+/// Handles of the foot's pose as the rig knows it (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct MeasuredVars {
+    /// Foot tip x as the rig knows it: forward kinematics of its encoder readings with the
+    /// controller's model, interface frame
+    #[output(name = "measured.x", unit = "m")]
+    pub a: Real,
+    /// Foot tip z as the rig knows it (encoders), interface frame
+    #[output(name = "measured.z", unit = "m")]
+    pub b: Real,
+    /// Foot pitch as the rig knows it (encoders)
+    #[output(name = "measured.pitch", unit = "rad")]
+    pub c: Real,
+}
+
+/// Handles of the foot's velocity (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct EeRateVars {
+    /// Foot tip velocity x, interface frame
+    #[output(name = "ee.vx", unit = "m/s")]
+    pub a: Real,
+    /// Foot tip velocity z, interface frame
+    #[output(name = "ee.vz", unit = "m/s")]
+    pub b: Real,
+    /// d(ee.pitch)/dt
+    #[output(name = "ee.pitch_rate", unit = "rad/s")]
+    pub c: Real,
+}
+
+/// Handles of the F/T sensor's zeroed ADC sample (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct FtRawVars {
+    /// Zeroed ADC sample, sensor frame x (along the EE axis)
+    #[output(name = "ft.raw.fx", unit = "N")]
+    pub a: Real,
+    /// Zeroed ADC sample, sensor frame z
+    #[output(name = "ft.raw.fz", unit = "N")]
+    pub b: Real,
+    /// Zeroed ADC sample, moment about the wrist axis
+    #[output(name = "ft.raw.my", unit = "N.m")]
+    pub c: Real,
+}
+
+/// Handles of the F/T sensor's filtered sample (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct FtFilteredVars {
+    /// Bessel-filtered sample, sensor frame x
+    #[output(name = "ft.filtered.fx", unit = "N")]
+    pub a: Real,
+    /// Bessel-filtered sample, sensor frame z
+    #[output(name = "ft.filtered.fz", unit = "N")]
+    pub b: Real,
+    /// Bessel-filtered sample, moment about the wrist axis
+    #[output(name = "ft.filtered.my", unit = "N.m")]
+    pub c: Real,
+}
+
+/// Handles of the sensed wrench on the foot (outputs).
+#[derive(Debug, Clone, Copy, Variables)]
+pub struct WrenchVars {
+    /// Sensed (filtered) force on the foot at its tip, x, interface frame (to the jumper's
+    /// tip.fx)
+    #[output(name = "wrench.fx", unit = "N")]
+    pub a: Real,
+    /// Sensed (filtered) force on the foot at its tip, z, interface frame
+    #[output(name = "wrench.fz", unit = "N")]
+    pub b: Real,
+    /// Sensed (filtered) moment on the foot about +y at its tip
+    #[output(name = "wrench.my", unit = "N.m")]
+    pub c: Real,
+}
+
+/// `handles()`, the `[a, b, c]` of a triple (pose, rate or wrench), for the code that
+/// treats the triples alike.
+macro_rules! triples {
+    ($($triple:ident),*) => {$(
+        impl $triple {
+            /// The handles `[a, b, c]`.
+            pub fn handles(self) -> [Real; 3] {
+                [self.a, self.b, self.c]
+            }
+        }
+    )*};
+}
+
+triples!(
+    FtBiasVars,
+    TargetVars,
+    TargetRateVars,
+    ContactVars,
+    EeVars,
+    MeasuredVars,
+    EeRateVars,
+    FtRawVars,
+    FtFilteredVars,
+    WrenchVars
+);
+
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
+    /// Mass of the EE attachment (the foot)
+    #[parameter(name = "ee.mass", start = Attachment::default().mass, unit = "kg", min = 0.0)]
     pub ee_mass: Real,
+    /// EE centre of mass along the EE axis, from the wrist axis
+    #[parameter(name = "ee.cx", start = Attachment::default().cx, unit = "m")]
     pub ee_cx: Real,
+    /// EE centre of mass perpendicular to the EE axis (a quarter turn towards +z)
+    #[parameter(name = "ee.cz", start = Attachment::default().cz, unit = "m")]
     pub ee_cz: Real,
+    /// EE Iyy about the wrist axis; must be > 0 (M's wrist row) and >= ee.mass (cx^2 + cz^2)
+    #[parameter(
+        name = "ee.inertia",
+        start = Attachment::default().inertia,
+        unit = "kg.m2",
+        min = 0.0
+    )]
     pub ee_inertia: Real,
+    /// Distance of the interface point (the foot tip) from the wrist axis along the EE axis
+    #[parameter(
+        name = "ee.tip_length",
+        start = Attachment::default().tip_length,
+        unit = "m",
+        min = 0.0,
+        max = 1.0
+    )]
     pub ee_tip_length: Real,
+    /// Plant/model ratio of the five links' masses (mismatch study; 1 = the controller's
+    /// model)
+    #[parameter(name = "plant.mass_scale", start = 1.0, min = 1e-3, max = 1e3)]
     pub plant_mass_scale: Real,
+    /// Plant/model ratio of the five links' inertias
+    #[parameter(name = "plant.inertia_scale", start = 1.0, min = 1e-3, max = 1e3)]
     pub plant_inertia_scale: Real,
+    /// Plant/model ratio of the EE mass
+    #[parameter(name = "plant.ee_mass_scale", start = 1.0, min = 1e-3, max = 1e3)]
     pub plant_ee_mass_scale: Real,
+    /// Plant/model ratio of the EE inertia
+    #[parameter(name = "plant.ee_inertia_scale", start = 1.0, min = 1e-3, max = 1e3)]
     pub plant_ee_inertia_scale: Real,
-    pub plant_drag_scale: Real,
+    /// The plant's inertia: 0 the full Lagrangian of the link table (coupled mass matrix,
+    /// Coriolis and centrifugal terms: a physical arm); 1 MODELS.md section 4's simplified
+    /// model, the controller's
+    #[parameter(name = "plant.inertia", start = 0, min = 0, max = 1)]
     pub plant_inertia: Integer,
+    /// Scale of the plant's gear drag table (0 = no drag)
+    #[parameter(name = "plant.drag_scale", start = 1.0, min = 0.0, max = 1e3)]
+    pub plant_drag_scale: Real,
+    /// Scale of the controller model's gear drag table (0 = no drag compensation)
+    #[parameter(name = "model.drag_scale", start = 1.0, min = 0.0, max = 1e3)]
     pub model_drag_scale: Real,
+    /// Gravitational acceleration, along -z of the robot frame
+    #[parameter(start = 9.81, unit = "m/s2", min = 0.0)]
     pub gravity: Real,
+    /// Rate of the control loop and of the encoder and F/T sampling
+    #[parameter(start = 10_000.0, unit = "Hz", min = 1.0, max = 1e7)]
     pub control_rate: Real,
+    /// Largest step of the plant's RK4 integrator (equal steps fill each control period)
+    #[parameter(start = 1e-5, unit = "s", min = 1e-9, max = 1e-2)]
     pub internal_step: Real,
+    /// Encoder counts per motor revolution
+    #[parameter(name = "encoder.counts_per_revolution", start = 4096, min = 1)]
     pub encoder_counts: Integer,
+    /// First-order low-pass on the backward-difference joint velocity (0 = none)
+    #[parameter(
+        name = "encoder.velocity_cutoff",
+        start = 250.0,
+        unit = "Hz",
+        min = 0.0
+    )]
     pub velocity_cutoff: Real,
+    /// F/T force channels' ADC range: +-this
+    #[parameter(name = "ft.force_full_scale", start = 50.0, unit = "N", min = 1e-6)]
     pub ft_force_full_scale: Real,
+    /// F/T moment channel's ADC range: +-this
+    #[parameter(name = "ft.moment_full_scale", start = 2.0, unit = "N.m", min = 1e-6)]
     pub ft_moment_full_scale: Real,
+    /// ADC resolution of every F/T channel
+    #[parameter(name = "ft.adc_bits", start = 12, min = 2, max = 24)]
     pub ft_adc_bits: Integer,
+    /// -3 dB corner of the analog 4th-order Bessel prototype of the F/T channels' low-pass
+    #[parameter(name = "ft.corner", start = 2500.0, unit = "Hz", min = 1e-3)]
     pub ft_corner: Real,
+    /// Digital design of the Bessel low-pass: 0 step-invariant (zero-order-hold equivalent:
+    /// the analog step response at every sample, 0.84 % overshoot; half a sample more
+    /// delay), 1 bilinear pre-warped at the corner (exact -3 dB at the corner, least delay;
+    /// 9.3 % overshoot at fs/4)
+    #[parameter(name = "ft.filter_design", start = 0, min = 0, max = 1)]
     pub ft_filter_design: Integer,
-    pub ft_bias: Triple,
+    /// In contact (for the tracking statistics) while the filtered sensed force magnitude
+    /// exceeds this
+    #[parameter(
+        name = "tracking.contact_threshold",
+        start = 0.1,
+        unit = "N",
+        min = 0.0
+    )]
     pub contact_threshold: Real,
+    #[nested]
+    pub ft_bias: FtBiasVars,
+    /// Robot-frame x of the interface origin
+    #[parameter(name = "frame.x", start = FrameMap::default().x, unit = "m")]
     pub frame_x: Real,
+    /// Robot-frame z of the interface origin
+    #[parameter(name = "frame.z", start = FrameMap::default().z, unit = "m")]
     pub frame_z: Real,
+    /// Rotation of the interface axes in the robot frame (from +x towards +z)
+    #[parameter(
+        name = "frame.angle",
+        start = FrameMap::default().angle,
+        unit = "rad",
+        min = -PI,
+        max = PI
+    )]
     pub frame_angle: Real,
+    #[nested(each = JOINTS, args(each, i, ANGLE_ORIGIN[i]))]
     pub joints: [JointVars; 3],
-    /// Inputs: target pose (x, z, pitch), its rate, the contact wrench.
-    pub target: Triple,
-    pub target_rate: Triple,
-    pub contact: Triple,
-    /// Outputs.
-    pub ee: Triple,
-    pub ee_rate: Triple,
-    pub measured: Triple,
+    #[nested]
+    pub target: TargetVars,
+    #[nested]
+    pub target_rate: TargetRateVars,
+    #[nested]
+    pub contact: ContactVars,
+    #[nested]
+    pub ee: EeVars,
+    #[nested]
+    pub measured: MeasuredVars,
+    #[nested]
+    pub ee_rate: EeRateVars,
+    /// |target - actual| of the foot tip position
+    #[output(name = "tracking.position_error", unit = "m")]
     pub position_error: Real,
+    /// target.pitch - ee.pitch, wrapped into (-pi, pi]
+    #[output(name = "tracking.angle_error", unit = "rad")]
     pub angle_error: Real,
+    /// At the last control tick the filtered sensed force magnitude exceeded
+    /// tracking.contact_threshold
+    #[output(name = "tracking.in_contact")]
     pub in_contact: Boolean,
+    /// Total time in contact: control ticks in contact x the control period
+    #[output(name = "tracking.contact_time", unit = "s")]
     pub contact_time: Real,
+    /// Largest foot-tip position error at a control tick in contact (0 before any contact)
+    #[output(name = "tracking.peak_position_error", unit = "m")]
     pub peak_position_error: Real,
+    /// RMS foot-tip position error over the contact time (time-weighted, sampled at the
+    /// control ticks)
+    #[output(name = "tracking.rms_position_error", unit = "m")]
     pub rms_position_error: Real,
+    /// Largest |pitch error| at a control tick in contact
+    #[output(name = "tracking.peak_angle_error", unit = "rad")]
     pub peak_angle_error: Real,
+    /// RMS pitch error over the contact time
+    #[output(name = "tracking.rms_angle_error", unit = "rad")]
     pub rms_angle_error: Real,
-    pub ft_raw: Triple,
-    pub ft_filtered: Triple,
-    pub wrench: Triple,
+    #[nested]
+    pub ft_raw: FtRawVars,
+    #[nested]
+    pub ft_filtered: FtFilteredVars,
+    #[nested]
+    pub wrench: WrenchVars,
+    /// The target pose is unreachable; the arm tracks the nearest reachable pose
+    #[output]
     pub workspace_clamped: Boolean,
+    /// A motor was at its torque limit at the last control tick
+    #[output]
     pub saturated: Boolean,
+    /// Control ticks with a motor at its torque limit, since the start
+    #[output]
     pub saturation_count: Integer,
 }
-
-fn declare_joint(t: &mut TableBuilder, i: usize) -> JointVars {
-    let j = JOINTS[i];
-    let r = JointRanges::default();
-    let what = [
-        "from the vertical (link 0 upright at 0, positive towards +x)",
-        "from the horizontal (link 1 along +x at 0, positive towards +z)",
-        "relative to link 1 (the EE axis is at q1 + q2)",
-    ][i];
-    let angle_param = |t: &mut TableBuilder, name: &str, x: f64, d: &str| {
-        t.parameter_real(&format!("{j}.{name}"), x, "rad", d)
-            .min(-PI)
-            .max(PI)
-            .handle()
-    };
-    JointVars {
-        min_angle: angle_param(t, "min_angle", r.min[i], "Lower end of the joint range"),
-        max_angle: angle_param(t, "max_angle", r.max[i], "Upper end of the joint range"),
-        kp: t
-            .parameter_real(&format!("{j}.kp"), control::default_kp(i), "1/s2", "PD position gain on the commanded acceleration, rad/s2 per rad (default (2 pi f)^2, f = 30 Hz; wrist 100 Hz)")
-            .min(0.0)
-            .handle(),
-        kd: t
-            .parameter_real(&format!("{j}.kd"), control::default_kd(i), "1/s", "PD rate gain on the commanded acceleration, rad/s2 per rad/s (default 2 (2 pi f): critically damped)")
-            .min(0.0)
-            .handle(),
-        ki: t
-            .parameter_real(&format!("{j}.ki"), 0.0, "1/s3", "Integral gain on the commanded acceleration, rad/s2 per rad s (default 0: the rig's PD law; stable below kp kd)")
-            .min(0.0)
-            .handle(),
-        gear_ratio: t
-            .parameter_real(&format!("{j}.gear_ratio"), GEAR[i], "1", "Motor revolutions per joint revolution")
-            .min(1e-3)
-            .handle(),
-        motor_torque_limit: t
-            .parameter_real(&format!("{j}.motor_torque_limit"), MOTOR_LIMIT[i], "N.m", "Motor torque limit (symmetric), at the motor")
-            .min(0.0)
-            .handle(),
-        angle: t
-            .output_real(&format!("{j}.angle"), "rad", &format!("Joint angle q{i}, {what}"))
-            .handle(),
-        rate: t
-            .output_real(&format!("{j}.rate"), "rad/s", "Joint rate")
-            .handle(),
-        torque: t
-            .output_real(&format!("{j}.torque"), "N.m", "Torque the motor applies at the joint (motor torque x gear ratio)")
-            .handle(),
-        motor_torque: t
-            .output_real(&format!("{j}.motor_torque"), "N.m", "Motor torque, held between control ticks")
-            .handle(),
-        target_angle: t
-            .output_real(&format!("{j}.target_angle"), "rad", "Target joint angle: inverse kinematics of the (clamped) target pose")
-            .handle(),
-        measured_angle: t
-            .output_real(&format!("{j}.measured_angle"), "rad", "Encoder reading at the last control tick")
-            .handle(),
-    }
-}
-
-fn triple_params(
-    t: &mut TableBuilder,
-    names: [&str; 3],
-    units: [&str; 3],
-    starts: [f64; 3],
-    d: [&str; 3],
-) -> Triple {
-    let [a, b, c] = [0, 1, 2].map(|i| {
-        t.parameter_real(names[i], starts[i], units[i], d[i])
-            .handle()
-    });
-    Triple { a, b, c }
-}
-
-fn triple_inputs(t: &mut TableBuilder, names: [&str; 3], units: [&str; 3], d: [&str; 3]) -> Triple {
-    let [a, b, c] = [0, 1, 2].map(|i| t.input_real(names[i], 0.0, units[i], d[i]).handle());
-    Triple { a, b, c }
-}
-
-fn triple_outputs(
-    t: &mut TableBuilder,
-    names: [&str; 3],
-    units: [&str; 3],
-    d: [&str; 3],
-) -> Triple {
-    let [a, b, c] = [0, 1, 2].map(|i| t.output_real(names[i], units[i], d[i]).handle());
-    Triple { a, b, c }
-}
-
-const POSE_UNITS: [&str; 3] = ["m", "m", "rad"];
-const RATE_UNITS: [&str; 3] = ["m/s", "m/s", "rad/s"];
-const WRENCH_UNITS: [&str; 3] = ["N", "N", "N.m"];
 
 /// The model: the rig's constants (built from the parameters at initialization) and
 /// its state, plus the workspace-clamp episode flag (one warning per episode).
@@ -403,8 +629,8 @@ impl Manipulator {
         }
     }
 
-    fn read(s: &Store, t: &Triple) -> Pose {
-        Pose::new(s[t.a], s[t.b], s[t.c])
+    fn read(s: &Store, [x, z, angle]: [Real; 3]) -> Pose {
+        Pose::new(s[x], s[z], s[angle])
     }
 
     fn contact(&self, s: &Store) -> Wrench {
@@ -418,24 +644,24 @@ impl Manipulator {
 
     fn target(&self, rig: &Rig, s: &Store) -> Solution {
         rig.target(
-            &Self::read(s, &self.v.target),
-            &Self::read(s, &self.v.target_rate),
+            &Self::read(s, self.v.target.handles()),
+            &Self::read(s, self.v.target_rate.handles()),
         )
     }
 
     fn write(&self, s: &mut Store, rig: &Rig, x: &RigState, target: &Solution) {
         let v = self.v;
         let (pose, rate) = rig.interface_pose(x);
-        for (t, val) in [(v.ee, pose), (v.ee_rate, rate)] {
-            s[t.a] = val.x;
-            s[t.b] = val.z;
-            s[t.c] = val.angle;
+        for ([a, b, c], val) in [(v.ee.handles(), pose), (v.ee_rate.handles(), rate)] {
+            s[a] = val.x;
+            s[b] = val.z;
+            s[c] = val.angle;
         }
         let known = rig.measured_pose(x);
         s[v.measured.a] = known.x;
         s[v.measured.b] = known.z;
         s[v.measured.c] = known.angle;
-        let wanted = Self::read(s, &v.target);
+        let wanted = Self::read(s, v.target.handles());
         s[v.position_error] = (wanted.x - pose.x).hypot(wanted.z - pose.z);
         s[v.angle_error] = wrap(wanted.angle - pose.angle);
         let k = &x.tracking;
@@ -454,14 +680,14 @@ impl Manipulator {
             s[j.measured_angle] = x.encoder[i];
         }
         let w = rig.sensed_wrench(x);
-        for (t, a) in [
-            (v.ft_raw, x.ft_raw),
-            (v.ft_filtered, x.ft_filtered),
-            (v.wrench, [w.fx, w.fz, w.my]),
+        for ([a, b, c], f) in [
+            (v.ft_raw.handles(), x.ft_raw),
+            (v.ft_filtered.handles(), x.ft_filtered),
+            (v.wrench.handles(), [w.fx, w.fz, w.my]),
         ] {
-            s[t.a] = a[0];
-            s[t.b] = a[1];
-            s[t.c] = a[2];
+            s[a] = f[0];
+            s[b] = f[1];
+            s[c] = f[2];
         }
         s[v.workspace_clamped] = target.clamped;
         s[v.saturated] = x.command.saturated;
@@ -499,424 +725,7 @@ impl Model for Manipulator {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let a = Attachment::default();
-        let ee_mass = t
-            .parameter_real(
-                "ee.mass",
-                a.mass,
-                "kg",
-                "Mass of the EE attachment (the foot)",
-            )
-            .min(0.0)
-            .handle();
-        let ee_cx = t
-            .parameter_real(
-                "ee.cx",
-                a.cx,
-                "m",
-                "EE centre of mass along the EE axis, from the wrist axis",
-            )
-            .handle();
-        let ee_cz = t
-            .parameter_real(
-                "ee.cz",
-                a.cz,
-                "m",
-                "EE centre of mass perpendicular to the EE axis (a quarter turn towards +z)",
-            )
-            .handle();
-        let ee_inertia = t.parameter_real("ee.inertia", a.inertia, "kg.m2", "EE Iyy about the wrist axis; must be > 0 (M's wrist row) and >= ee.mass (cx^2 + cz^2)").min(0.0).handle();
-        let ee_tip_length = t.parameter_real("ee.tip_length", a.tip_length, "m", "Distance of the interface point (the foot tip) from the wrist axis along the EE axis").min(0.0).max(1.0).handle();
-        let scale = |t: &mut TableBuilder, name: &str, d: &str| {
-            t.parameter_real(name, 1.0, "1", d)
-                .min(1e-3)
-                .max(1e3)
-                .handle()
-        };
-        let plant_mass_scale = scale(
-            t,
-            "plant.mass_scale",
-            "Plant/model ratio of the five links' masses (mismatch study; 1 = the controller's model)",
-        );
-        let plant_inertia_scale = scale(
-            t,
-            "plant.inertia_scale",
-            "Plant/model ratio of the five links' inertias",
-        );
-        let plant_ee_mass_scale =
-            scale(t, "plant.ee_mass_scale", "Plant/model ratio of the EE mass");
-        let plant_ee_inertia_scale = scale(
-            t,
-            "plant.ee_inertia_scale",
-            "Plant/model ratio of the EE inertia",
-        );
-        let plant_inertia = t
-            .parameter_integer(
-                "plant.inertia",
-                0,
-                "The plant's inertia: 0 the full Lagrangian of the link table (coupled mass matrix, Coriolis and centrifugal terms: a physical arm); 1 MODELS.md section 4's simplified model, the controller's",
-            )
-            .min(0)
-            .max(1)
-            .handle();
-        let plant_drag_scale = t
-            .parameter_real(
-                "plant.drag_scale",
-                1.0,
-                "1",
-                "Scale of the plant's gear drag table (0 = no drag)",
-            )
-            .min(0.0)
-            .max(1e3)
-            .handle();
-        let model_drag_scale = t
-            .parameter_real(
-                "model.drag_scale",
-                1.0,
-                "1",
-                "Scale of the controller model's gear drag table (0 = no drag compensation)",
-            )
-            .min(0.0)
-            .max(1e3)
-            .handle();
-        let gravity = t
-            .parameter_real(
-                "gravity",
-                9.81,
-                "m/s2",
-                "Gravitational acceleration, along -z of the robot frame",
-            )
-            .min(0.0)
-            .handle();
-        let control_rate = t
-            .parameter_real(
-                "control_rate",
-                10_000.0,
-                "Hz",
-                "Rate of the control loop and of the encoder and F/T sampling",
-            )
-            .min(1.0)
-            .max(1e7)
-            .handle();
-        let internal_step = t
-            .parameter_real(
-                "internal_step",
-                1e-5,
-                "s",
-                "Largest step of the plant's RK4 integrator (equal steps fill each control period)",
-            )
-            .min(1e-9)
-            .max(1e-2)
-            .handle();
-        let encoder_counts = t
-            .parameter_integer(
-                "encoder.counts_per_revolution",
-                4096,
-                "Encoder counts per motor revolution",
-            )
-            .min(1)
-            .handle();
-        let velocity_cutoff = t
-            .parameter_real(
-                "encoder.velocity_cutoff",
-                250.0,
-                "Hz",
-                "First-order low-pass on the backward-difference joint velocity (0 = none)",
-            )
-            .min(0.0)
-            .handle();
-        let ft_force_full_scale = t
-            .parameter_real(
-                "ft.force_full_scale",
-                50.0,
-                "N",
-                "F/T force channels' ADC range: +-this",
-            )
-            .min(1e-6)
-            .handle();
-        let ft_moment_full_scale = t
-            .parameter_real(
-                "ft.moment_full_scale",
-                2.0,
-                "N.m",
-                "F/T moment channel's ADC range: +-this",
-            )
-            .min(1e-6)
-            .handle();
-        let ft_adc_bits = t
-            .parameter_integer("ft.adc_bits", 12, "ADC resolution of every F/T channel")
-            .min(2)
-            .max(24)
-            .handle();
-        let ft_corner = t
-            .parameter_real(
-                "ft.corner",
-                2500.0,
-                "Hz",
-                "-3 dB corner of the analog 4th-order Bessel prototype of the F/T channels' low-pass",
-            )
-            .min(1e-3)
-            .handle();
-        let ft_filter_design = t
-            .parameter_integer(
-                "ft.filter_design",
-                0,
-                "Digital design of the Bessel low-pass: 0 step-invariant (zero-order-hold equivalent: the analog step response at every sample, 0.84 % overshoot; half a sample more delay), 1 bilinear pre-warped at the corner (exact -3 dB at the corner, least delay; 9.3 % overshoot at fs/4)",
-            )
-            .min(0)
-            .max(1)
-            .handle();
-        let contact_threshold = t
-            .parameter_real(
-                "tracking.contact_threshold",
-                0.1,
-                "N",
-                "In contact (for the tracking statistics) while the filtered sensed force magnitude exceeds this",
-            )
-            .min(0.0)
-            .handle();
-        let ft_bias = triple_params(
-            t,
-            ["ft.bias_fx", "ft.bias_fz", "ft.bias_my"],
-            WRENCH_UNITS,
-            [0.3, -0.4, 0.01],
-            [
-                "Unloaded transducer reading, sensor x (offset removed by zeroing at the start)",
-                "Unloaded transducer reading, sensor z",
-                "Unloaded transducer reading, moment about the wrist axis",
-            ],
-        );
-        let f = FrameMap::default();
-        let frame_x = t
-            .parameter_real("frame.x", f.x, "m", "Robot-frame x of the interface origin")
-            .handle();
-        let frame_z = t
-            .parameter_real("frame.z", f.z, "m", "Robot-frame z of the interface origin")
-            .handle();
-        let frame_angle = t
-            .parameter_real(
-                "frame.angle",
-                f.angle,
-                "rad",
-                "Rotation of the interface axes in the robot frame (from +x towards +z)",
-            )
-            .min(-PI)
-            .max(PI)
-            .handle();
-        let joints = [0, 1, 2].map(|i| declare_joint(t, i));
-        let target = triple_inputs(
-            t,
-            ["target.x", "target.z", "target.pitch"],
-            POSE_UNITS,
-            [
-                "Target x of the foot tip, interface frame",
-                "Target z of the foot tip, interface frame",
-                "Target foot pitch: direction heel to tip, from -z towards +x (the jumper's tip.pitch)",
-            ],
-        );
-        let target_rate = triple_inputs(
-            t,
-            ["target.vx", "target.vz", "target.pitch_rate"],
-            RATE_UNITS,
-            [
-                "Target velocity x, interface frame",
-                "Target velocity z, interface frame",
-                "d(target.pitch)/dt",
-            ],
-        );
-        let contact = triple_inputs(
-            t,
-            ["contact.fx", "contact.fz", "contact.my"],
-            WRENCH_UNITS,
-            [
-                "Contact force on the foot at its tip, x, interface frame (from the substrate)",
-                "Contact force on the foot at its tip, z, interface frame",
-                "Contact moment on the foot about +y at its tip",
-            ],
-        );
-        let ee = triple_outputs(
-            t,
-            ["ee.x", "ee.z", "ee.pitch"],
-            POSE_UNITS,
-            [
-                "Foot tip x, interface frame (to the substrate's foot.x)",
-                "Foot tip z, interface frame",
-                "Foot pitch, from -z towards +x",
-            ],
-        );
-        let measured = triple_outputs(
-            t,
-            ["measured.x", "measured.z", "measured.pitch"],
-            POSE_UNITS,
-            [
-                "Foot tip x as the rig knows it: forward kinematics of its encoder readings with the controller's model, interface frame",
-                "Foot tip z as the rig knows it (encoders), interface frame",
-                "Foot pitch as the rig knows it (encoders)",
-            ],
-        );
-        let ee_rate = triple_outputs(
-            t,
-            ["ee.vx", "ee.vz", "ee.pitch_rate"],
-            RATE_UNITS,
-            [
-                "Foot tip velocity x, interface frame",
-                "Foot tip velocity z, interface frame",
-                "d(ee.pitch)/dt",
-            ],
-        );
-        let position_error = t
-            .output_real(
-                "tracking.position_error",
-                "m",
-                "|target - actual| of the foot tip position",
-            )
-            .handle();
-        let angle_error = t
-            .output_real(
-                "tracking.angle_error",
-                "rad",
-                "target.pitch - ee.pitch, wrapped into (-pi, pi]",
-            )
-            .handle();
-        let in_contact = t
-            .output_boolean(
-                "tracking.in_contact",
-                "At the last control tick the filtered sensed force magnitude exceeded tracking.contact_threshold",
-            )
-            .handle();
-        let contact_time = t
-            .output_real(
-                "tracking.contact_time",
-                "s",
-                "Total time in contact: control ticks in contact x the control period",
-            )
-            .handle();
-        let peak_position_error = t
-            .output_real(
-                "tracking.peak_position_error",
-                "m",
-                "Largest foot-tip position error at a control tick in contact (0 before any contact)",
-            )
-            .handle();
-        let rms_position_error = t
-            .output_real(
-                "tracking.rms_position_error",
-                "m",
-                "RMS foot-tip position error over the contact time (time-weighted, sampled at the control ticks)",
-            )
-            .handle();
-        let peak_angle_error = t
-            .output_real(
-                "tracking.peak_angle_error",
-                "rad",
-                "Largest |pitch error| at a control tick in contact",
-            )
-            .handle();
-        let rms_angle_error = t
-            .output_real(
-                "tracking.rms_angle_error",
-                "rad",
-                "RMS pitch error over the contact time",
-            )
-            .handle();
-        let ft_raw = triple_outputs(
-            t,
-            ["ft.raw.fx", "ft.raw.fz", "ft.raw.my"],
-            WRENCH_UNITS,
-            [
-                "Zeroed ADC sample, sensor frame x (along the EE axis)",
-                "Zeroed ADC sample, sensor frame z",
-                "Zeroed ADC sample, moment about the wrist axis",
-            ],
-        );
-        let ft_filtered = triple_outputs(
-            t,
-            ["ft.filtered.fx", "ft.filtered.fz", "ft.filtered.my"],
-            WRENCH_UNITS,
-            [
-                "Bessel-filtered sample, sensor frame x",
-                "Bessel-filtered sample, sensor frame z",
-                "Bessel-filtered sample, moment about the wrist axis",
-            ],
-        );
-        let wrench = triple_outputs(
-            t,
-            ["wrench.fx", "wrench.fz", "wrench.my"],
-            WRENCH_UNITS,
-            [
-                "Sensed (filtered) force on the foot at its tip, x, interface frame (to the jumper's tip.fx)",
-                "Sensed (filtered) force on the foot at its tip, z, interface frame",
-                "Sensed (filtered) moment on the foot about +y at its tip",
-            ],
-        );
-        let workspace_clamped = t
-            .output_boolean(
-                "workspace_clamped",
-                "The target pose is unreachable; the arm tracks the nearest reachable pose",
-            )
-            .handle();
-        let saturated = t
-            .output_boolean(
-                "saturated",
-                "A motor was at its torque limit at the last control tick",
-            )
-            .handle();
-        let saturation_count = t
-            .output_integer(
-                "saturation_count",
-                "Control ticks with a motor at its torque limit, since the start",
-            )
-            .handle();
-        Vars {
-            ee_mass,
-            ee_cx,
-            ee_cz,
-            ee_inertia,
-            ee_tip_length,
-            plant_mass_scale,
-            plant_inertia_scale,
-            plant_ee_mass_scale,
-            plant_ee_inertia_scale,
-            plant_drag_scale,
-            plant_inertia,
-            model_drag_scale,
-            gravity,
-            control_rate,
-            internal_step,
-            encoder_counts,
-            velocity_cutoff,
-            ft_force_full_scale,
-            ft_moment_full_scale,
-            ft_adc_bits,
-            ft_corner,
-            ft_filter_design,
-            ft_bias,
-            contact_threshold,
-            frame_x,
-            frame_z,
-            frame_angle,
-            joints,
-            target,
-            target_rate,
-            contact,
-            ee,
-            measured,
-            ee_rate,
-            position_error,
-            angle_error,
-            in_contact,
-            contact_time,
-            peak_position_error,
-            rms_position_error,
-            peak_angle_error,
-            rms_angle_error,
-            ft_raw,
-            ft_filtered,
-            wrench,
-            workspace_clamped,
-            saturated,
-            saturation_count,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {
@@ -934,7 +743,7 @@ impl Model for Manipulator {
         // The arm starts at rest where the target inputs are at the end of
         // initialization mode (an importer sets them from the connected jumper's
         // initial tip pose); the target rates are not used for the start.
-        let wanted = Self::read(s, &self.v.target);
+        let wanted = Self::read(s, self.v.target.handles());
         let start = rig.target(&wanted, &Pose::default());
         self.clamp_episode = start.clamped;
         if start.clamped {
@@ -968,7 +777,7 @@ impl Model for Manipulator {
         };
         let target = self.target(&rig, s);
         if target.clamped && !self.clamp_episode {
-            let wanted = Self::read(s, &self.v.target);
+            let wanted = Self::read(s, self.v.target.handles());
             s.warn(Self::clamp_message(
                 &wanted,
                 &target,
@@ -976,7 +785,7 @@ impl Model for Manipulator {
             ));
         }
         self.clamp_episode = target.clamped;
-        let wanted = Self::read(s, &self.v.target);
+        let wanted = Self::read(s, self.v.target.handles());
         rig.advance(&mut x, time, step, &target, &wanted, &self.contact(s));
         let finite = x
             .plant

@@ -59,11 +59,7 @@ impl StateDependent {
     /// time constant (`0.5 tau_act` = 5 ms with the defaults); for larger steps the
     /// clamp keeps the activation physical but not accurate: sub-step in the caller.
     pub fn step_rk4(&self, u: f64, a: f64, dt: f64) -> f64 {
-        let k1 = self.derivative(u, a);
-        let k2 = self.derivative(u, a + 0.5 * dt * k1);
-        let k3 = self.derivative(u, a + 0.5 * dt * k2);
-        let k4 = self.derivative(u, a + dt * k3);
-        (a + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)).clamp(0.0, 1.0)
+        ode::rk4(&[a], dt, |a| [self.derivative(u, a[0])])[0].clamp(0.0, 1.0)
     }
 }
 

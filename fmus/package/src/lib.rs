@@ -380,7 +380,11 @@ mod tests {
             }
         );
         let no_cs = xml.replace(r#"<CoSimulation modelIdentifier="m"/>"#, "");
-        assert!(read_header(&no_cs, file).unwrap_err().contains("CoSimulation"));
+        assert!(
+            read_header(&no_cs, file)
+                .unwrap_err()
+                .contains("CoSimulation")
+        );
         let err = read_header("<fmiModelDescription guid=\"x\"><a></b>", file).unwrap_err();
         assert!(err.starts_with("m.xml:1:"), "{err}");
     }

@@ -20,50 +20,139 @@ use contact::{
 use curve::LoadingCurve;
 use fmu_kit::{
     Context, DefaultExperiment, Integer, Model, ModelError, ModelInfo, Real, StateError,
-    StateReader, StateWriter, StepOutcome, Store, StringVar, TableBuilder, Variability,
+    StateReader, StateWriter, StepOutcome, Store, StringVar, TableBuilder, Variables,
 };
 use presets::Preset;
 
 /// Largest plastic memory grid, in cells (8 bytes each, in every FMU state).
 pub const MAX_CELLS: usize = 4_000_000;
 
-#[derive(Debug, Clone, Copy)]
+/// The defaults of the geometry, friction spring and memory.
+fn defaults() -> Config {
+    Config::with_preset(Preset::Rubber)
+}
+
+/// The end of the default plastic memory.
+fn default_plastic_x_max() -> f64 {
+    let d = defaults();
+    d.grid.x_min + d.grid.cells as f64 * d.grid.cell
+}
+
+/// Every variable of the model, in value-reference order.
+#[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
+    /// Substrate: 0 rubber, 1 cardboard, 2 foam (plastic), 3 turf (plastic), 4 sponge
+    #[parameter(start = 0, min = 0, max = 4)]
     pub preset: Integer,
+    /// CSV loading curve replacing the preset's (header depth_m,force_N; SI); absolute or
+    /// relative to the FMU's resources folder; empty: the preset's table
+    #[parameter(start = "")]
     pub table_file: StringVar,
+    /// c in the rate factor 1 + c d(depth)/dt; -1: the preset's value
+    #[parameter(start = -1.0, unit = "s/m", min = -1.0)]
     pub rate_coefficient: Real,
+    /// Coulomb friction coefficient mu (|Fx| <= mu Fz); -1: the preset's value
+    #[parameter(start = -1.0, min = -1.0)]
     pub friction_coefficient: Real,
+    /// Plastic residual depth as a fraction of the maximum depth (0: elastic); -1: the
+    /// preset's value
+    #[parameter(start = -1.0, min = -1.0, max = 0.95)]
     pub residual_fraction: Real,
+    /// Length of the capsule's axis segment (the flat edge's length)
+    #[parameter(start = defaults().foot.length, unit = "m", min = 1e-4)]
     pub foot_length: Real,
+    /// Radius of the capsule
+    #[parameter(start = defaults().foot.radius, unit = "m", min = 0.0)]
     pub foot_radius: Real,
+    /// Height of the undisturbed substrate surface
+    #[parameter(start = defaults().surface_z, unit = "m")]
     pub surface_z: Real,
+    /// Stiffness of the stick spring
+    #[parameter(start = defaults().tangential.stiffness, unit = "N/m", min = 1.0)]
     pub tangential_stiffness: Real,
+    /// Damping of the stick spring-damper
+    #[parameter(start = defaults().tangential.damping, unit = "N.s/m", min = 0.0)]
     pub tangential_damping: Real,
+    /// Start of the surface region with plastic memory
+    #[parameter(name = "plastic.x_min", start = defaults().grid.x_min, unit = "m")]
     pub plastic_x_min: Real,
+    /// End of the surface region with plastic memory
+    #[parameter(name = "plastic.x_max", start = default_plastic_x_max(), unit = "m")]
     pub plastic_x_max: Real,
+    /// Width of a plastic memory cell along x
+    #[parameter(name = "plastic.cell", start = defaults().grid.cell, unit = "m", min = 1e-6)]
     pub plastic_cell: Real,
+    /// Gauss-Legendre panels (2 points each) over the penetrating part of the axis
+    #[parameter(start = defaults().panels as i32, min = 1, max = 4096)]
     pub quadrature_panels: Integer,
+    /// x of the foot's reference point (the tip)
+    #[input(name = "foot.x", start = 0.0, unit = "m")]
     pub x: Real,
+    /// z (up) of the foot's reference point (the tip)
+    #[input(name = "foot.z", start = 0.0, unit = "m")]
     pub z: Real,
+    /// Direction of the foot from heel to tip, measured from -z towards +x (the jumper's
+    /// phi3); 0: vertical, tip down
+    #[input(name = "foot.pitch", start = 0.0, unit = "rad")]
     pub pitch: Real,
+    /// x velocity of the reference point
+    #[input(name = "foot.vx", start = 0.0, unit = "m/s")]
     pub vx: Real,
+    /// z velocity of the reference point
+    #[input(name = "foot.vz", start = 0.0, unit = "m/s")]
     pub vz: Real,
+    /// d(foot.pitch)/dt
+    #[input(name = "foot.pitch_rate", start = 0.0, unit = "rad/s")]
     pub pitch_rate: Real,
+    /// Contact force on the foot along x, at the reference point
+    #[output(name = "contact.fx", unit = "N")]
     pub fx: Real,
+    /// Contact force on the foot along z (>= 0)
+    #[output(name = "contact.fz", unit = "N")]
     pub fz: Real,
+    /// Contact moment on the foot about +y at the reference point
+    #[output(name = "contact.my", unit = "N.m")]
     pub my: Real,
+    /// Deepest penetration of the capsule below the undisturbed surface (negative:
+    /// clearance)
+    #[output(name = "contact.depth", unit = "m")]
     pub depth: Real,
+    /// Length of the penetrating part of the capsule's axis
+    #[output(name = "contact.length", unit = "m")]
     pub length: Real,
+    /// Deepest plastic residual depth left in the surface so far
+    #[output(name = "contact.residual_depth", unit = "m")]
     pub residual_depth: Real,
+    /// 0: no contact, 1: stick, 2: slip (the anchor slid in the last step)
+    #[output(name = "contact.tangential_state")]
     pub tangential_state: Integer,
+    /// Energy dissipated by the substrate since the start (work done on it minus the elastic
+    /// energy stored)
+    #[output(name = "contact.dissipated_energy", unit = "J")]
     pub dissipated_energy: Real,
+    /// Elastic energy stored in the substrate and the stick spring
+    #[output(name = "contact.elastic_energy", unit = "J")]
     pub elastic_energy: Real,
+    /// Work done by the foot on the substrate since the start
+    #[local(name = "contact.work", unit = "J")]
     pub work: Real,
+    /// Normal force without the rate factor
+    #[local(name = "contact.static_fz", unit = "N")]
     pub static_fz: Real,
+    /// Extension of the stick spring (anchored foot point x minus anchor x)
+    #[local(name = "contact.tangential_displacement", unit = "m")]
     pub tangential_displacement: Real,
+    /// x of the centre of pressure
+    #[local(name = "contact.cop_x", unit = "m")]
     pub cop_x: Real,
+    /// Rate coefficient in use (preset or rate_coefficient)
+    #[local(name = "material.rate_coefficient", unit = "s/m", fixed)]
     pub material_rate_coefficient: Real,
+    /// Friction coefficient in use
+    #[local(name = "material.friction_coefficient", fixed)]
     pub material_friction_coefficient: Real,
+    /// Residual fraction in use
+    #[local(name = "material.residual_fraction", fixed)]
     pub material_residual_fraction: Real,
 }
 
@@ -241,305 +330,7 @@ impl Model for Substrate {
     };
 
     fn declare(t: &mut TableBuilder) -> Vars {
-        let preset = t
-            .parameter_integer(
-                "preset",
-                0,
-                "Substrate: 0 rubber, 1 cardboard, 2 foam (plastic), 3 turf (plastic), 4 sponge",
-            )
-            .min(0)
-            .max(4)
-            .handle();
-        let table_file = t
-            .parameter_string(
-                "table_file",
-                "",
-                "CSV loading curve replacing the preset's (header depth_m,force_N; SI); absolute or relative to the FMU's resources folder; empty: the preset's table",
-            )
-            .handle();
-        let rate_coefficient = t
-            .parameter_real(
-                "rate_coefficient",
-                -1.0,
-                "s/m",
-                "c in the rate factor 1 + c d(depth)/dt; -1: the preset's value",
-            )
-            .min(-1.0)
-            .handle();
-        let friction_coefficient = t
-            .parameter_real(
-                "friction_coefficient",
-                -1.0,
-                "1",
-                "Coulomb friction coefficient mu (|Fx| <= mu Fz); -1: the preset's value",
-            )
-            .min(-1.0)
-            .handle();
-        let residual_fraction = t
-            .parameter_real(
-                "residual_fraction",
-                -1.0,
-                "1",
-                "Plastic residual depth as a fraction of the maximum depth (0: elastic); -1: the preset's value",
-            )
-            .min(-1.0)
-            .max(0.95)
-            .handle();
-        // The defaults of the geometry, friction spring and memory.
-        let d = Config::with_preset(Preset::Rubber);
-        let foot_length = t
-            .parameter_real(
-                "foot_length",
-                d.foot.length,
-                "m",
-                "Length of the capsule's axis segment (the flat edge's length)",
-            )
-            .min(1e-4)
-            .handle();
-        let foot_radius = t
-            .parameter_real("foot_radius", d.foot.radius, "m", "Radius of the capsule")
-            .min(0.0)
-            .handle();
-        let surface_z = t
-            .parameter_real(
-                "surface_z",
-                d.surface_z,
-                "m",
-                "Height of the undisturbed substrate surface",
-            )
-            .handle();
-        let tangential_stiffness = t
-            .parameter_real(
-                "tangential_stiffness",
-                d.tangential.stiffness,
-                "N/m",
-                "Stiffness of the stick spring",
-            )
-            .min(1.0)
-            .handle();
-        let tangential_damping = t
-            .parameter_real(
-                "tangential_damping",
-                d.tangential.damping,
-                "N.s/m",
-                "Damping of the stick spring-damper",
-            )
-            .min(0.0)
-            .handle();
-        let plastic_x_min = t
-            .parameter_real(
-                "plastic.x_min",
-                d.grid.x_min,
-                "m",
-                "Start of the surface region with plastic memory",
-            )
-            .handle();
-        let plastic_x_max = t
-            .parameter_real(
-                "plastic.x_max",
-                d.grid.x_min + d.grid.cells as f64 * d.grid.cell,
-                "m",
-                "End of the surface region with plastic memory",
-            )
-            .handle();
-        let plastic_cell = t
-            .parameter_real(
-                "plastic.cell",
-                d.grid.cell,
-                "m",
-                "Width of a plastic memory cell along x",
-            )
-            .min(1e-6)
-            .handle();
-        let quadrature_panels = t
-            .parameter_integer(
-                "quadrature_panels",
-                d.panels as i32,
-                "Gauss-Legendre panels (2 points each) over the penetrating part of the axis",
-            )
-            .min(1)
-            .max(4096)
-            .handle();
-        let x = t
-            .input_real(
-                "foot.x",
-                0.0,
-                "m",
-                "x of the foot's reference point (the tip)",
-            )
-            .handle();
-        let z = t
-            .input_real(
-                "foot.z",
-                0.0,
-                "m",
-                "z (up) of the foot's reference point (the tip)",
-            )
-            .handle();
-        let pitch = t
-            .input_real(
-                "foot.pitch",
-                0.0,
-                "rad",
-                "Direction of the foot from heel to tip, measured from -z towards +x (the jumper's phi3); 0: vertical, tip down",
-            )
-            .handle();
-        let vx = t
-            .input_real("foot.vx", 0.0, "m/s", "x velocity of the reference point")
-            .handle();
-        let vz = t
-            .input_real("foot.vz", 0.0, "m/s", "z velocity of the reference point")
-            .handle();
-        let pitch_rate = t
-            .input_real("foot.pitch_rate", 0.0, "rad/s", "d(foot.pitch)/dt")
-            .handle();
-        let fx = t
-            .output_real(
-                "contact.fx",
-                "N",
-                "Contact force on the foot along x, at the reference point",
-            )
-            .handle();
-        let fz = t
-            .output_real(
-                "contact.fz",
-                "N",
-                "Contact force on the foot along z (>= 0)",
-            )
-            .handle();
-        let my = t
-            .output_real(
-                "contact.my",
-                "N.m",
-                "Contact moment on the foot about +y at the reference point",
-            )
-            .handle();
-        let depth = t
-            .output_real(
-                "contact.depth",
-                "m",
-                "Deepest penetration of the capsule below the undisturbed surface (negative: clearance)",
-            )
-            .handle();
-        let length = t
-            .output_real(
-                "contact.length",
-                "m",
-                "Length of the penetrating part of the capsule's axis",
-            )
-            .handle();
-        let residual_depth = t
-            .output_real(
-                "contact.residual_depth",
-                "m",
-                "Deepest plastic residual depth left in the surface so far",
-            )
-            .handle();
-        let tangential_state = t
-            .output_integer(
-                "contact.tangential_state",
-                "0: no contact, 1: stick, 2: slip (the anchor slid in the last step)",
-            )
-            .handle();
-        let dissipated_energy = t
-            .output_real(
-                "contact.dissipated_energy",
-                "J",
-                "Energy dissipated by the substrate since the start (work done on it minus the elastic energy stored)",
-            )
-            .handle();
-        let elastic_energy = t
-            .output_real(
-                "contact.elastic_energy",
-                "J",
-                "Elastic energy stored in the substrate and the stick spring",
-            )
-            .handle();
-        let work = t
-            .local_real(
-                "contact.work",
-                "J",
-                "Work done by the foot on the substrate since the start",
-            )
-            .handle();
-        let static_fz = t
-            .local_real(
-                "contact.static_fz",
-                "N",
-                "Normal force without the rate factor",
-            )
-            .handle();
-        let tangential_displacement = t
-            .local_real(
-                "contact.tangential_displacement",
-                "m",
-                "Extension of the stick spring (anchored foot point x minus anchor x)",
-            )
-            .handle();
-        let cop_x = t
-            .local_real("contact.cop_x", "m", "x of the centre of pressure")
-            .handle();
-        let fixed = |t: &mut TableBuilder, name: &str, unit: &str, what: &str| {
-            t.local_real(name, unit, what)
-                .variability(Variability::Fixed)
-                .handle()
-        };
-        let material_rate_coefficient = fixed(
-            t,
-            "material.rate_coefficient",
-            "s/m",
-            "Rate coefficient in use (preset or rate_coefficient)",
-        );
-        let material_friction_coefficient = fixed(
-            t,
-            "material.friction_coefficient",
-            "1",
-            "Friction coefficient in use",
-        );
-        let material_residual_fraction = fixed(
-            t,
-            "material.residual_fraction",
-            "1",
-            "Residual fraction in use",
-        );
-        Vars {
-            preset,
-            table_file,
-            rate_coefficient,
-            friction_coefficient,
-            residual_fraction,
-            foot_length,
-            foot_radius,
-            surface_z,
-            tangential_stiffness,
-            tangential_damping,
-            plastic_x_min,
-            plastic_x_max,
-            plastic_cell,
-            quadrature_panels,
-            x,
-            z,
-            pitch,
-            vx,
-            vz,
-            pitch_rate,
-            fx,
-            fz,
-            my,
-            depth,
-            length,
-            residual_depth,
-            tangential_state,
-            dissipated_energy,
-            elastic_energy,
-            work,
-            static_fz,
-            tangential_displacement,
-            cop_x,
-            material_rate_coefficient,
-            material_friction_coefficient,
-            material_residual_fraction,
-        }
+        Vars::declare(t)
     }
 
     fn new(v: Vars, _: &Context) -> Result<Self, ModelError> {

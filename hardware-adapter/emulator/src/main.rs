@@ -158,11 +158,14 @@ fn plan(args: &Args) -> RigPlan {
                     InstanceSpec::fmu(fmu("substrate")).parameter("preset", args.substrate),
                 );
             for a in ["x", "z", "pitch", "vx", "vz", "pitch_rate"] {
-                experiment = experiment.connect(&format!("robot.ee.{a}"), &format!("ground.foot.{a}"));
+                experiment =
+                    experiment.connect(&format!("robot.ee.{a}"), &format!("ground.foot.{a}"));
             }
             for a in ["fx", "fz", "my"] {
-                experiment =
-                    experiment.connect(&format!("ground.contact.{a}"), &format!("robot.contact.{a}"));
+                experiment = experiment.connect(
+                    &format!("ground.contact.{a}"),
+                    &format!("robot.contact.{a}"),
+                );
             }
             RigPlan {
                 rig: MANIPULATOR,
@@ -659,8 +662,10 @@ fn main() {
     // The real-time loop takes the first CPU (the master's paced loop pins itself
     // to the last); SCHED_FIFO only if asked. Kept until the emulator exits.
     let _scheduling = (args.clock == Clock::Realtime).then(|| {
-        let (said, restore) =
-            cosim_core::realtime::os_scheduling(Some(cosim_core::realtime::Cpu::First), args.realtime_class);
+        let (said, restore) = cosim_core::realtime::os_scheduling(
+            Some(cosim_core::realtime::Cpu::First),
+            args.realtime_class,
+        );
         eprintln!("robot-emulator: real-time loop: {said}");
         restore
     });

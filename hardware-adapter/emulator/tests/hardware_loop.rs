@@ -267,18 +267,8 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
 
 /// A results file: its column names (without units) and rows.
 fn table(csv: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(csv).unwrap();
-    let mut lines = text.lines();
-    let names = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(|h| h.split(" [").next().unwrap().trim().to_owned())
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    (names, rows)
+    let r = cosim_core::observer::Results::read(csv).unwrap();
+    (r.columns.into_iter().map(|c| c.name).collect(), r.rows)
 }
 
 fn column(t: &(Vec<String>, Vec<Vec<f64>>), name: &str) -> Vec<f64> {

@@ -77,7 +77,8 @@ fn main() {
     let mut cases: Vec<Case> = CASES
         .iter()
         .map(|(file, sets, _)| {
-            let mut exp = cosim_file::load_experiment(&root.join("experiments").join(file)).unwrap();
+            let mut exp =
+                cosim_file::load_experiment(&root.join("experiments").join(file)).unwrap();
             for set in sets.iter() {
                 cosim_file::apply_set(&mut exp, set).unwrap();
             }

@@ -8,7 +8,10 @@ use std::path::Path;
 use cosim_core::description::{BaseType, parse_file};
 use cosim_core::experiment::{Experiment, Value};
 
-fn from_toml(text: &str, path: &Path) -> Result<Experiment, cosim_core::experiment::ExperimentError> {
+fn from_toml(
+    text: &str,
+    path: &Path,
+) -> Result<Experiment, cosim_core::experiment::ExperimentError> {
     cosim_file::from_toml(text, path).map(|f| f.experiment)
 }
 

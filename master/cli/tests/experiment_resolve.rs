@@ -5,7 +5,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use cosim_file::sweep::{self as sweep_plan, Sweep};
 use cosim_core::algorithm::Parallel;
 use cosim_core::description::{
     BaseType, BaseUnit, Causality, Initial, Location, ModelDescription, ScalarVariable, Unit,
@@ -14,6 +13,7 @@ use cosim_core::description::{
 use cosim_core::experiment::{
     Algorithm, Experiment, ExperimentError, MetricKind, ResolvedExperiment, Signal, Value,
 };
+use cosim_file::sweep::{self as sweep_plan, Sweep};
 
 fn load(path: &Path) -> Result<Experiment, ExperimentError> {
     cosim_file::load_experiment(path)
@@ -32,7 +32,9 @@ fn apply(e: &mut Experiment, spec: &str) -> Result<(), String> {
 fn plan(text: &str, path: &Path) -> Result<(ResolvedExperiment, Sweep), String> {
     let file = cosim_file::from_toml(text, path).map_err(|e| e.to_string())?;
     let models = Models::new();
-    let resolved = models.resolve(&file.experiment).map_err(|e| e.to_string())?;
+    let resolved = models
+        .resolve(&file.experiment)
+        .map_err(|e| e.to_string())?;
     let spec = file.sweep.expect("the text has a [sweep]");
     let sweep = sweep_plan::plan(&file.experiment, &spec, &models.map(&file.experiment))
         .map_err(|e| e.to_string())?;
@@ -401,7 +403,12 @@ fn jump_fixture_resolves() {
 fn swim_fixture_loads_its_emg_table() {
     let experiment = load(&fixture("swim.toml")).unwrap();
     let r = Models::new().resolve(&experiment).unwrap();
-    assert_eq!(r.algorithm, Algorithm::Jacobi { parallel: Parallel::Auto });
+    assert_eq!(
+        r.algorithm,
+        Algorithm::Jacobi {
+            parallel: Parallel::Auto
+        }
+    );
     let cosine = &r.sources[0].signal;
     assert!((cosine.value(0.175) - 5.7).abs() < 1e-12);
     assert_eq!(cosine.value(0.3), 0.0);
@@ -901,7 +908,10 @@ fn overrides_parse_and_take_effect() {
         "\"setp\" is neither a time (start, stop, step) nor \"<instance>.<variable>\"; did you mean \"step\"?",
     );
     let m = apply(&mut e, "stop=soon").unwrap_err().to_string();
-    assert_contains(&m, "stop must be a number of seconds, not the String \"soon\"");
+    assert_contains(
+        &m,
+        "stop must be a number of seconds, not the String \"soon\"",
+    );
     let m = apply(&mut e, "jumper.hip.fmax").unwrap_err().to_string();
     assert_contains(&m, "expected NAME=VALUE");
 
@@ -977,7 +987,11 @@ fn sweep_expansion() {
     assert_eq!(point(59)[0].1, Value::Real(5e4));
     assert_eq!(sweep.metrics, ["peak_force", "impulse", "t_peak"]);
     assert!(r.metrics.is_empty());
-    let extra: Vec<&str> = sweep.extra_metrics.iter().map(|(n, _)| n.as_str()).collect();
+    let extra: Vec<&str> = sweep
+        .extra_metrics
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .collect();
     assert_eq!(extra, ["peak_force", "impulse", "t_peak"]);
 
     // A run as a single experiment: its values replace the start values.
@@ -1117,7 +1131,10 @@ fn top_level_metrics_come_first_in_a_sweep() {
         (r.metrics[0].name.as_str(), r.metrics[0].kind),
         ("final_force", MetricKind::Final)
     );
-    assert_eq!(sweep.metrics, ["final_force", "peak_force", "impulse", "t_peak"]);
+    assert_eq!(
+        sweep.metrics,
+        ["final_force", "peak_force", "impulse", "t_peak"]
+    );
 
     let clash = text.replace("final_force = ", "peak_force = ");
     assert_contains(

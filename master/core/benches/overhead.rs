@@ -29,14 +29,16 @@ use std::time::{Duration, Instant};
 
 use cosim_core::algorithm::{self, Algorithm, GaussSeidel, Jacobi, Parallel};
 use cosim_core::execution;
-use cosim_core::experiment::{AlgorithmName, AlgorithmOptions, ConnectionSpec, Experiment, InstanceSpec};
+use cosim_core::experiment::{
+    AlgorithmName, AlgorithmOptions, ConnectionSpec, Experiment, InstanceSpec,
+};
 use cosim_core::fmu::{self, Fmi2Instance, LoadedFmu};
 use cosim_core::mock::MockSlave;
 use cosim_core::observer::MemoryRecorder;
 use cosim_core::slave::{Slave, StepOutcome};
-use cosim_core::{SessionOptions, Setup};
 use cosim_core::system::{Connection, Port, PortType, System};
 use cosim_core::time::TimeGrid;
+use cosim_core::{SessionOptions, Setup};
 
 /// Communication steps per timed run of part 1.
 const STEPS: u64 = 200_000;
@@ -329,14 +331,19 @@ fn ring_experiment(fmu: &Path, n: usize, alg: Alg) -> Experiment {
         .named("overhead benchmark, C FMU ring")
         .record(Vec::<&str>::new());
     exp = match alg {
-        Alg::Jacobi => exp.algorithm(AlgorithmName::Jacobi).algorithm_options(AlgorithmOptions {
-            parallel: Some(Parallel::Never),
-            ..AlgorithmOptions::default()
-        }),
+        Alg::Jacobi => exp
+            .algorithm(AlgorithmName::Jacobi)
+            .algorithm_options(AlgorithmOptions {
+                parallel: Some(Parallel::Never),
+                ..AlgorithmOptions::default()
+            }),
         Alg::GaussSeidel => exp.algorithm(AlgorithmName::GaussSeidel),
     };
     for i in 0..n {
-        exp = exp.instance(&format!("a{i}"), InstanceSpec::fmu(fmu).parameter("u", RING_U0));
+        exp = exp.instance(
+            &format!("a{i}"),
+            InstanceSpec::fmu(fmu).parameter("u", RING_U0),
+        );
     }
     for i in 0..n {
         exp = exp.connection(
@@ -395,7 +402,11 @@ fn ring_master_run(ring: &Ring) -> (Duration, Vec<f64>, u64) {
         let get = |s: &mut cosim_core::Session, v: &str| {
             s.get(&format!("a{i}.{v}")).unwrap().as_real().unwrap()
         };
-        let (y, w, steps) = (get(&mut session, "y"), get(&mut session, "w"), get(&mut session, "steps"));
+        let (y, w, steps) = (
+            get(&mut session, "y"),
+            get(&mut session, "w"),
+            get(&mut session, "steps"),
+        );
         outputs.extend([y, w, steps]);
     }
     (summary.wall, outputs, allocs)
@@ -843,6 +854,9 @@ fn main() {
     if run_part("fmu") {
         part2_report(&mut out);
     }
+    if run_part("parallel") {
+        part3_report(&mut out);
+    }
 
     print!("{out}");
     let target = workspace_root().join("target/bench");
@@ -850,6 +864,202 @@ fn main() {
     let path = target.join("overhead.txt");
     std::fs::write(&path, &out).unwrap();
     eprintln!("written to {}", path.display());
+}
+
+/// Communication steps per timed run of part 3.
+const PAR_STEPS: u64 = 20_000;
+
+/// A mock slave whose step spins for `work` (a model's doStep of that cost).
+fn busy(i: usize, work: Duration) -> MockSlave {
+    MockSlave::new(
+        &format!("s{i}"),
+        1,
+        1,
+        vec![1.0 + i as f64],
+        move |x, u, _t, h| {
+            let until = Instant::now() + work;
+            while Instant::now() < until {
+                std::hint::spin_loop();
+            }
+            x[0] += h * u[0];
+            StepOutcome::Complete
+        },
+        |x, _u, y| y[0] = x[0],
+    )
+}
+
+/// How part 3 steps the ring's slaves.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Stepping {
+    /// Jacobi, `Parallel::Never`.
+    Serial,
+    /// Jacobi, `Parallel::Always`: the persistent workers.
+    Pool,
+    /// The scheme the master had before: every step, one scoped thread per slave
+    /// (`std::thread::scope` + `spawn`), the same exchange around it.
+    SpawnPerStep,
+}
+
+/// One part-3 run: `n` slaves of `work` each in a ring; returns the wall time per
+/// step, the final outputs, and the heap allocations and threads started during
+/// the stepping (after the setup).
+fn part3_run(n: usize, work: Duration, how: Stepping) -> (f64, Vec<f64>, u64, u64) {
+    let slaves: Vec<Box<dyn Slave>> = (0..n)
+        .map(|i| Box::new(busy(i, work)) as Box<dyn Slave>)
+        .collect();
+    let connections: Vec<Connection> = (0..n)
+        .map(|i| Connection {
+            from: Port {
+                slave: prev(i, n),
+                vr: OUT_VR,
+            },
+            to: Port {
+                slave: i,
+                vr: IN_VR,
+            },
+            kind: PortType::Real,
+            gain: 1.0,
+            offset: 0.0,
+        })
+        .collect();
+    let mut system = System::new(slaves, &connections, Vec::new(), &[]);
+    let grid = TimeGrid::new(0.0, PAR_STEPS as f64 * H, H).unwrap();
+    algorithm::initialize(&mut system, &grid, None, |_| Ok(())).unwrap();
+    let (allocs, threads, elapsed) = match how {
+        Stepping::Serial | Stepping::Pool => {
+            let mut jacobi = Jacobi::new(if how == Stepping::Pool {
+                Parallel::Always
+            } else {
+                Parallel::Never
+            });
+            // The workers start here, before the run.
+            jacobi.prepare(&mut system).unwrap();
+            let (a, th) = (allocations(), threads_started());
+            let start = Instant::now();
+            for k in 0..PAR_STEPS as i64 {
+                jacobi
+                    .step(
+                        &mut system,
+                        &grid,
+                        k * grid.step_ticks,
+                        (k + 1) * grid.step_ticks,
+                    )
+                    .unwrap();
+            }
+            (allocations() - a, threads_started() - th, start.elapsed())
+        }
+        Stepping::SpawnPerStep => {
+            let (a, th) = (allocations(), threads_started());
+            let start = Instant::now();
+            for k in 0..PAR_STEPS {
+                let t = grid.at(k);
+                for i in 0..n {
+                    system.compute_inputs(i, t);
+                    system.write_inputs(i).unwrap();
+                }
+                std::thread::scope(|scope| {
+                    let handles: Vec<_> = system
+                        .slaves_mut()
+                        .iter_mut()
+                        .map(|s| {
+                            COUNTED_SPAWNS.fetch_add(1, Ordering::Relaxed);
+                            scope.spawn(move || s.do_step(t, H))
+                        })
+                        .collect();
+                    for h in handles {
+                        h.join().unwrap().unwrap();
+                    }
+                });
+                system.read_all_outputs().unwrap();
+            }
+            (allocations() - a, threads_started() - th, start.elapsed())
+        }
+    };
+    let mut outputs = Vec::new();
+    system.real_outputs(&mut outputs);
+    (
+        elapsed.as_secs_f64() * 1e9 / PAR_STEPS as f64,
+        outputs,
+        allocs,
+        threads,
+    )
+}
+
+/// Threads this process has started: the pool's are counted by the OS (its
+/// `Threads:` line), the spawn-per-step baseline's by a counter (they end at once).
+static COUNTED_SPAWNS: AtomicU64 = AtomicU64::new(0);
+
+fn threads_started() -> u64 {
+    let live = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("Threads:").map(|n| n.trim().parse().ok()))
+                .flatten()
+        })
+        .unwrap_or(0);
+    live + COUNTED_SPAWNS.load(Ordering::Relaxed)
+}
+
+fn part3_report(out: &mut String) {
+    eprintln!("part 3: parallel Jacobi, {PAR_STEPS} steps, median of {REPEATS} ...");
+    *out += &format!(
+        "3. Parallel Jacobi: persistent workers against a thread spawn per slave per step (the master's earlier scheme) and one-after-the-other stepping, {PAR_STEPS} steps, median of {REPEATS}\n"
+    );
+    *out += &format!(
+        "{:>6} {:>9}  {:>11} {:>11} {:>11} {:>10} {:>10} {:>13} {:>13}\n",
+        "slaves",
+        "doStep",
+        "serial ns",
+        "pool ns",
+        "spawn ns",
+        "pool/ser",
+        "spawn/ser",
+        "pool allocs",
+        "spawn allocs"
+    );
+    for (n, work_us) in [(2, 0u64), (2, 20), (2, 100), (3, 100)] {
+        let work = Duration::from_micros(work_us);
+        let mut times = [Vec::new(), Vec::new(), Vec::new()];
+        let mut counts = [(0, 0); 3];
+        let mut reference: Option<Vec<f64>> = None;
+        for _ in 0..REPEATS {
+            for (k, how) in [Stepping::Serial, Stepping::Pool, Stepping::SpawnPerStep]
+                .into_iter()
+                .enumerate()
+            {
+                let (ns, outputs, allocs, threads) = part3_run(n, work, how);
+                match &reference {
+                    None => reference = Some(outputs),
+                    Some(r) => assert_eq!(r, &outputs, "{how:?}: the same values"),
+                }
+                times[k].push(ns);
+                counts[k] = (allocs, threads);
+            }
+        }
+        let m = times.map(|mut t| {
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        });
+        assert_eq!(counts[1].1, 0, "the pool starts no thread per step");
+        *out += &format!(
+            "{:>6} {:>7} us  {:>11.0} {:>11.0} {:>11.0} {:>10.2} {:>10.2} {:>13} {:>13}\n",
+            n,
+            work_us,
+            m[0],
+            m[1],
+            m[2],
+            m[1] / m[0],
+            m[2] / m[0],
+            counts[1].0,
+            counts[2].0
+        );
+        *out += &format!(
+            "{:>6} {:>9}  threads started while stepping: pool {}, spawn per step {}\n",
+            "", "", counts[1].1, counts[2].1
+        );
+    }
+    *out += "(ns per communication step; allocs: heap allocations over the whole run; the three give bit-identical outputs)\n\n";
 }
 
 fn part1_report(out: &mut String) {

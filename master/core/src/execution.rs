@@ -169,11 +169,7 @@ pub struct Progress {
 }
 
 /// Reads the recorded variables and gives the row to the observers and the metrics.
-fn record(
-    parts: &mut Parts<'_>,
-    progress: &mut Progress,
-    time: f64,
-) -> Result<(), RunError> {
+fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(), RunError> {
     parts.system.sample(&mut progress.row)?;
     for (_, m) in &mut progress.metrics {
         m.add(time, &progress.row);
@@ -271,7 +267,9 @@ impl Progress {
             .step(parts.system, grid, from, to)
             .map_err(|e| match e {
                 // Name the time of failures that do not carry one (get/set, FMU state).
-                RunError::Slave(s) if s.time.is_none() => RunError::Slave(s.at(grid.at_ticks(from))),
+                RunError::Slave(s) if s.time.is_none() => {
+                    RunError::Slave(s.at(grid.at_ticks(from)))
+                }
                 other => other,
             })?;
         parts.pacer.after_step(n);

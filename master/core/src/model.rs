@@ -79,19 +79,17 @@ impl<M: Model> LinkedModel for KitModel<M> {
         let sink = {
             let last_error = last_error.clone();
             let instance = name.to_string();
-            move |status: Status, category: &str, message: &str| {
-                match status {
-                    Status::Error | Status::Fatal => {
-                        tracing::error!(target: "fmu", "{instance} [{category}]: {message}");
-                        if let Ok(mut e) = last_error.lock() {
-                            *e = Some(message.to_string());
-                        }
+            move |status: Status, category: &str, message: &str| match status {
+                Status::Error | Status::Fatal => {
+                    tracing::error!(target: "fmu", "{instance} [{category}]: {message}");
+                    if let Ok(mut e) = last_error.lock() {
+                        *e = Some(message.to_string());
                     }
-                    Status::Warning | Status::Discard => {
-                        tracing::warn!(target: "fmu", "{instance} [{category}]: {message}")
-                    }
-                    _ => tracing::debug!(target: "fmu", "{instance} [{category}]: {message}"),
                 }
+                Status::Warning | Status::Discard => {
+                    tracing::warn!(target: "fmu", "{instance} [{category}]: {message}")
+                }
+                _ => tracing::debug!(target: "fmu", "{instance} [{category}]: {message}"),
             }
         };
         let guid = meta.description.guid.clone();
@@ -217,13 +215,16 @@ impl<M: Model> Slave for ModelSlave<M> {
         self.inner.call("fmi2GetReal", |i| ok(i.get_real(vrs, out)))
     }
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult<()> {
-        self.inner.call("fmi2SetReal", |i| ok(i.set_real(vrs, values)))
+        self.inner
+            .call("fmi2SetReal", |i| ok(i.set_real(vrs, values)))
     }
     fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> SlaveResult<()> {
-        self.inner.call("fmi2GetInteger", |i| ok(i.get_integer(vrs, out)))
+        self.inner
+            .call("fmi2GetInteger", |i| ok(i.get_integer(vrs, out)))
     }
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult<()> {
-        self.inner.call("fmi2SetInteger", |i| ok(i.set_integer(vrs, values)))
+        self.inner
+            .call("fmi2SetInteger", |i| ok(i.set_integer(vrs, values)))
     }
     fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()> {
         // The kit speaks fmi2Boolean (an int), through a buffer kept between calls.
@@ -245,14 +246,19 @@ impl<M: Model> Slave for ModelSlave<M> {
     }
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
         let values: Vec<Option<&str>> = values.iter().map(|&s| Some(s)).collect();
-        self.inner.call("fmi2SetString", |i| ok(i.set_string(vrs, &values)))
+        self.inner
+            .call("fmi2SetString", |i| ok(i.set_string(vrs, &values)))
     }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         let status = self
             .inner
             .call("fmi2DoStep", |i| {
                 let s = i.do_step(time, step, false);
-                if s == Status::Discard { Ok(s) } else { ok(s).map(|_| s) }
+                if s == Status::Discard {
+                    Ok(s)
+                } else {
+                    ok(s).map(|_| s)
+                }
             })
             .map_err(|e| e.at(time))?;
         if status != Status::Discard {

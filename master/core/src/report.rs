@@ -117,11 +117,7 @@ fn percentile_map(items: &[(String, Percentiles)]) -> serde_json::Map<String, se
 /// The summary of a run as JSON text (one line and a newline). `error` is the
 /// failure of a run that did not complete; `metrics` are reported for a completed
 /// run only.
-pub fn summary_json(
-    s: &RunSummary,
-    error: Option<&str>,
-    files: &[(String, PathBuf)],
-) -> String {
+pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathBuf)]) -> String {
     let metrics = if error.is_none() {
         s.metrics
             .iter()

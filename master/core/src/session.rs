@@ -89,7 +89,11 @@ impl Session {
         Setup::new(experiment, options)?.session()
     }
 
-    pub(crate) fn new_wired(shared: Arc<Shared>, wired: Wired, companions: Vec<Companion>) -> Session {
+    pub(crate) fn new_wired(
+        shared: Arc<Shared>,
+        wired: Wired,
+        companions: Vec<Companion>,
+    ) -> Session {
         Session {
             shared,
             system: wired.system,
@@ -121,7 +125,10 @@ impl Session {
 
     /// Adds an observer of every recorded row; before the session is initialized.
     pub fn observe(&mut self, observer: Box<dyn Observer + Send>) {
-        debug_assert!(self.state == State::Instantiated, "observe before initialize");
+        debug_assert!(
+            self.state == State::Instantiated,
+            "observe before initialize"
+        );
         self.observers.push(observer);
     }
 
@@ -135,7 +142,8 @@ impl Session {
     /// Whether the run has reached its stop time (or failed, or finished).
     pub fn is_done(&self) -> bool {
         self.state != State::Instantiated
-            && (self.state != State::Running || self.progress.as_ref().is_some_and(Progress::is_done))
+            && (self.state != State::Running
+                || self.progress.as_ref().is_some_and(Progress::is_done))
     }
 
     /// A variable by its name `"<instance>.<variable>"`.
@@ -217,7 +225,9 @@ impl Session {
 
     /// Sets a group of Reals (inputs or tunable parameters), now.
     pub fn set_reals(&mut self, group: &Reals, values: &[f64]) -> SlaveResult<()> {
-        self.system.slave(group.instance).set_real(&group.vrs, values)
+        self.system
+            .slave(group.instance)
+            .set_real(&group.vrs, values)
     }
 
     /// FMI initialization with the experiment's start values (and those set since),
@@ -304,7 +314,8 @@ impl Session {
         match self.state {
             State::Instantiated => {
                 return Err(Error::Setup(
-                    "finish: the session was never initialized, so there is no run to sum up".into(),
+                    "finish: the session was never initialized, so there is no run to sum up"
+                        .into(),
                 ));
             }
             State::Failed => {
@@ -359,7 +370,8 @@ impl Session {
         let Some(started) = self.progress.as_ref().map(Progress::started) else {
             return Ok(Vec::new());
         };
-        let fail = |path: &Path, e: std::io::Error| Error::Setup(format!("{}: {e}", path.display()));
+        let fail =
+            |path: &Path, e: std::io::Error| Error::Setup(format!("{}: {e}", path.display()));
         let mut written = Vec::new();
         if let Some(t) = &self.telemetry {
             let path = telemetry::telemetry_path(results);

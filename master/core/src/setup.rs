@@ -7,23 +7,21 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::algorithm::{
-    self, Adaptive, Algorithm, GaussSeidel, Iterative, Jacobi, RunError,
-};
+use crate::algorithm::{self, Adaptive, Algorithm, GaussSeidel, Iterative, Jacobi, RunError};
 use crate::companion::Companion;
 use crate::description::{BaseType, Causality, ModelDescription, VariableKind};
 use crate::execution::RunFailure;
+use crate::experiment::did_you_mean;
 use crate::experiment::{self, Experiment, ExperimentError, Fmu, ResolvedExperiment, Value};
 use crate::fmu::{self, ArchiveError, CallError, Fmi2Instance, LoadedFmu, LogRecord, LogSink};
 use crate::model::LinkedModel;
 use crate::observer::Column;
 use crate::realtime::{FreeRunning, Measured, Paced, Pacer, PacingMode};
 use crate::recording::{
-    Identity, Recorded, Recording, RecordingError, RecordingHandle, ReplayHandle,
-    ReplaySchedule, ReplaySlave, Variables,
+    Identity, Recorded, Recording, RecordingError, RecordingHandle, ReplayHandle, ReplaySchedule,
+    ReplaySlave, Variables,
 };
 use crate::scaled::TimeScaled;
-use crate::experiment::did_you_mean;
 use crate::session::{Reals, Session, Variable};
 use crate::slave::{FmuSlave, Slave, SlaveError};
 use crate::system::{self, Port, PortType, Probe, System};
@@ -337,7 +335,11 @@ impl Setup {
                 )));
             }
         }
-        let replayed: Vec<&str> = options.replays.iter().map(|r| r.instance.as_str()).collect();
+        let replayed: Vec<&str> = options
+            .replays
+            .iter()
+            .map(|r| r.instance.as_str())
+            .collect();
         let models = Models::load(exp, &options.cache_dir, &replayed)?;
         let descriptions = models
             .instances

@@ -10,6 +10,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use crate::observer::CsvRows;
 use crate::realtime::Percentiles;
 use crate::system::System;
 use crate::time::{TICKS_PER_SECOND, TimeGrid};
@@ -218,31 +219,34 @@ impl Telemetry {
     /// Reals are written in their shortest exact form.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         write_atomically(path, |w| {
-            write!(w, "step,t_s,h_s,wall_s,lateness_s,step_wall_s")?;
+            let mut rows = CsvRows::new(w);
+            for h in ["step", "t_s", "h_s", "wall_s", "lateness_s", "step_wall_s"] {
+                rows.text(h)?;
+            }
             for n in &self.names {
-                write!(w, ",dostep_{n}_s")?;
+                rows.text(&format!("dostep_{n}_s"))?;
             }
             for (_, _, n) in &self.round_trips {
-                write!(w, ",round_trip_{n}_s")?;
+                rows.text(&format!("round_trip_{n}_s"))?;
             }
-            writeln!(w)?;
+            rows.end()?;
             for r in self.steps() {
-                write!(
-                    w,
-                    "{},{:?},{:?},{:?},{:?},{:?}",
-                    r.step,
+                rows.integer(i128::from(r.step))?;
+                for x in [
                     r.t,
                     r.h_ticks as f64 / TICKS_PER_SECOND as f64,
                     r.wall,
                     r.lateness,
-                    r.step_wall
-                )?;
-                for d in r.do_step.iter().chain(r.round_trip) {
-                    write!(w, ",{d:?}")?;
+                    r.step_wall,
+                ] {
+                    rows.real(x)?;
                 }
-                writeln!(w)?;
+                for &d in r.do_step.iter().chain(r.round_trip) {
+                    rows.real(d)?;
+                }
+                rows.end()?;
             }
-            Ok(())
+            rows.flush()
         })
     }
 }

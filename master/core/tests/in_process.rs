@@ -13,7 +13,8 @@ fn jump() -> Experiment {
         .algorithm(AlgorithmName::Jacobi)
         .instance(
             "jumper",
-            InstanceSpec::fmu(model::linked::<jumper::Jumper>()).parameter("tip_height0", 0.001382231),
+            InstanceSpec::fmu(model::linked::<jumper::Jumper>())
+                .parameter("tip_height0", 0.001382231),
         )
         .instance(
             "ground",
@@ -50,8 +51,15 @@ fn the_jumper_jumps_off_the_substrate_in_process() {
     session.step_until(0.05).unwrap();
     assert!((session.time() - 0.05).abs() < 1e-12);
     let standing = session.get("ground.contact.fz").unwrap().as_real().unwrap();
-    let weight = session.get("jumper.body_weight").unwrap().as_real().unwrap();
-    assert!(standing > 0.0, "the passive jumper's foot is on the ground: {standing} N");
+    let weight = session
+        .get("jumper.body_weight")
+        .unwrap()
+        .as_real()
+        .unwrap();
+    assert!(
+        standing > 0.0,
+        "the passive jumper's foot is on the ground: {standing} N"
+    );
     let summary = session.run().unwrap();
     assert_eq!(summary.steps, 2000);
     let metric = |name: &str| summary.metrics.iter().find(|(n, _)| n == name).unwrap().1;
@@ -68,6 +76,9 @@ fn a_linked_model_reports_its_errors_like_an_fmu() {
         "ground",
         InstanceSpec::fmu(model::linked::<substrate::Substrate>()).parameter("preset", 9),
     );
-    let err = Session::new(&e, &SessionOptions::default()).err().unwrap().to_string();
+    let err = Session::new(&e, &SessionOptions::default())
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("preset"), "{err}");
 }

@@ -94,10 +94,7 @@ struct Chain {
 impl Chain {
     /// Adds a file; returns its index.
     fn add(&mut self, file: PathBuf, text: String) -> usize {
-        let offset = self
-            .parts
-            .last()
-            .map_or(0, |p| p.offset + p.text.len() + 1);
+        let offset = self.parts.last().map_or(0, |p| p.offset + p.text.len() + 1);
         self.parts.push(Part { file, text, offset });
         self.parts.len() - 1
     }
@@ -153,7 +150,11 @@ pub fn from_toml(text: &str, file: &Path) -> Result<ExperimentFile, ExperimentEr
         else {
             break;
         };
-        let dir = part.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let dir = part
+            .file
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         let path = std::path::absolute(dir.join(&base)).unwrap_or_else(|_| dir.join(&base));
         if chain.parts.iter().any(|p| p.file == path) {
             let (f, line, column) = chain.locate(chain.parts[k].offset + at);
@@ -189,7 +190,11 @@ pub fn from_toml(text: &str, file: &Path) -> Result<ExperimentFile, ExperimentEr
     for (k, part) in chain.parts.iter().enumerate() {
         let table = DeTable::parse(&part.text).map_err(|e| chain.error_in_part(&e, k))?;
         let mut table = shift_table(table, part.offset);
-        let dir = part.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let dir = part
+            .file
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
         if dir != file.parent().map(Path::to_path_buf).unwrap_or_default() {
             rebase_paths(table.get_mut(), &dir);
         }
@@ -203,9 +208,10 @@ pub fn from_toml(text: &str, file: &Path) -> Result<ExperimentFile, ExperimentEr
     let mut root = merged.into_inner();
     root.remove("extends");
     let sweep = root.remove("sweep");
-    let experiment: Experiment =
-        Experiment::deserialize(toml::de::Deserializer::from(Spanned::new(span.clone(), root)))
-            .map_err(|e| chain.syntax_error(&e))?;
+    let experiment: Experiment = Experiment::deserialize(toml::de::Deserializer::from(
+        Spanned::new(span.clone(), root),
+    ))
+    .map_err(|e| chain.syntax_error(&e))?;
     let sweep = match sweep {
         None => None,
         Some(value) => {
@@ -345,7 +351,8 @@ fn merge_tables<'i>(base: &mut DeTable<'i>, child: DeTable<'i>, top: bool) {
         let keyed = top && (name == "connections" || name == "sources");
         match (base.get_mut(name.as_str()), value) {
             (Some(b), value) if keyed && matches!(value.get_ref(), DeValue::Array(_)) => {
-                if let (DeValue::Array(items), DeValue::Array(new)) = (b.get_mut(), value.into_inner())
+                if let (DeValue::Array(items), DeValue::Array(new)) =
+                    (b.get_mut(), value.into_inner())
                 {
                     for entry in new.iter().cloned() {
                         let to = target(&entry).map(str::to_string);
@@ -360,7 +367,8 @@ fn merge_tables<'i>(base: &mut DeTable<'i>, child: DeTable<'i>, top: bool) {
                 if matches!(b.get_ref(), DeValue::Table(_))
                     && matches!(value.get_ref(), DeValue::Table(_)) =>
             {
-                if let (DeValue::Table(bt), DeValue::Table(ct)) = (b.get_mut(), value.into_inner()) {
+                if let (DeValue::Table(bt), DeValue::Table(ct)) = (b.get_mut(), value.into_inner())
+                {
                     merge_tables(bt, ct, false);
                 }
             }
@@ -431,7 +439,12 @@ mod tests {
         assert!(e.connections.is_empty() && e.sources.is_empty());
         assert!(e.record.is_none());
         assert_eq!(e.dir(), Path::new("/x"));
-        assert!(from_toml(MINIMAL, Path::new("/x/exp.toml")).unwrap().sweep.is_none());
+        assert!(
+            from_toml(MINIMAL, Path::new("/x/exp.toml"))
+                .unwrap()
+                .sweep
+                .is_none()
+        );
     }
 
     #[test]
@@ -537,14 +550,21 @@ mod tests {
         assert_eq!(e.algorithm, AlgorithmName::Jacobi);
         let a = e.instances.get("a").unwrap();
         assert_eq!(a.step, Some(0.1));
-        let params: Vec<String> = a.parameters.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let params: Vec<String> = a
+            .parameters
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
         assert_eq!(params, ["k=1", "m=3"]);
         // The base's relative paths stay relative to the base's folder.
         assert_eq!(
             a.fmu.file().unwrap(),
             dir.path().join("sub/a.fmu").as_path()
         );
-        assert_eq!(e.instances.get("b").unwrap().fmu.file().unwrap(), Path::new("/abs/b.fmu"));
+        assert_eq!(
+            e.instances.get("b").unwrap().fmu.file().unwrap(),
+            Path::new("/abs/b.fmu")
+        );
         let output = e.record.as_ref().unwrap().output.as_deref().unwrap();
         assert_eq!(Path::new(output), dir.path().join("sub/out/base.csv"));
         let c: Vec<(String, String, f64)> = e
@@ -571,19 +591,30 @@ mod tests {
             "extends = \"sub/base.toml\"\nname = \"child\"\n",
         );
         let err = load(&path).unwrap_err().to_string();
-        assert!(err.contains("sub/base.toml:5:1: unknown key \"stpe\""), "{err}");
+        assert!(
+            err.contains("sub/base.toml:5:1: unknown key \"stpe\""),
+            "{err}"
+        );
         let (_dir, path) = chain(
             "stop = 1.0\nstep = 0.1\n[instances.a]\nfmu = \"a.fmu\"\n",
             "extends = \"sub/base.toml\"\n\n[instances.a]\ntime_scael = 2\n",
         );
         let err = load(&path).unwrap_err().to_string();
-        assert!(err.contains("child.toml:4:1: unknown key \"time_scael\"; did you mean \"time_scale\"?"), "{err}");
+        assert!(
+            err.contains(
+                "child.toml:4:1: unknown key \"time_scael\"; did you mean \"time_scale\"?"
+            ),
+            "{err}"
+        );
         let (_dir, path) = chain("x = [", "extends = \"sub/base.toml\"\n");
         let err = load(&path).unwrap_err().to_string();
         assert!(err.contains("sub/base.toml:1:"), "{err}");
         let (_dir, path) = chain("stop = 1\n", "extends = \"sub/missing.toml\"\n");
         let err = load(&path).unwrap_err().to_string();
-        assert!(err.contains("child.toml:1:11: extends = \"sub/missing.toml\": cannot read"), "{err}");
+        assert!(
+            err.contains("child.toml:1:11: extends = \"sub/missing.toml\": cannot read"),
+            "{err}"
+        );
     }
 
     #[test]

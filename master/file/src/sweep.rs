@@ -163,8 +163,12 @@ pub fn plan(
                 "[sweep.metrics] {name}: a metric of that name is already in [metrics] (a sweep tabulates those too); rename or remove one"
             )));
         }
-        Metric::parse(name, text, resolved.recorded.iter().map(|r| r.name.as_str()))
-            .map_err(|why| err(format!("[sweep.metrics] {name} = \"{text}\": {why}")))?;
+        Metric::parse(
+            name,
+            text,
+            resolved.recorded.iter().map(|r| r.name.as_str()),
+        )
+        .map_err(|why| err(format!("[sweep.metrics] {name} = \"{text}\": {why}")))?;
         metrics.push(name.to_string());
         extra_metrics.push((name.to_string(), text.clone()));
     }

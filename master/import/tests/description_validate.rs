@@ -66,7 +66,8 @@ fn only_problem(name: &str, needle: &str, variable: Option<&str>, phrases: &[&st
 
 #[test]
 fn musculotendon_has_no_problems() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../modeldescriptions/musculotendon.xml");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../modeldescriptions/musculotendon.xml");
     let md = parse_file(&path).unwrap();
     let problems = validate(&md);
     assert!(problems.is_empty(), "{problems:#?}");

@@ -106,24 +106,22 @@ pub fn stderr(o: &Output) -> String {
 
 /// Reads a results CSV: header names (without units) and rows.
 pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(|h| h.split(" [").next().unwrap().to_owned())
-        .collect::<Vec<_>>();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|f| f.parse().unwrap())
-                .collect::<Vec<f64>>()
-        })
-        .collect::<Vec<_>>();
-    for r in &rows {
-        assert_eq!(r.len(), header.len(), "every row is complete");
+    let r = cosim_core::observer::Results::read(path).unwrap_or_else(|e| panic!("{e}"));
+    for row in &r.rows {
+        assert_eq!(row.len(), r.columns.len(), "every row is complete");
     }
+    (r.columns.into_iter().map(|c| c.name).collect(), r.rows)
+}
+
+/// Reads any CSV file (a sweep's summary): the header and the rows, as text.
+pub fn read_table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut csv =
+        csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header = csv.headers().unwrap().iter().map(str::to_owned).collect();
+    let rows = csv
+        .records()
+        .map(|r| r.unwrap().iter().map(str::to_owned).collect())
+        .collect();
     (header, rows)
 }
 

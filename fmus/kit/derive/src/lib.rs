@@ -66,7 +66,10 @@ fn expand(input: DeriveInput) -> syn::Result<TokenStream2> {
     let name = &input.ident;
     let options = struct_options(&input.attrs)?;
     let Data::Struct(data) = &input.data else {
-        return Err(Error::new_spanned(&input, "Variables is derived for a struct of handles"));
+        return Err(Error::new_spanned(
+            &input,
+            "Variables is derived for a struct of handles",
+        ));
     };
     let Fields::Named(fields) = &data.fields else {
         return Err(Error::new_spanned(&input, "Variables needs named fields"));
@@ -129,7 +132,10 @@ fn field_options(field: &syn::Field) -> syn::Result<FieldOptions> {
         .map(|(_, k)| k);
         let Some(kind) = kind else { continue };
         if found.is_some() {
-            return Err(Error::new_spanned(attr, "one causality attribute per field"));
+            return Err(Error::new_spanned(
+                attr,
+                "one causality attribute per field",
+            ));
         }
         let mut o = FieldOptions {
             kind,
@@ -284,7 +290,9 @@ fn one_variable(
         other => {
             return Err(Error::new_spanned(
                 ty,
-                format!("{other} is not a variable handle (Real, Integer, Boolean, StringVar); a group of them is #[nested]"),
+                format!(
+                    "{other} is not a variable handle (Real, Integer, Boolean, StringVar); a group of them is #[nested]"
+                ),
             ));
         }
     };
@@ -314,10 +322,7 @@ fn one_variable(
         }
     };
     let description = text(&description, span);
-    let unit = o
-        .unit
-        .clone()
-        .unwrap_or_else(|| LitStr::new("1", span));
+    let unit = o.unit.clone().unwrap_or_else(|| LitStr::new("1", span));
     let takes_unit = base == "real";
     let takes_start = matches!(o.kind, Kind::Parameter | Kind::Input);
     let mut call = match (takes_start, takes_unit) {
@@ -338,7 +343,10 @@ fn one_variable(
         (false, false) => quote! { #table.#method(#name, #description) },
     };
     if !takes_start && o.start.is_some() {
-        return Err(Error::new_spanned(ident, "outputs and locals have no start value"));
+        return Err(Error::new_spanned(
+            ident,
+            "outputs and locals have no start value",
+        ));
     }
     if !takes_unit && o.unit.is_some() {
         return Err(Error::new_spanned(ident, "only Real variables have units"));

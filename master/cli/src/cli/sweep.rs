@@ -65,11 +65,7 @@ fn override_spec(name: &str, value: &Value) -> String {
     format!("{name}={value}")
 }
 
-fn execute(
-    args: &Args,
-    cache: &Path,
-    log_level: &str,
-) -> Result<(PathBuf, usize, usize), Error> {
+fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize, usize), Error> {
     let file = cosim_file::load(&args.experiment)?;
     let mut exp = file.experiment;
     for spec in &args.set {
@@ -103,8 +99,7 @@ fn execute(
             .into_owned();
         args.experiment.with_file_name(format!("{stem}-sweep"))
     });
-    std::fs::create_dir_all(&out)
-        .map_err(|e| Error::Setup(format!("{}: {e}", out.display())))?;
+    std::fs::create_dir_all(&out).map_err(|e| Error::Setup(format!("{}: {e}", out.display())))?;
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -151,9 +146,9 @@ fn execute(
                 .stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(Stdio::from(log));
-            let child = cmd.spawn().map_err(|e| {
-                Error::Setup(format!("starting a worker ({}): {e}", exe.display()))
-            })?;
+            let child = cmd
+                .spawn()
+                .map_err(|e| Error::Setup(format!("starting a worker ({}): {e}", exe.display())))?;
             running.push((next, child, Instant::now()));
             next += 1;
         }
@@ -251,7 +246,11 @@ fn summary_csv(runs: &[Run], metrics: &[String], results: &[Option<RunResult>]) 
         header.extend(first.overrides.iter().map(|(name, _)| name.clone()));
     }
     header.extend(metrics.iter().cloned());
-    header.extend(["status".to_string(), "wall_s".to_string(), "message".to_string()]);
+    header.extend([
+        "status".to_string(),
+        "wall_s".to_string(),
+        "message".to_string(),
+    ]);
     // Writing to memory cannot fail.
     let _ = w.write_record(&header);
     for (run, r) in runs.iter().zip(results) {

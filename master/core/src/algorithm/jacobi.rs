@@ -138,15 +138,16 @@ impl Algorithm for Jacobi {
     fn prepare(&mut self, system: &mut System) -> Result<(), RunError> {
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
         let (mode, reason) = match self.parallel {
-            Parallel::Never => (Mode::Serial, "one after the other (parallel = \"never\")".into()),
+            Parallel::Never => (
+                Mode::Serial,
+                "one after the other (parallel = \"never\")".into(),
+            ),
             _ if system.len() < 2 => (Mode::Serial, "one after the other (one instance)".into()),
             _ if system.is_multirate() => (
                 Mode::Serial,
                 "one after the other (instances with their own steps)".into(),
             ),
-            Parallel::Auto if cpus < 2 => {
-                (Mode::Serial, "one after the other (one CPU)".into())
-            }
+            Parallel::Auto if cpus < 2 => (Mode::Serial, "one after the other (one CPU)".into()),
             Parallel::Always => (Mode::Parallel, "in parallel (parallel = \"always\")".into()),
             Parallel::Auto => (
                 Mode::Probing {
@@ -176,9 +177,10 @@ impl Algorithm for Jacobi {
             Mode::Parallel if self.reason.is_empty() => {
                 format!("in parallel on {threads} worker thread(s)")
             }
-            _ => self
-                .reason
-                .replace("in parallel", &format!("in parallel on {threads} worker thread(s)")),
+            _ => self.reason.replace(
+                "in parallel",
+                &format!("in parallel on {threads} worker thread(s)"),
+            ),
         })
     }
 
@@ -208,7 +210,14 @@ impl Algorithm for Jacobi {
             None
         };
         let result = Self::exchange_and_step(system, t, h, workers)?;
-        if let (Some(started), Mode::Probing { serial, parallel: par }) = (started, &mut self.mode) {
+        if let (
+            Some(started),
+            Mode::Probing {
+                serial,
+                parallel: par,
+            },
+        ) = (started, &mut self.mode)
+        {
             let took = started.elapsed();
             let side = if parallel { &mut *par } else { &mut *serial };
             side.0 += took;
@@ -220,7 +229,11 @@ impl Algorithm for Jacobi {
                 let faster = p < AUTO_MARGIN * s;
                 self.reason = format!(
                     "{} (measured: {:.1} us per step in parallel on {threads} worker thread(s), {:.1} us one after the other, over {} steps each from step 1)",
-                    if faster { "in parallel" } else { "one after the other" },
+                    if faster {
+                        "in parallel"
+                    } else {
+                        "one after the other"
+                    },
                     p * 1e6,
                     s * 1e6,
                     AUTO_PROBE_STEPS

@@ -179,7 +179,11 @@ impl Accumulator {
 
     /// The metric of the rows so far (`NaN` before the first).
     pub fn value(&self) -> f64 {
-        if self.samples == 0 { f64::NAN } else { self.value }
+        if self.samples == 0 {
+            f64::NAN
+        } else {
+            self.value
+        }
     }
 }
 
@@ -209,18 +213,33 @@ mod tests {
         let t = [0.0, 0.1, 0.2, 0.30000000000000004, 0.4];
         let v = [0.5, -2.0, 3.25, 3.25, f64::MIN_POSITIVE];
         for kind in MetricKind::ALL {
-            let metric = Metric { name: "m".into(), kind, recorded: 1 };
+            let metric = Metric {
+                name: "m".into(),
+                kind,
+                recorded: 1,
+            };
             let mut acc = Accumulator::new(&metric);
             assert!(acc.value().is_nan());
             for (t, v) in t.iter().zip(&v) {
                 acc.add(*t, &[0.0, *v]);
             }
-            assert_eq!(acc.value().to_bits(), kind.evaluate(&t, &v).to_bits(), "{kind:?}");
+            assert_eq!(
+                acc.value().to_bits(),
+                kind.evaluate(&t, &v).to_bits(),
+                "{kind:?}"
+            );
         }
         // A single sample: the integral is -0.0 as the sum of no terms is.
-        let metric = Metric { name: "m".into(), kind: MetricKind::Integral, recorded: 0 };
+        let metric = Metric {
+            name: "m".into(),
+            kind: MetricKind::Integral,
+            recorded: 0,
+        };
         let mut acc = Accumulator::new(&metric);
         acc.add(0.0, &[1.0]);
-        assert_eq!(acc.value().to_bits(), MetricKind::Integral.evaluate(&[0.0], &[1.0]).to_bits());
+        assert_eq!(
+            acc.value().to_bits(),
+            MetricKind::Integral.evaluate(&[0.0], &[1.0]).to_bits()
+        );
     }
 }

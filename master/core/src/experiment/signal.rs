@@ -205,9 +205,9 @@ pub struct TableError {
 }
 
 impl Table {
-    /// Reads `column` of the CSV file at `file`: a header row, then rows of numbers
-    /// separated by commas, time in the first column. Blank lines and lines starting
-    /// with `#` are skipped.
+    /// Reads `column` of the CSV file at `file` (read with the csv crate: quoted
+    /// headers, spaces around fields): a header row, then rows of numbers, time in
+    /// the first column. Blank lines and lines starting with `#` are skipped.
     pub fn load(file: &Path, column: &str) -> Result<Table, TableError> {
         let text = std::fs::read_to_string(file).map_err(|e| TableError {
             line: None,
@@ -220,23 +220,35 @@ impl Table {
 
     /// [`Table::load`] from text already read (`file` is only remembered).
     pub fn parse(text: &str, file: &Path, column: &str) -> Result<Table, TableError> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let (header_line, header) = lines.next().ok_or_else(|| TableError {
-            line: None,
-            message: "the file is empty; it needs a header row (time first) and data rows".into(),
-        })?;
-        let headers: Vec<&str> = header
-            .split(',')
-            .map(|h| h.trim().trim_matches('"'))
-            .collect();
+        let mut csv = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        // Lines of only spaces are blank too (the csv crate skips empty ones).
+        let mut rows = csv
+            .records()
+            .filter(|r| !matches!(r, Ok(r) if r.iter().all(str::is_empty)));
+        let line_of = |r: &csv::StringRecord| r.position().map(|p| p.line() as usize);
+        let broken = |e: csv::Error| TableError {
+            line: e.position().map(|p| p.line() as usize),
+            message: e.to_string(),
+        };
+        let header = rows
+            .next()
+            .ok_or_else(|| TableError {
+                line: None,
+                message: "the file is empty; it needs a header row (time first) and data rows"
+                    .into(),
+            })?
+            .map_err(broken)?;
+        let header_line = line_of(&header);
+        let headers: Vec<&str> = header.iter().collect();
         let index = match headers.iter().position(|h| *h == column) {
             Some(0) => {
                 return Err(TableError {
-                    line: Some(header_line),
+                    line: header_line,
                     message: format!(
                         "column \"{column}\" is the time column (the first); choose a data column: {}",
                         headers[1..].join(", ")
@@ -246,7 +258,7 @@ impl Table {
             Some(i) => i,
             None => {
                 return Err(TableError {
-                    line: Some(header_line),
+                    line: header_line,
                     message: format!(
                         "no column \"{column}\" in the header (columns: {}){}",
                         headers.join(", "),
@@ -257,30 +269,31 @@ impl Table {
         };
         let mut times = Vec::new();
         let mut values = Vec::new();
-        for (line, row) in lines {
-            let fields: Vec<&str> = row.split(',').map(str::trim).collect();
-            if fields.len() != headers.len() {
+        for row in rows {
+            let row = row.map_err(broken)?;
+            let line = line_of(&row);
+            if row.len() != headers.len() {
                 return Err(TableError {
-                    line: Some(line),
+                    line,
                     message: format!(
                         "{} fields, but the header has {} columns; every row needs one value per column",
-                        fields.len(),
+                        row.len(),
                         headers.len()
                     ),
                 });
             }
             let number = |i: usize| {
-                fields[i]
+                row[i]
                     .parse::<f64>()
                     .ok()
                     .filter(|x| x.is_finite())
                     .ok_or_else(|| TableError {
-                        line: Some(line),
+                        line,
                         message: format!(
                             "column {} (\"{}\"): \"{}\" is not a finite number",
                             i + 1,
                             headers[i],
-                            fields[i]
+                            &row[i]
                         ),
                     })
             };
@@ -288,7 +301,7 @@ impl Table {
             let v = number(index)?;
             if let Some(&last) = times.last().filter(|&&last| t <= last) {
                 return Err(TableError {
-                    line: Some(line),
+                    line,
                     message: format!(
                         "time {t} does not increase (previous row: {last}); times (first column) \
                          must be strictly increasing"

@@ -164,7 +164,10 @@ impl std::fmt::Debug for Fmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Fmu::File(p) => f.debug_tuple("File").field(p).finish(),
-            Fmu::Linked(m) => f.debug_tuple("Linked").field(&m.model_identifier()).finish(),
+            Fmu::Linked(m) => f
+                .debug_tuple("Linked")
+                .field(&m.model_identifier())
+                .finish(),
         }
     }
 }
@@ -613,7 +616,9 @@ impl Experiment {
 
     /// Records every `n`-th communication step (and the first).
     pub fn decimation(mut self, n: u64) -> Experiment {
-        self.record.get_or_insert_with(RecordSpec::default).decimation = n;
+        self.record
+            .get_or_insert_with(RecordSpec::default)
+            .decimation = n;
         self
     }
 
@@ -714,8 +719,11 @@ impl Experiment {
             .insert(variable.to_string(), value);
         self.origins
             .retain(|(i, v, _)| !(i == instance && v == variable));
-        self.origins
-            .push((instance.to_string(), variable.to_string(), origin.to_string()));
+        self.origins.push((
+            instance.to_string(),
+            variable.to_string(),
+            origin.to_string(),
+        ));
         Ok(())
     }
 
@@ -771,7 +779,10 @@ mod tests {
         e.set("stop", 0.5).unwrap();
         assert_eq!(e.stop, 0.5);
         e.set("a.gain", 2).unwrap();
-        assert_eq!(e.instances.get("a").unwrap().parameters.get("gain"), Some(&Value::Integer(2)));
+        assert_eq!(
+            e.instances.get("a").unwrap().parameters.get("gain"),
+            Some(&Value::Integer(2))
+        );
         assert_eq!(e.origin_of("a", "gain"), Some("set"));
         let err = e.set("b.gain", 1.0).unwrap_err().to_string();
         assert!(err.contains("unknown instance \"b\""), "{err}");
@@ -786,7 +797,9 @@ mod tests {
         let e = Experiment::new(0.0, 1.0, 0.1).instance("a.b", InstanceSpec::fmu("a.fmu"));
         let err = e.check_instance_names().unwrap_err();
         assert!(err.to_string().contains("instance name \"a.b\""), "{err}");
-        let err = Experiment::new(0.0, 1.0, 0.1).check_instance_names().unwrap_err();
+        let err = Experiment::new(0.0, 1.0, 0.1)
+            .check_instance_names()
+            .unwrap_err();
         assert!(err.to_string().contains("no instances"), "{err}");
     }
 

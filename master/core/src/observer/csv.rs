@@ -14,9 +14,7 @@ use super::{Column, Observer};
 
 pub struct CsvWriter {
     path: PathBuf,
-    writer: Option<csv::Writer<File>>,
-    /// One formatted number, reused.
-    number: Vec<u8>,
+    rows: Option<CsvRows<File>>,
 }
 
 /// Formats `x` as a results file writes it, into `out` (cleared first).
@@ -24,6 +22,63 @@ pub fn format_number(x: f64, out: &mut Vec<u8>) {
     out.clear();
     // Writing to a Vec cannot fail.
     let _ = write!(out, "{x:?}");
+}
+
+/// CSV rows of text and numbers (numbers in their shortest round-trip form), for
+/// the files a run writes: results, telemetry, recordings.
+pub struct CsvRows<W: Write> {
+    writer: csv::Writer<W>,
+    number: Vec<u8>,
+}
+
+impl<W: Write> CsvRows<W> {
+    pub fn new(w: W) -> Self {
+        CsvRows {
+            writer: csv::Writer::from_writer(w),
+            number: Vec::with_capacity(32),
+        }
+    }
+
+    /// A text field (quoted as CSV needs).
+    pub fn text(&mut self, s: &str) -> std::io::Result<()> {
+        self.writer.write_field(s).map_err(std::io::Error::other)
+    }
+
+    /// A Real, written so that it reads back bit for bit.
+    pub fn real(&mut self, x: f64) -> std::io::Result<()> {
+        format_number(x, &mut self.number);
+        self.writer
+            .write_field(&self.number)
+            .map_err(std::io::Error::other)
+    }
+
+    /// A whole number.
+    pub fn integer(&mut self, x: i128) -> std::io::Result<()> {
+        self.number.clear();
+        let _ = write!(self.number, "{x}");
+        self.writer
+            .write_field(&self.number)
+            .map_err(std::io::Error::other)
+    }
+
+    /// Ends the row.
+    pub fn end(&mut self) -> std::io::Result<()> {
+        self.writer
+            .write_record(None::<&[u8]>)
+            .map_err(std::io::Error::other)
+    }
+
+    /// Hands what is buffered to the writer underneath.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.writer.flush()
+    }
+
+    /// The writer underneath, everything flushed to it.
+    pub fn into_inner(self) -> std::io::Result<W> {
+        self.writer
+            .into_inner()
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    }
 }
 
 impl CsvWriter {
@@ -37,8 +92,7 @@ impl CsvWriter {
         })?;
         Ok(CsvWriter {
             path: path.to_owned(),
-            writer: Some(csv::Writer::from_writer(file)),
-            number: Vec::with_capacity(32),
+            rows: Some(CsvRows::new(file)),
         })
     }
 
@@ -46,61 +100,98 @@ impl CsvWriter {
         &self.path
     }
 
-    fn fail(&self, e: impl std::fmt::Display) -> std::io::Error {
-        std::io::Error::other(format!("writing {}: {e}", self.path.display()))
+    fn fail(&self, e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("writing {}: {e}", self.path.display()))
     }
 
-    /// Ends the record and hands it to the file.
-    fn end_row(&mut self) -> std::io::Result<()> {
-        let Some(w) = self.writer.as_mut() else {
+    /// Writes one row (given the rows) and hands it to the file.
+    fn row(
+        &mut self,
+        write: impl FnOnce(&mut CsvRows<File>) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        let Some(rows) = self.rows.as_mut() else {
             return Ok(());
         };
-        let r = w
-            .write_record(None::<&[u8]>)
-            .map_err(std::io::Error::other)
-            .and_then(|()| w.flush());
+        let r = write(rows)
+            .and_then(|()| rows.end())
+            .and_then(|()| rows.flush());
         r.map_err(|e| self.fail(e))
     }
 }
 
 impl Observer for CsvWriter {
     fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
-        if let Some(w) = self.writer.as_mut() {
-            let header = std::iter::once("time [s]".to_string()).chain(columns.iter().map(Column::header));
-            let r = header
-                .map(|h| w.write_field(h))
-                .collect::<Result<(), _>>();
-            r.map_err(|e| self.fail(e))?;
-        }
-        self.end_row()
+        self.row(|rows| {
+            rows.text("time [s]")?;
+            columns.iter().try_for_each(|c| rows.text(&c.header()))
+        })
     }
 
     fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
-        if let Some(w) = self.writer.as_mut() {
-            let mut write = |x: f64| {
-                format_number(x, &mut self.number);
-                w.write_field(&self.number)
-            };
-            let r = std::iter::once(time)
-                .chain(values.iter().copied())
-                .try_for_each(&mut write);
-            if let Err(e) = r {
-                return Err(std::io::Error::other(format!(
-                    "writing {}: {e}",
-                    self.path.display()
-                )));
-            }
-        }
-        self.end_row()
+        self.row(|rows| {
+            rows.real(time)?;
+            values.iter().try_for_each(|&v| rows.real(v))
+        })
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        if let Some(w) = self.writer.take() {
-            let file = w
-                .into_inner()
-                .map_err(|e| std::io::Error::other(format!("writing {}: {e}", self.path.display())))?;
+        if let Some(rows) = self.rows.take() {
+            let file = rows.into_inner().map_err(|e| self.fail(e))?;
             file.sync_all()?;
         }
         Ok(())
+    }
+}
+
+/// A results file read back (`time [s]` first, then one column per recorded
+/// variable): the columns, their units, and the rows as numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Results {
+    /// `time` first, then the variables, as `name` and unit (from `name [unit]`).
+    pub columns: Vec<Column>,
+    /// One row per recorded step, a value per column.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Results {
+    /// Reads a results file written by [`CsvWriter`].
+    pub fn read(path: &Path) -> Result<Results, String> {
+        let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let mut csv = csv::Reader::from_path(path).map_err(|e| fail(&e))?;
+        let columns = csv
+            .headers()
+            .map_err(|e| fail(&e))?
+            .iter()
+            .map(|h| match h.rsplit_once(" [") {
+                Some((name, unit)) if unit.ends_with(']') => Column {
+                    name: name.to_string(),
+                    unit: Some(unit.trim_end_matches(']').to_string()),
+                },
+                _ => Column {
+                    name: h.to_string(),
+                    unit: None,
+                },
+            })
+            .collect::<Vec<_>>();
+        let mut rows = Vec::new();
+        for record in csv.records() {
+            let record = record.map_err(|e| fail(&e))?;
+            let line = record.position().map_or(0, |p| p.line());
+            let row = record
+                .iter()
+                .map(|x| {
+                    x.parse::<f64>()
+                        .map_err(|_| fail(&format!("line {line}: \"{x}\" is not a number")))
+                })
+                .collect::<Result<Vec<f64>, String>>()?;
+            rows.push(row);
+        }
+        Ok(Results { columns, rows })
+    }
+
+    /// The values of a column by name (`"time"` or `"<instance>.<variable>"`).
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.columns.iter().position(|c| c.name == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
     }
 }

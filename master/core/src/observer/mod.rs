@@ -6,7 +6,7 @@
 mod csv;
 mod memory;
 
-pub use csv::{CsvWriter, format_number};
+pub use csv::{CsvRows, CsvWriter, Results, format_number};
 pub use memory::{MemoryRecorder, SharedRecorder};
 
 /// A recorded column: `"<instance>.<variable>"` and its unit.

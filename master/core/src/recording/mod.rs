@@ -154,7 +154,7 @@ pub enum RecordingError {
 
 const MAGIC: &str = "# cosim-recording";
 const VERSION: u32 = 1;
-const FIXED: [&str; 5] = ["step", "t_s", "h_s", "wall_start_ns", "wall_end_ns"];
+pub(crate) const FIXED: [&str; 5] = ["step", "t_s", "h_s", "wall_start_ns", "wall_end_ns"];
 
 /// `"text"` with `\` and `"` escaped.
 pub(crate) fn quoted(s: &str) -> String {
@@ -200,41 +200,6 @@ fn parse_fields(text: &str) -> Result<Vec<(String, String)>, String> {
     }
 }
 
-/// A CSV field, quoted if it must be.
-pub(crate) fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_owned()
-    }
-}
-
-/// Splits a CSV line (fields may be quoted, with `""` for a quote).
-fn split_csv(line: &str) -> Result<Vec<String>, String> {
-    let mut fields = Vec::new();
-    let mut field = String::new();
-    let mut chars = line.chars().peekable();
-    let mut quoted = false;
-    while let Some(c) = chars.next() {
-        match (quoted, c) {
-            (true, '"') if chars.peek() == Some(&'"') => {
-                chars.next();
-                field.push('"');
-            }
-            (true, '"') => quoted = false,
-            (true, c) => field.push(c),
-            (false, '"') if field.is_empty() => quoted = true,
-            (false, ',') => fields.push(std::mem::take(&mut field)),
-            (false, c) => field.push(c),
-        }
-    }
-    if quoted {
-        return Err("a quoted field has no closing quote".into());
-    }
-    fields.push(field);
-    Ok(fields)
-}
-
 /// A recording read from its file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recording {
@@ -278,8 +243,8 @@ impl Recording {
                 message,
             }
         };
-        let mut lines = text.lines();
-        let first = lines.next().unwrap_or("");
+        let (first, body) = text.split_once('\n').unwrap_or((text, ""));
+        let first = first.strip_suffix('\r').unwrap_or(first);
         let Some(rest) = first.strip_prefix(MAGIC) else {
             return Err(bad(
                 1,
@@ -323,10 +288,22 @@ impl Recording {
         };
         let run = field("run")?.to_owned();
 
-        let header = lines
-            .next()
-            .ok_or_else(|| bad(2, None, "the file ends before its header line".into()))?;
-        let header = split_csv(header).map_err(|e| bad(2, None, e))?;
+        // The rest is CSV (the csv crate: quoted fields may hold commas and line
+        // breaks); its line numbers count from the file's second line.
+        let mut csv = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(body.as_bytes());
+        let mut records = csv.records();
+        let line_of = |r: &csv::StringRecord| r.position().map_or(0, |p| p.line() as usize) + 1;
+        let csv_error = |e: csv::Error| {
+            let line = e.position().map_or(0, |p| p.line() as usize) + 1;
+            bad(line, None, e.to_string())
+        };
+        let header: Vec<String> = match records.next() {
+            Some(r) => r.map_err(csv_error)?.iter().map(str::to_owned).collect(),
+            None => return Err(bad(2, None, "the file ends before its header line".into())),
+        };
         for (i, name) in FIXED.iter().enumerate() {
             if header.get(i).map(String::as_str) != Some(*name) {
                 return Err(bad(
@@ -373,16 +350,10 @@ impl Recording {
         let mut ticks = 0i64;
         let mut saw_init = false;
         let mut line_number = 2;
-        for line in lines {
-            line_number += 1;
-            if line.is_empty() {
-                return Err(bad(
-                    line_number,
-                    None,
-                    "an empty line: every line after the header is one step".into(),
-                ));
-            }
-            let f = split_csv(line).map_err(|e| bad(line_number, None, e))?;
+        for record in records {
+            let record = record.map_err(csv_error)?;
+            line_number = line_of(&record);
+            let f: Vec<&str> = record.iter().collect();
             if f.len() != header.len() {
                 return Err(bad(
                     line_number,
@@ -399,8 +370,8 @@ impl Recording {
                     ),
                 ));
             }
-            integer(line_number, 3, &f[3])?;
-            integer(line_number, 4, &f[4])?;
+            integer(line_number, 3, f[3])?;
+            integer(line_number, 4, f[4])?;
             let row_values = f[FIXED.len()..]
                 .iter()
                 .enumerate()
@@ -430,8 +401,8 @@ impl Recording {
                     format!("step \"{}\" where step {k} was expected", f[0]),
                 ));
             }
-            let tk = real(line_number, 1, &f[1])?;
-            let hk = real(line_number, 2, &f[2])?;
+            let tk = real(line_number, 1, f[1])?;
+            let hk = real(line_number, 2, f[2])?;
             let h = to_ticks(hk).filter(|&h| h > 0).ok_or_else(|| {
                 bad(
                     line_number,

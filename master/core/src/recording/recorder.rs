@@ -5,7 +5,8 @@ use std::path::Path;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
-use super::{Identity, MAGIC, VERSION, Variables, csv_field, quoted};
+use super::{FIXED, Identity, MAGIC, VERSION, Variables, quoted};
+use crate::observer::CsvRows;
 use crate::slave::{Slave, SlaveResult, StateId, StepOutcome};
 use crate::system::PortType;
 
@@ -89,60 +90,61 @@ impl RecordingHandle {
                 write!(w, " truncated={}", log.dropped)?;
             }
             writeln!(w)?;
-            write!(w, "step,t_s,h_s,wall_start_ns,wall_end_ns")?;
+            let mut rows = CsvRows::new(w);
+            for h in FIXED {
+                rows.text(h)?;
+            }
             for v in &vars.outputs {
-                write!(w, ",{}", csv_field(&format!("output:{}", v.name)))?;
+                rows.text(&format!("output:{}", v.name))?;
             }
             for v in &vars.inputs {
-                write!(w, ",{}", csv_field(&format!("input:{}", v.name)))?;
+                rows.text(&format!("input:{}", v.name))?;
             }
-            writeln!(w)?;
+            rows.end()?;
             let kinds: Vec<PortType> = vars
                 .outputs
                 .iter()
                 .chain(&vars.inputs)
                 .map(|v| v.kind)
                 .collect();
-            let values = |w: &mut dyn Write, row: &[f64]| -> std::io::Result<()> {
-                for (x, kind) in row.iter().zip(&kinds) {
+            let values = |rows: &mut CsvRows<&mut dyn Write>, row: &[f64]| -> std::io::Result<()> {
+                for (&x, kind) in row.iter().zip(&kinds) {
                     match kind {
-                        // `{:?}`: the shortest decimal that reads back to the same bits.
-                        PortType::Real => write!(w, ",{x:?}")?,
-                        PortType::Integer | PortType::Boolean => write!(w, ",{}", *x as i64)?,
+                        PortType::Real => rows.real(x)?,
+                        PortType::Integer | PortType::Boolean => rows.integer(x as i128)?,
                     }
                 }
-                writeln!(w)
+                rows.end()
             };
             let width = kinds.len();
-            match &log.init {
-                Some((row, a, b)) => {
-                    write!(w, "init,{:?},0.0,{},{}", log.identity.start, ns(*a), ns(*b))?;
-                    values(w, row)?;
-                }
-                None => {
-                    // Not initialized: the start values as they were.
-                    write!(w, "init,{:?},0.0,0,0", log.identity.start)?;
-                    let row: Vec<f64> = vars
-                        .outputs
+            let (init, a, b) = match &log.init {
+                Some((row, a, b)) => (row.clone(), ns(*a), ns(*b)),
+                // Not initialized: the start values as they were.
+                None => (
+                    vars.outputs
                         .iter()
                         .chain(&vars.inputs)
                         .map(|v| v.start)
-                        .collect();
-                    values(w, &row)?;
-                }
-            }
+                        .collect(),
+                    0,
+                    0,
+                ),
+            };
+            rows.text("init")?;
+            rows.real(log.identity.start)?;
+            rows.real(0.0)?;
+            rows.integer(a)?;
+            rows.integer(b)?;
+            values(&mut rows, &init)?;
             for k in 0..log.t.len() {
-                write!(
-                    w,
-                    "{k},{:?},{:?},{},{}",
-                    log.t[k],
-                    log.h[k],
-                    ns(log.began[k]),
-                    ns(log.ended[k])
-                )?;
-                values(w, &log.values[k * width..(k + 1) * width])?;
+                rows.integer(k as i128)?;
+                rows.real(log.t[k])?;
+                rows.real(log.h[k])?;
+                rows.integer(ns(log.began[k]))?;
+                rows.integer(ns(log.ended[k]))?;
+                values(&mut rows, &log.values[k * width..(k + 1) * width])?;
             }
-            Ok(())
+            rows.flush()
         })
     }
 }

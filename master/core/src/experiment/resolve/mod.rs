@@ -66,7 +66,9 @@ pub struct ResolvedExperiment {
 pub enum Algorithm {
     /// All instances step from the outputs of the previous step, in parallel
     /// worker threads or one after the other.
-    Jacobi { parallel: crate::algorithm::Parallel },
+    Jacobi {
+        parallel: crate::algorithm::Parallel,
+    },
     /// Instances step one after the other in `order` (indices into `instances`).
     GaussSeidel { order: Vec<usize> },
     /// The step repeated from saved FMU states, inputs held at the mean of their

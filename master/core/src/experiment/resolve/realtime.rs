@@ -1,10 +1,10 @@
 //! `[realtime]`: paced or measured, the slow-down, what to do with missed
 //! deadlines, and the limits of each mode.
 
+use super::times::tidy;
 use super::{RealTime, ResolvedInstance, Resolver};
 use crate::experiment::error::ExperimentError;
 use crate::experiment::spec::RealTimeMode;
-use super::times::tidy;
 
 impl Resolver<'_> {
     pub(super) fn realtime(

@@ -103,7 +103,10 @@ impl Resolver<'_> {
     }
 
     /// `[metrics]`, in order.
-    pub(super) fn metrics(&self, recorded: &[RecordedVariable]) -> Result<Vec<Metric>, ExperimentError> {
+    pub(super) fn metrics(
+        &self,
+        recorded: &[RecordedVariable],
+    ) -> Result<Vec<Metric>, ExperimentError> {
         let mut metrics = Vec::new();
         for (name, text) in self.exp.metrics.iter() {
             metrics.push(self.metric("[metrics]", name, text, recorded)?);

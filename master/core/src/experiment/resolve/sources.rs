@@ -8,7 +8,10 @@ use crate::experiment::signal::{Signal, Table};
 use crate::experiment::spec::SignalSpec;
 
 impl Resolver<'_> {
-    pub(super) fn sources(&self, connections: &[Connection]) -> Result<Vec<Source>, ExperimentError> {
+    pub(super) fn sources(
+        &self,
+        connections: &[Connection],
+    ) -> Result<Vec<Source>, ExperimentError> {
         let mut out: Vec<Source> = Vec::new();
         for (k, s) in self.exp.sources.iter().enumerate() {
             let context = format!("source #{} (to \"{}\")", k + 1, s.to);

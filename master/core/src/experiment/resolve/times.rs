@@ -14,7 +14,6 @@ pub(super) fn tidy(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)
 }
 
-
 impl Resolver<'_> {
     pub(super) fn check_times(&self) -> Result<u64, ExperimentError> {
         let Experiment {
