@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# Every test of the project: Rust unit and integration tests (including the
+# Every test of the project: Rust unit, integration and doc tests (including the
 # packaged FMUs loaded by path), then the fmpy interop tests on the packaged FMUs.
+# A failing test binary does not stop the others (--no-fail-fast), nor the Python
+# tests; the exit status is non-zero if anything failed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 cargo build --workspace --all-targets
 cargo run -q -p fmu-package
-cargo test --workspace
-.venv/bin/python -m pytest -q tests/python
+status=0
+cargo test --workspace --no-fail-fast || status=$?
+.venv/bin/python -m pytest -q tests/python || status=$?
+exit $status

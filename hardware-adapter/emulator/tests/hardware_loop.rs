@@ -32,7 +32,33 @@ fn packaged() {
 }
 
 /// Starts the emulator on a free loopback port and waits until it listens.
-fn emulator(extra: &[&str]) -> (Child, u16) {
+/// A started emulator, stopped when dropped: a test that fails (a panic between
+/// start and finish) leaves no busy-polling emulator behind.
+struct Emulator(Child);
+
+impl std::ops::Deref for Emulator {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Emulator {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn emulator(extra: &[&str]) -> (Emulator, u16) {
     let port = {
         let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         s.local_addr().unwrap().port()
@@ -52,6 +78,7 @@ fn emulator(extra: &[&str]) -> (Child, u16) {
     BufReader::new(child.stderr.as_mut().unwrap())
         .read_line(&mut line)
         .unwrap();
+    let child = Emulator(child);
     assert!(line.contains(&format!("on 127.0.0.1:{port}")), "{line}");
     (child, port)
 }
@@ -82,7 +109,7 @@ fn variant(file: &str, replace: &[(&str, &str)]) -> Experiment {
 
 /// Waits for an emulator started with `--once` to end (the master's bye ends it), at
 /// most 30 s: then it is killed and the test fails with what it said.
-fn finish(mut child: Child) -> String {
+fn finish(mut child: Emulator) -> String {
     let start = std::time::Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
@@ -316,13 +343,8 @@ fn jump_through_udp_at_10_khz(port: u16, csv: &Path) -> Result<Vec<(String, f64)
 /// The same jump with the simulated robot (`rh_1ms.toml`, the jumper exchanging
 /// every 0.1 ms).
 fn simulated_jump_at_10_khz(csv: &Path) -> Vec<(String, f64)> {
-    let sim = variant(
-        "rh_1ms.toml",
-        &[(
-            "step = 0.001            # the model",
-            "step = 0.0001            # the model",
-        )],
-    );
+    let mut sim = variant("rh_1ms.toml", &[]);
+    sim.instances.get_mut("jumper").unwrap().step = Some(1e-4);
     run_exp(sim, &[], csv).0.unwrap()
 }
 

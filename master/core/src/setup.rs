@@ -641,7 +641,10 @@ fn instantiate(shared: &Shared) -> Result<Wired, Error> {
     let multiples: Vec<u64> = resolved.instances.iter().map(|i| i.step_multiple).collect();
     system.set_step_multiples(&multiples);
     let algorithm: Box<dyn Algorithm> = match &resolved.algorithm {
-        experiment::Algorithm::Jacobi { parallel } => Box::new(Jacobi::new(*parallel)),
+        experiment::Algorithm::Jacobi { parallel } => Box::new(
+            Jacobi::new(*parallel)
+                .in_real_time(resolved.realtime.is_some() && shared.replays.is_empty()),
+        ),
         experiment::Algorithm::GaussSeidel { order } => {
             // An order the experiment gives is kept; otherwise it follows the connections.
             let order = if shared.order_given {

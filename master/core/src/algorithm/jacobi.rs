@@ -3,11 +3,11 @@
 //! ([`super::Workers`]). Either way the values are the same: each slave steps from
 //! the same inputs.
 //!
-//! With [`Parallel::Auto`] the run measures both: after the first step (which may
-//! hold a hardware handshake or other one-off work, and is not counted) it takes
-//! alternate steps one way and the other, [`AUTO_PROBE_STEPS`] of each, compares
-//! their wall times and keeps the faster for the rest of the run. The summary says
-//! what was chosen and what was measured.
+//! With [`Parallel::Auto`] an offline run measures both: after the first step
+//! (which may hold one-off work, and is not counted) it takes alternate steps one
+//! way and the other, [`AUTO_PROBE_STEPS`] of each, compares their wall times and
+//! keeps the faster for the rest of the run. A real-time run steps one after the
+//! other ([`Jacobi::in_real_time`]). The summary says what was chosen and why.
 
 use std::time::{Duration, Instant};
 
@@ -46,6 +46,8 @@ enum Mode {
 
 pub struct Jacobi {
     pub parallel: Parallel,
+    /// The run is paced against the wall clock (see [`Jacobi::in_real_time`]).
+    realtime: bool,
     workers: Option<Workers>,
     mode: Mode,
     /// Why the mode is what it is, for the summary.
@@ -56,10 +58,23 @@ impl Jacobi {
     pub fn new(parallel: Parallel) -> Self {
         Jacobi {
             parallel,
+            realtime: false,
             workers: None,
             mode: Mode::Serial,
             reason: String::new(),
         }
+    }
+
+    /// For a run paced against the wall clock: `Parallel::Auto` then steps one after
+    /// the other, without measuring. Trying parallel stepping in the run would put
+    /// a hardware adapter's exchange on a worker thread that is neither pinned nor of
+    /// the loop's scheduling class, which another busy process can hold off its CPU
+    /// for milliseconds (measured: a busy-polling robot emulator on the other core of
+    /// two made the exchanges miss their reply timeout). `Parallel::Always` still
+    /// steps in parallel.
+    pub fn in_real_time(mut self, realtime: bool) -> Self {
+        self.realtime = realtime;
+        self
     }
 
     /// One communication step of a multi-rate system: the slaves due at `from`
