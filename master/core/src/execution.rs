@@ -160,6 +160,8 @@ pub struct Progress {
     output: Duration,
     row: Vec<f64>,
     metrics: Vec<(String, Accumulator)>,
+    /// Whether anybody observes (asked once: the observers do not change in a run).
+    observed: bool,
     steps: u64,
     /// The tick reached.
     reached: i64,
@@ -169,13 +171,16 @@ pub struct Progress {
 }
 
 /// Reads the recorded variables and gives the row to the observers and the metrics.
+#[inline(always)]
 fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(), RunError> {
     parts.system.sample(&mut progress.row)?;
-    for (_, m) in &mut progress.metrics {
-        m.add(time, &progress.row);
+    if !progress.metrics.is_empty() {
+        for (_, m) in &mut progress.metrics {
+            m.add(time, &progress.row);
+        }
     }
     // Timing costs two clock reads (tens of ns): skip it when nobody observes.
-    if parts.observers.is_empty() {
+    if !progress.observed {
         return Ok(());
     }
     let t = Instant::now();
@@ -207,6 +212,7 @@ impl Progress {
                 .iter()
                 .map(|m| (m.name.clone(), Accumulator::new(m)))
                 .collect(),
+            observed: !parts.observers.is_empty(),
             steps: 0,
             reached: 0,
             end: parts.grid.steps as i64 * parts.grid.step_ticks,
@@ -248,12 +254,24 @@ impl Progress {
         self.started
     }
 
+    /// The steps up to the stop (the loop of a run to the end: [`Progress::step`]
+    /// inlined, so the loop's checks stay in registers).
+    pub fn run(&mut self, parts: &mut Parts<'_>) -> Result<(), RunError> {
+        while !self.is_done() {
+            self.step_inline(parts)?;
+        }
+        Ok(())
+    }
+
     /// The next step: the pacer's wait, the algorithm's step, the telemetry, and
     /// the row if this step is recorded (every `decimation`-th and the last).
     pub fn step(&mut self, parts: &mut Parts<'_>) -> Result<(), RunError> {
-        let (grid, end) = (parts.grid, self.end);
-        let n = self.steps;
-        let from = self.reached;
+        self.step_inline(parts)
+    }
+
+    #[inline(always)]
+    fn step_inline(&mut self, parts: &mut Parts<'_>) -> Result<(), RunError> {
+        let (grid, end, n, from) = (parts.grid, self.end, self.steps, self.reached);
         let due = parts.pacer.before_step(n, from, grid)?;
         let to = due.to;
         if !(from < to && to <= end) {
@@ -262,16 +280,15 @@ impl Progress {
             )));
         }
         let began = parts.telemetry.is_some().then(Instant::now);
-        parts
-            .algorithm
-            .step(parts.system, grid, from, to)
-            .map_err(|e| match e {
-                // Name the time of failures that do not carry one (get/set, FMU state).
+        if let Err(e) = parts.algorithm.step(parts.system, grid, from, to) {
+            // Name the time of failures that do not carry one (get/set, FMU state).
+            return Err(match e {
                 RunError::Slave(s) if s.time.is_none() => {
                     RunError::Slave(s.at(grid.at_ticks(from)))
                 }
                 other => other,
-            })?;
+            });
+        }
         parts.pacer.after_step(n);
         if let (Some(t), Some(began)) = (parts.telemetry.as_deref_mut(), began) {
             t.record(
@@ -283,13 +300,14 @@ impl Progress {
                 parts.system,
             );
         }
-        self.steps = n + 1;
+        let steps = n + 1;
+        self.steps = steps;
         self.reached = to;
-        let due = self.steps == self.next_record;
-        if due {
-            self.next_record = self.next_record.saturating_add(self.decimation);
+        let recorded = steps == self.next_record;
+        if recorded {
+            self.next_record = steps.saturating_add(self.decimation);
         }
-        if due || to == end {
+        if recorded || to == end {
             record(parts, self, grid.at_ticks(to))?;
         }
         Ok(())
@@ -427,9 +445,7 @@ pub fn run_timed(
         pacer: timing.pacer,
         telemetry: timing.telemetry,
     };
-    let (mut progress, mut result) = Progress::begin(&mut parts, columns, decimation, &[]);
-    while result.is_ok() && !progress.is_done() {
-        result = progress.step(&mut parts);
-    }
+    let (mut progress, result) = Progress::begin(&mut parts, columns, decimation, &[]);
+    let result = result.and_then(|()| progress.run(&mut parts));
     progress.finish(&mut parts, result)
 }

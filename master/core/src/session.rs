@@ -302,8 +302,13 @@ impl Session {
     /// The remaining steps, then [`Session::finish`].
     pub fn run(&mut self) -> Result<RunSummary, Error> {
         self.initialize()?;
-        while !self.is_done() {
-            self.step()?;
+        self.check_live("run")?;
+        // One borrow of the parts for the whole loop.
+        let mut progress = self.progress.take().expect("running");
+        let result = progress.run(&mut self.parts());
+        self.progress = Some(progress);
+        if let Err(e) = result {
+            return Err(self.fail(e));
         }
         self.finish()
     }

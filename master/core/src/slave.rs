@@ -224,9 +224,11 @@ impl Slave for FmuSlave {
 
 /// A boxed slave is a slave (wrappers such as [`crate::traced::Traced`] take either).
 impl<S: Slave + ?Sized> Slave for Box<S> {
+    #[inline]
     fn name(&self) -> &str {
         (**self).name()
     }
+    #[inline]
     fn setup_experiment(
         &mut self,
         start: f64,
@@ -235,45 +237,59 @@ impl<S: Slave + ?Sized> Slave for Box<S> {
     ) -> SlaveResult<()> {
         (**self).setup_experiment(start, stop, tolerance)
     }
+    #[inline]
     fn enter_initialization_mode(&mut self) -> SlaveResult<()> {
         (**self).enter_initialization_mode()
     }
+    #[inline]
     fn exit_initialization_mode(&mut self) -> SlaveResult<()> {
         (**self).exit_initialization_mode()
     }
+    #[inline]
     fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> SlaveResult<()> {
         (**self).get_real(vrs, out)
     }
+    #[inline]
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult<()> {
         (**self).set_real(vrs, values)
     }
+    #[inline]
     fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> SlaveResult<()> {
         (**self).get_integer(vrs, out)
     }
+    #[inline]
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult<()> {
         (**self).set_integer(vrs, values)
     }
+    #[inline]
     fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()> {
         (**self).get_boolean(vrs, out)
     }
+    #[inline]
     fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult<()> {
         (**self).set_boolean(vrs, values)
     }
+    #[inline]
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
         (**self).set_string(vrs, values)
     }
+    #[inline]
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         (**self).do_step(time, step)
     }
+    #[inline]
     fn can_save_state(&self) -> bool {
         (**self).can_save_state()
     }
+    #[inline]
     fn save_state(&mut self, into: Option<StateId>) -> SlaveResult<StateId> {
         (**self).save_state(into)
     }
+    #[inline]
     fn restore_state(&mut self, state: StateId) -> SlaveResult<()> {
         (**self).restore_state(state)
     }
+    #[inline]
     fn terminate(&mut self) -> SlaveResult<()> {
         (**self).terminate()
     }

@@ -469,7 +469,12 @@ impl System {
     /// Reads every recorded variable into `row` (as f64), one call per slave and type.
     /// A slave in the middle of a longer step of its own keeps its last recorded
     /// values (its outputs already belong to the end of that step).
+    #[inline]
     pub fn sample(&mut self, row: &mut Vec<f64>) -> SlaveResult<()> {
+        if self.probes.is_empty() {
+            row.clear();
+            return Ok(());
+        }
         for ((s, p), &pending) in self
             .slaves
             .iter_mut()

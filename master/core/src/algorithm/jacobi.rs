@@ -210,6 +210,12 @@ impl Algorithm for Jacobi {
             return Self::multirate_step(system, grid, from, to);
         }
         let (t, h) = grid.interval(from, to);
+        if self.mode == Mode::Serial {
+            return match Self::exchange_and_step(system, t, h, None)? {
+                None => Ok(()),
+                Some((i, outcome)) => Err(outcome_error(system, i, t, outcome)),
+            };
+        }
         let parallel = match &self.mode {
             Mode::Serial => false,
             Mode::Parallel => true,

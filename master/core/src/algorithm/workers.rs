@@ -5,13 +5,40 @@
 //! step, every slave but the first is moved to its worker through a bounded channel
 //! (a pointer move: nothing is allocated), stepped there while the calling thread
 //! steps the first, and moved back; each slave always goes to the same worker.
+//!
+//! Waking a sleeping thread costs tens of microseconds on a virtual machine, so
+//! both sides first poll for [`SPIN`] before they block: a worker waiting for its
+//! next job (the master's exchange between two steps is shorter than that) and the
+//! caller waiting for the workers' answers.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crate::slave::{Slave, SlaveError, SlaveResult, StateId, StepOutcome};
+
+/// How long a side polls its channel before it blocks on it.
+pub const SPIN: Duration = Duration::from_micros(50);
+
+/// The next message: polled for up to [`SPIN`], then waited for. `None`: the
+/// channel is closed.
+fn receive<T>(rx: &Receiver<T>) -> Option<T> {
+    let mut since: Option<Instant> = None;
+    loop {
+        match rx.try_recv() {
+            Ok(m) => return Some(m),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) => {
+                let start = *since.get_or_insert_with(Instant::now);
+                if start.elapsed() >= SPIN {
+                    return rx.recv().ok();
+                }
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
 
 /// A slave moved to a worker for one `do_step`.
 struct Job {
@@ -104,12 +131,12 @@ impl Workers {
             self.results[0] = Some((r, start.elapsed()));
         }
         for _ in 0..sent {
-            match self.done.recv() {
-                Ok(d) => {
+            match receive(&self.done) {
+                Some(d) => {
                     slaves[d.index] = d.slave;
                     self.results[d.index] = Some((d.result, d.elapsed));
                 }
-                Err(_) => break,
+                None => break,
             }
         }
         let mut first_error = Ok(());
@@ -159,12 +186,12 @@ fn panicked(name: &str, t: f64) -> SlaveError {
 
 /// A worker: steps the slaves it is given until its channel closes.
 fn work(jobs: Receiver<Job>, done: SyncSender<Done>) {
-    while let Ok(Job {
+    while let Some(Job {
         index,
         mut slave,
         t,
         h,
-    }) = jobs.recv()
+    }) = receive(&jobs)
     {
         let start = Instant::now();
         let result = catch_unwind(AssertUnwindSafe(|| slave.do_step(t, h)))
