@@ -4,9 +4,10 @@
 //! the same inputs.
 //!
 //! With [`Parallel::Auto`] an offline run measures both: after the first step
-//! (which may hold one-off work, and is not counted) it takes alternate steps one
-//! way and the other, [`AUTO_PROBE_STEPS`] of each, compares their wall times and
-//! keeps the faster for the rest of the run. A real-time run steps one after the
+//! (which may hold one-off work, and is not counted) it takes blocks of
+//! [`AUTO_PROBE_BLOCK`] steps one way and the other, twice, compares their wall
+//! times (the first step of each block, where the stepping switches, left out)
+//! and keeps the faster for the rest of the run. A real-time run steps one after the
 //! other ([`Jacobi::in_real_time`]). The summary says what was chosen and why.
 
 use std::time::{Duration, Instant};
@@ -26,8 +27,13 @@ pub enum Parallel {
     Never,
 }
 
-/// Steps measured each way before `Parallel::Auto` decides.
-pub const AUTO_PROBE_STEPS: u32 = 32;
+/// `Parallel::Auto` measures in blocks of this many consecutive steps, one way then
+/// the other, [`AUTO_PROBE_BLOCKS`] blocks each way; the first step of a block (the
+/// switch: a worker's wake-up) is not counted.
+pub const AUTO_PROBE_BLOCK: i64 = 16;
+pub const AUTO_PROBE_BLOCKS: u32 = 2;
+/// Steps counted each way before `Parallel::Auto` decides.
+pub const AUTO_PROBE_STEPS: u32 = AUTO_PROBE_BLOCKS * (AUTO_PROBE_BLOCK as u32 - 1);
 /// Parallel is kept only if it is at least this much faster (threads cost CPU time
 /// another process on the machine could use).
 const AUTO_MARGIN: f64 = 0.9;
@@ -180,22 +186,19 @@ impl Algorithm for Jacobi {
                 RunError::Setup(format!("starting the Jacobi worker threads: {e}"))
             })?);
         }
+        let threads = self.workers.as_ref().map_or(0, Workers::threads);
         self.mode = mode;
-        self.reason = reason;
+        self.reason = reason.replace(
+            "in parallel (",
+            &format!("in parallel on {threads} worker thread(s) ("),
+        );
         Ok(())
     }
 
     fn stepping(&self) -> Option<String> {
-        let threads = self.workers.as_ref().map_or(0, Workers::threads);
         Some(match &self.mode {
             Mode::Probing { .. } => "still measuring parallel against one after the other".into(),
-            Mode::Parallel if self.reason.is_empty() => {
-                format!("in parallel on {threads} worker thread(s)")
-            }
-            _ => self.reason.replace(
-                "in parallel",
-                &format!("in parallel on {threads} worker thread(s)"),
-            ),
+            _ => self.reason.clone(),
         })
     }
 
@@ -216,14 +219,16 @@ impl Algorithm for Jacobi {
                 Some((i, outcome)) => Err(outcome_error(system, i, t, outcome)),
             };
         }
+        // The first step is not measured (one-off work: a handshake, a rig's start);
+        // then blocks of steps, one way then the other.
+        let k = from / grid.step_ticks - 1;
         let parallel = match &self.mode {
             Mode::Serial => false,
             Mode::Parallel => true,
-            // The first step is not measured (one-off work: a handshake, a rig's
-            // start); then the steps alternate.
-            Mode::Probing { .. } => from != 0 && (from / grid.step_ticks) % 2 == 0,
+            Mode::Probing { .. } => k >= 0 && (k / AUTO_PROBE_BLOCK) % 2 == 1,
         };
-        let probing = matches!(self.mode, Mode::Probing { .. }) && from != 0;
+        let probing =
+            matches!(self.mode, Mode::Probing { .. }) && k >= 0 && k % AUTO_PROBE_BLOCK != 0;
         let started = probing.then(Instant::now);
         let workers = if parallel {
             self.workers.as_mut()
@@ -248,16 +253,15 @@ impl Algorithm for Jacobi {
                 let (s, p) = (per(*serial), per(*par));
                 let threads = self.workers.as_ref().map_or(0, Workers::threads);
                 let faster = p < AUTO_MARGIN * s;
+                let how = if faster {
+                    format!("in parallel on {threads} worker thread(s)")
+                } else {
+                    "one after the other".to_string()
+                };
                 self.reason = format!(
-                    "{} (measured: {:.1} us per step in parallel on {threads} worker thread(s), {:.1} us one after the other, over {} steps each from step 1)",
-                    if faster {
-                        "in parallel"
-                    } else {
-                        "one after the other"
-                    },
+                    "{how} (measured in the run: {:.1} us per step in parallel on {threads} worker thread(s), {:.1} us one after the other, over {AUTO_PROBE_STEPS} steps each)",
                     p * 1e6,
                     s * 1e6,
-                    AUTO_PROBE_STEPS
                 );
                 // An idle worker costs nothing; it is not joined on the loop thread.
                 self.mode = if faster { Mode::Parallel } else { Mode::Serial };
