@@ -605,11 +605,10 @@ fn a_passive_jumper_settles_where_the_ground_carries_its_weight() {
         let vz = column(&header, &rows, "jumper.com.vz");
         let last = rows.len() - 1;
         // Over the last tenth of a second the force stays within tolerance of the weight.
-        for k in last - 1000..=last {
+        for (k, f) in fz.iter().enumerate().skip(last - 1000) {
             assert!(
-                (fz[k] - weight).abs() < tolerance * weight,
-                "preset {preset}: fz {} N at row {k}, weight {weight} N",
-                fz[k]
+                (f - weight).abs() < tolerance * weight,
+                "preset {preset}: fz {f} N at row {k}, weight {weight} N"
             );
         }
         assert!(

@@ -383,9 +383,12 @@ fn groups(
         .map_err(|e| format!("the rig's reply channels: {e}"))?;
     let limit = limit
         .as_deref()
-        .map(|n| session.variable(n))
-        .transpose()
-        .map_err(|e| format!("the rig's limit flag: {e}"))?;
+        .map(|n| {
+            session
+                .variable(n)
+                .map_err(|e| format!("the rig's limit flag: {e}"))
+        })
+        .transpose()?;
     Ok((command, reply, limit))
 }
 

@@ -185,7 +185,10 @@ impl Session {
     /// step. A connected input is overwritten by its connection at the next exchange.
     pub fn set(&mut self, name: &str, value: impl Into<Value>) -> Result<(), Error> {
         let v = self.variable(name)?;
-        self.set_value(v, value.into())
+        self.set_value(v, value.into()).map_err(|e| match e {
+            Error::Setup(m) => Error::Setup(format!("set {name}: {m}")),
+            other => other,
+        })
     }
 
     /// [`Session::set`] with a variable found before.
@@ -197,7 +200,7 @@ impl Session {
             (BaseType::Boolean, Value::Boolean(b)) => Value::Boolean(b),
             (want, given) => {
                 return Err(Error::Setup(format!(
-                    "set: the variable is {}, but {} was given",
+                    "the variable is {}, but {} was given",
                     want.name(),
                     given.describe()
                 )));

@@ -492,9 +492,40 @@ fn recorded_variables(
     Variables::of(description, &also)
 }
 
-/// Instantiates and wires the resolved experiment; replayed instances answer from
-/// their recordings, and hardware instances are recorded.
+/// The slaves of a session, and what comes with them.
+struct Slaves {
+    slaves: Vec<Box<dyn Slave>>,
+    recordings: Vec<RecordingHandle>,
+    replays: Vec<ReplayHandle>,
+    round_trips: Vec<(usize, u32, String)>,
+}
+
+/// Instantiates and wires the resolved experiment.
 fn instantiate(shared: &Shared) -> Result<Wired, Error> {
+    let made = slaves(shared)?;
+    let (system, columns) = wire(&shared.resolved, made.slaves)?;
+    let algorithm = algorithm_of(shared, &system);
+    let pacer: Box<dyn Pacer + Send> = if shared.replays.is_empty() {
+        live_pacer(&shared.resolved, &shared.grid)
+    } else {
+        let recs: Vec<&Recording> = shared.replays.iter().map(|(_, r)| r.as_ref()).collect();
+        Box::new(ReplaySchedule::new(&recs, &shared.grid)?)
+    };
+    Ok(Wired {
+        system,
+        algorithm,
+        columns,
+        recordings: made.recordings,
+        replays: made.replays,
+        pacer,
+        round_trips: made.round_trips,
+    })
+}
+
+/// One slave per instance: replayed instances answer from their recordings, linked
+/// models run in process, FMUs are instantiated (traced with `--fmi-log`, on their
+/// own time base with a `time_scale`), and hardware instances are recorded.
+fn slaves(shared: &Shared) -> Result<Slaves, Error> {
     let resolved = &shared.resolved;
     let grid = &shared.grid;
     let options = &shared.options;
@@ -593,6 +624,20 @@ fn instantiate(shared: &Shared) -> Result<Wired, Error> {
             slave
         });
     }
+    Ok(Slaves {
+        slaves,
+        recordings,
+        replays: replay_handles,
+        round_trips,
+    })
+}
+
+/// The system: the slaves wired by the connections and sources, the recorded
+/// variables as probes (and their columns), each slave's step multiple.
+fn wire(
+    resolved: &ResolvedExperiment,
+    slaves: Vec<Box<dyn Slave>>,
+) -> Result<(System, Vec<Column>), Error> {
     let mut connections = Vec::new();
     for c in &resolved.connections {
         let offset = c.transform(0.0);
@@ -640,7 +685,13 @@ fn instantiate(shared: &Shared) -> Result<Wired, Error> {
     let mut system = System::new(slaves, &connections, sources, &probes);
     let multiples: Vec<u64> = resolved.instances.iter().map(|i| i.step_multiple).collect();
     system.set_step_multiples(&multiples);
-    let algorithm: Box<dyn Algorithm> = match &resolved.algorithm {
+    Ok((system, columns))
+}
+
+/// The experiment's algorithm, for this system.
+fn algorithm_of(shared: &Shared, system: &System) -> Box<dyn Algorithm> {
+    let resolved = &shared.resolved;
+    match &resolved.algorithm {
         experiment::Algorithm::Jacobi { parallel } => Box::new(
             Jacobi::new(*parallel)
                 .in_real_time(resolved.realtime.is_some() && shared.replays.is_empty()),
@@ -650,7 +701,7 @@ fn instantiate(shared: &Shared) -> Result<Wired, Error> {
             let order = if shared.order_given {
                 order.clone()
             } else {
-                algorithm::gauss_seidel::derive_order(&system)
+                algorithm::gauss_seidel::derive_order(system)
             };
             Box::new(GaussSeidel::new(order))
         }
@@ -664,22 +715,7 @@ fn instantiate(shared: &Shared) -> Result<Wired, Error> {
             min_step,
             max_step,
         } => Box::new(Adaptive::new(*tolerance, *min_step, *max_step)),
-    };
-    let pacer: Box<dyn Pacer + Send> = if shared.replays.is_empty() {
-        live_pacer(resolved, grid)
-    } else {
-        let recs: Vec<&Recording> = shared.replays.iter().map(|(_, r)| r.as_ref()).collect();
-        Box::new(ReplaySchedule::new(&recs, grid)?)
-    };
-    Ok(Wired {
-        system,
-        algorithm,
-        columns,
-        recordings,
-        replays: replay_handles,
-        pacer,
-        round_trips,
-    })
+    }
 }
 
 /// A real-time run is paced or takes measured intervals; an offline run runs free.

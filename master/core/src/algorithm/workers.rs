@@ -106,7 +106,6 @@ impl Workers {
         mut timing: impl FnMut(usize, Duration),
         mut outcome: impl FnMut(usize, SlaveResult<StepOutcome>) -> SlaveResult<()>,
     ) -> SlaveResult<()> {
-        let n = slaves.len();
         let mut sent = 0;
         for (index, slot) in slaves.iter_mut().enumerate().skip(1) {
             let slave = std::mem::replace(slot, Box::new(Vacant));
@@ -140,11 +139,11 @@ impl Workers {
             }
         }
         let mut first_error = Ok(());
-        for i in 0..n {
-            let (r, elapsed) = self.results[i].take().unwrap_or_else(|| {
+        for (i, (result, slave)) in self.results.iter_mut().zip(slaves.iter()).enumerate() {
+            let (r, elapsed) = result.take().unwrap_or_else(|| {
                 (
                     Err(SlaveError::new(
-                        slaves[i].name(),
+                        slave.name(),
                         "fmi2DoStep",
                         "lost",
                         "its worker thread ended during the step (a bug in the master)",

@@ -1,5 +1,5 @@
-//! modelDescription.xml: typed structures ([`model`]), parsing ([`parse`]) and
-//! validation ([`validate`]) with file, line and column in every message.
+//! modelDescription.xml: typed structures ([`model`]), parsing ([`mod@parse`]) and
+//! validation ([`mod@validate`]) with file, line and column in every message.
 
 pub mod model;
 pub mod parse;

@@ -1,0 +1,146 @@
+//! The Session's life and its refusals, on a linked substrate model: values set
+//! before initialization are start values (after the experiment's), a step past the
+//! stop, a call after the end and names that do not exist are refused with what to
+//! do, and the metrics equal those of the recorded rows.
+
+use cosim_core::experiment::{Experiment, InstanceSpec, MetricKind, SignalSpec, Value};
+use cosim_core::observer::MemoryRecorder;
+use cosim_core::{Session, SessionOptions, model};
+
+/// The substrate alone, its foot pressed in by a ramp: 10 steps of 1 ms.
+fn press() -> Experiment {
+    Experiment::new(0.0, 0.01, 1e-3)
+        .named("press")
+        .instance(
+            "ground",
+            InstanceSpec::fmu(model::linked::<substrate::Substrate>()).parameter("preset", 0),
+        )
+        .source(
+            "ground.foot.z",
+            SignalSpec::Ramp {
+                t0: 0.0,
+                t1: 0.01,
+                from: 0.0,
+                to: -0.002,
+            },
+        )
+        .record(["ground.contact.fz", "ground.contact.elastic_energy"])
+        .metric("peak", "max(ground.contact.fz)")
+        .metric("impulse", "integral(ground.contact.fz)")
+}
+
+fn session() -> Session {
+    Session::new(&press(), &SessionOptions::default()).unwrap()
+}
+
+fn force(s: &mut Session) -> f64 {
+    s.get("ground.contact.fz").unwrap().as_real().unwrap()
+}
+
+#[test]
+fn a_value_set_before_initialization_is_a_start_value_after_the_experiments() {
+    // Foam (preset 2) is softer than the experiment's rubber: less force at the end.
+    let mut rubber = session();
+    rubber.run().unwrap();
+    let mut foam = session();
+    foam.set("ground.preset", 2).unwrap();
+    foam.run().unwrap();
+    let (r, f) = (force(&mut rubber), force(&mut foam));
+    assert!(f < r, "foam {f} N, rubber {r} N");
+    assert_eq!(foam.get("ground.preset").unwrap(), Value::Integer(2));
+}
+
+#[test]
+fn stepping_by_hand_equals_running_and_the_metrics_are_the_rows() {
+    let mut by_hand = session();
+    let rows = MemoryRecorder::shared();
+    by_hand.observe(Box::new(rows.clone()));
+    by_hand.initialize().unwrap();
+    assert_eq!(by_hand.time(), 0.0);
+    for k in 1..=10 {
+        by_hand.step().unwrap();
+        assert!((by_hand.time() - k as f64 * 1e-3).abs() < 1e-15);
+    }
+    assert!(by_hand.is_done());
+    let summary = by_hand.finish().unwrap();
+    let mut whole = session();
+    let all = whole.run().unwrap();
+    let rec = rows.lock();
+    assert_eq!(rec.times.len(), 11);
+    let fz = rec.column("ground.contact.fz").unwrap();
+    for (name, kind) in [("peak", MetricKind::Max), ("impulse", MetricKind::Integral)] {
+        let m = summary.metrics.iter().find(|(n, _)| n == name).unwrap().1;
+        assert_eq!(
+            m.to_bits(),
+            kind.evaluate(&rec.times, &fz).to_bits(),
+            "{name}"
+        );
+        let n = all.metrics.iter().find(|(n, _)| n == name).unwrap().1;
+        assert_eq!(m.to_bits(), n.to_bits(), "{name}: by hand and run agree");
+    }
+}
+
+#[test]
+fn step_until_stops_at_the_time_and_at_the_stop() {
+    let mut s = session();
+    s.step_until(0.0045).unwrap();
+    assert!(
+        (s.time() - 0.005).abs() < 1e-15,
+        "the first step end at or after 4.5 ms"
+    );
+    s.step_until(1.0).unwrap();
+    assert!(s.is_done() && (s.time() - 0.01).abs() < 1e-15);
+}
+
+#[test]
+fn calls_out_of_order_and_unknown_names_are_refused_with_what_to_do() {
+    let mut s = session();
+    let e = s.finish().unwrap_err().to_string();
+    assert!(e.contains("never initialized"), "{e}");
+    let e = s.get("ground.contact.fzz").unwrap_err().to_string();
+    assert!(
+        e.contains(
+            "unknown variable \"contact.fzz\" of instance \"ground\"; did you mean \"contact.fz\"?"
+        ),
+        "{e}"
+    );
+    let e = s.get("grund.preset").unwrap_err().to_string();
+    assert!(e.contains("did you mean \"ground\"?"), "{e}");
+    let e = s.set("ground.preset", 1.5).unwrap_err().to_string();
+    assert!(
+        e.contains("set ground.preset: the variable is Integer, but the Real 1.5 was given"),
+        "{e}"
+    );
+    s.run().unwrap();
+    let e = s.step().unwrap_err().to_string();
+    assert!(
+        e.contains("the run has finished (at t = 0.01 s); start a new session"),
+        "{e}"
+    );
+    let mut s = session();
+    s.step_until(1.0).unwrap();
+    let e = s.step().unwrap_err().to_string();
+    assert!(
+        e.contains("the run has reached its stop time 0.01 s"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_failed_step_keeps_the_rows_and_ends_the_session() {
+    let mut s = session();
+    let rows = MemoryRecorder::shared();
+    s.observe(Box::new(rows.clone()));
+    s.step_until(0.003).unwrap();
+    // A NaN is refused by the model's checks: the step that follows fails.
+    let e = s.set("ground.foot.x", f64::NAN);
+    let failed = match e {
+        Err(e) => e.to_string(),
+        Ok(()) => s.step().unwrap_err().to_string(),
+    };
+    assert!(failed.contains("foot.x"), "{failed}");
+    assert!(
+        rows.lock().times.len() >= 4,
+        "the rows up to the failure are kept"
+    );
+}
