@@ -225,7 +225,7 @@ impl Progress {
             progress.output += t.elapsed();
             record(parts, &mut progress, parts.grid.start)?;
             parts.pacer.start(parts.grid);
-            progress.started = Instant::now();
+            progress.started = parts.pacer.now();
             if let Some(t) = parts.telemetry.as_deref_mut() {
                 t.start(parts.system, parts.grid, progress.started);
             }
@@ -279,7 +279,7 @@ impl Progress {
                 "the pacer ended step {n} (from tick {from}) at tick {to}, outside ({from}, {end}]: a bug in the pacer"
             )));
         }
-        let began = parts.telemetry.is_some().then(Instant::now);
+        let began = parts.telemetry.is_some().then(|| parts.pacer.now());
         if let Err(e) = parts.algorithm.step(parts.system, grid, from, to) {
             // Name the time of failures that do not carry one (get/set, FMU state).
             return Err(match e {
@@ -296,7 +296,7 @@ impl Progress {
                 to,
                 began - self.started,
                 due.lateness,
-                began.elapsed(),
+                parts.pacer.now() - began,
                 parts.system,
             );
         }

@@ -36,8 +36,9 @@ pub fn kept_steps(grid: &TimeGrid) -> usize {
 pub enum MissedDeadline {
     /// Count it and go on at once (the run catches up if it can).
     Warn,
-    /// Count it and move the schedule so that the next deadline is one period from
-    /// now (real time and simulated time drift apart by the skipped periods).
+    /// Count it and drop the whole periods it is late by (rounded up) from the
+    /// schedule: the step goes at once, later deadlines keep the grid's phase, and
+    /// real time and simulated time drift apart by the skipped periods.
     Skip,
     /// Stop the run.
     Abort,
@@ -211,6 +212,11 @@ pub trait Pacer {
     fn after_step(&mut self, n: u64);
     /// What it measured, if it paced.
     fn summary(&mut self) -> Option<PacingSummary>;
+    /// The time the pacer paces against (the wall clock but in tests): the loop
+    /// times its telemetry with it.
+    fn now(&self) -> std::time::Instant {
+        std::time::Instant::now()
+    }
 }
 
 /// Offline: as fast as it goes, on the grid.
@@ -228,6 +234,76 @@ impl Pacer for FreeRunning {
     fn after_step(&mut self, _: u64) {}
     fn summary(&mut self) -> Option<PacingSummary> {
         None
+    }
+}
+
+/// The time a pacer paces against. [`WallClock`] is the real one; [`MockClock`]
+/// advances only when told, so the pacers' logic (deadlines, the warm-up, missed
+/// deadlines, measured intervals) is tested exactly, whatever the machine's load.
+pub trait Clock: Send + std::fmt::Debug {
+    fn now(&self) -> Instant;
+    /// Returns at `deadline` (at once if it has passed), sleeping until `busy_wait`
+    /// before it and spinning the rest.
+    fn wait_until(&self, deadline: Instant, busy_wait: Duration);
+}
+
+/// The wall clock.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WallClock;
+
+impl Clock for WallClock {
+    #[inline]
+    fn now(&self) -> Instant {
+        Instant::now()
+    }
+    fn wait_until(&self, deadline: Instant, busy_wait: Duration) {
+        wait_until(deadline, busy_wait)
+    }
+}
+
+/// A clock that stands still until advanced (its clones share its time): waiting
+/// until a deadline moves it there. Tests make a slave's step "take" time by
+/// advancing it.
+#[derive(Debug, Clone)]
+pub struct MockClock {
+    origin: Instant,
+    elapsed_ns: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Default for MockClock {
+    fn default() -> Self {
+        MockClock {
+            origin: Instant::now(),
+            elapsed_ns: Default::default(),
+        }
+    }
+}
+
+impl MockClock {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Moves the clock on by `d`.
+    pub fn advance(&self, d: Duration) {
+        self.elapsed_ns
+            .fetch_add(d.as_nanos() as u64, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    /// Time since the clock was made.
+    pub fn elapsed(&self) -> Duration {
+        Duration::from_nanos(self.elapsed_ns.load(std::sync::atomic::Ordering::SeqCst))
+    }
+}
+
+impl Clock for MockClock {
+    fn now(&self) -> Instant {
+        self.origin + self.elapsed()
+    }
+    fn wait_until(&self, deadline: Instant, _: Duration) {
+        let target = deadline.saturating_duration_since(self.origin).as_nanos() as u64;
+        self.elapsed_ns
+            .fetch_max(target, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
@@ -269,6 +345,7 @@ pub struct Paced {
     scheduling: String,
     /// What the thread had before the run (put back when the run's summary is taken).
     restore: Option<OsScheduling>,
+    clock: Box<dyn Clock>,
 }
 
 /// What the loop's thread had before [`os_scheduling`] changed it; dropping it puts
@@ -385,6 +462,22 @@ impl Paced {
         self
     }
 
+    /// Paces against `clock` instead of the wall clock (tests: [`MockClock`]).
+    pub fn with_clock(mut self, clock: Box<dyn Clock>) -> Paced {
+        self.clock = clock;
+        self
+    }
+
+    /// How late each step started (s), as far as kept.
+    pub fn lateness(&self) -> &[f64] {
+        &self.lateness
+    }
+
+    /// Steps whose deadline had passed (beyond the tolerance) so far.
+    pub fn missed(&self) -> u64 {
+        self.missed
+    }
+
     /// `step` is the communication step (s); wall time runs `slowdown` x slower.
     pub fn new(
         step: f64,
@@ -411,6 +504,7 @@ impl Paced {
             realtime_class: false,
             scheduling: "no pinning, normal scheduling".into(),
             restore: None,
+            clock: Box::new(WallClock),
         }
     }
 
@@ -420,6 +514,10 @@ impl Paced {
 }
 
 impl Pacer for Paced {
+    fn now(&self) -> Instant {
+        self.clock.now()
+    }
+
     fn start(&mut self, grid: &TimeGrid) {
         // Allocated once: nothing is allocated per step. At most 2^22 steps are kept
         // (7 minutes at 10 kHz, 64 MB); the percentiles are over those.
@@ -433,16 +531,16 @@ impl Pacer for Paced {
             self.scheduling = said;
             self.restore = Some(restore);
         }
-        self.t0 = Instant::now();
+        self.t0 = self.clock.now();
     }
 
     fn before_step(&mut self, n: u64, _: i64, grid: &TimeGrid) -> Result<StepStart, RunError> {
         let deadline = self.deadline(n);
-        let now = Instant::now();
+        let now = self.clock.now();
         let lateness;
         if now < deadline {
-            wait_until(deadline, self.busy_wait);
-            lateness = (Instant::now() - deadline).as_secs_f64();
+            self.clock.wait_until(deadline, self.busy_wait);
+            lateness = (self.clock.now() - deadline).as_secs_f64();
             if self.lateness.len() < self.lateness.capacity() {
                 self.lateness.push(lateness);
             }
@@ -480,7 +578,7 @@ impl Pacer for Paced {
                 }
             }
         }
-        self.step_began = Instant::now();
+        self.step_began = self.clock.now();
         Ok(StepStart {
             to: grid_step_end(grid, n),
             lateness,
@@ -489,13 +587,18 @@ impl Pacer for Paced {
 
     fn after_step(&mut self, n: u64) {
         if self.step_wall.len() < self.step_wall.capacity() {
-            self.step_wall.push(self.step_began.elapsed().as_secs_f64());
+            self.step_wall.push(
+                self.clock
+                    .now()
+                    .saturating_duration_since(self.step_began)
+                    .as_secs_f64(),
+            );
         }
         if n == 0 {
             // Step 0 is the warm-up: the hardware's handshake and the instances'
             // first calls happen in it. If it overran its period, the deadlines
             // count from its end rather than every later step starting late.
-            self.t0 += Instant::now().saturating_duration_since(self.deadline(1));
+            self.t0 += self.clock.now().saturating_duration_since(self.deadline(1));
         }
     }
 
@@ -556,6 +659,7 @@ pub struct Measured {
     scheduling: String,
     /// What the thread had before the run (put back when the run's summary is taken).
     restore: Option<OsScheduling>,
+    clock: Box<dyn Clock>,
 }
 
 impl Measured {
@@ -584,7 +688,14 @@ impl Measured {
             realtime_class: false,
             scheduling: "no pinning, normal scheduling".into(),
             restore: None,
+            clock: Box::new(WallClock),
         }
+    }
+
+    /// Paces against `clock` instead of the wall clock (tests: [`MockClock`]).
+    pub fn with_clock(mut self, clock: Box<dyn Clock>) -> Measured {
+        self.clock = clock;
+        self
     }
 
     /// Also pin the loop's thread and ask for a real-time scheduling class, as
@@ -608,6 +719,10 @@ impl Measured {
 }
 
 impl Pacer for Measured {
+    fn now(&self) -> Instant {
+        self.clock.now()
+    }
+
     fn start(&mut self, grid: &TimeGrid) {
         let n = kept_steps(grid);
         self.intervals = Vec::with_capacity(n);
@@ -630,14 +745,14 @@ impl Pacer for Measured {
     fn before_step(&mut self, n: u64, from: i64, grid: &TimeGrid) -> Result<StepStart, RunError> {
         let end = grid.steps as i64 * grid.step_ticks;
         let (h, lateness) = if n == 0 {
-            let now = Instant::now();
+            let now = self.clock.now();
             self.t0 = now;
             self.previous = now;
             (self.step_ticks, 0.0)
         } else {
             let earliest = self.previous + self.period;
-            wait_until(earliest, self.busy_wait);
-            let now = Instant::now();
+            self.clock.wait_until(earliest, self.busy_wait);
+            let now = self.clock.now();
             let interval = now - self.previous;
             if self.intervals.len() < self.intervals.capacity() {
                 self.intervals.push(interval.as_nanos() as u64);
@@ -668,7 +783,7 @@ impl Pacer for Measured {
         if self.lateness.len() < self.lateness.capacity() {
             self.lateness.push(lateness);
         }
-        self.step_began = Instant::now();
+        self.step_began = self.clock.now();
         Ok(StepStart {
             to: from + h.min(end - from),
             lateness,
@@ -677,13 +792,21 @@ impl Pacer for Measured {
 
     fn after_step(&mut self, n: u64) {
         if self.step_wall.len() < self.step_wall.capacity() {
-            self.step_wall.push(self.step_began.elapsed().as_secs_f64());
+            self.step_wall.push(
+                self.clock
+                    .now()
+                    .saturating_duration_since(self.step_began)
+                    .as_secs_f64(),
+            );
         }
         if n == 0 {
             // Step 0 is the warm-up (the hardware's handshake happens in it): if it
             // overran its period, the next interval is measured from its end, so the
             // handshake does not become one long step of simulated time.
-            let overrun = Instant::now().saturating_duration_since(self.previous + self.period);
+            let overrun = self
+                .clock
+                .now()
+                .saturating_duration_since(self.previous + self.period);
             self.t0 += overrun;
             self.previous += overrun;
         }

@@ -1,5 +1,12 @@
 //! Real-time runs against mock slaves: per-step telemetry, and measured-interval
 //! steps (`[realtime] mode = "measured"`).
+//!
+//! The pacers' logic (deadlines, the warm-up, measured intervals, capped steps) is
+//! tested on a mock clock, whose time moves only when a slave's step "takes" time
+//! or the pacer waits: exact figures, whatever the machine's load. What needs the
+//! wall clock (telemetry of real sleeps, the thread's scheduling) asserts only
+//! what holds on a busy machine too (a step never starts before its deadline, a
+//! sleep is at least as long as asked).
 
 // A failed run carries its summary (once per run, off the hot path), as in the library.
 #![allow(clippy::result_large_err)]
@@ -11,7 +18,7 @@ use std::time::Duration;
 use cosim_core::algorithm::{self, Jacobi, Parallel};
 use cosim_core::execution::{self, RunSummary, Timing};
 use cosim_core::mock::MockSlave;
-use cosim_core::realtime::{Measured, MissedDeadline, Paced, Pacer};
+use cosim_core::realtime::{Measured, MissedDeadline, MockClock, Paced, Pacer};
 use cosim_core::scaled::TimeScaled;
 use cosim_core::slave::{Slave, StepOutcome};
 use cosim_core::system::{Connection, Port, PortType, System};
@@ -30,6 +37,29 @@ fn sleeper(name: &str, sleep: impl Fn(u64) -> Duration + Send + 'static) -> Mock
         vec![0.0],
         move |x, u, _t, h| {
             std::thread::sleep(sleep(n));
+            n += 1;
+            x[0] += u[0] * h;
+            StepOutcome::Complete
+        },
+        |x, _u, y| y[0] = x[0],
+    )
+}
+
+/// A slave whose `do_step` takes `work(n)` of `clock`'s time at its n-th call.
+fn worker(
+    name: &str,
+    clock: &MockClock,
+    work: impl Fn(u64) -> Duration + Send + 'static,
+) -> MockSlave {
+    let mut n = 0u64;
+    let clock = clock.clone();
+    MockSlave::new(
+        name,
+        1,
+        1,
+        vec![0.0],
+        move |x, u, _t, h| {
+            clock.advance(work(n));
             n += 1;
             x[0] += u[0] * h;
             StepOutcome::Complete
@@ -210,16 +240,18 @@ struct MeasuredRun {
     grid: TimeGrid,
 }
 
-/// Slow-down 2 and a 1 ms step (a 2 ms period); the first slave sleeps `sleep(n)`
-/// at its n-th step.
-fn measured_run(max_step: f64, sleep: impl Fn(u64) -> Duration + Send + 'static) -> MeasuredRun {
+/// Slow-down 2 and a 1 ms step (a 2 ms period) on a mock clock; the first slave's
+/// n-th step takes `work(n)`.
+fn measured_run(max_step: f64, work: impl Fn(u64) -> Duration + Send + 'static) -> MeasuredRun {
+    let clock = MockClock::new();
     let mut system = pair(
-        Box::new(sleeper("rig", sleep)),
-        Box::new(sleeper("model", |_| Duration::ZERO)),
+        Box::new(worker("rig", &clock, work)),
+        Box::new(worker("model", &clock, |_| Duration::ZERO)),
     );
     let grid = TimeGrid::new(0.0, 0.1, 1e-3).unwrap();
     let mut telemetry = Telemetry::for_run(&system, &grid);
-    let mut pacer = Measured::new(1e-3, max_step, 2.0, Duration::from_micros(200));
+    let mut pacer =
+        Measured::new(1e-3, max_step, 2.0, Duration::from_micros(200)).with_clock(Box::new(clock));
     let summary = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
     println!("{}", summary.report());
     MeasuredRun {
@@ -230,24 +262,21 @@ fn measured_run(max_step: f64, sleep: impl Fn(u64) -> Duration + Send + 'static)
     }
 }
 
-/// Exchanges that take 0, 3 or 7 ms against a 2 ms period (slow-down 2, step 1 ms):
-/// each step is as long as the wall interval since the previous step's start over
-/// the slow-down, within one tick (1 ns; rounding against the run's start, so it
-/// never adds up); the steps sum exactly to stop - start in ticks, the last one
-/// shortened to land on it; simulated time at each step's start stays within one
-/// step of wall time / slow-down (the exact relation t_n - W_n/s = step - I_n/s,
-/// I_n the measured interval, holds within 100 us, for the delay between the
-/// pacer's and the loop's clock reads: simulated time leads or lags wall time /
-/// slow-down by at most one step's difference from the nominal one); the
-/// run keeps sim/wall at 1/slowdown within 4 % (the one step the simulation leads
-/// or lags by, of 3.5 ms at most, over a run of 0.1 s).
+/// Exchanges that take 0, 3 or 7 ms against a 2 ms period (slow-down 2, step 1 ms),
+/// on a mock clock: the interval before each step is the period or the exchange
+/// before it, whichever is longer; each step is that interval over the slow-down
+/// (within one tick: rounding against the run's start, so it never adds up); the
+/// steps sum exactly to stop - start in ticks, the last one shortened to land on it;
+/// simulated time at each step's start is wall time / slow-down plus
+/// step - interval/slow-down (the step that follows an exchange catches up).
 #[test]
 fn measured_steps_are_the_wall_intervals_over_the_slowdown_and_land_on_stop() {
-    let r = measured_run(0.05, |n| match n % 10 {
-        3 => Duration::from_millis(3),
-        7 => Duration::from_millis(7),
-        _ => Duration::ZERO,
-    });
+    let work_ms = |n: u64| match n % 10 {
+        3 => 3,
+        7 => 7,
+        _ => 0,
+    };
+    let r = measured_run(0.05, move |n| Duration::from_millis(work_ms(n)));
     let (t, grid) = (&r.telemetry, &r.grid);
     let n = t.len();
     assert_eq!(r.summary.steps, n as u64);
@@ -256,10 +285,6 @@ fn measured_steps_are_the_wall_intervals_over_the_slowdown_and_land_on_stop() {
         total,
         grid.steps as i64 * grid.step_ticks,
         "exactly stop - start"
-    );
-    assert!(
-        n < 90,
-        "{n} steps: the long exchanges made longer steps than the 100 nominal ones"
     );
     let last = t.step(n - 1);
     assert_eq!(
@@ -277,31 +302,38 @@ fn measured_steps_are_the_wall_intervals_over_the_slowdown_and_land_on_stop() {
     );
     let intervals = r.pacer.intervals();
     assert_eq!(intervals.len(), n - 1);
-    let mut long = 0;
     for k in 1..n - 1 {
-        let h = t.step(k).h_ticks as f64;
-        let interval = intervals[k - 1] as f64;
+        let expected = 2_000_000.max(work_ms(k as u64 - 1) * 1_000_000);
+        assert_eq!(intervals[k - 1], expected, "the interval before step {k}");
+        let h = t.step(k).h_ticks;
         assert!(
-            (h - interval / 2.0).abs() <= 1.0,
+            (h - expected as i64 / 2).abs() <= 1,
             "step {k}: h = {h} ns, interval / 2 = {} ns",
-            interval / 2.0
+            expected / 2
         );
-        // Never shorter than the period over the slow-down (bar one tick).
-        assert!(h >= (grid.step_ticks - 1) as f64, "step {k}: {h}");
-        if h > 2.5e6 {
-            long += 1;
-        }
     }
-    assert!(long >= 6, "{long} steps after the 7 ms exchanges");
+    // Step 0 is 1 ms; step k (k >= 1) is max(2 ms, work(k - 1)) / 2: 1, 1, 1, 1.5,
+    // 1, 1, 1, 3.5, 1, 1 ms per 10 steps. Counted here from that rule alone, until
+    // 100 ms is reached (the last step shortened): 79 steps, not the nominal 100.
+    let mut expected_steps = 1;
+    let mut sim_us = 1000;
+    while sim_us < 100_000 {
+        sim_us += 2000.max(work_ms(expected_steps - 1) * 1000) / 2;
+        expected_steps += 1;
+    }
+    assert_eq!(expected_steps, 79);
+    assert_eq!(
+        n as u64, expected_steps,
+        "the long exchanges made longer steps"
+    );
     for s in t.steps() {
         let (sim, wall) = (s.t, s.wall / 2.0);
-        // step - h_n, with h_n the measured interval / 2 (the last step is shortened).
         let lead = match s.step {
             0 => 0.0,
             k => grid.step_seconds() - intervals[k as usize - 1] as f64 * NS / 2.0,
         };
         assert!(
-            (sim - wall - lead).abs() < 100e-6,
+            (sim - wall - lead).abs() < 2e-9,
             "step {}: t = {sim}, wall / 2 = {wall}, step - h = {lead}",
             s.step
         );
@@ -314,7 +346,7 @@ fn measured_steps_are_the_wall_intervals_over_the_slowdown_and_land_on_stop() {
         "sim/wall {}",
         m.sim_per_wall
     );
-    assert!(m.interval.max >= 7e-3 && m.interval.p50 >= 2e-3, "{m:?}");
+    assert_eq!((m.interval.max, m.interval.p50), (7e-3, 2e-3), "{m:?}");
     assert!(p.report().contains("measured intervals"), "{}", p.report());
 }
 
@@ -337,27 +369,18 @@ fn a_step_longer_than_max_step_is_capped_and_counted() {
         .filter(|&k| t.step(k).h_ticks == max_ticks)
         .collect();
     let m = r.summary.pacing.as_ref().unwrap().measured.clone().unwrap();
-    // A loaded machine may add a hiccup of its own; the sleep's is always there.
-    assert!(
-        m.overruns >= 1 && capped.len() as u64 == m.overruns,
-        "{m:?} {capped:?}"
-    );
-    assert!(
-        capped.contains(&21),
-        "the step after the 26 ms exchange: {capped:?}"
-    );
+    assert_eq!(capped, [21], "the step after the 26 ms exchange, only");
+    assert_eq!(m.overruns, 1);
     let total: i64 = t.steps().map(|s| s.h_ticks).sum();
     assert_eq!(total, r.grid.steps as i64 * r.grid.step_ticks);
-    // After it, the lag is what was cut: interval / 2 - max_step.
-    let cut = r.pacer.intervals()[20] as f64 * NS / 2.0 - 10e-3;
-    assert!((cut - 3e-3).abs() < 1e-3, "cut {cut}");
-    if m.overruns == 1 {
-        for k in 22..t.len() {
-            let s = t.step(k);
-            let lead = r.grid.step_seconds() - r.pacer.intervals()[k - 1] as f64 * NS / 2.0;
-            let lag = s.wall / 2.0 - s.t + lead;
-            assert!((lag - cut).abs() < 100e-6, "step {k}: lag {lag}, cut {cut}");
-        }
+    // After it, the lag is what was cut: interval / 2 - max_step = 13 - 10 ms.
+    assert_eq!(r.pacer.intervals()[20], 26_000_000);
+    let cut = 3e-3;
+    for k in 22..t.len() - 1 {
+        let s = t.step(k);
+        let lead = r.grid.step_seconds() - r.pacer.intervals()[k - 1] as f64 * NS / 2.0;
+        let lag = s.wall / 2.0 - s.t + lead;
+        assert!((lag - cut).abs() < 2e-9, "step {k}: lag {lag}, cut {cut}");
     }
     assert!(
         m.sim_per_wall * 2.0 < 0.99,
@@ -370,6 +393,8 @@ fn a_step_longer_than_max_step_is_capped_and_counted() {
 /// the rig's own steps sum to scale x (stop - start).
 #[test]
 fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
+    let clock = MockClock::new();
+    let rig_clock = clock.clone();
     let received = Arc::new(AtomicU64::new(0));
     let sum = received.clone();
     let rig = MockSlave::new(
@@ -380,7 +405,7 @@ fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
         move |_, _, _t, h| {
             // h in rig time, as whole ns of rig time.
             sum.fetch_add((h * 1e9).round() as u64, Ordering::Relaxed);
-            std::thread::sleep(Duration::from_micros(if h > 0.021 { 0 } else { 2500 }));
+            rig_clock.advance(Duration::from_micros(if h > 0.021 { 0 } else { 2500 }));
             StepOutcome::Complete
         },
         |x, _u, y| y[0] = x[0],
@@ -388,11 +413,12 @@ fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
     let rig = TimeScaled::new(Box::new(rig), 20.0).unwrap();
     let mut system = pair(
         Box::new(rig),
-        Box::new(sleeper("model", |_| Duration::ZERO)),
+        Box::new(worker("model", &clock, |_| Duration::ZERO)),
     );
     let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
     let mut telemetry = Telemetry::for_run(&system, &grid);
-    let mut pacer = Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200));
+    let mut pacer =
+        Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200)).with_clock(Box::new(clock));
     run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
     assert!(
         telemetry.steps().any(|s| s.h_ticks > 2_000_000),
@@ -469,9 +495,10 @@ fn a_slow_first_step_is_a_warm_up_not_a_run_of_missed_deadlines() {
         }
     };
     let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let clock = MockClock::new();
     let mut system = pair(
-        Box::new(sleeper("adapter", slow_start)),
-        Box::new(sleeper("model", |_| Duration::ZERO)),
+        Box::new(worker("adapter", &clock, slow_start)),
+        Box::new(worker("model", &clock, |_| Duration::ZERO)),
     );
     let mut telemetry = Telemetry::for_run(&system, &grid);
     let mut pacer = Paced::new(
@@ -480,39 +507,97 @@ fn a_slow_first_step_is_a_warm_up_not_a_run_of_missed_deadlines() {
         Duration::from_micros(200),
         MissedDeadline::Warn,
         Duration::from_micros(500),
-    );
+    )
+    .with_clock(Box::new(clock));
     let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
     let p = s.pacing.unwrap();
     let walls: Vec<f64> = telemetry.steps().map(|r| r.wall).collect();
-    println!(
-        "missed {}, step 1 at {:.3} ms, step 49 at {:.3} ms",
-        p.missed,
-        walls[1] * 1e3,
-        walls[49] * 1e3
-    );
-    assert!(p.missed <= 2, "{} missed after the warm-up", p.missed);
+    assert_eq!(p.missed, 0, "no deadline missed after the warm-up");
     // Step n (n >= 1) starts (n - 1) periods after step 0 ended (20 ms).
-    assert!(walls[1] >= 0.020 && walls[1] < 0.0215, "{}", walls[1]);
-    let spread = walls[49] - walls[1];
-    assert!((spread - 0.048).abs() < 1e-3, "48 periods took {spread} s");
+    for (n, wall) in walls.iter().enumerate().skip(1) {
+        let due = 0.020 + (n - 1) as f64 * 1e-3;
+        assert!(
+            (wall - due).abs() < 1e-12,
+            "step {n} at {wall} s, due {due} s"
+        );
+    }
+    assert!(telemetry.steps().all(|r| r.lateness == 0.0));
 
+    let clock = MockClock::new();
     let mut system = pair(
-        Box::new(sleeper("adapter", slow_start)),
-        Box::new(sleeper("model", |_| Duration::ZERO)),
+        Box::new(worker("adapter", &clock, slow_start)),
+        Box::new(worker("model", &clock, |_| Duration::ZERO)),
     );
     let mut telemetry = Telemetry::for_run(&system, &grid);
-    let mut pacer = Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200));
+    let mut pacer =
+        Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200)).with_clock(Box::new(clock));
     let s = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
     let m = s.pacing.unwrap().measured.unwrap();
-    let h1 = telemetry.step(1).h_ticks as f64 * NS;
-    println!(
-        "measured: step 1 is {:.3} ms, {} overruns",
-        h1 * 1e3,
-        m.overruns
-    );
-    assert!(
-        h1 < 1.5e-3,
-        "step 1 is {h1} s: the handshake became simulated time"
+    assert_eq!(
+        telemetry.step(1).h_ticks,
+        grid.step_ticks,
+        "step 1 is one period: the handshake did not become simulated time"
     );
     assert_eq!(m.overruns, 0);
+}
+
+/// Deadlines missed on the mock clock: steps of 1.5 ms against a 1 ms period are
+/// each late by half a period more than the last under "warn" (all counted), drop
+/// whole periods from the schedule under "skip" (the run then keeps the phase of
+/// the original grid), and stop the run under "abort", naming the step.
+#[test]
+fn missed_deadlines_follow_the_policy() {
+    let grid = TimeGrid::new(0.0, 0.01, 1e-3).unwrap();
+    let go = |policy| {
+        let clock = MockClock::new();
+        let mut system = pair(
+            Box::new(worker("slow", &clock, |_| Duration::from_micros(1500))),
+            Box::new(worker("model", &clock, |_| Duration::ZERO)),
+        );
+        let mut telemetry = Telemetry::for_run(&system, &grid);
+        let mut pacer = Paced::new(
+            1e-3,
+            1.0,
+            Duration::ZERO,
+            policy,
+            Duration::from_micros(100),
+        )
+        .with_clock(Box::new(clock));
+        let r = run(&mut system, &grid, &mut pacer, &mut telemetry);
+        (r, telemetry)
+    };
+    let (r, t) = go(MissedDeadline::Warn);
+    let p = r.unwrap().pacing.unwrap();
+    // Step 0's overrun is the warm-up; from step 2 on each is 0.5 ms later.
+    assert_eq!(p.missed, 8, "steps 2..9 late");
+    for (n, s) in t.steps().enumerate().skip(1) {
+        let late = (n - 1) as f64 * 0.5e-3;
+        assert!(
+            (s.lateness - late).abs() < 1e-12,
+            "step {n}: {} s late",
+            s.lateness
+        );
+    }
+    // Skip: step 2 is 0.5 ms late and drops one period, so step 3's deadline is
+    // 4.5 ms, when step 2 ends (1.5 ms after it started at 3 ms): on time. Every
+    // other step misses and skips one period: steps 2, 4, 6 and 8.
+    let (r, t) = go(MissedDeadline::Skip);
+    let p = r.unwrap().pacing.unwrap();
+    assert_eq!((p.missed, p.skipped), (4, 4), "one period skipped per miss");
+    for (n, s) in t.steps().enumerate().skip(1) {
+        let late = if n >= 2 && n % 2 == 0 { 0.5e-3 } else { 0.0 };
+        assert!(
+            (s.lateness - late).abs() < 1e-12,
+            "step {n}: {} s late",
+            s.lateness
+        );
+        let start = 1.5e-3 * n as f64;
+        assert!((s.wall - start).abs() < 1e-12, "step {n} at {} s", s.wall);
+    }
+    let (r, _) = go(MissedDeadline::Abort);
+    let e = r.unwrap_err().error.to_string();
+    assert!(
+        e.contains("step 2 started 500.0 us after its deadline"),
+        "{e}"
+    );
 }
