@@ -582,6 +582,17 @@ pub struct Faults {
     pub jitter: f64,
 }
 
+/// What a robot's side injected (its [`Faults`]), so a test can hold the other
+/// side's counts against it: every dropped reply is a loss there, every corrupted
+/// one a refusal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Injected {
+    pub dropped: u64,
+    pub corrupted: u64,
+    pub duplicated: u64,
+    pub reordered: u64,
+}
+
 /// A small deterministic generator (xorshift64*), so fault patterns repeat.
 #[derive(Debug, Clone)]
 pub struct Dice(u64);
@@ -638,6 +649,8 @@ pub struct RobotEndpoint {
     dice: Dice,
     held: Option<([u8; FRAME_LEN], SocketAddr)>,
     pub counters: Counters,
+    /// The faults injected into replies so far.
+    pub injected: Injected,
     /// Spin on a non-blocking socket instead of sleeping in `recv` (a few us of
     /// response instead of tens).
     pub busy_poll: bool,
@@ -670,6 +683,7 @@ impl RobotEndpoint {
             dice: Dice::new(0x5eed),
             held: None,
             counters: Counters::default(),
+            injected: Injected::default(),
             busy_poll: false,
         })
     }
@@ -885,19 +899,23 @@ impl RobotEndpoint {
         }
         if self.dice.roll() < f.loss {
             self.counters.lost += 1;
+            self.injected.dropped += 1;
             return;
         }
         if self.dice.roll() < f.corrupt {
             let bit = (self.dice.roll() * (bytes.len() * 8) as f64) as usize;
             bytes[bit / 8] ^= 1 << (bit % 8);
+            self.injected.corrupted += 1;
         }
         if self.dice.roll() < f.reorder && self.held.is_none() {
             self.held = Some((bytes, to));
+            self.injected.reordered += 1;
             return;
         }
         self.send(&bytes, to);
         if self.dice.roll() < f.duplicate {
             self.send(&bytes, to);
+            self.injected.duplicated += 1;
         }
         if let Some((held, to)) = self.held.take() {
             self.send(&held, to);

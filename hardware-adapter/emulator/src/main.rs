@@ -25,7 +25,9 @@
 //! emergency stop, latched until the next session (the robot holds; the adapter
 //! fails its step with the reason); `--emergency-stop-after N` engages it after N
 //! commands, as the button would. Fault injection for tests: `--loss`,
-//! `--duplicate`, `--reorder`, `--corrupt`, `--delay`, `--jitter`.
+//! `--duplicate`, `--reorder`, `--corrupt`, `--delay`, `--jitter` (what was
+//! injected is in the log at each bye), and `--die-after N` (exits at command N + 1
+//! without a reply or a bye, as a robot that loses power).
 //!
 //!     robot-emulator --fmus target/fmus --bind 127.0.0.1:50100 --substrate 0
 //!     robot-emulator --rig aquarium --foot 1 --clock realtime
@@ -101,6 +103,10 @@ struct Args {
     /// Engage the emergency stop after this many commands of a session (as its button would).
     #[arg(long)]
     emergency_stop_after: Option<u64>,
+    /// Fault injection: die at this command of a session (after this many were
+    /// answered), without replying or saying bye, as a robot that loses power does.
+    #[arg(long)]
+    die_after: Option<u64>,
     /// Fault injection: probability of dropping, duplicating, holding back a reply.
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
@@ -414,6 +420,8 @@ struct Side {
     /// Times the loop fell more than its catch-up allowance behind and restarted.
     lost_ticks: u64,
     error: Option<String>,
+    /// `--die-after`: exit at the command after this many.
+    die_after: Option<u64>,
 }
 
 impl Side {
@@ -509,6 +517,15 @@ impl RobotSide for Side {
             return (Status(Status::EMERGENCY_STOP), [0.0; SLOTS]);
         }
         self.commands += 1;
+        if let Some(n) = self.die_after
+            && self.commands > n
+        {
+            eprintln!(
+                "robot-emulator: dying at command {} (--die-after {n}): no reply, no bye",
+                self.commands
+            );
+            std::process::exit(3);
+        }
         self.watchdog_stopped = false;
         if self
             .safety
@@ -661,6 +678,7 @@ fn main() {
         overruns: 0,
         lost_ticks: 0,
         error: None,
+        die_after: args.die_after,
     };
     // The real-time loop takes the first CPU (the master's paced loop pins itself
     // to the last); SCHED_FIFO only if asked. Kept until the emulator exits.
@@ -683,8 +701,9 @@ fn main() {
             Ok(true) => {}
             Ok(false) => {
                 eprintln!(
-                    "robot-emulator: the master said bye; counters {:?}; {} commands{}",
+                    "robot-emulator: the master said bye; counters {:?}; injected {:?}; {} commands{}",
                     ep.counters,
+                    ep.injected,
                     side.commands,
                     if args.clock == Clock::Realtime {
                         format!(

@@ -7,6 +7,14 @@
 //! (5 % loss, corrupted replies, foreign datagrams, a robot or a master that dies,
 //! an emergency stop) are counted, handled by policy, or stop the run cleanly with
 //! the results up to then readable.
+//!
+//! These hold on a busy machine: lock-step results do not depend on timing, so the
+//! lock-step runs wait up to [`LOCKSTEP_TIMEOUT`] for a reply (a reply held up by
+//! the machine is not a loss), and the faults are held against what the emulator
+//! says it injected (with a fixed seed) rather than against rates. What depends on
+//! the wall clock (the emulator's own real-time loop against the simulation, the
+//! watchdog's latency) is in the `#[ignore]`d real-time checks, which
+//! `scripts/realtime-check.sh` runs on a quiet machine.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -148,6 +156,27 @@ fn run_exp(
     (values, csv.to_path_buf())
 }
 
+/// How long a lock-step run waits for a reply (the adapter's longest): on a busy
+/// machine a reply can take milliseconds, and a timeout would make a loss (and
+/// another result) out of what is only a slow machine.
+const LOCKSTEP_TIMEOUT: &str = "reply_timeout=1";
+
+/// `instance.reply_timeout=1`.
+fn patient(instance: &str) -> String {
+    format!("{instance}.{LOCKSTEP_TIMEOUT}")
+}
+
+/// A count from an emulator's log at its bye (`name: N`, the last one said).
+fn count_in(log: &str, name: &str) -> u64 {
+    let key = format!("{name}: ");
+    log.rsplit(key.as_str())
+        .next()
+        .filter(|_| log.contains(key.as_str()))
+        .and_then(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no {name} count in the emulator's log: {log}"))
+}
+
 fn metric(m: &[(String, f64)], name: &str) -> f64 {
     m.iter()
         .find(|(n, _)| n == name)
@@ -169,7 +198,7 @@ fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
     let (child, port) = emulator(&["--once"]);
     let (live, _) = run(
         "rh_emulator.toml",
-        &[format!("robot.robot.port={port}")],
+        &[format!("robot.robot.port={port}"), patient("robot")],
         &dir.join("live.csv"),
     );
     finish(child);
@@ -190,62 +219,53 @@ fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
     }
     assert_eq!(metric(&live, "losses"), 0.0);
     let rtt = metric(&live, "round_trip_last_s");
-    assert!(rtt > 0.0 && rtt < 0.05, "{rtt}");
+    assert!(rtt > 0.0 && rtt < 1.0, "{rtt}");
 }
 
-/// The robot dies mid-run (a 2 s run, killed after 0.6 s of wall time): the adapter
-/// reports it within its loss limit (10 replies of 50 ms), the run stops with an error
-/// naming the link, and the results file holds every row up to then.
+/// The robot dies mid-run: in a 2 s run (2000 steps) the emulator exits at its
+/// 301st command, as a robot that loses power (no reply, no bye). Every step from
+/// then on is lost; the adapter fails the step past its loss limit (10 in a row),
+/// naming the link, and the results file holds every row up to then, each complete:
+/// 300 answered steps, then the lost ones.
 #[test]
 fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
     let _one = serial();
     packaged();
-    let dir = std::env::temp_dir().join(format!("hardware-loop-kill-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (mut child, port) = emulator(&[]);
-    let pid = child.id();
-    let killer = std::thread::spawn(move || {
-        std::thread::sleep(std::time::Duration::from_millis(600));
-        let _ = Command::new("kill").arg("-9").arg(pid.to_string()).status();
-        std::time::Instant::now()
-    });
+    let dir = temp_dir("kill");
+    let (mut child, port) = emulator(&["--die-after", "300"]);
     let sets = [format!("robot.robot.port={port}"), "stop=2.0".to_string()];
     let (result, csv) = run("rh_emulator.toml", &sets, &dir.join("killed.csv"));
-    let killed_at = killer.join().unwrap();
-    // Reported within its loss limit: 11 replies of reply_timeout = 50 ms in a row,
-    // plus the steps' own time.
-    let after = killed_at.elapsed();
-    eprintln!("the run stopped {after:?} after the kill");
-    assert!(
-        after < std::time::Duration::from_millis(11 * 50 + 300),
-        "{after:?}"
-    );
-    let _ = child.wait();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(3), "the emulator died as told");
     let e = result.unwrap_err();
     eprintln!("{e}");
     assert!(
-        e.contains("the robot link") && e.contains("replies lost in a row"),
+        e.contains("the robot link") && e.contains("11 replies lost in a row (limit 10)"),
         "{e}"
     );
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let rows: Vec<&str> = text.lines().collect();
-    assert!(rows.len() > 2 && rows.len() < 2002, "{} rows", rows.len());
-    let width = rows[0].split(',').count();
-    assert!(
-        rows.iter().all(|r| r.split(',').count() == width),
-        "every row complete"
+    let t = table(&csv);
+    let width = t.0.len();
+    assert!(t.1.iter().all(|r| r.len() == width), "every row complete");
+    let on_time = column(&t, "robot.link.on_time");
+    let losses = column(&t, "robot.link.losses");
+    assert_eq!(*on_time.last().unwrap(), 300.0, "300 commands answered");
+    assert_eq!(
+        *losses.last().unwrap(),
+        10.0,
+        "the rows of the steps lost within the limit"
     );
+    // Row 0 is the start; row k the end of step k - 1: the 300 answered steps, then
+    // the 10 lost ones, the 11th failing.
+    assert_eq!(t.1.len(), 1 + 300 + 10, "rows up to the failing step");
+    assert!(losses[..=300].iter().all(|l| *l == 0.0));
 }
 
-/// The master dies mid-run (here: a link that stops sending without a bye): the
-/// emulator's watchdog stops the robot within its set time (50 ms, plus the 10 ms
-/// slices of its loop) and says so.
-#[test]
-fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
+/// The master dies mid-run (here: a link that stops sending without a bye) with
+/// the emulator's watchdog at 50 ms: how long after the last command the emulator
+/// said it stopped the robot (at most 10 s, else the test fails).
+fn watchdog_after_the_master_dies() -> std::time::Duration {
     use hardware_adapter::link::{LossLimits, RobotLink, Waiting};
     use hardware_adapter::rigs::MANIPULATOR;
-    let _one = serial();
-    packaged();
     let (mut child, port) = emulator(&["--watchdog", "0.05"]);
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
@@ -277,19 +297,41 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
     }
     let silent = std::time::Instant::now();
     std::mem::forget(link); // no bye: the master is gone
-    let (at, line) = rx
-        .iter()
-        .find(|(_, l)| l.contains("watchdog"))
-        .expect("the emulator reports its watchdog");
+    let (at, line) = loop {
+        match rx.recv_timeout(std::time::Duration::from_secs(10)) {
+            Ok((at, line)) if line.contains("watchdog") => break (at, line),
+            Ok(_) => continue,
+            Err(e) => panic!("the emulator did not report its watchdog within 10 s: {e}"),
+        }
+    };
     let after = at.duration_since(silent);
     eprintln!("{line} ({after:?} after the last command)");
+    after
+}
+
+/// The emulator's watchdog stops the robot when the master dies, and never before
+/// its time (50 ms) has passed without a command.
+#[test]
+fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
+    let _one = serial();
+    packaged();
+    let after = watchdog_after_the_master_dies();
+    assert!(after >= std::time::Duration::from_millis(50), "{after:?}");
+}
+
+/// Real-time check (a quiet machine): the watchdog stops the robot within its time
+/// plus the 10 ms slices of the emulator's loop (and what the OS adds: bound 150 ms).
+#[test]
+#[ignore = "a wall-clock figure: scripts/realtime-check.sh runs it on a quiet machine"]
+fn realtime_the_watchdog_stops_the_robot_within_its_time() {
+    let _one = serial();
+    packaged();
+    let after = watchdog_after_the_master_dies();
     assert!(
         after >= std::time::Duration::from_millis(50)
             && after < std::time::Duration::from_millis(150),
         "{after:?}"
     );
-    let _ = child.kill();
-    let _ = child.wait();
 }
 
 /// A results file: its column names (without units) and rows.
@@ -336,6 +378,7 @@ fn jump_through_udp_at_10_khz(port: u16, csv: &Path) -> Result<Vec<(String, f64)
     let sets = [
         format!("robot.robot.port={port}"),
         "robot.busy_poll=true".into(),
+        patient("robot"),
     ];
     run_exp(exp, &sets, csv).0
 }
@@ -384,14 +427,9 @@ fn the_swim_at_10_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium(
     packaged();
     let dir = temp_dir("swim10k");
     let (child, port) = emulator(&["--rig", "aquarium", "--once", "--busy-poll"]);
-    // A generous reply timeout: a reply held up by a busy machine must not count as
-    // lost here (lock-step results are otherwise independent of timing).
     let (live, _) = run(
         "swim_emulator.toml",
-        &[
-            format!("water.robot.port={port}"),
-            "water.reply_timeout=0.2".into(),
-        ],
+        &[format!("water.robot.port={port}"), patient("water")],
         &dir.join("live.csv"),
     );
     finish(child);
@@ -431,6 +469,7 @@ fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium()
         &[
             format!("water.robot.port={port}"),
             "water.busy_poll=false".into(),
+            patient("water"),
         ],
         &dir.join("live.csv"),
     );
@@ -449,8 +488,9 @@ fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium()
     );
 }
 
-/// Both rigs on the emulator's own real-time clock (its 10 kHz loop on the wall
-/// clock, as a real controller), exchanging at 10 kHz: a reply is the rig's newest
+/// Real-time check (a quiet machine): both rigs on the emulator's own real-time
+/// clock (its 10 kHz loop on the wall clock, as a real controller), exchanging at
+/// 10 kHz: a reply is the rig's newest
 /// state, not its state a full exchange later as in lock-step, so the loop carries
 /// up to one period (0.1 ms) more delay than the simulation it is compared with.
 /// That delay feeds energy into the jump, as a slower exchange does in simulation
@@ -463,7 +503,8 @@ fn the_swim_at_1_khz_through_the_aquarium_rig_agrees_with_the_virtual_aquarium()
 /// At 1 kHz the extra millisecond gave +1 % to +19 % over runs, depending on the
 /// phase of the two clocks: the reverse-haptics loop wants the fast exchange.
 #[test]
-fn both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
+#[ignore = "wall-clock dependent: scripts/realtime-check.sh runs it on a quiet machine"]
+fn realtime_both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulations() {
     let _one = serial();
     packaged();
     let dir = temp_dir("realtime");
@@ -549,9 +590,44 @@ fn check_policies(
     checked
 }
 
+/// Holds a lossy run's counts against what the emulator injected: every exchange
+/// is on time or lost, every dropped reply is a loss, and a loss the emulator did
+/// not make is a reply that came after its timeout (a slow machine), which arrives
+/// in a later step and is counted late (the last step's may never arrive).
+fn check_losses(
+    t: &(Vec<String>, Vec<Vec<f64>>),
+    instance: &str,
+    steps: f64,
+    injected: u64,
+) -> f64 {
+    let last = |name: &str| {
+        *column(t, &format!("{instance}.link.{name}"))
+            .last()
+            .unwrap()
+    };
+    let (on_time, losses, late) = (last("on_time"), last("losses"), last("late"));
+    let injected = injected as f64;
+    eprintln!(
+        "{instance}: {losses} of {steps} replies lost, {injected} dropped by the emulator, {late} late"
+    );
+    assert_eq!(
+        on_time + losses,
+        steps,
+        "every exchange is on time or counted lost"
+    );
+    assert!(losses >= injected, "every dropped reply is a loss");
+    assert!(
+        losses <= injected + late + 1.0,
+        "the other losses came late"
+    );
+    losses
+}
+
 /// 5 % of the replies lost (the emulator drops them): the runs complete, every loss
 /// is counted, and at each lost step the forces decay and the kinematics
-/// extrapolate, as the adapter's default policies say. Both rigs.
+/// extrapolate, as the adapter's default policies say. Both rigs. The reply
+/// timeout is the experiments' (a dropped reply costs it); a reply the machine held
+/// up longer is one more loss, handled the same way.
 #[test]
 fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied() {
     let _one = serial();
@@ -560,30 +636,21 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
     let (child, port) = emulator(&["--once", "--loss", "0.05"]);
     let (jump, csv) = run(
         "rh_emulator.toml",
-        &[
-            format!("robot.robot.port={port}"),
-            "robot.reply_timeout=0.005".into(),
-        ],
+        &[format!("robot.robot.port={port}")],
         &dir.join("jump.csv"),
     );
-    finish(child);
+    let log = finish(child);
     let jump = jump.unwrap();
     let t = table(&csv);
-    let losses = metric(&jump, "losses");
-    eprintln!(
-        "jump: {losses} of 200 replies lost, height {}",
-        metric(&jump, "jump_height_m")
-    );
+    let dropped = count_in(&log, "dropped");
+    eprintln!("jump: height {}", metric(&jump, "jump_height_m"));
+    // 200 replies at 5 %: 10 expected (a fixed seed: the same every run).
     assert!(
-        (3.0..=20.0).contains(&losses),
-        "{losses} losses of 200 at 5 %"
+        (3..=20).contains(&dropped),
+        "{dropped} dropped of 200 at 5 %"
     );
-    let on_time = *column(&t, "robot.link.on_time").last().unwrap();
-    assert_eq!(
-        on_time + losses,
-        200.0,
-        "every exchange is on time or counted lost"
-    );
+    let losses = check_losses(&t, "robot", 200.0, dropped);
+    assert_eq!(losses, metric(&jump, "losses"));
     let checked = check_policies(&t, "robot.wrench.fz", "robot.ee.x", 1e-3, 2e-3);
     eprintln!("{checked} extrapolations checked");
     // Most losses come after two received steps (isolated at 5 %).
@@ -591,31 +658,32 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
         checked as f64 >= 0.5 * losses,
         "{checked} of {losses} checked"
     );
-    let (child, port) = emulator(&[
-        "--rig",
-        "aquarium",
-        "--once",
-        "--busy-poll",
-        "--loss",
-        "0.05",
-    ]);
+    // Neither side busy-polls here: on a machine with other CPU-bound work a
+    // spinning receiver is only one more of them and waits for its time slice (ms),
+    // where a sleeping one is woken at once. 20 ms for a reply (ten times the
+    // experiment's): the 125 or so dropped cost 2.5 s, and a machine that holds a
+    // reply up for milliseconds makes few extra losses.
+    let (child, port) = emulator(&["--rig", "aquarium", "--once", "--loss", "0.05"]);
     let (swim, csv) = run(
         "swim_emulator.toml",
-        &[format!("water.robot.port={port}")],
+        &[
+            format!("water.robot.port={port}"),
+            "water.reply_timeout=0.02".into(),
+            "water.busy_poll=false".into(),
+        ],
         &dir.join("swim.csv"),
     );
-    finish(child);
+    let log = finish(child);
     let swim = swim.unwrap();
-    let losses = metric(&swim, "losses");
-    eprintln!(
-        "swim: {losses} of 2500 replies lost, impulse {}",
-        metric(&swim, "muscle_impulse_N_s")
-    );
+    let dropped = count_in(&log, "dropped");
+    eprintln!("swim: impulse {}", metric(&swim, "muscle_impulse_N_s"));
+    // 2500 replies at 5 %: 125 expected.
     assert!(
-        (75.0..=180.0).contains(&losses),
-        "{losses} losses of 2500 at 5 %"
+        (75..=180).contains(&dropped),
+        "{dropped} dropped of 2500 at 5 %"
     );
     let t = table(&csv);
+    check_losses(&t, "water", 2500.0, dropped);
     let checked = check_policies(&t, "water.F_normal", "water.theta", 1e-4, 2e-3);
     eprintln!("swim: {checked} extrapolations checked");
     assert!(checked > 50, "{checked} extrapolations checked");
@@ -629,8 +697,8 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
 
 /// Corrupted replies (the emulator flips a bit in 5 % of them) and random datagrams
 /// from another address sent to both sides during the run: all are refused and
-/// counted, a corrupted reply is a loss handled by its policy, and neither side
-/// crashes; the jump completes.
+/// counted (as many corrupted as the emulator says it corrupted), a corrupted reply
+/// is a loss handled by its policy, and neither side crashes; the jump completes.
 #[test]
 fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
     let _one = serial();
@@ -678,7 +746,6 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
         &[
             format!("robot.robot.port={port}"),
             format!("robot.local.address=127.0.0.1:{adapter_port}"),
-            "robot.reply_timeout=0.005".into(),
         ],
         &dir.join("jump.csv"),
     );
@@ -690,28 +757,36 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
     let refused = *column(&t, "robot.link.refused").last().unwrap();
     let corrupted = *column(&t, "robot.link.corrupted").last().unwrap();
     let foreign = *column(&t, "robot.link.foreign").last().unwrap();
-    let losses = metric(&jump, "losses");
-    eprintln!("the adapter counted {corrupted} corrupted replies and {foreign} foreign datagrams");
-    // Each corrupted reply is refused and the step is a loss (or a late reply).
-    assert!(
-        corrupted >= 1.0 && corrupted <= losses + 2.0,
-        "{corrupted} corrupted, {losses} lost"
+    let injected = count_in(&emulator_log, "corrupted") as f64;
+    eprintln!(
+        "the emulator corrupted {injected} replies; the adapter counted {corrupted} corrupted replies and {foreign} foreign datagrams"
     );
-    // The spammer sent one datagram every 0.5 ms for the 0.2 s run (and before and
-    // after it): the adapter's socket saw most of those of the run.
+    // 200 replies at 5 %: 10 expected (a fixed seed).
     assert!(
-        foreign >= 100.0 && foreign <= sent as f64,
+        (3.0..=20.0).contains(&injected),
+        "{injected} corrupted of 200"
+    );
+    // Each corrupted reply is refused (the last one may come after the adapter's
+    // last wait, on a slow machine) and its step is a loss.
+    assert!(
+        corrupted == injected || corrupted == injected - 1.0,
+        "{corrupted} refused as corrupted, {injected} corrupted"
+    );
+    let losses = check_losses(&t, "robot", 200.0, injected as u64);
+    // The spammer sends one datagram every 0.5 ms (more slowly on a busy machine)
+    // for the whole run (0.2 s paced, and before and after it): the adapter's socket
+    // saw and refused many of them, and no more than were sent.
+    assert!(
+        foreign >= 10.0 && foreign <= sent as f64,
         "{foreign} foreign of {sent} sent"
     );
     assert_eq!(refused, corrupted + foreign, "every refusal is of one kind");
     eprintln!(
         "{sent} foreign datagrams to each side; the adapter refused {refused}, lost {losses}; emulator: {emulator_log}"
     );
-    assert!(refused >= 10.0, "{refused}");
-    assert!(losses >= 1.0, "corrupted replies are losses");
     assert!(
-        emulator_log.contains("foreign: ") && !emulator_log.contains("foreign: 0,"),
-        "{emulator_log}"
+        count_in(&emulator_log, "foreign") > 0,
+        "the emulator refused the foreign datagrams: {emulator_log}"
     );
     assert!(metric(&jump, "jump_height_m") > 0.1);
 }
@@ -727,7 +802,7 @@ fn the_emergency_stop_and_the_workspace_limit_reach_the_master() {
     let (mut child, port) = emulator(&["--once", "--force-limit", "8"]);
     let (result, csv) = run(
         "rh_emulator.toml",
-        &[format!("robot.robot.port={port}")],
+        &[format!("robot.robot.port={port}"), patient("robot")],
         &dir.join("estop.csv"),
     );
     let _ = child.wait();
@@ -739,7 +814,7 @@ fn the_emergency_stop_and_the_workspace_limit_reach_the_master() {
     let (child, port) = emulator(&["--once", "--workspace=-0.25,0.25,-0.05,0.02"]);
     let (result, csv) = run(
         "rh_emulator.toml",
-        &[format!("robot.robot.port={port}")],
+        &[format!("robot.robot.port={port}"), patient("robot")],
         &dir.join("limit.csv"),
     );
     finish(child);
@@ -826,7 +901,7 @@ fn record_then_replay_reproduces_the_live_runs_results() {
         let live_csv = dir.join(format!("{instance}-live.csv"));
         let (live, files) = run_recorded(
             variant(file, &replace),
-            &[format!("{instance}.robot.port={port}")],
+            &[format!("{instance}.robot.port={port}"), patient(instance)],
             &live_csv,
             vec![],
         );
@@ -854,7 +929,10 @@ fn record_then_replay_reproduces_the_live_runs_results() {
             a.len(),
             b.len()
         );
-        assert!(rows > 150, "{rows} rows");
+        // The swim is on the grid (2500 steps); the measured-interval jump's steps
+        // are as long as the machine made the exchanges, at most max_step (10 ms).
+        let least = if instance == "robot" { 20 } else { 2500 };
+        assert!(rows > least, "{rows} rows");
         assert!(
             a == b,
             "{file}: the replay's results differ from the live run's"

@@ -357,27 +357,64 @@ pub struct Paced {
 pub struct OsScheduling {
     thread: std::thread::ThreadId,
     affinity: Option<nix::sched::CpuSet>,
-    policy: Option<(
-        thread_priority::unix::ThreadSchedulePolicy,
-        thread_priority::unix::ScheduleParams,
-    )>,
+    class: Option<ThreadClass>,
+}
+
+/// A thread's scheduling policy and static priority, read and put back with
+/// `pthread_getschedparam` / `pthread_setschedparam`, which leave its nice value
+/// alone. Written by hand because `thread_priority` restores a normal policy by
+/// also setting the nice value from its 0-99 scale, where 0 is nice 19: a thread
+/// given back "priority 0" came back at the lowest priority there is, and every
+/// process it started afterwards (the robot emulator, a companion) with it, which
+/// a busy machine then starves.
+#[derive(Debug, Clone, Copy)]
+struct ThreadClass {
+    policy: std::ffi::c_int,
+    priority: std::ffi::c_int,
+}
+
+impl ThreadClass {
+    /// The calling thread's.
+    fn current() -> std::io::Result<ThreadClass> {
+        let mut policy: std::ffi::c_int = 0;
+        let mut param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: pthread_self() is the calling thread, alive for the call; both
+        // out-pointers are to locals of the right types.
+        let r =
+            unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param) };
+        if r != 0 {
+            return Err(std::io::Error::from_raw_os_error(r));
+        }
+        Ok(ThreadClass {
+            policy,
+            priority: param.sched_priority,
+        })
+    }
+
+    /// Gives the calling thread this class (its nice value unchanged).
+    fn set(self) -> std::io::Result<()> {
+        let param = libc::sched_param {
+            sched_priority: self.priority,
+        };
+        // SAFETY: pthread_self() is the calling thread, alive for the call; `param`
+        // is a local sched_param, read only.
+        let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), self.policy, &param) };
+        if r != 0 {
+            return Err(std::io::Error::from_raw_os_error(r));
+        }
+        Ok(())
+    }
 }
 
 impl Drop for OsScheduling {
     fn drop(&mut self) {
-        use thread_priority::ThreadPriority;
-        use thread_priority::unix::{set_thread_priority_and_policy, thread_native_id};
         if std::thread::current().id() != self.thread {
             return;
         }
-        if let Some((policy, params)) = self.policy.take()
-            && let Err(e) = set_thread_priority_and_policy(
-                thread_native_id(),
-                ThreadPriority::from_posix(params),
-                policy,
-            )
+        if let Some(class) = self.class.take()
+            && let Err(e) = class.set()
         {
-            tracing::warn!("real time: could not restore the thread's scheduling class: {e:?}");
+            tracing::warn!("real time: could not restore the thread's scheduling class: {e}");
         }
         if let Some(set) = self.affinity.take()
             && let Err(e) = nix::sched::sched_setaffinity(nix::unistd::Pid::from_raw(0), &set)
@@ -404,12 +441,12 @@ pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsSched
     use thread_priority::ThreadPriority;
     use thread_priority::unix::{
         RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
-        thread_native_id, thread_schedule_policy_param,
+        thread_native_id,
     };
     let mut restore = OsScheduling {
         thread: std::thread::current().id(),
         affinity: None,
-        policy: None,
+        class: None,
     };
     let mut parts = Vec::new();
     if let Some(which) = pin {
@@ -430,11 +467,11 @@ pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsSched
         }
     }
     if realtime_class {
-        let before = thread_schedule_policy_param(thread_native_id()).ok();
+        let before = ThreadClass::current().ok();
         let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
         match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
             Ok(()) => {
-                restore.policy = before;
+                restore.class = before;
                 parts.push("SCHED_FIFO".to_string())
             }
             Err(e) => {

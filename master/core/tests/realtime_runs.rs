@@ -432,21 +432,35 @@ fn a_time_scaled_instance_takes_the_measured_steps_scaled() {
     );
 }
 
-/// A paced run pins its thread and asks for SCHED_FIFO, and gives both back when
-/// it ends: a thread left real-time and pinned would hand both to every process it
-/// starts afterwards (a companion, the next run of a sweep), and a busy-waiting
-/// real-time thread starves a child pinned to its CPU.
+/// The calling thread's nice value (field 19 of /proc/thread-self/stat).
+fn nice() -> i32 {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+    // The fields after the command name (in parentheses, which may hold spaces):
+    // the state is field 3, the nice value field 19.
+    let after = &stat[stat.rfind(')').unwrap() + 1..];
+    after.split_whitespace().nth(16).unwrap().parse().unwrap()
+}
+
+/// A paced run (on the grid or on measured intervals) pins its thread and asks for
+/// SCHED_FIFO, and gives both back when it ends, its nice value too: a thread left
+/// real-time and pinned would hand both to every process it starts afterwards (a
+/// companion, the next run of a sweep), and a busy-waiting real-time thread
+/// starves a child pinned to its CPU; one given back at nice 19 (what the
+/// `thread_priority` crate makes of a normal policy's priority 0) hands that to its
+/// children, which a busy machine then starves.
 #[test]
 fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
     use thread_priority::unix::{thread_native_id, thread_schedule_policy_param};
     let before_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
     let before_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+    let before_nice = nice();
     let grid = TimeGrid::new(0.0, 0.01, 1e-3).unwrap();
-    let mut system = pair(
-        Box::new(sleeper("a", |_| Duration::ZERO)),
-        Box::new(sleeper("b", |_| Duration::ZERO)),
-    );
-    let mut pacer = Paced::new(
+    let cpus = |s: &nix::sched::CpuSet| {
+        (0..nix::sched::CpuSet::count())
+            .filter(|&i| s.is_set(i).unwrap_or(false))
+            .collect::<Vec<_>>()
+    };
+    let paced = Paced::new(
         1e-3,
         1.0,
         Duration::from_micros(200),
@@ -454,30 +468,36 @@ fn a_paced_run_gives_its_thread_back_its_scheduling_and_affinity() {
         Duration::ZERO,
     )
     .with_os_scheduling(true, true);
-    let mut telemetry = Telemetry::for_run(&system, &grid);
-    let summary = run(&mut system, &grid, &mut pacer, &mut telemetry).unwrap();
-    let granted = summary.pacing.unwrap().scheduling;
-    eprintln!("granted during the run: {granted}");
-    let after_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
-    let after_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
-    assert_eq!(
-        after_policy.0, before_policy.0,
-        "the scheduling class is back"
-    );
-    assert_eq!(
-        after_policy.1.sched_priority, before_policy.1.sched_priority,
-        "the priority is back"
-    );
-    let cpus = |s: &nix::sched::CpuSet| {
-        (0..nix::sched::CpuSet::count())
-            .filter(|&i| s.is_set(i).unwrap_or(false))
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(
-        cpus(&after_cpus),
-        cpus(&before_cpus),
-        "the CPU affinity is back"
-    );
+    let measured =
+        Measured::new(1e-3, 10e-3, 1.0, Duration::from_micros(200)).with_os_scheduling(true, true);
+    let pacers: [(&str, Box<dyn Pacer>); 2] =
+        [("paced", Box::new(paced)), ("measured", Box::new(measured))];
+    for (name, mut pacer) in pacers {
+        let mut system = pair(
+            Box::new(sleeper("a", |_| Duration::ZERO)),
+            Box::new(sleeper("b", |_| Duration::ZERO)),
+        );
+        let mut telemetry = Telemetry::for_run(&system, &grid);
+        let summary = run(&mut system, &grid, pacer.as_mut(), &mut telemetry).unwrap();
+        let granted = summary.pacing.unwrap().scheduling;
+        eprintln!("{name}: granted during the run: {granted}");
+        let after_policy = thread_schedule_policy_param(thread_native_id()).unwrap();
+        let after_cpus = nix::sched::sched_getaffinity(nix::unistd::Pid::from_raw(0)).unwrap();
+        assert_eq!(
+            after_policy.0, before_policy.0,
+            "{name}: the scheduling class is back"
+        );
+        assert_eq!(
+            after_policy.1.sched_priority, before_policy.1.sched_priority,
+            "{name}: the priority is back"
+        );
+        assert_eq!(
+            cpus(&after_cpus),
+            cpus(&before_cpus),
+            "{name}: the CPU affinity is back"
+        );
+        assert_eq!(nice(), before_nice, "{name}: the nice value is back");
+    }
 }
 
 /// Step 0 is the warm-up (a hardware adapter's handshake, an emulator building its
