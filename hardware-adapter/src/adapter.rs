@@ -87,6 +87,9 @@ pub struct Adapter<R: RigFmu> {
     /// The newest reply and the one before it (for extrapolation).
     last: Option<Received>,
     previous: Option<Received>,
+    /// The experiment's stop time, if the master set one: the step that reaches it
+    /// says bye at once, so the robot stops then and not on its watchdog.
+    stop_time: Option<f64>,
     rig: PhantomData<fn() -> R>,
 }
 
@@ -97,6 +100,7 @@ impl<R: RigFmu> Clone for Adapter<R> {
             link: self.link.clone(),
             last: self.last,
             previous: self.previous,
+            stop_time: self.stop_time,
             rig: PhantomData,
         }
     }
@@ -470,11 +474,13 @@ impl<R: RigFmu> Model for Adapter<R> {
             link: Arc::new(Mutex::new(None)),
             last: None,
             previous: None,
+            stop_time: None,
             rig: PhantomData,
         })
     }
 
-    fn initialize(&mut self, s: &mut Store, _: &Context) -> Result<(), ModelError> {
+    fn initialize(&mut self, s: &mut Store, context: &Context) -> Result<(), ModelError> {
+        self.stop_time = context.stop_time;
         // Check what can be checked before any traffic; the handshake is at the first step.
         self.robot_address(s)?;
         for slot in 0..SLOTS {
@@ -538,6 +544,14 @@ impl<R: RigFmu> Model for Adapter<R> {
         s[v.duplicated] = count(c.duplicated);
         s[v.reordered] = count(c.reordered);
         s[v.success_rate] = l.success_rate();
+        if result.is_ok()
+            && self
+                .stop_time
+                .is_some_and(|t| time + step >= t - 1e-9 * t.abs().max(1.0))
+        {
+            // The last step: the robot stops now.
+            let _ = l.bye();
+        }
         drop(guard);
         match result.map_err(|e| ModelError::new(format!("the robot link: {e}")))? {
             Exchange::Reply {

@@ -3,11 +3,20 @@
 //! [`RobotEndpoint`], the robot's side (the robot emulator uses it, and a real
 //! controller does the same in C or on an FPGA).
 //!
+//! A session is bound to the master's address and to a random 64-bit id the master
+//! chooses for its hello; both sides drop, and count as foreign, every frame that
+//! does not carry the id or comes from elsewhere, before anything else looks at it
+//! (so a forged frame never moves the robot, ends the session or poisons the
+//! sequence check). The master repeats its hello, backing off, until the handshake
+//! timeout; the robot releases a session whose master has been silent for its
+//! watchdog time, and a session its watchdog stopped is over (it says so with a bye):
+//! it is never resumed.
+//!
 //! The master's exchange sends one command and waits for the reply that echoes it:
 //! it drains everything waiting on the socket and keeps the newest on-time reply; a
-//! reply to an older command is late, a datagram from another address is ignored,
-//! and every kind of refused datagram is counted. A step without an on-time reply
-//! is a loss; losses are bounded in a row and in a sliding window.
+//! reply to an older command is late, a datagram from another address or session is
+//! ignored, and every kind of refused datagram is counted. A step without an on-time
+//! reply is a loss; losses are bounded in a row and in a sliding window.
 
 use std::collections::VecDeque;
 use std::io;
@@ -15,7 +24,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use crate::protocol::{
-    self, DecodeError, Direction, FRAME_LEN, Frame, Message, SLOTS, Status, VERSION,
+    self, ByeReason, DecodeError, Direction, FRAME_LEN, Frame, Message, SLOTS, Status, VERSION,
 };
 use crate::rigs::Rig;
 
@@ -25,12 +34,15 @@ pub enum LinkError {
     #[error("network: {what}: {source}")]
     Io { what: String, source: io::Error },
     #[error(
-        "the robot at {robot} did not answer the hello within {timeout:?}: is it running, at that address and port, and is the port open?"
+        "the robot at {robot} did not answer {hellos} hellos within {timeout:?}: is it running, at that address and port, and is the port open? Is another master in a session with it (it takes a new master once the last one has been silent for its watchdog time)? A robot of protocol version 1 does not answer this master's version {VERSION}."
     )]
     NoAnswer {
         robot: SocketAddr,
         timeout: Duration,
+        hellos: u32,
     },
+    #[error("no random session id: the system's random source failed: {0}")]
+    NoRandom(String),
     #[error(
         "the robot speaks protocol version {robot}, this master version {ours}: update one side"
     )]
@@ -41,6 +53,14 @@ pub enum LinkError {
         "the robot ended the session (it sent bye): it was stopped or shut down on its side; restart it and run again"
     )]
     RobotEnded,
+    #[error(
+        "the robot's watchdog stopped it: no command reached it for its watchdog time ({watchdog} s), so it stopped and ended the session (it never resumes one); the master's loop stalled or the link dropped commands: see the run's lateness and the link's losses"
+    )]
+    RobotWatchdog { watchdog: f64 },
+    #[error(
+        "the master ended this session (bye, at the experiment's stop time): no exchange after it"
+    )]
+    Closed,
     #[error("the robot is a {robot} rig, the experiment expects a {expected} rig")]
     WrongRig { robot: String, expected: String },
     #[error("the robot's channels differ from the {rig} rig's: {difference}")]
@@ -149,6 +169,20 @@ fn fresh(sequence: u32, newest: Option<u32>, counters: &mut Counters) -> bool {
     }
 }
 
+/// A fresh session id: random, never 0 (0 marks a frame of no session).
+fn new_session_id() -> Result<u64, LinkError> {
+    loop {
+        let id = getrandom::u64().map_err(|e| LinkError::NoRandom(e.to_string()))?;
+        if id != 0 {
+            return Ok(id);
+        }
+    }
+}
+
+/// The master repeats its hello after this, doubling up to [`HELLO_RETRY_MAX`].
+const HELLO_RETRY_FIRST: Duration = Duration::from_millis(50);
+const HELLO_RETRY_MAX: Duration = Duration::from_millis(400);
+
 /// A decoded datagram and where it came from.
 fn receive(socket: &UdpSocket, buf: &mut [u8; FRAME_LEN + 1]) -> io::Result<(usize, SocketAddr)> {
     socket.recv_from(buf)
@@ -158,6 +192,10 @@ fn receive(socket: &UdpSocket, buf: &mut [u8; FRAME_LEN + 1]) -> io::Result<(usi
 pub struct RobotLink {
     socket: UdpSocket,
     robot: SocketAddr,
+    /// This session's id (random; every frame of the session carries it).
+    session: u64,
+    /// The robot's watchdog time (s), from its welcome.
+    watchdog: f64,
     sequence: u32,
     newest_peer_sequence: Option<u32>,
     started: Instant,
@@ -166,8 +204,12 @@ pub struct RobotLink {
     consecutive: u32,
     recent: VecDeque<bool>,
     nonblocking: bool,
-    /// The robot sent bye: the session is over.
-    robot_ended: bool,
+    /// The robot sent bye, and why: the session is over.
+    robot_ended: Option<ByeReason>,
+    /// This side said bye.
+    closed: bool,
+    /// In the handshake: a reject in version 1's layout (no session id) is read.
+    handshaking: bool,
 }
 
 /// What the robot said in its welcome.
@@ -180,8 +222,9 @@ pub struct Welcome {
 }
 
 impl RobotLink {
-    /// Binds `local`, says hello to `robot` for `rig`, and checks the welcome and the
-    /// channels against the rig's table.
+    /// Binds `local`, says hello to `robot` for `rig` (again, backing off from 50 to
+    /// 400 ms, until `timeout`), and checks the welcome and the channels against the
+    /// rig's table.
     pub fn connect(
         local: SocketAddr,
         robot: SocketAddr,
@@ -192,10 +235,37 @@ impl RobotLink {
         limits: LossLimits,
     ) -> Result<(RobotLink, Welcome), LinkError> {
         let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
+        Self::connect_on(
+            socket,
+            robot,
+            rig,
+            exchange_period,
+            slowdown,
+            timeout,
+            limits,
+        )
+    }
+
+    /// [`RobotLink::connect`] on a socket the caller bound (to a device, a port
+    /// range, or with options of its own).
+    pub fn connect_on(
+        socket: UdpSocket,
+        robot: SocketAddr,
+        rig: &Rig,
+        exchange_period: f64,
+        slowdown: f64,
+        timeout: Duration,
+        limits: LossLimits,
+    ) -> Result<(RobotLink, Welcome), LinkError> {
+        let session = new_session_id()?;
         let mut link = RobotLink {
             socket,
             robot,
-            sequence: 0,
+            session,
+            watchdog: 0.0,
+            // From a random start, so that a reject forged for a hello must guess its
+            // sequence as well.
+            sequence: (session >> 32) as u32,
             newest_peer_sequence: None,
             started: Instant::now(),
             counters: Counters::default(),
@@ -203,25 +273,45 @@ impl RobotLink {
             consecutive: 0,
             recent: VecDeque::with_capacity(limits.window + 1),
             nonblocking: false,
-            robot_ended: false,
+            robot_ended: None,
+            closed: false,
+            handshaking: true,
         };
-        let hello = link.send(Message::Hello {
+        let hello = Message::Hello {
             rig: rig.name.into(),
             exchange_period,
             slowdown,
-        })?;
+        };
+        let first_hello = link.send(hello.clone())?;
+        let mut hellos = 1;
+        // A welcome or reject answers one of the hellos sent (consecutive sequences).
+        let answers_hello = |echo: u32, hellos: u32| echo.wrapping_sub(first_hello) < hellos;
         let deadline = Instant::now() + timeout;
+        let mut retry = HELLO_RETRY_FIRST;
+        let mut next_hello = Instant::now() + retry;
         let mut welcome = None;
-        let mut channels = Vec::new();
+        // By index: a repeated hello may be answered twice.
+        let mut channels = std::collections::BTreeMap::new();
         loop {
-            let Some(frame) = link.next_frame(deadline)? else {
-                return Err(LinkError::NoAnswer { robot, timeout });
+            let Some(frame) = link.next_frame(deadline.min(next_hello))? else {
+                if Instant::now() >= deadline {
+                    return Err(LinkError::NoAnswer {
+                        robot,
+                        timeout,
+                        hellos,
+                    });
+                }
+                link.send(hello.clone())?;
+                hellos += 1;
+                retry = (retry * 2).min(HELLO_RETRY_MAX);
+                next_hello = Instant::now() + retry;
+                continue;
             };
             match frame.message {
                 Message::Reject {
                     robot_version,
                     reason,
-                } if frame.echo == hello => {
+                } if answers_hello(frame.echo, hellos) => {
                     if robot_version != VERSION {
                         return Err(LinkError::Version {
                             robot: robot_version,
@@ -236,7 +326,7 @@ impl RobotLink {
                     max_exchange_rate,
                     watchdog,
                     channels: n,
-                } if frame.echo == hello => {
+                } if answers_hello(frame.echo, hellos) => {
                     if name != rig.name {
                         return Err(LinkError::WrongRig {
                             robot: name,
@@ -259,14 +349,19 @@ impl RobotLink {
                     slot,
                     name,
                     unit,
-                } => channels.push((index, direction, slot, name, unit)),
+                } => {
+                    channels.insert(index, (index, direction, slot, name, unit));
+                }
                 _ => link.counters.unexpected += 1,
             }
             if let Some((w, n)) = &welcome
                 && channels.len() as u32 >= *n
             {
-                check_channels(rig, &channels)?;
+                let got: Vec<_> = channels.values().cloned().collect();
+                check_channels(rig, &got)?;
                 let w = w.clone();
+                link.watchdog = w.watchdog;
+                link.handshaking = false;
                 return Ok((link, w));
             }
         }
@@ -278,6 +373,7 @@ impl RobotLink {
             sequence: self.sequence,
             echo: 0,
             timestamp_ns: self.started.elapsed().as_nanos() as u64,
+            session: self.session,
             message,
         };
         let bytes = protocol::encode(&frame).map_err(|e| LinkError::Io {
@@ -332,7 +428,10 @@ impl RobotLink {
             .map_err(io_error("socket timeout"))
     }
 
-    /// Decodes and checks a datagram; counts what it refuses.
+    /// Decodes and checks a datagram; counts what it refuses. Only frames from the
+    /// robot's address with this session's id are of the session. In the handshake,
+    /// a reject in version 1's layout (which has no id) is read too, checked by its
+    /// echo of a hello's sequence and kept out of the sequence check.
     fn accept(&mut self, bytes: &[u8], from: SocketAddr) -> Option<Frame> {
         if from != self.robot {
             self.counters.foreign += 1;
@@ -340,6 +439,22 @@ impl RobotLink {
         }
         match protocol::decode(bytes) {
             Ok(f) => {
+                if self.handshaking
+                    && f.session == 0
+                    && matches!(
+                        f.message,
+                        Message::Reject {
+                            robot_version: 1,
+                            ..
+                        }
+                    )
+                {
+                    return Some(f);
+                }
+                if f.session != self.session {
+                    self.counters.foreign += 1;
+                    return None;
+                }
                 if !fresh(f.sequence, self.newest_peer_sequence, &mut self.counters) {
                     return None;
                 }
@@ -375,8 +490,11 @@ impl RobotLink {
         step_ns: u32,
         waiting: Waiting,
     ) -> Result<Exchange, LinkError> {
-        if self.robot_ended {
-            return Err(LinkError::RobotEnded);
+        if let Some(reason) = self.robot_ended {
+            return Err(self.ended(reason));
+        }
+        if self.closed {
+            return Err(LinkError::Closed);
         }
         let sent_at = Instant::now();
         let seq = self.send(Message::Command {
@@ -429,8 +547,10 @@ impl RobotLink {
                 self.drain(seq, sent_at, &mut answer)?;
             }
         }
-        if self.robot_ended && answer.is_none() {
-            return Err(LinkError::RobotEnded);
+        if let Some(reason) = self.robot_ended
+            && answer.is_none()
+        {
+            return Err(self.ended(reason));
         }
         self.account(answer.is_some())?;
         Ok(answer.unwrap_or(Exchange::Lost))
@@ -479,8 +599,19 @@ impl RobotLink {
             }
             Message::Reply { .. } => self.counters.late += 1,
             Message::Heartbeat => {}
-            Message::Bye => self.robot_ended = true,
+            // Answers to a repeated hello that came after the handshake was done.
+            Message::Welcome { .. } | Message::Channel { .. } => {}
+            Message::Bye { reason } => self.robot_ended = Some(reason),
             _ => self.counters.unexpected += 1,
+        }
+    }
+
+    fn ended(&self, reason: ByeReason) -> LinkError {
+        match reason {
+            ByeReason::Done => LinkError::RobotEnded,
+            ByeReason::Watchdog => LinkError::RobotWatchdog {
+                watchdog: self.watchdog,
+            },
         }
     }
 
@@ -523,9 +654,20 @@ impl RobotLink {
         self.recent.iter().filter(|ok| **ok).count() as f64 / self.recent.len() as f64
     }
 
-    /// Ends the session.
+    /// Ends the session (once: a second call sends nothing).
     pub fn bye(&mut self) -> Result<(), LinkError> {
-        self.send(Message::Bye).map(drop)
+        if std::mem::replace(&mut self.closed, true) {
+            return Ok(());
+        }
+        self.send(Message::Bye {
+            reason: ByeReason::Done,
+        })
+        .map(drop)
+    }
+
+    /// This session's id.
+    pub fn session(&self) -> u64 {
+        self.session
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
@@ -628,6 +770,27 @@ pub trait RobotSide {
     fn stop(&mut self);
 }
 
+/// How a robot's session ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionEnd {
+    /// The master said bye.
+    Bye,
+    /// No command came for the watchdog time: the robot stopped, said bye (reason
+    /// watchdog) and released the session.
+    Watchdog,
+}
+
+/// The robot's session: its master's address and id, and what it has heard.
+#[derive(Debug, Clone, Copy)]
+struct Current {
+    master: SocketAddr,
+    id: u64,
+    /// Whether a command was taken (the robot moved): then the watchdog runs.
+    commanded: bool,
+    /// The last valid frame of the session from the master.
+    last_heard: Instant,
+}
+
 /// The robot's end: answers hellos for its rig and commands through a [`RobotSide`].
 pub struct RobotEndpoint {
     socket: UdpSocket,
@@ -635,16 +798,15 @@ pub struct RobotEndpoint {
     control_rate: f64,
     max_exchange_rate: f64,
     watchdog: Duration,
-    master: Option<SocketAddr>,
+    session: Option<Current>,
     sequence: u32,
     started: Instant,
     last_command: Option<Instant>,
     /// The newest command sequence taken in this session.
     newest_command: Option<u32>,
     last_sent: Instant,
-    stopped: bool,
-    /// The watchdog stopped the robot and no reply has said so yet.
-    report_watchdog: bool,
+    /// How the last session ended.
+    ended: Option<SessionEnd>,
     pub faults: Faults,
     dice: Dice,
     held: Option<([u8; FRAME_LEN], SocketAddr)>,
@@ -654,6 +816,9 @@ pub struct RobotEndpoint {
     /// Spin on a non-blocking socket instead of sleeping in `recv` (a few us of
     /// response instead of tens).
     pub busy_poll: bool,
+    /// The socket's blocking mode as last set (set again only when it changes: one
+    /// system call fewer per receive).
+    nonblocking: bool,
 }
 
 impl RobotEndpoint {
@@ -665,45 +830,68 @@ impl RobotEndpoint {
         watchdog: Duration,
     ) -> Result<Self, LinkError> {
         let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
-        Ok(RobotEndpoint {
+        Ok(Self::on(
             socket,
             rig,
             control_rate,
             max_exchange_rate,
             watchdog,
-            master: None,
+        ))
+    }
+
+    /// [`RobotEndpoint::bind`] on a socket the caller bound.
+    pub fn on(
+        socket: UdpSocket,
+        rig: Rig,
+        control_rate: f64,
+        max_exchange_rate: f64,
+        watchdog: Duration,
+    ) -> Self {
+        RobotEndpoint {
+            socket,
+            rig,
+            control_rate,
+            max_exchange_rate,
+            watchdog,
+            session: None,
             sequence: 0,
             started: Instant::now(),
             last_command: None,
             newest_command: None,
             last_sent: Instant::now(),
-            stopped: false,
-            report_watchdog: false,
+            ended: None,
             faults: Faults::default(),
             dice: Dice::new(0x5eed),
             held: None,
             counters: Counters::default(),
             injected: Injected::default(),
             busy_poll: false,
-        })
+            nonblocking: false,
+        }
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
         self.socket.local_addr()
     }
 
-    /// Whether the watchdog has stopped the robot (until the next command).
-    pub fn watchdog_stopped(&self) -> bool {
-        self.stopped
+    /// How the last session ended (once [`RobotEndpoint::serve`] returned false).
+    pub fn last_end(&self) -> Option<SessionEnd> {
+        self.ended
+    }
+
+    /// Whether a master is in a session with the robot.
+    pub fn in_session(&self) -> bool {
+        self.session.is_some()
     }
 
     /// One frame of the robot's, on the stack (a reply allocates nothing).
-    fn frame(&mut self, echo: u32, message: Message) -> [u8; FRAME_LEN] {
+    fn frame(&mut self, echo: u32, session: u64, message: Message) -> [u8; FRAME_LEN] {
         self.sequence = self.sequence.wrapping_add(1);
         let f = Frame {
             sequence: self.sequence,
             echo,
             timestamp_ns: self.started.elapsed().as_nanos() as u64,
+            session,
             message,
         };
         protocol::encode(&f).expect("the robot's own frames encode")
@@ -716,47 +904,152 @@ impl RobotEndpoint {
         }
     }
 
-    /// Ends the session from the robot's side (shutting down): the master's next
+    /// Ends the session from the robot's side, saying why; the master's next
     /// exchange fails naming it.
+    fn end(&mut self, reason: ByeReason) {
+        if let Some(c) = self.session.take() {
+            let bytes = self.frame(0, c.id, Message::Bye { reason });
+            self.send(&bytes, c.master);
+        }
+        self.last_command = None;
+        self.newest_command = None;
+    }
+
+    /// Ends the session from the robot's side (shutting down).
     pub fn bye(&mut self) {
-        if let Some(m) = self.master.take() {
-            let bytes = self.frame(0, Message::Bye);
-            self.send(&bytes, m);
+        self.end(ByeReason::Done);
+    }
+
+    fn set_nonblocking(&mut self, on: bool) -> Result<(), LinkError> {
+        if self.nonblocking != on {
+            self.socket
+                .set_nonblocking(on)
+                .map_err(io_error("socket mode"))?;
+            self.nonblocking = on;
+        }
+        Ok(())
+    }
+
+    /// Answers a hello of this version: a new session, the same session's hello
+    /// repeated, or another master's while the robot is taken.
+    fn hello(
+        &mut self,
+        side: &mut dyn RobotSide,
+        frame: &Frame,
+        from: SocketAddr,
+        rig: &str,
+        exchange_period: f64,
+        slowdown: f64,
+    ) {
+        let reject = |ep: &mut Self, reason: String| {
+            let bytes = ep.frame(
+                frame.sequence,
+                frame.session,
+                Message::Reject {
+                    robot_version: VERSION,
+                    reason,
+                },
+            );
+            ep.send(&bytes, from);
+        };
+        if rig != self.rig.name {
+            let reason = format!(
+                "this robot is a {} rig, the hello asks for {rig}",
+                self.rig.name
+            );
+            return reject(self, reason);
+        }
+        if frame.session == 0 {
+            return reject(self, "a hello must carry a session id other than 0".into());
+        }
+        if let Some(c) = self.session {
+            if c.master == from && c.id == frame.session {
+                if c.commanded {
+                    // A hello of this session delayed past its first command.
+                    self.counters.duplicated += 1;
+                    return;
+                }
+                // The master repeated its hello: the answer was lost or is late.
+                self.session = Some(Current {
+                    last_heard: Instant::now(),
+                    ..c
+                });
+                return self.welcome(frame.sequence, from, c.id);
+            }
+            if c.last_heard.elapsed() <= self.watchdog {
+                // Taken: another master (or someone else) while this one is alive.
+                self.counters.foreign += 1;
+                return;
+            }
+            // The last master went silent before commanding: released.
+        }
+        self.session = Some(Current {
+            master: from,
+            id: frame.session,
+            commanded: false,
+            last_heard: Instant::now(),
+        });
+        self.newest_command = None;
+        self.last_command = None;
+        self.ended = None;
+        side.hello(exchange_period, slowdown);
+        self.welcome(frame.sequence, from, frame.session);
+    }
+
+    fn welcome(&mut self, echo: u32, to: SocketAddr, session: u64) {
+        let welcome = Message::Welcome {
+            rig: self.rig.name.into(),
+            control_rate: self.control_rate,
+            max_exchange_rate: self.max_exchange_rate,
+            watchdog: self.watchdog.as_secs_f64(),
+            channels: self.rig.channels.len() as u32,
+        };
+        let bytes = self.frame(echo, session, welcome);
+        self.send(&bytes, to);
+        for (i, c) in self.rig.channels.iter().enumerate() {
+            let m = Message::Channel {
+                index: i as u32,
+                direction: c.direction,
+                slot: c.slot,
+                name: c.name.into(),
+                unit: c.unit.into(),
+            };
+            let bytes = self.frame(0, session, m);
+            self.send(&bytes, to);
         }
     }
 
-    /// Serves until `until` has passed (or a bye): one call per slice of the robot's
-    /// own loop. Returns false once the master said bye.
+    /// Serves until `until` has passed: one call per slice of the robot's own loop.
+    /// Returns false once the session ended ([`RobotEndpoint::last_end`] says how).
     pub fn serve(&mut self, side: &mut dyn RobotSide, until: Instant) -> Result<bool, LinkError> {
         let mut buf = [0u8; FRAME_LEN + 1];
         loop {
             let now = Instant::now();
             if let Some(t) = self.last_command
-                && !self.stopped
+                && self.session.is_some_and(|c| c.commanded)
                 && now.duration_since(t) > self.watchdog
             {
-                self.stopped = true;
-                self.report_watchdog = true;
+                // The robot stops and the session is over: a master whose commands
+                // stopped for this long is not trusted to resume.
                 side.stop();
+                self.end(ByeReason::Watchdog);
+                self.ended = Some(SessionEnd::Watchdog);
+                return Ok(false);
             }
             // Alive while nothing else is sent (the master's watchdog, if any).
-            if let Some(m) = self.master
+            if let Some(c) = self.session
                 && now.duration_since(self.last_sent) > self.watchdog / 2
             {
-                let bytes = self.frame(0, Message::Heartbeat);
-                self.send(&bytes, m);
+                let bytes = self.frame(0, c.id, Message::Heartbeat);
+                self.send(&bytes, c.master);
             }
             if now >= until {
                 return Ok(true);
             }
             if self.busy_poll {
-                self.socket
-                    .set_nonblocking(true)
-                    .map_err(io_error("socket mode"))?;
+                self.set_nonblocking(true)?;
             } else {
-                self.socket
-                    .set_nonblocking(false)
-                    .map_err(io_error("socket mode"))?;
+                self.set_nonblocking(false)?;
                 self.socket
                     .set_read_timeout(Some((until - now).max(Duration::from_micros(1))))
                     .map_err(io_error("socket timeout"))?;
@@ -776,29 +1069,41 @@ impl RobotEndpoint {
                 }
                 Err(e) => return Err(io_error("receiving")(e)),
             };
-            if self.master.is_some_and(|m| m != from) {
-                self.counters.foreign += 1;
-                continue;
-            }
             let frame = match protocol::decode(&buf[..n]) {
                 Ok(f) => f,
                 Err(DecodeError::Version { frame, .. }) => {
-                    // Answer a hello of another version with our version, so the
-                    // master can name both.
+                    // Answer a hello of another version with our version, in the
+                    // layout of its version where we know it, so the master can name
+                    // both.
                     self.counters.wrong_version += 1;
                     if buf[6] == protocol::Kind::Hello as u8 {
                         let seq = u32::from_le_bytes(buf[8..12].try_into().expect("4 bytes"));
                         let reason = format!(
                             "this robot speaks protocol version {VERSION}, the hello version {frame}"
                         );
-                        let bytes = self.frame(
-                            seq,
-                            Message::Reject {
-                                robot_version: VERSION,
-                                reason,
-                            },
-                        );
-                        self.send(&bytes, from);
+                        if frame == 1 {
+                            self.sequence = self.sequence.wrapping_add(1);
+                            let bytes = protocol::encode_reject_v1(
+                                self.sequence,
+                                seq,
+                                self.started.elapsed().as_nanos() as u64,
+                                VERSION,
+                                &reason,
+                            );
+                            self.send(&bytes, from);
+                        } else if n == FRAME_LEN {
+                            let session =
+                                u64::from_le_bytes(buf[24..32].try_into().expect("8 bytes"));
+                            let bytes = self.frame(
+                                seq,
+                                session,
+                                Message::Reject {
+                                    robot_version: VERSION,
+                                    reason,
+                                },
+                            );
+                            self.send(&bytes, from);
+                        }
                     }
                     continue;
                 }
@@ -807,71 +1112,44 @@ impl RobotEndpoint {
                     continue;
                 }
             };
+            if let Message::Hello {
+                rig,
+                exchange_period,
+                slowdown,
+            } = &frame.message
+            {
+                let (rig, p, k) = (rig.clone(), *exchange_period, *slowdown);
+                self.hello(side, &frame, from, &rig, p, k);
+                continue;
+            }
+            // Everything else must be of the session: its master's address and id.
+            let Some(current) = self.session else {
+                // No session: a command without a hello is not served.
+                self.counters.unexpected += 1;
+                continue;
+            };
+            if from != current.master || frame.session != current.id {
+                self.counters.foreign += 1;
+                continue;
+            }
             match frame.message {
-                Message::Hello {
-                    rig,
-                    exchange_period,
-                    slowdown,
-                } => {
-                    if rig != self.rig.name {
-                        let reason = format!(
-                            "this robot is a {} rig, the hello asks for {rig}",
-                            self.rig.name
-                        );
-                        let bytes = self.frame(
-                            frame.sequence,
-                            Message::Reject {
-                                robot_version: VERSION,
-                                reason,
-                            },
-                        );
-                        self.send(&bytes, from);
-                        continue;
-                    }
-                    self.master = Some(from);
-                    self.newest_command = None;
-                    self.report_watchdog = false;
-                    side.hello(exchange_period, slowdown);
-                    let welcome = Message::Welcome {
-                        rig: self.rig.name.into(),
-                        control_rate: self.control_rate,
-                        max_exchange_rate: self.max_exchange_rate,
-                        watchdog: self.watchdog.as_secs_f64(),
-                        channels: self.rig.channels.len() as u32,
-                    };
-                    let bytes = self.frame(frame.sequence, welcome);
-                    self.send(&bytes, from);
-                    for (i, c) in self.rig.channels.iter().enumerate() {
-                        let m = Message::Channel {
-                            index: i as u32,
-                            direction: c.direction,
-                            slot: c.slot,
-                            name: c.name.into(),
-                            unit: c.unit.into(),
-                        };
-                        let bytes = self.frame(0, m);
-                        self.send(&bytes, from);
-                    }
-                }
                 Message::Command { values, step_ns } => {
-                    if self.master.is_none() {
-                        // No session: a command without a hello is not served.
-                        self.counters.unexpected += 1;
-                        continue;
-                    }
                     if !fresh(frame.sequence, self.newest_command, &mut self.counters) {
                         continue;
                     }
+                    let now = Instant::now();
                     self.newest_command = Some(frame.sequence);
-                    self.last_command = Some(Instant::now());
-                    self.stopped = false;
+                    self.last_command = Some(now);
+                    self.session = Some(Current {
+                        commanded: true,
+                        last_heard: now,
+                        ..current
+                    });
                     self.counters.on_time += 1;
-                    let (mut status, reply) = side.command_step(&values, step_ns);
-                    if std::mem::take(&mut self.report_watchdog) {
-                        status.0 |= Status::WATCHDOG;
-                    }
+                    let (status, reply) = side.command_step(&values, step_ns);
                     let bytes = self.frame(
                         frame.sequence,
+                        current.id,
                         Message::Reply {
                             status,
                             values: reply,
@@ -879,13 +1157,20 @@ impl RobotEndpoint {
                     );
                     self.reply_with_faults(bytes, from);
                 }
-                Message::Bye => {
-                    self.master = None;
+                Message::Bye { .. } => {
+                    self.session = None;
                     self.last_command = None;
+                    self.newest_command = None;
+                    self.ended = Some(SessionEnd::Bye);
                     side.stop();
                     return Ok(false);
                 }
-                Message::Heartbeat => {}
+                Message::Heartbeat => {
+                    self.session = Some(Current {
+                        last_heard: Instant::now(),
+                        ..current
+                    });
+                }
                 _ => self.counters.unexpected += 1,
             }
         }

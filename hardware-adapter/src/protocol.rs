@@ -1,9 +1,10 @@
 //! The UDP robot protocol of `PROTOCOL.md`: fixed-size little-endian frames with a
-//! sequence number, the echo of the command a reply answers, the sender's timestamp
-//! and a CRC-32. This module only encodes and decodes; what a sender and a receiver
-//! do with the frames (handshake, draining, loss accounting) lives with them.
+//! sequence number, the echo of the command a reply answers, the sender's timestamp,
+//! the session's id and a CRC-32. This module only encodes and decodes; what a
+//! sender and a receiver do with the frames (handshake, sessions, draining, loss
+//! accounting) lives with them.
 //!
-//! Every frame is [`FRAME_LEN`] bytes:
+//! Every frame of version 2 is [`FRAME_LEN`] bytes:
 //!
 //! | offset | size | field |
 //! |---|---|---|
@@ -14,16 +15,23 @@
 //! | 8 | 4 | sequence (u32, the sender's, +1 per frame) |
 //! | 12 | 4 | echo (u32: the sequence a reply, welcome or reject answers; else 0) |
 //! | 16 | 8 | sender's timestamp (u64 ns, monotonic) |
-//! | 24 | 4 | aux (u32, kind-specific) |
-//! | 28 | 96 | payload (kind-specific) |
-//! | 124 | 4 | CRC-32 (IEEE 802.3, as zlib) of bytes 0..124 |
+//! | 24 | 8 | session (u64: the random id the master chose in its hello) |
+//! | 32 | 4 | aux (u32, kind-specific) |
+//! | 36 | 96 | payload (kind-specific) |
+//! | 132 | 4 | CRC-32 (IEEE 802.3, as zlib) of bytes 0..132 |
+//!
+//! Version 1 frames were 128 bytes, without the session: a reject in that layout is
+//! still read and written ([`encode_reject_v1`]), so that either side can name the
+//! other's version.
 
 use std::fmt;
 
 /// Length of every frame (bytes).
-pub const FRAME_LEN: usize = 128;
+pub const FRAME_LEN: usize = 136;
 /// This implementation's protocol version.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
+/// Length of a version-1 frame (bytes): only its rejects are read.
+pub const FRAME_LEN_V1: usize = 128;
 /// The magic bytes that start every frame.
 pub const MAGIC: [u8; 4] = *b"RHAP";
 /// Values carried by a command or a reply.
@@ -35,8 +43,14 @@ pub const UNIT_LEN: usize = 16;
 /// Longest reject reason (bytes).
 pub const REASON_LEN: usize = 96;
 
-const PAYLOAD: usize = 28;
-const CRC_AT: usize = 124;
+const SESSION_AT: usize = 24;
+const AUX_AT: usize = 32;
+const PAYLOAD: usize = 36;
+const CRC_AT: usize = 132;
+/// Version 1's aux, payload and CRC offsets (its rejects).
+const V1_AUX_AT: usize = 24;
+const V1_PAYLOAD: usize = 28;
+const V1_CRC_AT: usize = 124;
 
 /// The frame kinds (byte 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,8 +177,19 @@ pub enum Message {
     /// Robot to master, answering a hello it will not serve: the robot's protocol
     /// version and why.
     Reject { robot_version: u16, reason: String },
-    /// Either way: the session ends.
-    Bye,
+    /// Either way: the session ends, and why.
+    Bye { reason: ByeReason },
+}
+
+/// Why a session ended (a bye's aux).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ByeReason {
+    /// The sender is done (the master's run ended, the robot is shutting down).
+    Done = 0,
+    /// Robot to master: no command reached the robot for its watchdog time; it
+    /// stopped and released the session (it never resumes a stopped session).
+    Watchdog = 1,
 }
 
 impl Message {
@@ -177,7 +202,7 @@ impl Message {
             Message::Reply { .. } => Kind::Reply,
             Message::Heartbeat => Kind::Heartbeat,
             Message::Reject { .. } => Kind::Reject,
-            Message::Bye => Kind::Bye,
+            Message::Bye { .. } => Kind::Bye,
         }
     }
 }
@@ -190,6 +215,10 @@ pub struct Frame {
     pub echo: u32,
     /// The sender's monotonic clock when it sent the frame (ns).
     pub timestamp_ns: u64,
+    /// The session's id: chosen at random by the master for its hello (never 0),
+    /// carried by every frame of the session both ways. A frame with another id is
+    /// not of the session, whoever seems to send it.
+    pub session: u64,
     pub message: Message,
 }
 
@@ -216,7 +245,10 @@ pub enum DecodeError {
 impl fmt::Display for DecodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            DecodeError::Length(n) => write!(f, "{n} bytes, a frame has {FRAME_LEN}"),
+            DecodeError::Length(n) => write!(
+                f,
+                "{n} bytes, a frame of protocol version {VERSION} has {FRAME_LEN}"
+            ),
             DecodeError::Magic(m) => write!(
                 f,
                 "magic {m:02x?} is not {MAGIC:02x?} (\"RHAP\"): not a frame of this protocol"
@@ -328,6 +360,7 @@ pub fn encode_version(frame: &Frame, version: u16) -> Result<[u8; FRAME_LEN], En
     b[8..12].copy_from_slice(&frame.sequence.to_le_bytes());
     b[12..16].copy_from_slice(&frame.echo.to_le_bytes());
     b[16..24].copy_from_slice(&frame.timestamp_ns.to_le_bytes());
+    b[SESSION_AT..SESSION_AT + 8].copy_from_slice(&frame.session.to_le_bytes());
     let (aux, p) = b.split_at_mut(PAYLOAD);
     let p = &mut p[..CRC_AT - PAYLOAD];
     let mut aux_value = 0u32;
@@ -394,28 +427,98 @@ pub fn encode_version(frame: &Frame, version: u16) -> Result<[u8; FRAME_LEN], En
                 put_f64(p, 8 * i, *x);
             }
         }
-        Message::Heartbeat | Message::Bye => {}
+        Message::Heartbeat => {}
+        Message::Bye { reason } => aux_value = *reason as u32,
         Message::Reject {
             robot_version,
             reason,
         } => {
             aux_value = *robot_version as u32;
-            let mut text = reason.clone();
-            while text.len() > REASON_LEN {
-                text.pop();
-            }
-            put_text(&mut p[..REASON_LEN], &text.replace('\0', " "), "reason")?;
+            put_reason(&mut p[..REASON_LEN], reason)?;
         }
     }
-    b[24..28].copy_from_slice(&aux_value.to_le_bytes());
+    b[AUX_AT..AUX_AT + 4].copy_from_slice(&aux_value.to_le_bytes());
     let crc = crc32fast::hash(&b[..CRC_AT]);
     b[CRC_AT..].copy_from_slice(&crc.to_le_bytes());
     Ok(b)
 }
 
+/// The reason text of a reject, cut to its field at a character boundary.
+fn put_reason(buf: &mut [u8], reason: &str) -> Result<(), EncodeError> {
+    let mut text = reason.replace('\0', " ");
+    while text.len() > REASON_LEN {
+        text.pop();
+    }
+    put_text(buf, &text, "reason")
+}
+
+/// A reject in version 1's layout (128 bytes, no session), the answer to a hello of
+/// version 1: so a master of that version can say which version the robot speaks.
+pub fn encode_reject_v1(
+    sequence: u32,
+    echo: u32,
+    timestamp_ns: u64,
+    robot_version: u16,
+    reason: &str,
+) -> [u8; FRAME_LEN_V1] {
+    let mut b = [0u8; FRAME_LEN_V1];
+    b[0..4].copy_from_slice(&MAGIC);
+    b[4..6].copy_from_slice(&1u16.to_le_bytes());
+    b[6] = Kind::Reject as u8;
+    b[8..12].copy_from_slice(&sequence.to_le_bytes());
+    b[12..16].copy_from_slice(&echo.to_le_bytes());
+    b[16..24].copy_from_slice(&timestamp_ns.to_le_bytes());
+    b[V1_AUX_AT..V1_AUX_AT + 4].copy_from_slice(&u32::from(robot_version).to_le_bytes());
+    put_reason(&mut b[V1_PAYLOAD..V1_PAYLOAD + REASON_LEN], reason)
+        .expect("a cut reason without NUL fits");
+    let crc = crc32fast::hash(&b[..V1_CRC_AT]);
+    b[V1_CRC_AT..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// The version a datagram claims, if it starts like a frame of this protocol (the
+/// magic, then the version, in every version's layout).
+pub fn claimed_version(bytes: &[u8]) -> Option<u16> {
+    (bytes.len() >= 6 && bytes[0..4] == MAGIC).then(|| u16::from_le_bytes([bytes[4], bytes[5]]))
+}
+
+/// Decodes a version-1 reject (the only version-1 frame this side reads).
+fn decode_reject_v1(bytes: &[u8]) -> Result<Frame, DecodeError> {
+    let stored = u32::from_le_bytes(bytes[V1_CRC_AT..].try_into().expect("4 bytes"));
+    let computed = crc32fast::hash(&bytes[..V1_CRC_AT]);
+    if stored != computed {
+        return Err(DecodeError::Crc { stored, computed });
+    }
+    if bytes[6] != Kind::Reject as u8 {
+        return Err(DecodeError::Version {
+            frame: 1,
+            ours: VERSION,
+        });
+    }
+    let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
+    let aux = u32_at(V1_AUX_AT);
+    Ok(Frame {
+        sequence: u32_at(8),
+        echo: u32_at(12),
+        timestamp_ns: u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")),
+        session: 0,
+        message: Message::Reject {
+            robot_version: u16::try_from(aux).map_err(|_| {
+                DecodeError::Field(format!("reject: robot version {aux} is not a u16"))
+            })?,
+            reason: get_text(&bytes[V1_PAYLOAD..V1_PAYLOAD + REASON_LEN], "reject reason")?,
+        },
+    })
+}
+
 /// Decodes one datagram. A reject may carry another version (it answers a hello
-/// of a version the robot does not speak); any other frame must be [`VERSION`].
+/// of a version the robot does not speak; version 1's in its own 128-byte layout);
+/// any other frame must be [`VERSION`]. The session is not checked here: that is
+/// the receiver's (it knows its session).
 pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
+    if bytes.len() == FRAME_LEN_V1 && claimed_version(bytes) == Some(1) {
+        return decode_reject_v1(bytes);
+    }
     if bytes.len() != FRAME_LEN {
         return Err(DecodeError::Length(bytes.len()));
     }
@@ -438,7 +541,7 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
     }
     let flags = bytes[7];
     let u32_at = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
-    let aux = u32_at(24);
+    let aux = u32_at(AUX_AT);
     let p = &bytes[PAYLOAD..CRC_AT];
     let field = |why: String| Err(DecodeError::Field(why));
     if flags != 0 && kind != Kind::Reply {
@@ -507,12 +610,27 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
             })?,
             reason: get_text(&p[..REASON_LEN], "reject reason")?,
         },
-        Kind::Bye => Message::Bye,
+        Kind::Bye => Message::Bye {
+            reason: match aux {
+                0 => ByeReason::Done,
+                1 => ByeReason::Watchdog,
+                r => {
+                    return field(format!(
+                        "bye reason {r} is neither 0 (done) nor 1 (watchdog)"
+                    ));
+                }
+            },
+        },
     };
     Ok(Frame {
         sequence: u32_at(8),
         echo: u32_at(12),
         timestamp_ns: u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")),
+        session: u64::from_le_bytes(
+            bytes[SESSION_AT..SESSION_AT + 8]
+                .try_into()
+                .expect("8 bytes"),
+        ),
         message,
     })
 }
@@ -526,6 +644,7 @@ mod tests {
             sequence: 7,
             echo: 5,
             timestamp_ns: 123_456_789,
+            session: 0xfeed_f00d_dead_beef,
             message,
         }
     }
@@ -569,7 +688,12 @@ mod tests {
                 robot_version: 1,
                 reason: "this robot is an aquarium rig".into(),
             },
-            Message::Bye,
+            Message::Bye {
+                reason: ByeReason::Done,
+            },
+            Message::Bye {
+                reason: ByeReason::Watchdog,
+            },
         ] {
             let f = frame(m);
             let bytes = encode(&f).unwrap();
@@ -585,13 +709,14 @@ mod tests {
             sequence: 0x0102_0304,
             echo: 0x0a0b_0c0d,
             timestamp_ns: 0x1122_3344_5566_7788,
+            session: 0x0123_4567_89ab_cdef,
             message: Message::Command {
                 values: [1.5; SLOTS],
                 step_ns: 0,
             },
         };
         let b = encode(&f).unwrap();
-        assert_eq!(&b[4..6], &[1, 0]);
+        assert_eq!(&b[4..6], &[2, 0]);
         assert_eq!(b[6], 4);
         assert_eq!(&b[8..12], &[4, 3, 2, 1]);
         assert_eq!(&b[12..16], &[0x0d, 0x0c, 0x0b, 0x0a]);
@@ -599,11 +724,15 @@ mod tests {
             &b[16..24],
             &[0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11]
         );
-        assert_eq!(&b[28..36], &1.5f64.to_le_bytes());
-        // zlib's CRC-32 of the first 124 bytes, little-endian at 124.
         assert_eq!(
-            u32::from_le_bytes(b[124..128].try_into().unwrap()),
-            crc32fast::hash(&b[..124])
+            &b[24..32],
+            &[0xef, 0xcd, 0xab, 0x89, 0x67, 0x45, 0x23, 0x01]
+        );
+        assert_eq!(&b[36..44], &1.5f64.to_le_bytes());
+        // zlib's CRC-32 of the first 132 bytes, little-endian at 132.
+        assert_eq!(
+            u32::from_le_bytes(b[132..136].try_into().unwrap()),
+            crc32fast::hash(&b[..132])
         );
         // The CRC-32 check value of the standard ("123456789" -> cbf43926).
         assert_eq!(crc32fast::hash(b"123456789"), 0xcbf4_3926);
@@ -619,29 +748,73 @@ mod tests {
         let mut b = good;
         b[40] ^= 1;
         assert!(matches!(decode(&b), Err(DecodeError::Crc { .. })));
-        let newer = encode_version(&frame(Message::Heartbeat), 2).unwrap();
+        let newer = encode_version(&frame(Message::Heartbeat), 3).unwrap();
         let e = decode(&newer).unwrap_err();
-        assert_eq!(e, DecodeError::Version { frame: 2, ours: 1 });
+        assert_eq!(e, DecodeError::Version { frame: 3, ours: 2 });
         assert_eq!(
             e.to_string(),
-            "the frame speaks protocol version 2, this side speaks version 1"
+            "the frame speaks protocol version 3, this side speaks version 2"
         );
-        // A reject of another version still reads, so the master can name both.
+        // A reject of another version still reads, so the master can name both:
+        // a newer one in this layout, version 1's in its own 128 bytes.
         let reject = encode_version(
             &frame(Message::Reject {
-                robot_version: 2,
-                reason: "version 2 only".into(),
+                robot_version: 3,
+                reason: "version 3 only".into(),
             }),
-            2,
+            3,
         )
         .unwrap();
         assert!(matches!(
             decode(&reject).unwrap().message,
             Message::Reject {
-                robot_version: 2,
+                robot_version: 3,
                 ..
             }
         ));
+        let old = encode_reject_v1(4, 9, 77, 1, "this robot speaks protocol version 1");
+        assert_eq!(old.len(), 128);
+        assert_eq!(claimed_version(&old), Some(1));
+        let f = decode(&old).unwrap();
+        assert_eq!(
+            (f.sequence, f.echo, f.timestamp_ns, f.session),
+            (4, 9, 77, 0)
+        );
+        assert_eq!(
+            f.message,
+            Message::Reject {
+                robot_version: 1,
+                reason: "this robot speaks protocol version 1".into()
+            }
+        );
+        // Any other version-1 frame is of another version, and a corrupted one corrupted.
+        let mut hello_v1 = old;
+        hello_v1[6] = Kind::Hello as u8;
+        let crc = crc32fast::hash(&hello_v1[..124]);
+        hello_v1[124..].copy_from_slice(&crc.to_le_bytes());
+        assert_eq!(
+            decode(&hello_v1),
+            Err(DecodeError::Version { frame: 1, ours: 2 })
+        );
+        let mut bent = old;
+        bent[50] ^= 4;
+        assert!(matches!(decode(&bent), Err(DecodeError::Crc { .. })));
+        // A bye's reason is 0 or 1.
+        let mut bye = encode(&frame(Message::Bye {
+            reason: ByeReason::Done,
+        }))
+        .unwrap();
+        bye[32] = 7;
+        let crc = crc32fast::hash(&bye[..132]);
+        bye[132..].copy_from_slice(&crc.to_le_bytes());
+        assert!(
+            decode(&bye)
+                .unwrap_err()
+                .to_string()
+                .contains("bye reason 7"),
+            "{:?}",
+            decode(&bye)
+        );
         // A non-finite value is refused both ways.
         let mut v = [0.0; SLOTS];
         v[3] = f64::NAN;
@@ -657,9 +830,9 @@ mod tests {
             step_ns: 0,
         }))
         .unwrap();
-        b[28 + 24..28 + 32].copy_from_slice(&f64::INFINITY.to_le_bytes());
-        let crc = crc32fast::hash(&b[..124]);
-        b[124..].copy_from_slice(&crc.to_le_bytes());
+        b[36 + 24..36 + 32].copy_from_slice(&f64::INFINITY.to_le_bytes());
+        let crc = crc32fast::hash(&b[..132]);
+        b[132..].copy_from_slice(&crc.to_le_bytes());
         assert_eq!(
             decode(&b).unwrap_err().to_string(),
             "command value 3 is inf, not a finite number"

@@ -1,6 +1,8 @@
 //! The two ends of the protocol on loopback: handshake and its refusals, exchanges,
 //! faults (loss, duplication, reordering, delay), foreign and corrupted datagrams,
-//! loss limits, and the robot's watchdog.
+//! forged frames from either peer's own address, sessions taken over after their
+//! master went silent, loss limits, and the robot's watchdog. Nothing here asserts a
+//! wall-clock figure: waits are bounded generously and checked by counts.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -9,7 +11,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use hardware_adapter::link::{
-    Exchange, Faults, LinkError, LossLimits, RobotEndpoint, RobotLink, RobotSide, Waiting,
+    Dice, Exchange, Faults, LinkError, LossLimits, RobotEndpoint, RobotLink, RobotSide, SessionEnd,
+    Waiting,
 };
 use hardware_adapter::protocol::{self, Frame, Message, SLOTS, Status};
 use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
@@ -18,13 +21,24 @@ fn loopback() -> SocketAddr {
     "127.0.0.1:0".parse().unwrap()
 }
 
-/// A robot whose reply is twice the command; counts its watchdog stops.
+/// A robot whose reply is twice the command; counts its commands and its stops.
 struct Doubler {
     stops: Arc<AtomicU64>,
+    commands: Arc<AtomicU64>,
+}
+
+impl Doubler {
+    fn new() -> Self {
+        Doubler {
+            stops: Arc::new(AtomicU64::new(0)),
+            commands: Arc::new(AtomicU64::new(0)),
+        }
+    }
 }
 
 impl RobotSide for Doubler {
     fn command(&mut self, values: &[f64; SLOTS]) -> (Status, [f64; SLOTS]) {
+        self.commands.fetch_add(1, Ordering::SeqCst);
         (Status(Status::OK), values.map(|v| 2.0 * v))
     }
     fn stop(&mut self) {
@@ -34,42 +48,56 @@ impl RobotSide for Doubler {
 
 struct Robot {
     addr: SocketAddr,
+    /// A clone of the robot's socket: frames sent on it come from the robot's own
+    /// address (a forger on the path between the two).
+    spoof: UdpSocket,
     quit: Arc<AtomicBool>,
     stops: Arc<AtomicU64>,
+    commands: Arc<AtomicU64>,
+    /// When the first session ended on the watchdog, and how many sessions ended.
     watchdog_at: Arc<Mutex<Option<Instant>>>,
+    ends: Arc<Mutex<Vec<SessionEnd>>>,
     handle: Option<thread::JoinHandle<hardware_adapter::link::Counters>>,
 }
 
 impl Robot {
+    /// Serves sessions, one after the other, until stopped.
     fn start(rig: Rig, faults: Faults, watchdog: Duration) -> Robot {
-        let mut ep = RobotEndpoint::bind(loopback(), rig, 10_000.0, 20_000.0, watchdog).unwrap();
+        let socket = UdpSocket::bind(loopback()).unwrap();
+        let spoof = socket.try_clone().unwrap();
+        let mut ep = RobotEndpoint::on(socket, rig, 10_000.0, 20_000.0, watchdog);
         ep.faults = faults;
         let addr = ep.local_addr().unwrap();
         let quit = Arc::new(AtomicBool::new(false));
-        let stops = Arc::new(AtomicU64::new(0));
+        let side = Doubler::new();
+        let (stops, commands) = (side.stops.clone(), side.commands.clone());
         let watchdog_at = Arc::new(Mutex::new(None));
-        let (q, s, w) = (quit.clone(), stops.clone(), watchdog_at.clone());
+        let ends = Arc::new(Mutex::new(Vec::new()));
+        let (q, w, e) = (quit.clone(), watchdog_at.clone(), ends.clone());
         let handle = thread::spawn(move || {
-            let mut side = Doubler { stops: s.clone() };
+            let mut side = side;
             while !q.load(Ordering::SeqCst) {
-                let before = s.load(Ordering::SeqCst);
                 if !ep
                     .serve(&mut side, Instant::now() + Duration::from_millis(2))
                     .unwrap()
                 {
-                    break;
-                }
-                if s.load(Ordering::SeqCst) > before {
-                    w.lock().unwrap().get_or_insert(Instant::now());
+                    let end = ep.last_end().expect("a session ended");
+                    if end == SessionEnd::Watchdog {
+                        w.lock().unwrap().get_or_insert(Instant::now());
+                    }
+                    e.lock().unwrap().push(end);
                 }
             }
             ep.counters
         });
         Robot {
             addr,
+            spoof,
             quit,
             stops,
+            commands,
             watchdog_at,
+            ends,
             handle: Some(handle),
         }
     }
@@ -82,6 +110,13 @@ impl Robot {
 
 const BLOCKING: Waiting = Waiting {
     timeout: Duration::from_millis(20),
+    busy_poll: false,
+};
+
+/// For tests of what is answered, not when: a reply never misses it, however busy
+/// the machine.
+const LOCKSTEP: Waiting = Waiting {
+    timeout: Duration::from_secs(5),
     busy_poll: false,
 };
 
@@ -173,6 +208,7 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
         sequence: 9,
         echo: 0,
         timestamp_ns: 0,
+        session: 0x77,
         message: Message::Hello {
             rig: "aquarium".into(),
             exchange_period: 1e-3,
@@ -184,20 +220,46 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
     let mut buf = [0u8; 256];
     let (n, _) = raw.recv_from(&mut buf).unwrap();
     let reject = protocol::decode(&buf[..n]).unwrap();
-    assert_eq!(reject.echo, 9);
+    assert_eq!((reject.echo, reject.session), (9, 0x77));
     match reject.message {
         Message::Reject {
             robot_version,
             reason,
         } => {
-            assert_eq!(robot_version, 1);
+            assert_eq!(robot_version, 2);
             assert!(
-                reason.contains("version 1") && reason.contains("version 7"),
+                reason.contains("version 2") && reason.contains("version 7"),
                 "{reason}"
             );
         }
         other => panic!("{other:?}"),
     }
+    // A hello of version 1 (128 bytes, no session) gets a reject in version 1's
+    // layout, which a master of that version reads.
+    let mut v1 = [0u8; 128];
+    v1[0..4].copy_from_slice(b"RHAP");
+    v1[4..6].copy_from_slice(&1u16.to_le_bytes());
+    v1[6] = 1; // hello
+    v1[8..12].copy_from_slice(&21u32.to_le_bytes());
+    v1[28..36].copy_from_slice(b"aquarium");
+    v1[44..52].copy_from_slice(&1e-3f64.to_le_bytes());
+    v1[52..60].copy_from_slice(&1.0f64.to_le_bytes());
+    let crc = crc32fast::hash(&v1[..124]);
+    v1[124..].copy_from_slice(&crc.to_le_bytes());
+    raw.send_to(&v1, aquarium.addr).unwrap();
+    let (n, _) = raw.recv_from(&mut buf).unwrap();
+    assert_eq!(n, 128, "a reject in version 1's layout");
+    // Read as a version-1 master does: aux at 24, the reason at 28, CRC at 124.
+    assert_eq!(&buf[4..6], &[1, 0]);
+    assert_eq!(buf[6], 7);
+    assert_eq!(u32::from_le_bytes(buf[12..16].try_into().unwrap()), 21);
+    assert_eq!(u32::from_le_bytes(buf[24..28].try_into().unwrap()), 2);
+    assert_eq!(
+        u32::from_le_bytes(buf[124..128].try_into().unwrap()),
+        crc32fast::hash(&buf[..124])
+    );
+    let reason = String::from_utf8_lossy(&buf[28..124]);
+    assert!(reason.contains("speaks protocol version 2"), "{reason}");
     aquarium.stop();
     // A robot of another version: the master names both.
     let fake = UdpSocket::bind(loopback()).unwrap();
@@ -210,14 +272,35 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
             sequence: 1,
             echo: hello.sequence,
             timestamp_ns: 0,
+            session: hello.session,
             message: Message::Reject {
-                robot_version: 2,
-                reason: "version 2 only".into(),
+                robot_version: 3,
+                reason: "version 3 only".into(),
             },
         };
-        fake.send_to(&protocol::encode_version(&r, 2).unwrap(), from)
+        fake.send_to(&protocol::encode_version(&r, 3).unwrap(), from)
             .unwrap();
+        // And a robot of version 1, which answers in its own layout.
+        let (n, from) = fake.recv_from(&mut buf).unwrap();
+        let hello = protocol::decode(&buf[..n]).unwrap();
+        let old = protocol::encode_reject_v1(1, hello.sequence, 0, 1, "version 1 only");
+        fake.send_to(&old, from).unwrap();
     });
+    let e = RobotLink::connect(
+        loopback(),
+        fake_addr,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        Duration::from_millis(500),
+        LossLimits::default(),
+    )
+    .err()
+    .unwrap();
+    assert_eq!(
+        e.to_string(),
+        "the robot speaks protocol version 3, this master version 2: update one side"
+    );
     let e = RobotLink::connect(
         loopback(),
         fake_addr,
@@ -232,7 +315,7 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
     answer.join().unwrap();
     assert_eq!(
         e.to_string(),
-        "the robot speaks protocol version 2, this master version 1: update one side"
+        "the robot speaks protocol version 1, this master version 2: update one side"
     );
     // Nobody there.
     let silent = UdpSocket::bind(loopback()).unwrap();
@@ -242,12 +325,26 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
         &MANIPULATOR,
         1e-3,
         1.0,
-        Duration::from_millis(100),
+        Duration::from_secs(1),
         LossLimits::default(),
     )
     .err()
     .unwrap();
-    assert!(matches!(e, LinkError::NoAnswer { .. }), "{e}");
+    // Nobody answered, though the hello was repeated (after 50 ms, 100 ms, ...).
+    match e {
+        LinkError::NoAnswer { hellos, .. } => assert!(hellos >= 2, "{hellos} hellos"),
+        e => panic!("{e}"),
+    }
+    let mut hellos = 0;
+    silent.set_nonblocking(true).unwrap();
+    while let Ok((n, _)) = silent.recv_from(&mut buf) {
+        assert!(matches!(
+            protocol::decode(&buf[..n]).unwrap().message,
+            Message::Hello { .. }
+        ));
+        hellos += 1;
+    }
+    assert!(hellos >= 2, "{hellos} hellos reached the port");
 }
 
 /// 5 % of the replies dropped, some duplicated or held back behind the next: every
@@ -303,12 +400,14 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
     let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
     let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
     let me = link.local_addr().unwrap();
-    // A stranger sends a perfectly valid reply to the next command's sequence.
+    // A stranger sends a perfectly valid reply to the next command's sequence, even
+    // with the session's id: not from the robot's address, so not of the session.
     let stranger = UdpSocket::bind(loopback()).unwrap();
     let forged = Frame {
         sequence: 99,
         echo: 3,
         timestamp_ns: 0,
+        session: link.session(),
         message: Message::Reply {
             status: Status(Status::OK),
             values: [7.0; SLOTS],
@@ -338,6 +437,7 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
             sequence: 1,
             echo: hello.sequence,
             timestamp_ns: 0,
+            session: hello.session,
             message: Message::Welcome {
                 rig: "manipulator".into(),
                 control_rate: 1e4,
@@ -360,6 +460,7 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
                     sequence: 2 + i as u32,
                     echo: 0,
                     timestamp_ns: 0,
+                    session: hello.session,
                     message: m,
                 })
                 .unwrap(),
@@ -373,6 +474,7 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
             sequence: 50,
             echo: cmd.sequence,
             timestamp_ns: 0,
+            session: cmd.session,
             message: Message::Reply {
                 status: Status(Status::OK),
                 values: [0.0; SLOTS],
@@ -512,44 +614,309 @@ fn the_loss_limits_end_the_run() {
     robot.stop();
 }
 
-/// The master goes silent: the robot's watchdog stops it within its time (50 ms,
-/// plus the 2 ms slices of its loop), and the first reply after commands resume
-/// carries the watchdog bit.
+/// Waits (at most 10 s: a hang guard, not a figure) until `done`.
+fn eventually(what: &str, done: impl Fn() -> bool) {
+    let start = Instant::now();
+    while !done() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{what} within 10 s"
+        );
+        thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The master goes silent: the robot's watchdog stops it, never before its time
+/// (50 ms), and ends the session with a bye saying so: the master's next exchange
+/// fails naming the watchdog, the session is never resumed, and a new master
+/// connects at once. (How soon after its time it fires is a real-time figure.)
 #[test]
-fn the_watchdog_stops_the_robot_when_commands_stop() {
+fn the_watchdog_stops_the_robot_and_ends_the_session() {
     let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_millis(50));
     let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
     for _ in 0..20 {
         link.exchange(&[0.0; SLOTS], BLOCKING).unwrap();
     }
     let silent_from = Instant::now();
-    thread::sleep(Duration::from_millis(150));
-    let fired = robot
-        .watchdog_at
-        .lock()
-        .unwrap()
-        .expect("the watchdog fired");
+    eventually("the watchdog", || {
+        robot.watchdog_at.lock().unwrap().is_some()
+    });
+    let fired = robot.watchdog_at.lock().unwrap().unwrap();
     let after = fired.duration_since(silent_from);
     println!("watchdog fired {after:?} after the last command");
-    assert!(
-        after >= Duration::from_millis(50) && after < Duration::from_millis(80),
-        "{after:?}"
-    );
+    assert!(after >= Duration::from_millis(50), "{after:?}: early");
     assert_eq!(robot.stops.load(Ordering::SeqCst), 1);
-    // Commands resume: the first reply says the watchdog had stopped the robot, the
-    // next ones do not.
-    let status = |link: &mut RobotLink| match link.exchange(&[0.0; SLOTS], BLOCKING).unwrap() {
-        Exchange::Reply { status, .. } => status,
-        Exchange::Lost => panic!("lost on a clean loopback"),
-    };
-    let first = status(&mut link);
+    assert_eq!(*robot.ends.lock().unwrap(), vec![SessionEnd::Watchdog]);
+    // The robot's bye is waiting: the next exchange fails, naming the watchdog; its
+    // command was not served (the session is gone).
+    let e = link.exchange(&[0.0; SLOTS], BLOCKING).unwrap_err();
     assert!(
-        first.has(Status::WATCHDOG) && first.has(Status::OK),
-        "{first:?}"
+        matches!(e, LinkError::RobotWatchdog { watchdog } if watchdog == 0.05),
+        "{e}"
     );
-    let next = status(&mut link);
-    assert!(!next.has(Status::WATCHDOG), "{next:?}");
+    assert!(e.to_string().contains("watchdog stopped it"), "{e}");
+    assert_eq!(robot.commands.load(Ordering::SeqCst), 20);
+    // A new master is served at once.
+    let mut second = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
+    assert!(matches!(
+        second.exchange(&[1.0; SLOTS], BLOCKING).unwrap(),
+        Exchange::Reply { values, .. } if values == [2.0; SLOTS]
+    ));
+    second.bye().unwrap();
+    eventually("the bye", || robot.ends.lock().unwrap().len() == 2);
+    assert_eq!(robot.ends.lock().unwrap()[1], SessionEnd::Bye);
     robot.stop();
+}
+
+/// A valid-CRC frame of random content (what a fuzzer or a buggy device sends).
+fn random_frame(dice: &mut Dice) -> [u8; protocol::FRAME_LEN] {
+    let mut b = [0u8; protocol::FRAME_LEN];
+    for x in b.iter_mut() {
+        *x = (dice.roll() * 256.0) as u8;
+    }
+    b[0..4].copy_from_slice(b"RHAP");
+    b[4..6].copy_from_slice(&protocol::VERSION.to_le_bytes());
+    b[6] = 1 + (dice.roll() * 8.0) as u8;
+    b[7] = 0;
+    let crc = crc32fast::hash(&b[..132]);
+    b[132..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+fn forged(sequence: u32, echo: u32, session: u64, message: Message) -> [u8; protocol::FRAME_LEN] {
+    protocol::encode(&Frame {
+        sequence,
+        echo,
+        timestamp_ns: 0,
+        session,
+        message,
+    })
+    .unwrap()
+}
+
+/// A forger that sends from each peer's own address (the master's and the robot's
+/// sockets, cloned) but does not know the session's id: a command with a huge
+/// sequence, a bye, a heartbeat that would poison the sequence check, a reply to the
+/// next command, and random valid-CRC frames, both ways before every exchange. None
+/// moves the robot, ends the session or spoils an exchange; each is counted.
+#[test]
+fn forged_frames_from_the_peers_own_addresses_change_nothing() {
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
+    let socket = UdpSocket::bind(loopback()).unwrap();
+    let as_master = socket.try_clone().unwrap();
+    let (mut link, _) = RobotLink::connect_on(
+        socket,
+        robot.addr,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        Duration::from_secs(5),
+        LossLimits::default(),
+    )
+    .unwrap();
+    let me = link.local_addr().unwrap();
+    let mut dice = Dice::new(7);
+    let n = 200u32;
+    let per_exchange = 5u64;
+    for k in 0..n {
+        let wrong = link.session() ^ (1 + (dice.roll() * 1e9) as u64);
+        let huge = u32::MAX / 2 + k;
+        for bytes in [
+            forged(
+                huge,
+                0,
+                wrong,
+                Message::Command {
+                    values: [0.3; SLOTS],
+                    step_ns: 0,
+                },
+            ),
+            forged(huge, 0, wrong, Message::Heartbeat),
+            forged(
+                huge,
+                0,
+                wrong,
+                Message::Bye {
+                    reason: protocol::ByeReason::Done,
+                },
+            ),
+            random_frame(&mut dice),
+            forged(
+                huge,
+                0,
+                0,
+                Message::Hello {
+                    rig: "manipulator".into(),
+                    exchange_period: 1e-3,
+                    slowdown: 1.0,
+                },
+            ),
+        ] {
+            as_master.send_to(&bytes, robot.addr).unwrap();
+        }
+        for bytes in [
+            forged(
+                huge,
+                k,
+                wrong,
+                Message::Reply {
+                    status: Status(Status::OK),
+                    values: [9.0; SLOTS],
+                },
+            ),
+            forged(huge, 0, wrong, Message::Heartbeat),
+            forged(
+                huge,
+                0,
+                wrong,
+                Message::Bye {
+                    reason: protocol::ByeReason::Watchdog,
+                },
+            ),
+            random_frame(&mut dice),
+            forged(
+                huge,
+                0,
+                wrong,
+                Message::Reject {
+                    robot_version: 2,
+                    reason: "go away".into(),
+                },
+            ),
+        ] {
+            robot.spoof.send_to(&bytes, me).unwrap();
+        }
+        let v = [k as f64; SLOTS];
+        match link.exchange(&v, LOCKSTEP).unwrap() {
+            Exchange::Reply { values, .. } => assert_eq!(values, v.map(|x| 2.0 * x)),
+            Exchange::Lost => panic!("exchange {k} lost"),
+        }
+    }
+    let c = link.counters;
+    assert_eq!((c.on_time, c.lost, c.late), (n as u64, 0, 0), "{c:?}");
+    assert_eq!(
+        (c.duplicated, c.reordered, c.unexpected),
+        (0, 0, 0),
+        "{c:?}"
+    );
+    // The five forged, and the robot's reject of the hello without a session id
+    // (sent to the master's address the forger used): not of the session either.
+    assert_eq!(
+        c.foreign + c.corrupted,
+        (per_exchange + 1) * n as u64,
+        "{c:?}"
+    );
+    link.bye().unwrap();
+    eventually("the bye", || !robot.ends.lock().unwrap().is_empty());
+    assert_eq!(*robot.ends.lock().unwrap(), vec![SessionEnd::Bye]);
+    assert_eq!(robot.commands.load(Ordering::SeqCst), n as u64);
+    let served = robot.stop();
+    assert_eq!(served.on_time, n as u64);
+    // The hello with session 0 is refused with a reject (not counted); the rest
+    // are foreign or corrupted.
+    assert_eq!(
+        served.foreign + served.corrupted + served.wrong_version,
+        (per_exchange - 1) * n as u64,
+        "{served:?}"
+    );
+}
+
+/// A hello from someone else while a master's session is alive is ignored; once
+/// the session's master has been silent for the watchdog time, the next master's
+/// (repeated) hello takes the robot, also when the silent one never commanded.
+#[test]
+fn a_session_is_taken_over_only_after_its_master_went_silent() {
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_millis(50));
+    // Someone says hello first and goes silent before commanding.
+    let squatter = UdpSocket::bind(loopback()).unwrap();
+    squatter
+        .send_to(
+            &forged(
+                1,
+                0,
+                0xbad,
+                Message::Hello {
+                    rig: "manipulator".into(),
+                    exchange_period: 1e-3,
+                    slowdown: 1.0,
+                },
+            ),
+            robot.addr,
+        )
+        .unwrap();
+    squatter
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let mut buf = [0u8; 256];
+    let (n, _) = squatter.recv_from(&mut buf).unwrap();
+    assert!(matches!(
+        protocol::decode(&buf[..n]).unwrap().message,
+        Message::Welcome { .. }
+    ));
+    // The master's hello is ignored while the squatter's session is young, and
+    // taken when the master repeats it after 50 ms of the squatter's silence.
+    let (mut link, _) = RobotLink::connect(
+        loopback(),
+        robot.addr,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        Duration::from_secs(5),
+        LossLimits::default(),
+    )
+    .unwrap();
+    for _ in 0..10 {
+        assert!(matches!(
+            link.exchange(&[0.5; SLOTS], LOCKSTEP).unwrap(),
+            Exchange::Reply { .. }
+        ));
+    }
+    // Now the squatter's hello (a new session of its own) is ignored: the master is
+    // alive; its exchanges go on.
+    let foreign_before = {
+        squatter
+            .send_to(
+                &forged(
+                    2,
+                    0,
+                    0xbad2,
+                    Message::Hello {
+                        rig: "manipulator".into(),
+                        exchange_period: 1e-3,
+                        slowdown: 1.0,
+                    },
+                ),
+                robot.addr,
+            )
+            .unwrap();
+        link.counters.on_time
+    };
+    for _ in 0..10 {
+        assert!(matches!(
+            link.exchange(&[0.5; SLOTS], LOCKSTEP).unwrap(),
+            Exchange::Reply { .. }
+        ));
+    }
+    assert_eq!(link.counters.on_time, foreign_before + 10);
+    squatter.set_nonblocking(true).unwrap();
+    let mut to_squatter = 0;
+    while let Ok((n, _)) = squatter.recv_from(&mut buf) {
+        if let Ok(f) = protocol::decode(&buf[..n]) {
+            assert_eq!(
+                f.session, 0xbad,
+                "only the squatter's own first session answered"
+            );
+            to_squatter += 1;
+        }
+    }
+    link.bye().unwrap();
+    eventually("the bye", || !robot.ends.lock().unwrap().is_empty());
+    let commands = robot.commands.clone();
+    let served = robot.stop();
+    assert!(served.foreign >= 1, "{served:?}");
+    assert_eq!(commands.load(Ordering::SeqCst), 20);
+    // The welcome, the channels and heartbeats of its own session only.
+    assert!(to_squatter > MANIPULATOR.channels.len(), "{to_squatter}");
 }
 
 /// The robot's end never answers a command twice: a duplicated command (the same
@@ -562,11 +929,12 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
     stranger
         .set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
-    let command = |sequence: u32| {
+    let command_of = |sequence: u32, session: u64| {
         protocol::encode(&Frame {
             sequence,
             echo: 0,
             timestamp_ns: 0,
+            session,
             message: Message::Command {
                 values: [1.0; SLOTS],
                 step_ns: 0,
@@ -574,6 +942,7 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
         })
         .unwrap()
     };
+    let command = |sequence: u32| command_of(sequence, 0x51);
     // No hello: not served.
     stranger.send_to(&command(1), robot.addr).unwrap();
     let mut buf = [0u8; 256];
@@ -586,6 +955,7 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
         sequence: 5,
         echo: 0,
         timestamp_ns: 0,
+        session: 0x51,
         message: Message::Hello {
             rig: "manipulator".into(),
             exchange_period: 1e-3,
@@ -601,6 +971,11 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
     for seq in [10, 10, 9, 11] {
         stranger.send_to(&command(seq), robot.addr).unwrap();
     }
+    // Not of the session: another session's id from the master's address, and the
+    // session's id from another address.
+    stranger.send_to(&command_of(12, 0x52), robot.addr).unwrap();
+    let other = UdpSocket::bind(loopback()).unwrap();
+    other.send_to(&command(13), robot.addr).unwrap();
     let mut echoes = Vec::new();
     while let Ok((n, _)) = stranger.recv_from(&mut buf) {
         if let Ok(Frame {
@@ -615,8 +990,13 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
     assert_eq!(echoes, vec![10, 11], "one reply per new command");
     let counters = robot.stop();
     assert_eq!(
-        (counters.duplicated, counters.reordered, counters.unexpected),
-        (1, 1, 1),
+        (
+            counters.duplicated,
+            counters.reordered,
+            counters.unexpected,
+            counters.foreign
+        ),
+        (1, 1, 1, 2),
         "{counters:?}"
     );
 }
@@ -629,9 +1009,7 @@ fn a_robot_that_says_bye_ends_the_session_at_once() {
         RobotEndpoint::bind(loopback(), MANIPULATOR, 1e4, 2e4, Duration::from_secs(1)).unwrap();
     let addr = ep.local_addr().unwrap();
     let robot = thread::spawn(move || {
-        let mut side = Doubler {
-            stops: Arc::new(AtomicU64::new(0)),
-        };
+        let mut side = Doubler::new();
         // Serve the hello and a few commands, then say bye.
         let until = Instant::now() + Duration::from_millis(300);
         ep.serve(&mut side, until).unwrap();

@@ -13,6 +13,7 @@ fn reply(seq: u32, values: [f64; SLOTS]) -> Frame {
         sequence: seq,
         echo: seq.wrapping_sub(1),
         timestamp_ns: 42,
+        session: 0x5e55_1011,
         message: Message::Reply {
             status: Status(Status::OK),
             values,
@@ -25,7 +26,7 @@ proptest! {
 
     #[test]
     fn random_bytes_are_refused_never_crash(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
-        // A random 128-byte string passes the magic and the CRC with odds of 2^-64.
+        // A random frame-long string passes the magic and the CRC with odds of 2^-64.
         prop_assert!(protocol::decode(&bytes).is_err());
     }
 
@@ -65,12 +66,13 @@ proptest! {
         b[6] = kind;
         // Mostly no flags (only replies may carry them), sometimes any.
         b[7] = if flags % 4 == 0 { flags } else { 0 };
-        b[8..124].copy_from_slice(&[&[0u8; 16][..], &payload[..]].concat());
+        // Sequence, echo, timestamp and session zero; the aux and the payload random.
+        b[8..132].copy_from_slice(&[&[0u8; 24][..], &payload[..]].concat());
         for (slot, x) in special {
-            b[28 + 8 * slot..36 + 8 * slot].copy_from_slice(&x.to_le_bytes());
+            b[36 + 8 * slot..44 + 8 * slot].copy_from_slice(&x.to_le_bytes());
         }
-        let crc = crc32fast::hash(&b[..124]);
-        b[124..].copy_from_slice(&crc.to_le_bytes());
+        let crc = crc32fast::hash(&b[..132]);
+        b[132..].copy_from_slice(&crc.to_le_bytes());
         match protocol::decode(&b) {
             Ok(frame) => {
                 // Valid: it says the same when encoded again (text fields NUL-padded).

@@ -39,9 +39,20 @@ use std::time::{Duration, Instant};
 use clap::{Parser, ValueEnum};
 use cosim_core::experiment::{AlgorithmName, Experiment, InstanceSpec};
 use cosim_core::{Reals, Session, SessionOptions, Setup, Variable};
-use hardware_adapter::link::{Faults, RobotEndpoint, RobotSide};
+use hardware_adapter::link::{Faults, RobotEndpoint, RobotSide, SessionEnd};
 use hardware_adapter::protocol::{Direction, SLOTS, Status};
 use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
+
+/// A line on the log (stderr). A closed or full stderr (the master that started the
+/// emulator is gone) loses the line, never the robot: `eprintln!` would panic.
+fn log(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "robot-emulator: {args}");
+}
+
+macro_rules! say {
+    ($($t:tt)*) => { log(format_args!($($t)*)) };
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum RigName {
@@ -97,6 +108,16 @@ struct Args {
     /// Aquarium rig: the foot servo's torque limit (N m).
     #[arg(long, default_value_t = 0.05)]
     torque_limit: f64,
+    /// Refuse a command whose speed exceeds this (m/s): the manipulator's target.vx,
+    /// target.vz, the aquarium's body_velocity. The default is far above what the
+    /// jump and the swim command (a foot tip reaches about 2.6 m/s) and catches
+    /// absurd values (a unit slip, 1e308); set the rig's real limit.
+    #[arg(long, default_value_t = 20.0)]
+    max_speed: f64,
+    /// Manipulator rig: refuse a command whose target.pitch_rate exceeds this (rad/s);
+    /// its target.pitch must be within +-pi.
+    #[arg(long, default_value_t = 2000.0)]
+    max_pitch_rate: f64,
     /// Emergency stop when the measured force exceeds this (N): the wrench's |(fx, fz)|, or the foot's |normal force|.
     #[arg(long, default_value_t = 100.0)]
     force_limit: f64,
@@ -219,11 +240,36 @@ struct Safety {
     rig: RigName,
     workspace: [f64; 4],
     torque_limit: f64,
+    max_speed: f64,
+    max_pitch_rate: f64,
     force_limit: f64,
     emergency_stop_after: Option<u64>,
 }
 
 impl Safety {
+    /// Checks a command before it reaches the rig's model: values out of the rig's
+    /// rate limits are refused (why), never passed on (a model fed 1e308 fails, as a
+    /// drive would); the workspace and the torque limit clip ([`Safety::clip`]).
+    /// The values are finite: the decoder refuses any other.
+    fn check(&self, c: &[f64; SLOTS]) -> Result<(), String> {
+        let within = |name: &str, x: f64, bound: f64, unit: &str| {
+            if x.abs() <= bound {
+                Ok(())
+            } else {
+                Err(format!("{name} = {x:?} {unit} is beyond +-{bound} {unit}"))
+            }
+        };
+        match self.rig {
+            RigName::Manipulator => {
+                within("target.pitch", c[2], std::f64::consts::PI, "rad")?;
+                within("target.vx", c[3], self.max_speed, "m/s")?;
+                within("target.vz", c[4], self.max_speed, "m/s")?;
+                within("target.pitch_rate", c[5], self.max_pitch_rate, "rad/s")
+            }
+            RigName::Aquarium => within("body_velocity", c[1], self.max_speed, "m/s"),
+        }
+    }
+
     /// Clips a command into the rig's limits; true if it clipped.
     fn clip(&self, c: &mut [f64; SLOTS]) -> bool {
         let before = *c;
@@ -408,6 +454,8 @@ struct Side {
     /// The command the rig is following, and whether it was clipped.
     command: [f64; SLOTS],
     clipped: bool,
+    /// Commands refused by the safety check this session (out of range).
+    refused: u64,
     last_reply: [f64; SLOTS],
     commands: u64,
     /// Lock-step: rig steps owed to the master's time (a fraction of a step).
@@ -429,9 +477,7 @@ impl Side {
     /// stops and reports an emergency stop (latched for the session), and says why
     /// on its log.
     fn fail(&mut self, e: String) -> (Status, [f64; SLOTS]) {
-        eprintln!(
-            "robot-emulator: fault: the rig's simulation failed ({e}); emergency stop until the next session"
-        );
+        say!("fault: the rig's simulation failed ({e}); emergency stop until the next session");
         self.error = Some(e);
         self.emergency_stop = true;
         (Status(Status::EMERGENCY_STOP), [0.0; SLOTS])
@@ -472,8 +518,8 @@ impl Side {
     fn check_force(&mut self) {
         let f = self.safety.force(&self.last_reply);
         if f > self.safety.force_limit && !self.emergency_stop {
-            eprintln!(
-                "robot-emulator: emergency stop: measured force {f:.2} N beyond the limit {} N",
+            say!(
+                "emergency stop: measured force {f:.2} N beyond the limit {} N",
                 self.safety.force_limit
             );
             self.emergency_stop = true;
@@ -503,6 +549,7 @@ impl RobotSide for Side {
         self.emergency_stop = false;
         self.watchdog_stopped = false;
         self.clipped = false;
+        self.refused = 0;
         if let Err(e) = self.sim.instantiate() {
             self.fail(e);
         }
@@ -520,8 +567,8 @@ impl RobotSide for Side {
         if let Some(n) = self.die_after
             && self.commands > n
         {
-            eprintln!(
-                "robot-emulator: dying at command {} (--die-after {n}): no reply, no bye",
+            say!(
+                "dying at command {} (--die-after {n}): no reply, no bye",
                 self.commands
             );
             std::process::exit(3);
@@ -533,15 +580,37 @@ impl RobotSide for Side {
             .is_some_and(|n| self.commands > n)
             && !self.emergency_stop
         {
-            eprintln!(
-                "robot-emulator: emergency stop engaged after {} commands",
+            say!(
+                "emergency stop engaged after {} commands",
                 self.commands - 1
             );
             self.emergency_stop = true;
         }
         let mut c = *values;
-        self.clipped = self.safety.clip(&mut c);
-        self.command = c;
+        let refused = match self.safety.check(&c) {
+            Ok(()) => false,
+            Err(why) => {
+                if self.refused == 0 {
+                    say!(
+                        "refused command {} (out of range: {why}); the robot keeps its last command",
+                        self.commands
+                    );
+                }
+                self.refused += 1;
+                true
+            }
+        };
+        if refused {
+            // The rig follows the last valid command (or has not started): the
+            // reply says the command was not applied (no ok bit) and why (limit).
+            c = self.command;
+            if !self.sim.initialized {
+                return (Status(Status::LIMIT), [0.0; SLOTS]);
+            }
+        } else {
+            self.clipped = self.safety.clip(&mut c);
+            self.command = c;
+        }
         if !self.sim.initialized {
             if let Err(e) = self.sim.initialize(&c) {
                 return self.fail(e);
@@ -578,18 +647,18 @@ impl RobotSide for Side {
             Ok((reply, limit)) => {
                 self.last_reply = reply;
                 self.check_force();
-                (self.status(limit), reply)
+                let mut status = self.status(limit);
+                if refused && !status.has(Status::EMERGENCY_STOP) {
+                    status = Status(Status::LIMIT);
+                }
+                (status, reply)
             }
             Err(e) => self.fail(e),
         }
     }
 
     fn stop(&mut self) {
-        if self.sim.initialized && !self.watchdog_stopped {
-            eprintln!(
-                "robot-emulator: watchdog: no command for the watchdog time; the robot stops (holds its pose / zero torque)"
-            );
-        }
+        // The session is over (its bye, or the watchdog): main says which.
         self.watchdog_stopped = true;
     }
 }
@@ -598,17 +667,14 @@ fn main() {
     let args = Args::parse();
     let plan = plan(&args);
     if !(args.step.is_finite() && args.step > 0.0) {
-        eprintln!(
-            "robot-emulator: --step {} must be a positive time (s)",
-            args.step
-        );
+        say!("--step {} must be a positive time (s)", args.step);
         std::process::exit(2);
     }
     let sim = match RigSim::load(&plan) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!(
-                "robot-emulator: {e} (are the rig's FMUs in {}? `cargo run -p fmu-package` writes them)",
+            say!(
+                "{e} (are the rig's FMUs in {}? `cargo run -p fmu-package` writes them)",
                 Path::new(&args.fmus).display()
             );
             std::process::exit(2);
@@ -623,7 +689,7 @@ fn main() {
     ) {
         Ok(ep) => ep,
         Err(e) => {
-            eprintln!("robot-emulator: {e}");
+            say!("{e}");
             std::process::exit(2);
         }
     };
@@ -640,8 +706,8 @@ fn main() {
         RigName::Manipulator => format!("manipulator rig (substrate preset {})", args.substrate),
         RigName::Aquarium => format!("aquarium rig (foot preset {})", args.foot),
     };
-    eprintln!(
-        "robot-emulator: {what}, {:?} clock, on {}",
+    say!(
+        "{what}, {:?} clock, on {}",
         args.clock,
         ep.local_addr().map(|a| a.to_string()).unwrap_or_default()
     );
@@ -649,8 +715,8 @@ fn main() {
     let workspace = match workspace {
         Ok(w @ [x0, x1, z0, z1]) if x0 < x1 && z0 < z1 => w,
         _ => {
-            eprintln!(
-                "robot-emulator: --workspace {:?} must be xmin,xmax,zmin,zmax (m) with min < max",
+            say!(
+                "--workspace {:?} must be xmin,xmax,zmin,zmax (m) with min < max",
                 args.workspace
             );
             std::process::exit(2);
@@ -664,11 +730,14 @@ fn main() {
             workspace,
             torque_limit: args.torque_limit,
             force_limit: args.force_limit,
+            max_speed: args.max_speed,
+            max_pitch_rate: args.max_pitch_rate,
             emergency_stop_after: args.emergency_stop_after,
         },
         period: 1e-3,
         command: [0.0; SLOTS],
         clipped: false,
+        refused: 0,
         last_reply: [0.0; SLOTS],
         commands: 0,
         owed: 0.0,
@@ -687,7 +756,7 @@ fn main() {
             Some(cosim_core::realtime::Cpu::First),
             args.realtime_class,
         );
-        eprintln!("robot-emulator: real-time loop: {said}");
+        say!("real-time loop: {said}");
         restore
     });
     let step = Duration::from_secs_f64(args.step);
@@ -700,11 +769,19 @@ fn main() {
         match ep.serve(&mut side, until) {
             Ok(true) => {}
             Ok(false) => {
-                eprintln!(
-                    "robot-emulator: the master said bye; counters {:?}; injected {:?}; {} commands{}",
+                let how = match ep.last_end() {
+                    Some(SessionEnd::Watchdog) => format!(
+                        "watchdog: no command for {} s; the robot stops (holds its pose / zero torque) and the session ends",
+                        args.watchdog
+                    ),
+                    _ => "the master said bye".to_owned(),
+                };
+                say!(
+                    "{how}; counters {:?}; injected {:?}; {} commands, refused: {}{}",
                     ep.counters,
                     ep.injected,
                     side.commands,
+                    side.refused,
                     if args.clock == Clock::Realtime {
                         format!(
                             "; real-time loop: {} ticks, {} started over a step late, {} restarts",
@@ -720,7 +797,7 @@ fn main() {
                 }
             }
             Err(e) => {
-                eprintln!("robot-emulator: {e}");
+                say!("{e}");
                 std::process::exit(1);
             }
         }

@@ -716,25 +716,40 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
             let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
             let mut x = 0x9e37_79b9_7f4a_7c15u64;
             let mut sent = 0;
+            use hardware_adapter::protocol::{self, FRAME_LEN, Frame, Message};
             while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                let mut frame = [0u8; 128];
+                let mut frame = [0u8; FRAME_LEN];
                 for b in frame.iter_mut() {
                     x ^= x << 13;
                     x ^= x >> 7;
                     x ^= x << 17;
                     *b = x as u8;
                 }
-                // Half of them start like a real frame (magic, version 1, a reply).
+                // Half of them start like a real frame (magic, version 2, a reply);
+                // every fourth is a valid command of a made-up session.
                 if sent % 2 == 0 {
-                    frame[..7].copy_from_slice(&[b'R', b'H', b'A', b'P', 1, 0, 5]);
+                    frame[..7].copy_from_slice(&[b'R', b'H', b'A', b'P', 2, 0, 5]);
                 }
-                let len = if sent % 3 == 0 {
-                    128
+                if sent % 4 == 1 {
+                    frame = protocol::encode(&Frame {
+                        sequence: x as u32,
+                        echo: 0,
+                        timestamp_ns: 0,
+                        session: x | 1,
+                        message: Message::Command {
+                            values: [0.01; 12],
+                            step_ns: 0,
+                        },
+                    })
+                    .unwrap();
+                }
+                let len = if sent % 3 == 0 || sent % 4 == 1 {
+                    FRAME_LEN
                 } else {
                     (x % 200) as usize
                 };
-                let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", port));
-                let _ = s.send_to(&frame[..len.min(128)], ("127.0.0.1", adapter_port));
+                let _ = s.send_to(&frame[..len.min(FRAME_LEN)], ("127.0.0.1", port));
+                let _ = s.send_to(&frame[..len.min(FRAME_LEN)], ("127.0.0.1", adapter_port));
                 sent += 1;
                 std::thread::sleep(std::time::Duration::from_micros(500));
             }
@@ -787,6 +802,11 @@ fn corrupted_and_foreign_datagrams_are_refused_and_counted_by_both_sides() {
     assert!(
         count_in(&emulator_log, "foreign") > 0,
         "the emulator refused the foreign datagrams: {emulator_log}"
+    );
+    // The robot moved for the master's 200 commands only.
+    assert!(
+        emulator_log.contains("; 200 commands,"),
+        "the robot served other commands than the master's: {emulator_log}"
     );
     assert!(metric(&jump, "jump_height_m") > 0.1);
 }
@@ -968,4 +988,120 @@ fn an_adapter_slowdown_that_disagrees_with_the_experiments_is_refused() {
         e.contains("instance 'robot': its parameter slowdown = Real(20.0) differs from [realtime] slowdown = 1"),
         "{e}"
     );
+}
+
+/// Connects a bare link (lock-step: timeouts that never fire) to the emulator.
+fn bare_link(port: u16) -> hardware_adapter::link::RobotLink {
+    hardware_adapter::link::RobotLink::connect(
+        "127.0.0.1:0".parse().unwrap(),
+        format!("127.0.0.1:{port}").parse().unwrap(),
+        &hardware_adapter::rigs::MANIPULATOR,
+        1e-3,
+        1.0,
+        std::time::Duration::from_secs(10),
+        hardware_adapter::link::LossLimits::default(),
+    )
+    .unwrap()
+    .0
+}
+
+const PATIENT: hardware_adapter::link::Waiting = hardware_adapter::link::Waiting {
+    timeout: std::time::Duration::from_secs(10),
+    busy_poll: false,
+};
+
+fn status_of(link: &mut hardware_adapter::link::RobotLink, command: &[f64; 12]) -> Status {
+    match link.exchange(command, PATIENT).unwrap() {
+        hardware_adapter::link::Exchange::Reply { status, .. } => status,
+        hardware_adapter::link::Exchange::Lost => panic!("lost in lock-step"),
+    }
+}
+
+use hardware_adapter::protocol::Status;
+
+/// A finite command beyond the rig's rate limits (a pitch rate of 1e308, a speed
+/// of 1000 m/s) never reaches the rig's model: it is refused (no ok bit, the limit
+/// bit), counted, and the rig keeps its last command; the next valid command is
+/// applied, no emergency stop, and the next session is served as usual.
+#[test]
+fn out_of_range_commands_are_refused_and_counted_never_a_fault() {
+    let _one = serial();
+    packaged();
+    let (child, port) = emulator(&[]);
+    let mut link = bare_link(port);
+    // The foot tip 5 cm below the interface, at rest: a valid command.
+    let mut good = [0.0; 12];
+    good[1] = 0.05;
+    for _ in 0..5 {
+        assert!(status_of(&mut link, &good).has(Status::OK));
+    }
+    let mut bad = good;
+    bad[5] = 1e308;
+    let s = status_of(&mut link, &bad);
+    assert!(!s.has(Status::OK) && s.has(Status::LIMIT), "{s}");
+    let mut fast = good;
+    fast[3] = 1000.0;
+    let s = status_of(&mut link, &fast);
+    assert!(!s.has(Status::OK) && s.has(Status::LIMIT), "{s}");
+    for _ in 0..5 {
+        let s = status_of(&mut link, &good);
+        assert!(s.has(Status::OK) && !s.has(Status::EMERGENCY_STOP), "{s}");
+    }
+    link.bye().unwrap();
+    drop(link);
+    let mut again = bare_link(port);
+    assert!(status_of(&mut again, &good).has(Status::OK));
+    again.bye().unwrap();
+    drop(again);
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let log = finish_running(child);
+    assert!(
+        log.contains("target.pitch_rate = 1e308 rad/s is beyond +-2000 rad/s"),
+        "{log}"
+    );
+    assert!(log.contains("12 commands, refused: 2"), "{log}");
+    assert!(!log.contains("fault"), "{log}");
+}
+
+/// Stops an emulator that serves sessions until killed and returns its log.
+fn finish_running(mut child: Emulator) -> String {
+    let _ = child.kill();
+    let _ = child.wait();
+    let mut log = String::new();
+    if let Some(e) = child.stderr.as_mut() {
+        let _ = std::io::Read::read_to_string(e, &mut log);
+    }
+    log
+}
+
+/// The master that started the emulator is gone and so is the emulator's stderr:
+/// the emulator goes on serving (its log lines are lost, the robot is not), its
+/// watchdog ends the session, and it exits normally (`--once`).
+#[test]
+fn the_emulator_survives_a_closed_stderr() {
+    let _one = serial();
+    packaged();
+    let (mut child, port) = emulator(&["--once", "--watchdog", "0.05"]);
+    drop(child.stderr.take()); // the read end closes: every write now fails (EPIPE)
+    let mut link = bare_link(port);
+    let mut good = [0.0; 12];
+    good[1] = 0.05;
+    for _ in 0..20 {
+        assert!(status_of(&mut link, &good).has(Status::OK));
+    }
+    // The master goes silent: the watchdog ends the session, which the emulator
+    // logs (into the closed pipe) before it exits (--once).
+    drop(link);
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(30),
+            "the emulator did not end after its session"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    assert_eq!(status.code(), Some(0), "{status:?}");
 }
