@@ -20,6 +20,8 @@ command -v readelf >/dev/null 2>&1 || missing+=(binutils)
 command -v cmake >/dev/null 2>&1 || missing+=(cmake)
 dpkg -s libclang-dev >/dev/null 2>&1 || missing+=(libclang-dev)
 command -v python3 >/dev/null 2>&1 || missing+=(python3)
+# ip (network namespaces) for the test of the rig network with an intruder.
+command -v ip >/dev/null 2>&1 || missing+=(iproute2)
 if command -v python3 >/dev/null 2>&1 && [ ! -x .venv/bin/python ] && ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
   missing+=(python3-venv)
 fi

@@ -15,8 +15,9 @@
 //! Each rig is one FMU crate (`hardware-adapter/fmu`, `hardware-adapter/fmu-aquarium`)
 //! that names its rig with [`RigFmu`] and exports `Adapter<ItsRig>`.
 //!
-//! The FMU state keeps the outputs, counters and the last replies (for
-//! extrapolation); it cannot roll back the robot.
+//! It declares no FMU state (`canGetAndSetFMUstate="false"`): a restored state
+//! cannot roll back the robot, so a master that rolls back would get silently wrong
+//! results; the state functions are refused with that reason.
 
 use std::marker::PhantomData;
 use std::net::{SocketAddr, ToSocketAddrs};
@@ -24,8 +25,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use fmu_kit::{
-    Boolean, Context, Integer, Model, ModelError, ModelInfo, Real, StateError, StateReader,
-    StateWriter, StepOutcome, Store, StringVar, TableBuilder,
+    Boolean, Context, Integer, Model, ModelError, ModelInfo, Real, StepOutcome, Store, StringVar,
+    TableBuilder,
 };
 
 use crate::link::{Exchange, LossLimits, RobotLink, Waiting};
@@ -243,28 +244,16 @@ impl<R: RigFmu> Adapter<R> {
     }
 }
 
-fn write_received(out: &mut StateWriter, r: &Option<Received>) {
-    out.bool(r.is_some());
-    let r = r.unwrap_or(Received {
-        time: 0.0,
-        values: [0.0; SLOTS],
-    });
-    out.f64(r.time);
-    out.f64_slice(&r.values);
-}
-
-fn read_received(input: &mut StateReader<'_>) -> Result<Option<Received>, StateError> {
-    let some = input.bool()?;
-    let time = input.f64()?;
-    let mut values = [0.0; SLOTS];
-    input.f64_slice_into(&mut values)?;
-    Ok(some.then_some(Received { time, values }))
-}
-
 impl<R: RigFmu> Model for Adapter<R> {
     type Vars = Vars;
 
     const INFO: ModelInfo = R::INFO;
+
+    /// A restored state would not roll the robot back: the same inputs after a
+    /// restore meet another robot state (measured: wrench differences of 22 N).
+    const FMU_STATE: Result<(), &'static str> = Err(
+        "it exchanges with a robot, which a restored state cannot roll back; an importer that needs rollback (an iterating or variable-step master) must not use it",
+    );
 
     fn declare(t: &mut TableBuilder) -> Vars {
         let robot_host = t
@@ -582,17 +571,6 @@ impl<R: RigFmu> Model for Adapter<R> {
             Exchange::Lost => self.apply_loss_policies(s, time, step)?,
         }
         Ok(StepOutcome::Complete)
-    }
-
-    fn save_state(&self, out: &mut StateWriter) {
-        write_received(out, &self.last);
-        write_received(out, &self.previous);
-    }
-
-    fn load_state(&mut self, input: &mut StateReader<'_>) -> Result<(), StateError> {
-        self.last = read_received(input)?;
-        self.previous = read_received(input)?;
-        Ok(())
     }
 }
 

@@ -19,8 +19,6 @@ pub mod capabilities {
     pub const CAN_RUN_ASYNCHRONUOUSLY: bool = false;
     pub const CAN_BE_INSTANTIATED_ONLY_ONCE_PER_PROCESS: bool = false;
     pub const CAN_NOT_USE_MEMORY_MANAGEMENT_FUNCTIONS: bool = true;
-    pub const CAN_GET_AND_SET_FMU_STATE: bool = true;
-    pub const CAN_SERIALIZE_FMU_STATE: bool = true;
     pub const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
 }
 
@@ -31,9 +29,11 @@ pub struct Description {
     pub xml: String,
 }
 
-/// Generates the modelDescription.xml of a model.
-pub fn generate(info: &ModelInfo, table: &VariableTable) -> Description {
-    let unhashed = render(info, table, "");
+/// Generates the modelDescription.xml of a model; `fmu_state`: whether it saves and
+/// restores its state (`canGetAndSetFMUstate` and `canSerializeFMUstate`; the kit
+/// implements both for every model that can, [`crate::Model::FMU_STATE`]).
+pub fn generate(info: &ModelInfo, table: &VariableTable, fmu_state: bool) -> Description {
+    let unhashed = render(info, table, "", fmu_state);
     let digest = Sha256::digest(unhashed.as_bytes());
     let h: Vec<String> = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
     let guid = format!(
@@ -44,7 +44,7 @@ pub fn generate(info: &ModelInfo, table: &VariableTable) -> Description {
         h[8..10].concat(),
         h[10..16].concat()
     );
-    let xml = render(info, table, &guid);
+    let xml = render(info, table, &guid, fmu_state);
     Description { guid, xml }
 }
 
@@ -74,7 +74,7 @@ fn real(x: f64) -> String {
     format!("{x:?}")
 }
 
-fn render(info: &ModelInfo, table: &VariableTable, guid: &str) -> String {
+fn render(info: &ModelInfo, table: &VariableTable, guid: &str, fmu_state: bool) -> String {
     use capabilities::*;
     let mut x = String::new();
     let w = &mut x;
@@ -103,8 +103,8 @@ fn render(info: &ModelInfo, table: &VariableTable, guid: &str) -> String {
         flag(CAN_RUN_ASYNCHRONUOUSLY),
         flag(CAN_BE_INSTANTIATED_ONLY_ONCE_PER_PROCESS),
         flag(CAN_NOT_USE_MEMORY_MANAGEMENT_FUNCTIONS),
-        flag(CAN_GET_AND_SET_FMU_STATE),
-        flag(CAN_SERIALIZE_FMU_STATE),
+        flag(fmu_state),
+        flag(fmu_state),
         flag(PROVIDES_DIRECTIONAL_DERIVATIVE),
     );
 
@@ -293,7 +293,7 @@ mod tests {
 
     #[test]
     fn xml_lists_units_variables_and_structure() {
-        let d = generate(&INFO, &table());
+        let d = generate(&INFO, &table(), true);
         let x = &d.xml;
         assert!(x.contains(r#"modelName="Demo &amp; test""#));
         assert!(x.contains(r#"description="A &quot;demo&quot;""#));
@@ -309,11 +309,11 @@ mod tests {
 
     #[test]
     fn guid_is_deterministic_and_follows_the_table() {
-        let a = generate(&INFO, &table());
-        assert_eq!(a, generate(&INFO, &table()));
+        let a = generate(&INFO, &table(), true);
+        assert_eq!(a, generate(&INFO, &table(), true));
         let mut t = TableBuilder::new();
         t.parameter_real("k", 2.5, "N/m", "stiffness").min(0.0);
-        let b = generate(&INFO, &t.finish().unwrap());
+        let b = generate(&INFO, &t.finish().unwrap(), true);
         assert_ne!(a.guid, b.guid);
         assert_eq!(a.guid.len(), 38);
     }

@@ -29,7 +29,7 @@ impl<M: Model> Meta<M> {
         let mut builder = crate::TableBuilder::new();
         let vars = M::declare(&mut builder);
         let table = builder.finish()?;
-        let description = description::generate(&M::INFO, &table);
+        let description = description::generate(&M::INFO, &table, M::FMU_STATE.is_ok());
         Ok(Arc::new(Meta {
             table,
             vars,
@@ -319,6 +319,19 @@ impl<M: Model> Instance<M> {
             &format!("{function}: {message}; the instance is unusable, only fmi2FreeInstance is allowed now"),
         );
         Status::Fatal
+    }
+
+    /// The FMU-state functions' check: allowed in this state, and the model's state
+    /// can be saved at all ([`Model::FMU_STATE`]).
+    fn allow_state(&mut self, function: &str) -> Result<(), Status> {
+        self.allow(function, mask::FMU_STATE)?;
+        match M::FMU_STATE {
+            Ok(()) => Ok(()),
+            Err(why) => Err(self.error(
+                function,
+                format!("this FMU does not save or restore its state (canGetAndSetFMUstate is false): {why}"),
+            )),
+        }
     }
 
     /// The common entry check: fatal instances refuse everything, and the function
@@ -932,7 +945,7 @@ impl<M: Model> Instance<M> {
     /// `fmi2GetFMUstate` with a NULL state: a new snapshot.
     pub fn get_fmu_state(&mut self) -> Result<Snapshot<M>, Status> {
         const F: &str = "fmi2GetFMUstate";
-        self.allow(F, mask::FMU_STATE)?;
+        self.allow_state(F)?;
         self.trace(|| format!("{F} at t = {:?}", self.time));
         Ok(self.snapshot())
     }
@@ -940,7 +953,7 @@ impl<M: Model> Instance<M> {
     /// `fmi2GetFMUstate` with an existing state: overwrite it.
     pub fn update_fmu_state(&mut self, into: &mut Snapshot<M>) -> Status {
         const F: &str = "fmi2GetFMUstate";
-        if let Err(s) = self.allow(F, mask::FMU_STATE) {
+        if let Err(s) = self.allow_state(F) {
             return s;
         }
         self.trace(|| format!("{F} (overwriting a state) at t = {:?}", self.time));
@@ -950,7 +963,7 @@ impl<M: Model> Instance<M> {
 
     pub fn set_fmu_state(&mut self, from: &Snapshot<M>) -> Status {
         const F: &str = "fmi2SetFMUstate";
-        if let Err(s) = self.allow(F, mask::FMU_STATE) {
+        if let Err(s) = self.allow_state(F) {
             return s;
         }
         self.trace(|| format!("{F} to t = {:?}", from.time));
@@ -980,7 +993,7 @@ impl<M: Model> Instance<M> {
         s: &Snapshot<M>,
     ) -> Result<Vec<u8>, Status> {
         self.trace(|| format!("{function} of the state at t = {:?}", s.time));
-        self.allow(function, mask::FMU_STATE)?;
+        self.allow_state(function)?;
         let mut w = StateWriter::new();
         w.f64(s.time);
         w.u8(s.state as u8);
@@ -1012,7 +1025,7 @@ impl<M: Model> Instance<M> {
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> Result<Snapshot<M>, Status> {
         const F: &str = "fmi2DeSerializeFMUstate";
         self.trace(|| format!("{F}({} bytes)", bytes.len()));
-        self.allow(F, mask::FMU_STATE)?;
+        self.allow_state(F)?;
         match self.decode(bytes) {
             Ok(s) => Ok(s),
             Err(e) => Err(self.error(F, e.0)),

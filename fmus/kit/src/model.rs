@@ -90,6 +90,14 @@ pub trait Model: Clone + Send + Sized + 'static {
 
     const INFO: ModelInfo;
 
+    /// Whether the model's whole state can be saved and restored
+    /// (`fmi2GetFMUstate`, `fmi2SetFMUstate`, their serialization): `Ok` for a model
+    /// whose state is its variables and what [`Model::save_state`] writes. A model
+    /// coupled to something outside the process (a robot, a file it streams) cannot
+    /// roll that back: `Err(why)`, and the modelDescription says
+    /// `canGetAndSetFMUstate="false"` and the kit refuses those calls with the reason.
+    const FMU_STATE: Result<(), &'static str> = Ok(());
+
     /// Declares every variable, once. Value references, the GUID and the XML follow.
     fn declare(table: &mut TableBuilder) -> Self::Vars;
 

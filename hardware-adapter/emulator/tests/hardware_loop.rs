@@ -1105,3 +1105,258 @@ fn the_emulator_survives_a_closed_stderr() {
     };
     assert_eq!(status.code(), Some(0), "{status:?}");
 }
+
+/// Three hosts on one machine: network namespaces `rh-<role>-<pid>` for the robot,
+/// the master and an intruder, joined by a bridge in the robot's (veth pairs;
+/// 10.77.0.1 robot, .2 master, .3 intruder). Deleted when dropped.
+struct Hosts {
+    robot: String,
+    master: String,
+    intruder: String,
+}
+
+fn ip(args: &[&str]) {
+    let out = Command::new("ip")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("ip {args:?}: {e} (setup.sh installs iproute2)"));
+    assert!(
+        out.status.success(),
+        "ip {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+impl Hosts {
+    fn new() -> Hosts {
+        let pid = std::process::id();
+        let name = |role: &str| format!("rh-{role}-{pid}");
+        let hosts = Hosts {
+            robot: name("robot"),
+            master: name("master"),
+            intruder: name("intruder"),
+        };
+        for ns in [&hosts.robot, &hosts.master, &hosts.intruder] {
+            ip(&["netns", "add", ns]);
+            ip(&["-n", ns, "link", "set", "lo", "up"]);
+        }
+        let r = hosts.robot.as_str();
+        ip(&["-n", r, "link", "add", "br0", "type", "bridge"]);
+        ip(&["-n", r, "addr", "add", "10.77.0.1/24", "dev", "br0"]);
+        ip(&["-n", r, "link", "set", "br0", "up"]);
+        for (ns, addr, port) in [
+            (hosts.master.as_str(), "10.77.0.2/24", "pm"),
+            (hosts.intruder.as_str(), "10.77.0.3/24", "pi"),
+        ] {
+            // Created in the namespaces directly: no name meets the host's.
+            ip(&[
+                "link", "add", "eth0", "netns", ns, "type", "veth", "peer", "name", port, "netns",
+                r,
+            ]);
+            ip(&["-n", r, "link", "set", port, "master", "br0"]);
+            ip(&["-n", r, "link", "set", port, "up"]);
+            ip(&["-n", ns, "addr", "add", addr, "dev", "eth0"]);
+            ip(&["-n", ns, "link", "set", "eth0", "up"]);
+        }
+        hosts
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        for ns in [&self.robot, &self.master, &self.intruder] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+/// Whether this process may make network namespaces (root); otherwise why not.
+fn may_make_namespaces() -> Result<(), String> {
+    let uid = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(1).map(str::to_owned))
+        })
+        .unwrap_or_default();
+    if uid != "0" {
+        return Err(format!("uid {uid} is not root"));
+    }
+    Command::new("ip")
+        .arg("-V")
+        .output()
+        .map(drop)
+        .map_err(|e| format!("no ip command ({e}): setup.sh installs iproute2"))
+}
+
+/// The jump (rh_emulator.toml, unpaced, lock-step) with its master in the master's
+/// namespace: the handshake and the first step, then `between` (while the session
+/// is open), then the rest. Returns the metrics and the results file.
+fn jump_from_the_master_host(
+    hosts: &Hosts,
+    csv: &Path,
+    between: impl FnOnce(),
+) -> (Vec<(String, f64)>, (Vec<String>, Vec<Vec<f64>>)) {
+    use std::os::fd::AsRawFd;
+    let ns = std::fs::File::open(format!("/run/netns/{}", hosts.master)).unwrap();
+    let csv = csv.to_path_buf();
+    let (tx, rx) = std::sync::mpsc::channel::<()>();
+    let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+    let master = std::thread::spawn(move || {
+        // SAFETY: setns(2) on a valid descriptor of a network namespace (the File
+        // outlives the call); it moves this thread only (and the threads it starts:
+        // the adapter's socket is made in this thread's namespace).
+        let r = unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) };
+        assert_eq!(r, 0, "setns: {}", std::io::Error::last_os_error());
+        let mut exp = variant("rh_emulator.toml", &[]);
+        exp.realtime = None;
+        for s in [
+            "robot.robot.host=10.77.0.1",
+            "robot.robot.port=50100",
+            "robot.local.address=10.77.0.2:50200",
+            &patient("robot"),
+        ] {
+            cosim_file::apply_set(&mut exp, s).unwrap();
+        }
+        let options = SessionOptions {
+            cache_dir: std::env::temp_dir().join("hardware-loop-cache"),
+            companions: false,
+            ..SessionOptions::default()
+        };
+        let mut session = Setup::new(&exp, &options).unwrap().session().unwrap();
+        session.observe(Box::new(CsvWriter::create(&csv).unwrap()));
+        session.step().unwrap();
+        tx.send(()).unwrap();
+        go_rx.recv().unwrap();
+        let summary = session.run().unwrap();
+        session.write_run_files(&csv, true).unwrap();
+        drop(session);
+        (summary.metrics, table(&csv))
+    });
+    rx.recv().expect("the master's handshake and first step");
+    between();
+    go_tx.send(()).unwrap();
+    master.join().unwrap()
+}
+
+/// The emulator on the robot's host (lock-step; a watchdog of 30 s, since the test
+/// holds the master between its first step and the rest).
+fn emulator_on_the_robot_host(hosts: &Hosts) -> Emulator {
+    let mut child = Command::new("ip")
+        .args(["netns", "exec", &hosts.robot])
+        .arg(env!("CARGO_BIN_EXE_robot-emulator"))
+        .args(["--fmus", root().join("target/fmus").to_str().unwrap()])
+        .args(["--bind", "10.77.0.1:50100", "--once", "--watchdog", "30"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stderr.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert!(line.contains("on 10.77.0.1:50100"), "{line}");
+    Emulator(child)
+}
+
+/// The rig's network with an intruder on it: from its own host, with a raw socket,
+/// it forges the master's source address and port towards the robot and the
+/// robot's towards the master (commands, heartbeats with huge sequences, a bye of
+/// either side, a hello, replies, random valid-CRC frames), and says a hello and a
+/// command of its own, every half millisecond during the session. Nothing changes:
+/// the results' physics equal a run without the intruder to the last digit, the
+/// robot served the master's 200 commands only, nothing was lost, and both sides
+/// counted what they refused. Needs root (network namespaces): set
+/// COSIM_SKIP_NETNS=1 to leave it out where the tests do not run as root.
+#[test]
+fn an_intruder_on_another_host_changes_nothing() {
+    if let Err(why) = may_make_namespaces() {
+        if std::env::var_os("COSIM_SKIP_NETNS").is_some() {
+            eprintln!("left out (COSIM_SKIP_NETNS): {why}");
+            return;
+        }
+        panic!(
+            "this test makes network namespaces and {why}: run the tests as root, or set COSIM_SKIP_NETNS=1 to leave it out"
+        );
+    }
+    let _one = serial();
+    packaged();
+    let hosts = Hosts::new();
+    let dir = temp_dir("hosts");
+    // Without the intruder.
+    let child = emulator_on_the_robot_host(&hosts);
+    let (clean, clean_rows) = jump_from_the_master_host(&hosts, &dir.join("clean.csv"), || {});
+    let clean_log = finish(child);
+    assert!(clean_log.contains("; 200 commands,"), "{clean_log}");
+    // With it.
+    let child = emulator_on_the_robot_host(&hosts);
+    let mut intruder = None;
+    let (attacked, rows) = jump_from_the_master_host(&hosts, &dir.join("attacked.csv"), || {
+        let mut c = Command::new("ip")
+            .args(["netns", "exec", &hosts.intruder, "python3"])
+            .arg(root().join("hardware-adapter/emulator/tests/intruder.py"))
+            .args(["10.77.0.1:50100", "10.77.0.2:50200"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut out = BufReader::new(c.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        assert_eq!(line.trim(), "ready", "the intruder: {line}");
+        // Let it spam the open session for a while before the rest of the run.
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        intruder = Some((c, out));
+    });
+    let log = finish(child);
+    let (mut c, mut out) = intruder.unwrap();
+    // SIGTERM: the intruder prints what it sent and exits.
+    Command::new("kill")
+        .arg(c.id().to_string())
+        .status()
+        .unwrap();
+    let mut sent = String::new();
+    std::io::Read::read_to_string(&mut out, &mut sent).unwrap();
+    let _ = c.wait();
+    eprintln!("intruder sent {sent}emulator: {log}");
+    let sent_to = |side: &str| -> u64 {
+        sent.split(&format!("\"{side}\": "))
+            .nth(1)
+            .and_then(|r| r.split(|ch: char| !ch.is_ascii_digit()).next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no {side} in the intruder's {sent}"))
+    };
+    assert!(
+        sent_to("to_robot") > 100 && sent_to("to_master") > 100,
+        "{sent}"
+    );
+    // The physics: identical.
+    for name in [
+        "jump_height_m",
+        "takeoff_velocity_m_s",
+        "peak_ground_force_N",
+    ] {
+        assert_eq!(metric(&attacked, name), metric(&clean, name), "{name}");
+    }
+    let physics = |(h, rows): &(Vec<String>, Vec<Vec<f64>>)| -> Vec<Vec<f64>> {
+        let keep: Vec<usize> = (0..h.len())
+            .filter(|&i| !h[i].starts_with("robot.link.") && !h[i].starts_with("robot.robot."))
+            .collect();
+        rows.iter()
+            .map(|r| keep.iter().map(|&i| r[i]).collect())
+            .collect()
+    };
+    assert_eq!(physics(&rows), physics(&clean_rows), "the results changed");
+    // The robot moved for the master's commands only, and refused the rest.
+    assert!(log.contains("the master said bye"), "{log}");
+    assert!(log.contains("; 200 commands,"), "{log}");
+    assert!(count_in(&log, "foreign") > 0, "{log}");
+    // The master: nothing lost, the forged frames refused.
+    let col = |name: &str| {
+        let i = rows.0.iter().position(|h| h == name).unwrap();
+        rows.1.last().unwrap()[i]
+    };
+    assert_eq!(col("robot.link.losses"), 0.0);
+    assert_eq!(col("robot.link.on_time"), 200.0);
+    assert!(col("robot.link.foreign") > 0.0, "the master refused none");
+}

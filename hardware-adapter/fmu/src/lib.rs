@@ -32,3 +32,31 @@ impl RigFmu for ManipulatorRig {
 pub type RobotAdapter = Adapter<ManipulatorRig>;
 
 fmu_kit::export_fmu!(RobotAdapter);
+
+#[cfg(test)]
+mod state_tests {
+    use super::RobotAdapter;
+    use fmu_kit::testing::Harness;
+
+    /// The adapter declares no FMU state, and refuses the state functions with why:
+    /// a restored state cannot roll the robot back.
+    #[test]
+    fn the_adapter_declares_and_refuses_fmu_state() {
+        let mut h = Harness::<RobotAdapter>::new("robot");
+        // The committed XML (the staleness test keeps it what the table generates).
+        let dir = fmu_kit::testing::modeldescriptions_dir(env!("CARGO_MANIFEST_DIR"));
+        let xml = std::fs::read_to_string(dir.join("robot_adapter.xml")).unwrap();
+        assert!(
+            xml.contains(r#"canGetAndSetFMUstate="false" canSerializeFMUstate="false""#),
+            "{xml}"
+        );
+        assert!(h.instance.get_fmu_state().is_err());
+        let problems = h.problems().join("\n");
+        assert!(
+            problems.contains("fmi2GetFMUstate")
+                && problems.contains("cannot roll back")
+                && problems.contains("canGetAndSetFMUstate is false"),
+            "{problems}"
+        );
+    }
+}

@@ -46,8 +46,10 @@ fn a_robot_that_does_not_answer_is_named_with_what_to_check() {
     let p = h.problems().join("\n");
     assert!(
         p.contains(&format!("connecting to the robot at 127.0.0.1:{port}"))
-            && p.contains("did not answer the hello")
-            && p.contains("is it running"),
+            && p.contains("did not answer")
+            && p.contains("hellos within")
+            && p.contains("is it running")
+            && p.contains("another master"),
         "{p}"
     );
 }
