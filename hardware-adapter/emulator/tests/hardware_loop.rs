@@ -1106,6 +1106,9 @@ fn the_emulator_survives_a_closed_stderr() {
     assert_eq!(status.code(), Some(0), "{status:?}");
 }
 
+/// A results file: its header and its rows.
+type Table = (Vec<String>, Vec<Vec<f64>>);
+
 /// Three hosts on one machine: network namespaces `rh-<role>-<pid>` for the robot,
 /// the master and an intruder, joined by a bridge in the robot's (veth pairs;
 /// 10.77.0.1 robot, .2 master, .3 intruder). Deleted when dropped.
@@ -1198,7 +1201,7 @@ fn jump_from_the_master_host(
     hosts: &Hosts,
     csv: &Path,
     between: impl FnOnce(),
-) -> (Vec<(String, f64)>, (Vec<String>, Vec<Vec<f64>>)) {
+) -> (Vec<(String, f64)>, Table) {
     use std::os::fd::AsRawFd;
     let ns = std::fs::File::open(format!("/run/netns/{}", hosts.master)).unwrap();
     let csv = csv.to_path_buf();
@@ -1338,7 +1341,7 @@ fn an_intruder_on_another_host_changes_nothing() {
     ] {
         assert_eq!(metric(&attacked, name), metric(&clean, name), "{name}");
     }
-    let physics = |(h, rows): &(Vec<String>, Vec<Vec<f64>>)| -> Vec<Vec<f64>> {
+    let physics = |(h, rows): &Table| -> Vec<Vec<f64>> {
         let keep: Vec<usize> = (0..h.len())
             .filter(|&i| !h[i].starts_with("robot.link.") && !h[i].starts_with("robot.robot."))
             .collect();

@@ -367,3 +367,57 @@ fn replay_errors_say_what_is_wrong_and_what_to_do() {
         r.stderr
     );
 }
+
+/// SIGTERM (and SIGINT) stop a paced run before its next step: `cosim run` exits
+/// with 128 + the signal, and writes what a failed run writes: the results up to
+/// the stop (a readable CSV), the telemetry and the hardware recording of the steps
+/// taken, and the summary JSON naming the stop and its time. (When the signal
+/// arrives does not matter: before the first step, the run stops there.)
+#[test]
+fn a_signal_stops_the_run_and_keeps_everything_up_to_it() {
+    const PACED: &str = "[realtime]\nslowdown = 1.0\non_missed = \"warn\"\npin_cpu = false\nrealtime_class = false\n";
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let (dir, _) = setup(PACED);
+        let d = dir.path();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_cosim"))
+            .arg("--cache")
+            .arg(d.join("cache"))
+            .args([
+                "run",
+                "exp.toml",
+                "--set",
+                "stop=600",
+                "--summary-json",
+                "s.json",
+            ])
+            .current_dir(d)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        let sent = Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{stderr}");
+        assert!(stderr.contains("stopped at t = "), "{stderr}");
+        let json = fs::read_to_string(d.join("s.json")).unwrap();
+        assert!(json.contains("stopped at t = "), "{json}");
+        // The results: a header and the rows up to the stop, every row complete.
+        let mut rows = csv::Reader::from_path(d.join("out/live.csv")).unwrap();
+        let width = rows.headers().unwrap().len();
+        let records: Vec<_> = rows.records().map(|r| r.unwrap()).collect();
+        assert!(!records.is_empty());
+        assert!(records.iter().all(|r| r.len() == width));
+        let last: f64 = records.last().unwrap()[0].parse().unwrap();
+        assert!(
+            json.contains(&format!("stopped at t = {last} s")),
+            "the stop's time is the last row's ({last}): {json}"
+        );
+        assert!(d.join("out/live.telemetry.csv").exists(), "{stderr}");
+        assert!(d.join("out/live.hw.recording.csv").exists(), "{stderr}");
+    }
+}

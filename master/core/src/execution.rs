@@ -7,6 +7,8 @@
 //! loop taken one step at a time (a [`crate::Session`] steps with it); [`run`],
 //! [`run_paced`] and [`run_timed`] run it to the end.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::algorithm::{Algorithm, RunError};
@@ -168,6 +170,8 @@ pub struct Progress {
     end: i64,
     /// The next multiple of `decimation` (counting up instead of a division per step).
     next_record: u64,
+    /// Set by someone else (a signal handler) to stop the run before its next step.
+    stop: Option<Arc<AtomicBool>>,
 }
 
 /// Reads the recorded variables and gives the row to the observers and the metrics.
@@ -217,6 +221,7 @@ impl Progress {
             reached: 0,
             end: parts.grid.steps as i64 * parts.grid.step_ticks,
             next_record: decimation.max(1),
+            stop: None,
         };
         let result = (|| -> Result<(), RunError> {
             parts.algorithm.prepare(parts.system)?;
@@ -232,6 +237,12 @@ impl Progress {
             Ok(())
         })();
         (progress, result)
+    }
+
+    /// Stops the run before its next step once `flag` is set (one relaxed load per
+    /// step): the step fails with [`RunError::Interrupted`].
+    pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
+        self.stop = Some(flag);
     }
 
     /// Whether the run has reached its stop.
@@ -272,6 +283,13 @@ impl Progress {
     #[inline(always)]
     fn step_inline(&mut self, parts: &mut Parts<'_>) -> Result<(), RunError> {
         let (grid, end, n, from) = (parts.grid, self.end, self.steps, self.reached);
+        if let Some(stop) = &self.stop
+            && stop.load(Ordering::Relaxed)
+        {
+            return Err(RunError::Interrupted {
+                time: grid.at_ticks(from),
+            });
+        }
         let due = parts.pacer.before_step(n, from, grid)?;
         let to = due.to;
         if !(from < to && to <= end) {

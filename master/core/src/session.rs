@@ -14,6 +14,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use crate::algorithm::{self, Algorithm, RunError};
@@ -78,6 +79,8 @@ pub struct Session {
     pending: Vec<(Variable, Value)>,
     /// The failure that ended the run, if one did.
     failure: Option<Box<RunFailure>>,
+    /// Stops the run before its next step once set ([`Session::stop_when`]).
+    stop: Option<Arc<AtomicBool>>,
     /// Declared last: companions end after the instances are freed.
     companions: Vec<Companion>,
 }
@@ -109,6 +112,7 @@ impl Session {
             state: State::Instantiated,
             pending: Vec::new(),
             failure: None,
+            stop: None,
             companions,
         }
     }
@@ -263,15 +267,31 @@ impl Session {
         self.state = State::Running;
         let decimation = shared.resolved.decimation;
         let columns = self.columns.clone();
-        let (progress, result) = {
+        let (mut progress, result) = {
             let mut parts = self.parts();
             Progress::begin(&mut parts, &columns, decimation, &shared.resolved.metrics)
         };
+        if let Some(flag) = &self.stop {
+            progress.stop_when(flag.clone());
+        }
         self.progress = Some(progress);
         if let Err(e) = result {
             return Err(self.fail(e));
         }
         Ok(())
+    }
+
+    /// Stops the run before its next step once `flag` is set: a signal handler
+    /// sets it (the CLI's, on SIGINT and SIGTERM), or another thread. The step then
+    /// fails with [`RunError::Interrupted`] and the run ends as a failed run does:
+    /// the rows so far are kept, [`Session::write_run_files`] writes the telemetry
+    /// and recordings of the steps taken, and freeing the instances lets a
+    /// hardware adapter say bye (the robot stops at once).
+    pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
+        if let Some(p) = self.progress.as_mut() {
+            p.stop_when(flag.clone());
+        }
+        self.stop = Some(flag);
     }
 
     /// One communication step (initializing first if needed).

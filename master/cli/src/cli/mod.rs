@@ -3,7 +3,9 @@
 //! Exit codes: 0 success; 1 the simulation failed after it started (results up
 //! to the failure are kept); 2 invalid input (experiment file, FMU,
 //! modelDescription problems, command-line usage); 3 a sweep finished with
-//! failed runs.
+//! failed runs; 130 and 143 a run stopped by SIGINT or SIGTERM (128 + the
+//! signal: results, telemetry, recordings and summary up to then are written, and
+//! a hardware adapter said bye).
 
 pub mod inspect;
 pub mod run;

@@ -1,6 +1,8 @@
 //! `cosim run EXPERIMENT`: one run, results to CSV, a timing summary.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use cosim_core::experiment::{self, Experiment};
 use cosim_core::observer::CsvWriter;
@@ -8,6 +10,28 @@ use cosim_core::recording::Recording;
 use cosim_core::{Error, Replay, SessionOptions, Setup};
 
 use super::{EXIT_INVALID_INPUT, EXIT_OK, EXIT_RUN_FAILED};
+
+/// The signal that stopped the run (0: none).
+static SIGNAL: AtomicUsize = AtomicUsize::new(0);
+
+/// SIGINT and SIGTERM stop the run before its next step: the run then ends as a
+/// failed run does (rows kept, telemetry, recordings and the summary written, the
+/// instances freed so a hardware adapter says bye and the robot stops), and `cosim
+/// run` exits with 128 + the signal (130, 143). A second signal while stopping
+/// ends the process at once with that code.
+fn stop_on_signals() -> Result<Arc<AtomicBool>, Error> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // The shutdown first: it acts only once the flag is set, i.e. on the second.
+        let registered =
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, stop.clone())
+                .and_then(|_| signal_hook::flag::register_usize(sig, &SIGNAL, sig as usize))
+                .and_then(|_| signal_hook::flag::register(sig, stop.clone()));
+        registered.map_err(|e| Error::Setup(format!("cannot handle signal {sig}: {e}")))?;
+    }
+    Ok(stop)
+}
 
 /// The `--replay` specs: instance and recording file, checked against the experiment.
 fn replay_specs(specs: &[String], exp: &Experiment) -> Result<Vec<(String, PathBuf)>, Error> {
@@ -86,7 +110,10 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
         Ok(()) => EXIT_OK,
         Err(e) => {
             eprintln!("cosim run: {e}");
-            if e.is_input_error() {
+            let signal = SIGNAL.load(Ordering::SeqCst);
+            if signal != 0 {
+                (128 + signal).min(255) as u8
+            } else if e.is_input_error() {
                 EXIT_INVALID_INPUT
             } else {
                 EXIT_RUN_FAILED
@@ -101,6 +128,7 @@ pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), Error> {
 }
 
 fn execute(args: &Args, cache: &Path) -> Result<(), Error> {
+    let stop = stop_on_signals()?;
     let mut exp = cosim_file::load_experiment(&args.experiment)?;
     for spec in &args.set {
         apply_set(&mut exp, spec)?;
@@ -148,6 +176,7 @@ fn execute(args: &Args, cache: &Path) -> Result<(), Error> {
     };
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
+    session.stop_when(stop);
     let csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
     session.observe(Box::new(csv));
     let result = session.run();

@@ -72,6 +72,12 @@ pub enum RunError {
     /// An observer could not write (the operating system's message).
     #[error("writing results: {0}")]
     Output(String),
+    /// The caller asked the run to stop (a signal: Ctrl-C, SIGTERM), before the step
+    /// from `time`: everything up to there is kept.
+    #[error(
+        "stopped at t = {time} s on request (a signal): the results, telemetry and recordings up to there are kept"
+    )]
+    Interrupted { time: f64 },
 }
 
 impl From<std::io::Error> for RunError {
