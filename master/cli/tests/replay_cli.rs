@@ -379,7 +379,7 @@ fn a_signal_stops_the_run_and_keeps_everything_up_to_it() {
     for (signal, code) in [("TERM", 143), ("INT", 130)] {
         let (dir, _) = setup(PACED);
         let d = dir.path();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_cosim"))
+        let child = Command::new(env!("CARGO_BIN_EXE_cosim"))
             .arg("--cache")
             .arg(d.join("cache"))
             .args([
