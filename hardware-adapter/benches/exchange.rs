@@ -249,6 +249,12 @@ fn main() {
         ),
         (
             MANIPULATOR,
+            &[][..],
+            1e-3,
+            "emulator: manipulator rig, lock-step, 1 ms per command",
+        ),
+        (
+            MANIPULATOR,
             &["--clock", "realtime"][..],
             1e-4,
             "emulator: manipulator rig on its real-time clock",

@@ -175,23 +175,62 @@ impl Dynamics {
     /// couplings. Equal to [`Dynamics::mass_matrix`] when `q0 + q1 = 0` (mod pi) and
     /// `cx_ee = cz_ee = 0`.
     pub fn lagrangian_mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        self.lagrangian_mass_matrix_and_slopes(q).0
+    }
+
+    /// [`Dynamics::lagrangian_mass_matrix`] and its partial derivatives `dM/dq_k`,
+    /// analytic, from three sines and cosines (of `q0 + q1`, `q0 + q1 + q2` and
+    /// `q2`: every entry depends on `q` through them).
+    pub fn lagrangian_mass_matrix_and_slopes(
+        &self,
+        q: &Vector3<f64>,
+    ) -> (Matrix3<f64>, [Matrix3<f64>; 3]) {
         let l = &self.arm.links;
         let e = &self.arm.ee;
-        let (l0, l1) = (l[0].length, l[1].length);
-        let rot = q[1] + q[2];
+        let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
         let (a, b) = (e.cx, e.cz);
-        let c0 = -l0 * (a * (q[0] + rot).sin() + b * (q[0] + rot).cos());
-        let c1 = l1 * (a * q[2].cos() - b * q[2].sin());
-        let mut m = self.mass_matrix(q);
-        let m01 = -l[1].mass * l0 * l[1].cx * (q[0] + q[1]).sin() + e.mass * c0;
-        m[(0, 1)] += m01;
-        m[(1, 0)] += m01;
-        m[(0, 2)] += e.mass * c0;
-        m[(2, 0)] += e.mass * c0;
-        m[(1, 1)] += 2.0 * e.mass * c1;
-        m[(1, 2)] += e.mass * c1;
-        m[(2, 1)] += e.mass * c1;
-        m
+        let (su, cu) = (q[0] + q[1]).sin_cos();
+        let (sw, cw) = (q[0] + q[1] + q[2]).sin_cos();
+        let (s2, c2) = q[2].sin_cos();
+        // The couplings: sin(q0 + q1) with K, the EE's offset terms c0 (of w) and c1
+        // (of q2); dc0/dq_k is the same for every k.
+        let k = l0 * l1 * e.mass + l[1].mass * l0 * l[1].cx;
+        let c0 = -l0 * (a * sw + b * cw);
+        let dc0 = -l0 * (a * cw - b * sw);
+        let c1 = l1 * (a * c2 - b * s2);
+        let dc1 = -l1 * (a * s2 + b * c2);
+        let m00 =
+            l[0].inertia + l[3].inertia + l[4].inertia + l[1].mass * l0 * l0 + e.mass * l0 * l0;
+        let m11 = l[1].inertia
+            + l[2].inertia
+            + l2 * l2 * (l[3].mass + l[4].mass)
+            + e.inertia
+            + e.mass * l1 * l1;
+        let (m01, m02) = (-k * su + e.mass * c0, e.mass * c0);
+        let m = Matrix3::new(
+            m00,
+            m01,
+            m02,
+            m01,
+            m11 + 2.0 * e.mass * c1,
+            e.inertia + e.mass * c1,
+            m02,
+            e.inertia + e.mass * c1,
+            e.inertia,
+        );
+        // d/dq0 and d/dq1: the sin(q0 + q1) and c0 terms; d/dq2: c0 and c1.
+        let coupling = |with_u: bool| {
+            let d01 = if with_u { -k * cu } else { 0.0 } + e.mass * dc0;
+            let d02 = e.mass * dc0;
+            let (d11, d12) = if with_u {
+                (0.0, 0.0)
+            } else {
+                (2.0 * e.mass * dc1, e.mass * dc1)
+            };
+            Matrix3::new(0.0, d01, d02, d01, d11, d12, d02, d12, 0.0)
+        };
+        let du = coupling(true);
+        (m, [du, du, coupling(false)])
     }
 
     /// Checks what makes `M` positive definite and the EE physical.
@@ -258,31 +297,29 @@ pub struct Plant {
 
 impl Dynamics {
     /// Coriolis and centrifugal generalized forces of the Lagrangian mass matrix,
-    /// `c_i = sum_jk (dM_ij/dq_k - dM_jk/dq_i / 2) qd_j qd_k`, with the derivatives of
-    /// the (analytic, smooth) matrix by central differences (step 1e-6 rad: relative
-    /// error about 1e-12).
+    /// `c_i = sum_jk (dM_ij/dq_k - dM_jk/dq_i / 2) qd_j qd_k`, with the matrix's
+    /// analytic derivatives ([`Dynamics::lagrangian_mass_matrix_and_slopes`]).
     pub fn lagrangian_velocity_product(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector3<f64> {
-        let h = 1e-6;
-        let dm: [Matrix3<f64>; 3] = std::array::from_fn(|k| {
-            let e = Vector3::ith(k, h);
-            (self.lagrangian_mass_matrix(&(q + e)) - self.lagrangian_mass_matrix(&(q - e)))
-                / (2.0 * h)
-        });
-        Vector3::from_fn(|i, _| {
-            let mut c = 0.0;
-            for j in 0..3 {
-                for k in 0..3 {
-                    c += (dm[k][(i, j)] - 0.5 * dm[i][(j, k)]) * qd[j] * qd[k];
-                }
-            }
-            c
-        })
+        velocity_product(&self.lagrangian_mass_matrix_and_slopes(q).1, qd)
     }
 
     /// Kinetic energy with the Lagrangian mass matrix (J).
     pub fn kinetic_energy(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> f64 {
         0.5 * qd.dot(&(self.lagrangian_mass_matrix(q) * qd))
     }
+}
+
+/// `c_i = sum_jk (dM_ij/dq_k - dM_jk/dq_i / 2) qd_j qd_k` from the slopes `dm[k]`.
+pub fn velocity_product(dm: &[Matrix3<f64>; 3], qd: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::from_fn(|i, _| {
+        let mut c = 0.0;
+        for j in 0..3 {
+            for k in 0..3 {
+                c += (dm[k][(i, j)] - 0.5 * dm[i][(j, k)]) * qd[j] * qd[k];
+            }
+        }
+        c
+    })
 }
 
 impl Plant {
@@ -302,8 +339,10 @@ impl Plant {
             + generalized_contact;
         let m = match self.inertia {
             PlantInertia::Lagrangian => {
-                rhs -= d.lagrangian_velocity_product(&x.q, &x.qd);
-                d.lagrangian_mass_matrix(&x.q)
+                // One evaluation for the matrix and its slopes (the Coriolis terms).
+                let (m, dm) = d.lagrangian_mass_matrix_and_slopes(&x.q);
+                rhs -= velocity_product(&dm, &x.qd);
+                m
             }
             PlantInertia::Simplified => d.mass_matrix(&x.q),
         };

@@ -149,6 +149,21 @@ proptest! {
         }
     }
 
+    /// The analytic slopes of the Lagrangian mass matrix equal its central
+    /// differences (step 1e-6 rad: truncation and rounding about 1e-10 here).
+    #[test]
+    fn mass_matrix_slopes_against_central_differences(q in inside(), a in -0.05..0.05f64, b in -0.05..0.05f64) {
+        let d = dynamics_with_offsets(a, b);
+        let (m, slopes) = d.lagrangian_mass_matrix_and_slopes(&q);
+        prop_assert_eq!(m, d.lagrangian_mass_matrix(&q));
+        let h = 1e-6;
+        for (k, slope) in slopes.iter().enumerate() {
+            let e = Vector3::ith(k, h);
+            let numeric = (d.lagrangian_mass_matrix(&(q + e)) - d.lagrangian_mass_matrix(&(q - e))) / (2.0 * h);
+            prop_assert!((slope - numeric).norm() < 1e-8, "dM/dq{k}: {slope} vs {numeric}");
+        }
+    }
+
     /// The Lagrangian mass matrix is the kinetic energy's quadratic form, and §4's M
     /// differs from it by exactly the forearm coupling and the EE offset terms, so it
     /// equals it where q0 + q1 = 0 with the EE's centre of mass on the wrist axis.

@@ -37,7 +37,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
-use cosim_core::experiment::{AlgorithmName, Experiment, InstanceSpec};
+use cosim_core::algorithm::Parallel;
+use cosim_core::experiment::{AlgorithmName, AlgorithmOptions, Experiment, InstanceSpec};
 use cosim_core::{Reals, Session, SessionOptions, Setup, Variable};
 use hardware_adapter::link::{Faults, RobotEndpoint, RobotSide, SessionEnd};
 use hardware_adapter::protocol::{Direction, SLOTS, Status};
@@ -170,10 +171,16 @@ struct RigPlan {
 
 fn plan(args: &Args) -> RigPlan {
     let fmu = |n: &str| args.fmus.join(format!("{n}.fmu"));
+    // One after the other on the emulator's thread: a worker thread would hand each
+    // 0.1 ms rig step over and back (and spin on the master's core between steps).
     let rig_experiment = |name: &str| {
         Experiment::new(0.0, 1e6, args.step)
             .named(name)
             .algorithm(AlgorithmName::Jacobi)
+            .algorithm_options(AlgorithmOptions {
+                parallel: Some(Parallel::Never),
+                ..AlgorithmOptions::default()
+            })
             .record(Vec::<&str>::new())
     };
     match args.rig {

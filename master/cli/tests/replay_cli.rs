@@ -107,8 +107,7 @@ fn setup(realtime: &str) -> (tempfile::TempDir, Vec<u8>) {
     (dir, binary)
 }
 
-const MEASURED: &str =
-    "[realtime]\nmode = \"measured\"\nbusy_wait = 1e-4\npin_cpu = false\nrealtime_class = false\n";
+const MEASURED: &str = "[realtime]\nmode = \"measured\"\nbusy_wait = 1e-4\npin_cpu = false\nrealtime_class = false\nmax_missed = 1.0\n";
 
 /// A measured-interval run writes results, telemetry (one row per step, a doStep
 /// column per instance) and the hardware recording (every output and input of
@@ -419,5 +418,44 @@ fn a_signal_stops_the_run_and_keeps_everything_up_to_it() {
         );
         assert!(d.join("out/live.telemetry.csv").exists(), "{stderr}");
         assert!(d.join("out/live.hw.recording.csv").exists(), "{stderr}");
+    }
+}
+
+/// A paced run that misses its deadlines (1 ns of wall time per 1 ms step: every
+/// step after the warm-up is late, on any machine) finishes and writes everything,
+/// but its verdict is "not kept" in the summary and in the JSON, and `cosim run`
+/// exits with 4; with `max_missed = 1` (any share may be late) the same run is kept
+/// and exits 0.
+#[test]
+fn a_run_that_does_not_keep_real_time_says_so_and_exits_4() {
+    for (max_missed, code, kept) in [("", 4, false), ("max_missed = 1.0\n", 0, true)] {
+        let realtime = format!(
+            "[realtime]\nslowdown = 1e-6\nbusy_wait = 0.0\npin_cpu = false\nrealtime_class = false\n{max_missed}"
+        );
+        let (dir, _) = setup(&realtime);
+        let d = dir.path();
+        let out = cosim(d, &["run", "exp.toml", "--summary-json", "s.json"]);
+        assert_eq!(out.code, code, "{}", out.stderr);
+        let json: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+        let v = &json["pacing"]["verdict"];
+        assert_eq!(v["kept"], kept, "{json}");
+        assert_eq!(v["steps"], 40, "{json}");
+        assert!(v["late"].as_u64().unwrap() >= 39, "{json}");
+        if kept {
+            assert!(
+                out.stderr.contains("verdict: real time kept"),
+                "{}",
+                out.stderr
+            );
+        } else {
+            assert!(
+                out.stderr.contains("verdict: real time NOT kept")
+                    && out.stderr.contains("cosim run: real time NOT kept"),
+                "{}",
+                out.stderr
+            );
+        }
+        assert!(d.join("out/live.csv").exists());
     }
 }

@@ -172,6 +172,8 @@ pub struct Progress {
     next_record: u64,
     /// Set by someone else (a signal handler) to stop the run before its next step.
     stop: Option<Arc<AtomicBool>>,
+    /// The share of late steps up to which a real-time run kept real time.
+    max_missed: f64,
 }
 
 /// Reads the recorded variables and gives the row to the observers and the metrics.
@@ -222,6 +224,7 @@ impl Progress {
             end: parts.grid.steps as i64 * parts.grid.step_ticks,
             next_record: decimation.max(1),
             stop: None,
+            max_missed: crate::realtime::DEFAULT_MAX_MISSED,
         };
         let result = (|| -> Result<(), RunError> {
             parts.algorithm.prepare(parts.system)?;
@@ -243,6 +246,12 @@ impl Progress {
     /// step): the step fails with [`RunError::Interrupted`].
     pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
         self.stop = Some(flag);
+    }
+
+    /// The share of late steps up to which the run keeps real time (its summary's
+    /// [`crate::realtime::PacingSummary::verdict`]).
+    pub fn max_missed(&mut self, share: f64) {
+        self.max_missed = share;
     }
 
     /// Whether the run has reached its stop.
@@ -368,7 +377,10 @@ impl Progress {
             per_instance,
             output: self.output,
             overhead: wall.saturating_sub(in_steps).saturating_sub(self.output),
-            pacing: parts.pacer.summary(),
+            pacing: parts.pacer.summary().map(|mut p| {
+                p.max_missed = self.max_missed;
+                p
+            }),
             do_step: parts
                 .telemetry
                 .as_deref()

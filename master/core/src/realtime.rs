@@ -142,10 +142,61 @@ pub struct PacingSummary {
     /// `mode = "measured"`: its intervals and overruns (then `missed` and `skipped`
     /// are 0: a late exchange makes a longer step, not a missed deadline).
     pub measured: Option<MeasuredSummary>,
+    /// Steps paced.
+    pub steps: u64,
+    /// The largest share of them that may be late (a missed deadline; measured: a
+    /// step capped at max_step) for the run to have kept real time
+    /// (`[realtime] max_missed`; [`DEFAULT_MAX_MISSED`] unless the experiment says).
+    pub max_missed: f64,
+}
+
+/// `[realtime] max_missed` unless the experiment says: at most 1 % of the steps late.
+pub const DEFAULT_MAX_MISSED: f64 = 0.01;
+
+/// Whether a real-time run kept real time, with the counts that decide it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    pub kept: bool,
+    /// Steps late: missed deadlines (paced) or steps capped at max_step (measured).
+    pub late: u64,
+    pub steps: u64,
+    pub max_missed: f64,
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "real time {}: {} of {} steps late ({:.2} %, limit {} %)",
+            if self.kept { "kept" } else { "NOT kept" },
+            self.late,
+            self.steps,
+            100.0 * self.late as f64 / self.steps.max(1) as f64,
+            100.0 * self.max_missed
+        )
+    }
 }
 
 impl PacingSummary {
+    /// Kept when at most `max_missed` of the steps were late.
+    pub fn verdict(&self) -> Verdict {
+        let late = match &self.measured {
+            Some(m) => m.overruns,
+            None => self.missed,
+        };
+        Verdict {
+            kept: late as f64 <= self.max_missed * self.steps as f64,
+            late,
+            steps: self.steps,
+            max_missed: self.max_missed,
+        }
+    }
+
     pub fn report(&self) -> String {
+        format!("{}    verdict: {}\n", self.report_figures(), self.verdict())
+    }
+
+    fn report_figures(&self) -> String {
         let us = |p: &Percentiles| {
             format!(
                 "p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us",
@@ -651,6 +702,8 @@ impl Pacer for Paced {
             step_wall: Percentiles::of(&mut self.step_wall),
             scheduling: self.scheduling.clone(),
             measured: None,
+            steps: self.lateness.len() as u64,
+            max_missed: DEFAULT_MAX_MISSED,
         })
     }
 }
@@ -873,6 +926,8 @@ impl Pacer for Measured {
                     1.0 / self.slowdown
                 },
             }),
+            steps: self.lateness.len() as u64,
+            max_missed: DEFAULT_MAX_MISSED,
         })
     }
 }

@@ -74,6 +74,16 @@ pub struct PacingJson<'a> {
     pub interval_s: Option<PercentilesJson>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sim_per_wall: Option<f64>,
+    pub verdict: VerdictJson,
+}
+
+/// Whether a real-time run kept real time, and the counts that decide it.
+#[derive(Serialize)]
+pub struct VerdictJson {
+    pub kept: bool,
+    pub late: u64,
+    pub steps: u64,
+    pub max_missed: f64,
 }
 
 #[derive(Serialize)]
@@ -143,6 +153,15 @@ pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathB
             overruns: m.map(|m| m.overruns),
             interval_s: m.map(|m| (&m.interval).into()),
             sim_per_wall: m.map(|m| m.sim_per_wall),
+            verdict: {
+                let v = p.verdict();
+                VerdictJson {
+                    kept: v.kept,
+                    late: v.late,
+                    steps: v.steps,
+                    max_missed: v.max_missed,
+                }
+            },
         }
     });
     let json = SummaryJson {

@@ -274,6 +274,9 @@ impl Session {
         if let Some(flag) = &self.stop {
             progress.stop_when(flag.clone());
         }
+        if let Some(r) = &shared.resolved.realtime {
+            progress.max_missed(r.max_missed);
+        }
         self.progress = Some(progress);
         if let Err(e) = result {
             return Err(self.fail(e));

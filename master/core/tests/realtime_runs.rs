@@ -18,7 +18,7 @@ use std::time::Duration;
 use cosim_core::algorithm::{self, Jacobi, Parallel};
 use cosim_core::execution::{self, RunSummary, Timing};
 use cosim_core::mock::MockSlave;
-use cosim_core::realtime::{Measured, MissedDeadline, MockClock, Paced, Pacer};
+use cosim_core::realtime::{self, Measured, MissedDeadline, MockClock, Paced, Pacer};
 use cosim_core::scaled::TimeScaled;
 use cosim_core::slave::{Slave, StepOutcome};
 use cosim_core::system::{Connection, Port, PortType, System};
@@ -371,6 +371,10 @@ fn a_step_longer_than_max_step_is_capped_and_counted() {
     let m = r.summary.pacing.as_ref().unwrap().measured.clone().unwrap();
     assert_eq!(capped, [21], "the step after the 26 ms exchange, only");
     assert_eq!(m.overruns, 1);
+    // One capped step of the run's: within the default 1 % only if it has 100 steps.
+    let v = r.summary.pacing.as_ref().unwrap().verdict();
+    assert_eq!(v.late, 1);
+    assert_eq!(v.kept, v.steps >= 100, "{v}");
     let total: i64 = t.steps().map(|s| s.h_ticks).sum();
     assert_eq!(total, r.grid.steps as i64 * r.grid.step_ticks);
     // After it, the lag is what was cut: interval / 2 - max_step = 13 - 10 ms.
@@ -590,6 +594,24 @@ fn missed_deadlines_follow_the_policy() {
     let p = r.unwrap().pacing.unwrap();
     // Step 0's overrun is the warm-up; from step 2 on each is 0.5 ms later.
     assert_eq!(p.missed, 8, "steps 2..9 late");
+    // The verdict: 8 of 10 steps late is beyond the default 1 %, and within 80 %.
+    let v = p.verdict();
+    assert_eq!((v.kept, v.late, v.steps), (false, 8, 10));
+    assert!(
+        v.to_string()
+            .starts_with("real time NOT kept: 8 of 10 steps late (80.00 %, limit 1 %)"),
+        "{v}"
+    );
+    let lenient = realtime::PacingSummary {
+        max_missed: 0.8,
+        ..p.clone()
+    };
+    assert!(lenient.verdict().kept, "8 of 10 within 80 %");
+    assert!(
+        p.report().contains("verdict: real time NOT kept"),
+        "{}",
+        p.report()
+    );
     for (n, s) in t.steps().enumerate().skip(1) {
         let late = (n - 1) as f64 * 0.5e-3;
         assert!(

@@ -3,7 +3,8 @@
 //! Exit codes: 0 success; 1 the simulation failed after it started (results up
 //! to the failure are kept); 2 invalid input (experiment file, FMU,
 //! modelDescription problems, command-line usage); 3 a sweep finished with
-//! failed runs; 130 and 143 a run stopped by SIGINT or SIGTERM (128 + the
+//! failed runs; 4 a real-time run finished without keeping real time (more late
+//! steps than `[realtime] max_missed`; everything is written); 130 and 143 a run stopped by SIGINT or SIGTERM (128 + the
 //! signal: results, telemetry, recordings and summary up to then are written, and
 //! a hardware adapter said bye).
 
@@ -21,6 +22,8 @@ pub const EXIT_OK: u8 = 0;
 pub const EXIT_RUN_FAILED: u8 = 1;
 pub const EXIT_INVALID_INPUT: u8 = 2;
 pub const EXIT_SWEEP_PARTIAL: u8 = 3;
+/// A real-time run finished but did not keep real time (`[realtime] max_missed`).
+pub const EXIT_REALTIME_NOT_KEPT: u8 = 4;
 
 #[derive(Parser)]
 #[command(

@@ -9,7 +9,7 @@ use cosim_core::observer::CsvWriter;
 use cosim_core::recording::Recording;
 use cosim_core::{Error, Replay, SessionOptions, Setup};
 
-use super::{EXIT_INVALID_INPUT, EXIT_OK, EXIT_RUN_FAILED};
+use super::{EXIT_INVALID_INPUT, EXIT_OK, EXIT_REALTIME_NOT_KEPT, EXIT_RUN_FAILED};
 
 /// The signal that stopped the run (0: none).
 static SIGNAL: AtomicUsize = AtomicUsize::new(0);
@@ -107,7 +107,7 @@ pub struct Args {
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
     match execute(args, cache) {
-        Ok(()) => EXIT_OK,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("cosim run: {e}");
             let signal = SIGNAL.load(Ordering::SeqCst);
@@ -127,7 +127,9 @@ pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), Error> {
     Ok(cosim_file::apply_set(exp, spec)?)
 }
 
-fn execute(args: &Args, cache: &Path) -> Result<(), Error> {
+/// One run; its exit code when it ran to the end (0, or 4 when a real-time run did
+/// not keep real time).
+fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let stop = stop_on_signals()?;
     let mut exp = cosim_file::load_experiment(&args.experiment)?;
     for spec in &args.set {
@@ -224,7 +226,15 @@ fn execute(args: &Args, cache: &Path) -> Result<(), Error> {
     match (result, files) {
         (Err(e), _) => Err(e),
         (Ok(_), Err(e)) => Err(e),
-        (Ok(_), Ok(_)) => Ok(()),
+        (Ok(s), Ok(_)) => match s.pacing.as_ref().map(|p| p.verdict()) {
+            Some(v) if !v.kept => {
+                eprintln!(
+                    "cosim run: {v}: the results are written, but they are not those of a real-time run; see the lateness above (a busy machine? [realtime] pin_cpu, realtime_class; or raise max_missed)"
+                );
+                Ok(EXIT_REALTIME_NOT_KEPT)
+            }
+            _ => Ok(EXIT_OK),
+        },
     }
 }
 

@@ -404,6 +404,12 @@ pub struct RealTimeSpec {
     pub pin_cpu: bool,
     #[serde(default = "yes")]
     pub realtime_class: bool,
+    /// The largest share of the steps that may be late (paced: a missed deadline;
+    /// measured: a step capped at max_step) for the run to have kept real time.
+    /// Default 0.01. A run that did not keep it is still written in full, says so,
+    /// and `cosim run` exits with 4.
+    #[serde(default)]
+    pub max_missed: Option<f64>,
 }
 
 fn yes() -> bool {
@@ -425,6 +431,7 @@ impl Default for RealTimeSpec {
             max_step: None,
             pin_cpu: true,
             realtime_class: true,
+            max_missed: None,
         }
     }
 }

@@ -106,6 +106,8 @@ pub struct RealTime {
     pub tolerance: f64,
     pub pin_cpu: bool,
     pub realtime_class: bool,
+    /// The share of late steps up to which the run kept real time.
+    pub max_missed: f64,
 }
 
 /// One instance of an FMU.

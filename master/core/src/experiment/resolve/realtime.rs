@@ -75,7 +75,14 @@ impl Resolver<'_> {
                 } else {
                     crate::realtime::PacingMode::Paced
                 };
+                let max_missed = r.max_missed.unwrap_or(crate::realtime::DEFAULT_MAX_MISSED);
+                if !(0.0..=1.0).contains(&max_missed) {
+                    return Err(self.err(format!(
+                        "[realtime] max_missed = {max_missed}: it is a share of the steps, from 0 (none may be late) to 1 (any may); e.g. max_missed = 0.01"
+                    )));
+                }
                 Some(RealTime {
+                    max_missed,
                     mode,
                     slowdown: r.slowdown,
                     busy_wait: r.busy_wait,
