@@ -5,15 +5,19 @@ instance, e.g. results/rh_emulator.csv), reads what the master wrote beside it:
 X.telemetry.csv (per step: wall time, lateness, step wall time, each instance's
 doStep time) and X.<instance>.recording.csv (everything the hardware adapter
 received: its outputs after every step, with wall timestamps), and, if a replay was
-run, X.replay.csv. Writes a table of round trip, lateness, step and doStep time
-percentiles (p50, p99, p99.9, max), losses and whether the replay reproduced the
-live run byte for byte, and a figure of round trip and lateness over the run.
+run, X.replay.csv, and X-summary.json (cosim run --summary-json) for the run's
+real-time verdict. Writes a table of round trip, lateness, step and doStep time
+percentiles (p50, p99, p99.9, max), the longest step after the warm-up, the link's
+counters (on time, lost, late, refused), the verdict and whether the replay
+reproduced the live run byte for byte, and a figure of round trip and lateness over
+the run.
 
     python experiments/hardware_report.py results/rh_emulator.csv results/swim_emulator.csv --out results/hardware
 """
 import argparse
 import filecmp
 import glob
+import json
 from pathlib import Path
 
 import matplotlib
@@ -49,13 +53,16 @@ def main():
     lines = [
         "# Runs through the hardware path",
         "",
-        "Per run: the exchange period, the steps and their losses; round trip (on-time",
-        "replies), lateness of each step's start against its deadline, the step's wall time",
-        "and the adapter's doStep, each as p50 / p99 / p99.9 / max in us; and whether the",
-        "replay of the recording reproduced the live results byte for byte.",
+        "Per run: the exchange period, the steps; the link's counters (replies on time,",
+        "lost, late, and datagrams refused); round trip (on-time replies), lateness of each",
+        "step's start against its deadline, the step's wall time and the adapter's doStep,",
+        "each as p50 / p99 / p99.9 / max in us; the longest step after the warm-up (step 0,",
+        "the handshake) in periods; the real-time verdict (steps late of all, against",
+        "[realtime] max_missed); and whether the replay of the recording reproduced the",
+        "live results byte for byte.",
         "",
-        "| run | period ms | steps | lost | round trip us | lateness us | step wall us | adapter doStep us | replay |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| run | period ms | steps | on time / lost / late / refused | round trip us | lateness us | step wall us | adapter doStep us | longest step, periods | real time | replay |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=False)
     for results in args.results:
@@ -71,14 +78,24 @@ def main():
         on_time = rec["output:link.on_time"]
         fresh = np.diff(np.concatenate([[0.0], on_time])) > 0
         round_trip = rec["output:link.round_trip"][fresh]
-        lost = int(rec["output:link.losses"][-1])
+        counts = " / ".join(
+            str(int(rec[f"output:link.{c}"][-1])) for c in ("on_time", "losses", "late", "refused")
+        )
         replay = Path(f"{stem}.replay.csv")
         replayed = ("identical" if filecmp.cmp(results, replay, shallow=False) else "DIFFERS") if replay.exists() else "not run"
         period = float(np.median(telemetry["h_s"])) * 1e3
+        longest = float(np.max(telemetry["step_wall_s"][1:])) * 1e3 / period
+        summary = Path(f"{stem}-summary.json")
+        verdict = "no summary"
+        if summary.exists():
+            pacing = json.loads(summary.read_text()).get("pacing") or {}
+            v = pacing.get("verdict")
+            if v:
+                verdict = f"{'kept' if v['kept'] else 'NOT kept'} ({v['late']} of {v['steps']} late, limit {100 * v['max_missed']:g} %)"
         lines.append(
-            f"| {stem.name} | {period:g} | {len(telemetry['step'])} | {lost} | {us(percentiles(round_trip))} | "
+            f"| {stem.name} | {period:g} | {len(telemetry['step'])} | {counts} | {us(percentiles(round_trip))} | "
             f"{us(percentiles(telemetry['lateness_s']))} | {us(percentiles(telemetry['step_wall_s']))} | "
-            f"{us(percentiles(telemetry[f'dostep_{instance}_s']))} | {replayed} |"
+            f"{us(percentiles(telemetry[f'dostep_{instance}_s']))} | {longest:.2f} | {verdict} | {replayed} |"
         )
         t = rec["t_s"][fresh] + rec["h_s"][fresh]
         axes[0].plot(t, round_trip * 1e6, ".", ms=2, label=stem.name)

@@ -4,9 +4,11 @@
 #     emulator on loopback (experiments/rh_emulator.toml: results, summary, plot,
 #     per-step telemetry and the recording of what the robot sent), replays it
 #     offline from the recording and checks that the results are byte-identical,
-#     runs the swim through the aquarium rig's adapter at 10 kHz
-#     (experiments/swim_emulator.toml), and writes results/hardware-summary.md
-#     (round trip, lateness, step and doStep percentiles) and hardware-timing.png;
+#     runs the jump again with 5 % of the replies dropped under the deadline policy
+#     (experiments/rh_emulator_loss.toml), the swim through the aquarium rig's
+#     adapter at 10 kHz (experiments/swim_emulator.toml), and writes
+#     results/hardware-summary.md (the link's counters, round trip, lateness, step
+#     and doStep percentiles, the real-time verdicts) and hardware-timing.png;
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
@@ -33,7 +35,19 @@ mkdir -p results
 # hardware adapter FMU talking UDP on loopback to the built-in robot emulator (the
 # manipulator and substrate models); against a real robot, change robot.host/port.
 # The experiment starts the emulator itself ([[companions]]).
-$cosim run experiments/rh_emulator.toml --summary-json results/rh_emulator-summary.json
+# A real-time run that did not keep real time (exit 4: more late steps than
+# [realtime] max_missed, on a busy machine) is written in full and says so; the main
+# job goes on and the hardware summary reports the verdict. Any other failure stops it.
+realtime_run() {
+  local code=0
+  $cosim run "$@" || code=$?
+  if [ "$code" -eq 4 ]; then
+    echo "run.sh: $1 did not keep real time (see its verdict); going on" >&2
+  elif [ "$code" -ne 0 ]; then
+    exit "$code"
+  fi
+}
+realtime_run experiments/rh_emulator.toml --summary-json results/rh_emulator-summary.json
 .venv/bin/python experiments/plot_results.py results/rh_emulator.csv \
   --out results/rh_emulator.png --title "Reverse-haptics jump through the robot emulator (UDP, 1 ms)"
 # Replay: the adapter swapped for its recording, offline (no emulator), same results.
@@ -44,10 +58,13 @@ else
   echo "replay: the replay's results differ from the live run's" >&2
   exit 1
 fi
+# Faults: the jump with 5 % of the robot's replies dropped, under the deadline policy
+# (a step waits half its period; a lost reply's channels follow their loss policy).
+realtime_run experiments/rh_emulator_loss.toml -q --summary-json results/rh_emulator_loss-summary.json
 # The swimming rig's loop through its adapter, 10 kHz.
-$cosim run experiments/swim_emulator.toml -q
-.venv/bin/python experiments/hardware_report.py results/rh_emulator.csv results/swim_emulator.csv \
-  --out results/hardware
+realtime_run experiments/swim_emulator.toml -q --summary-json results/swim_emulator-summary.json
+.venv/bin/python experiments/hardware_report.py results/rh_emulator.csv results/rh_emulator_loss.csv \
+  results/swim_emulator.csv --out results/hardware
 
 $cosim run experiments/jump.toml
 .venv/bin/python experiments/plot_results.py results/jump.csv \

@@ -45,6 +45,7 @@ pub struct Vars {
     pub robot_port: Integer,
     pub local_address: StringVar,
     pub timeout: Real,
+    pub deadline: Real,
     pub busy_poll: Boolean,
     pub slowdown: Real,
     pub max_consecutive_losses: Integer,
@@ -191,7 +192,7 @@ impl<R: RigFmu> Adapter<R> {
             window_limit: s[v.max_window_losses].max(0) as u32,
         };
         let slowdown = s[v.slowdown];
-        if s[v.timeout] < period * slowdown * (1.0 - 1e-9) {
+        if s[v.deadline] == 0.0 && s[v.timeout] < period * slowdown * (1.0 - 1e-9) {
             return Err(ModelError::new(format!(
                 "reply_timeout = {} s is shorter than one exchange period (step {period} s x slowdown {slowdown} = {} s): a reply could never be on time; set reply_timeout to at least {} s",
                 s[v.timeout],
@@ -280,6 +281,16 @@ impl<R: RigFmu> Model for Adapter<R> {
             .min(1e-5)
             .max(1.0)
             .handle();
+        let deadline = t
+            .parameter_real(
+                "reply_deadline",
+                0.0,
+                "1",
+                "The share of the exchange period (step x slowdown) a step waits for the robot's reply, as the industrial interfaces do: a reply after it is lost for that cycle (the channels' loss policies apply; counted as late when it comes) and the cycle goes on. 0: wait reply_timeout instead",
+            )
+            .min(0.0)
+            .max(1.0)
+            .handle();
         let busy_poll = t
             .parameter_boolean("busy_poll", false, "Spin while waiting for the reply (a few us) instead of sleeping in recv (tens of us of wake-up)")
             .handle();
@@ -296,8 +307,8 @@ impl<R: RigFmu> Model for Adapter<R> {
         let max_consecutive_losses = t
             .parameter_integer(
                 "loss.max_consecutive",
-                10,
-                "The run fails after more lost replies than this in a row",
+                20,
+                "The run fails after more lost replies than this in a row (20, as Franka's FCI)",
             )
             .min(0)
             .handle();
@@ -430,6 +441,7 @@ impl<R: RigFmu> Model for Adapter<R> {
             robot_port,
             local_address,
             timeout,
+            deadline,
             busy_poll,
             slowdown,
             max_consecutive_losses,
@@ -508,6 +520,9 @@ impl<R: RigFmu> Model for Adapter<R> {
         let first = l.counters.on_time + l.counters.lost == 0;
         let timeout = if first {
             s[v.handshake_timeout].max(s[v.timeout])
+        } else if s[v.deadline] > 0.0 {
+            // This step's share of its own length: measured-interval steps vary.
+            s[v.deadline] * step * s[v.slowdown]
         } else {
             s[v.timeout]
         };

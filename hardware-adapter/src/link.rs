@@ -118,7 +118,7 @@ pub struct LossLimits {
 impl Default for LossLimits {
     fn default() -> Self {
         LossLimits {
-            consecutive: 10,
+            consecutive: 20,
             window: 100,
             window_limit: 20,
         }
@@ -183,6 +183,32 @@ fn new_session_id() -> Result<u64, LinkError> {
 const HELLO_RETRY_FIRST: Duration = Duration::from_millis(50);
 const HELLO_RETRY_MAX: Duration = Duration::from_millis(400);
 
+/// Waits until `socket` has something to read or `deadline` has passed; false when
+/// it passed. poll(2) with a nanosecond timeout: a socket's receive timeout
+/// (SO_RCVTIMEO) is rounded up to the kernel's tick, 4 to 10 ms, which would make a
+/// 0.5 ms reply deadline a 4 ms one. The socket stays non-blocking throughout (no
+/// mode or timeout to set per receive).
+fn wait_readable(socket: &UdpSocket, deadline: Instant) -> io::Result<bool> {
+    use rustix::event::{PollFd, PollFlags, Timespec, poll};
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return Ok(false);
+        }
+        let left = Timespec::try_from(deadline - now).unwrap_or(Timespec {
+            tv_sec: i64::MAX,
+            tv_nsec: 0,
+        });
+        let mut fds = [PollFd::new(socket, PollFlags::IN)];
+        match poll(&mut fds, Some(&left)) {
+            Ok(0) => return Ok(false),
+            Ok(_) => return Ok(true),
+            Err(rustix::io::Errno::INTR) => continue,
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
 /// A decoded datagram and where it came from.
 fn receive(socket: &UdpSocket, buf: &mut [u8; FRAME_LEN + 1]) -> io::Result<(usize, SocketAddr)> {
     socket.recv_from(buf)
@@ -203,7 +229,6 @@ pub struct RobotLink {
     limits: LossLimits,
     consecutive: u32,
     recent: VecDeque<bool>,
-    nonblocking: bool,
     /// The robot sent bye, and why: the session is over.
     robot_ended: Option<ByeReason>,
     /// This side said bye.
@@ -258,6 +283,9 @@ impl RobotLink {
         limits: LossLimits,
     ) -> Result<(RobotLink, Welcome), LinkError> {
         let session = new_session_id()?;
+        socket
+            .set_nonblocking(true)
+            .map_err(io_error("socket mode"))?;
         let mut link = RobotLink {
             socket,
             robot,
@@ -272,7 +300,6 @@ impl RobotLink {
             limits,
             consecutive: 0,
             recent: VecDeque::with_capacity(limits.window + 1),
-            nonblocking: false,
             robot_ended: None,
             closed: false,
             handshaking: true,
@@ -387,45 +414,27 @@ impl RobotLink {
         Ok(self.sequence)
     }
 
-    /// The next valid frame from the robot before `deadline` (blocking), counting
-    /// and skipping anything else.
+    /// The next valid frame from the robot before `deadline` (sleeping in poll until
+    /// one comes), counting and skipping anything else.
     fn next_frame(&mut self, deadline: Instant) -> Result<Option<Frame>, LinkError> {
         let mut buf = [0u8; FRAME_LEN + 1];
         loop {
-            let now = Instant::now();
-            if now >= deadline {
-                return Ok(None);
-            }
-            self.set_blocking(deadline - now)?;
             match receive(&self.socket, &mut buf) {
                 Ok((n, from)) => {
                     if let Some(f) = self.accept(&buf[..n], from) {
                         return Ok(Some(f));
                     }
                 }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    return Ok(None);
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                    if !wait_readable(&self.socket, deadline)
+                        .map_err(io_error("waiting for the robot"))?
+                    {
+                        return Ok(None);
+                    }
                 }
                 Err(e) => return Err(io_error("receiving from the robot")(e)),
             }
         }
-    }
-
-    fn set_blocking(&mut self, wait: Duration) -> Result<(), LinkError> {
-        if self.nonblocking {
-            self.socket
-                .set_nonblocking(false)
-                .map_err(io_error("socket mode"))?;
-            self.nonblocking = false;
-        }
-        self.socket
-            .set_read_timeout(Some(wait.max(Duration::from_micros(1))))
-            .map_err(io_error("socket timeout"))
     }
 
     /// Decodes and checks a datagram; counts what it refuses. Only frames from the
@@ -496,6 +505,13 @@ impl RobotLink {
         if self.closed {
             return Err(LinkError::Closed);
         }
+        // What came since the last exchange (late replies, a flood of foreign
+        // datagrams) is read and counted now, so it neither fills the socket's buffer
+        // (where the kernel would drop this command's reply) nor waits in front of
+        // the reply. No reply can echo the next sequence yet: replies read here are
+        // late. One receive (nothing waiting) when the link is quiet.
+        let mut stale = None;
+        self.drain(self.sequence.wrapping_add(1), Instant::now(), &mut stale)?;
         let sent_at = Instant::now();
         let seq = self.send(Message::Command {
             values: *values,
@@ -505,12 +521,6 @@ impl RobotLink {
         let mut answer = None;
         let mut buf = [0u8; FRAME_LEN + 1];
         if waiting.busy_poll {
-            if !self.nonblocking {
-                self.socket
-                    .set_nonblocking(true)
-                    .map_err(io_error("socket mode"))?;
-                self.nonblocking = true;
-            }
             // Spin until the reply or the deadline, then drain what else is waiting.
             loop {
                 match receive(&self.socket, &mut buf) {
@@ -540,10 +550,6 @@ impl RobotLink {
                 self.take(f, seq, sent_at, &mut answer);
             }
             if answer.is_some() {
-                self.socket
-                    .set_nonblocking(true)
-                    .map_err(io_error("socket mode"))?;
-                self.nonblocking = true;
                 self.drain(seq, sent_at, &mut answer)?;
             }
         }
@@ -816,9 +822,6 @@ pub struct RobotEndpoint {
     /// Spin on a non-blocking socket instead of sleeping in `recv` (a few us of
     /// response instead of tens).
     pub busy_poll: bool,
-    /// The socket's blocking mode as last set (set again only when it changes: one
-    /// system call fewer per receive).
-    nonblocking: bool,
 }
 
 impl RobotEndpoint {
@@ -830,13 +833,7 @@ impl RobotEndpoint {
         watchdog: Duration,
     ) -> Result<Self, LinkError> {
         let socket = UdpSocket::bind(local).map_err(io_error(&format!("cannot bind {local}")))?;
-        Ok(Self::on(
-            socket,
-            rig,
-            control_rate,
-            max_exchange_rate,
-            watchdog,
-        ))
+        Self::on(socket, rig, control_rate, max_exchange_rate, watchdog)
     }
 
     /// [`RobotEndpoint::bind`] on a socket the caller bound.
@@ -846,8 +843,12 @@ impl RobotEndpoint {
         control_rate: f64,
         max_exchange_rate: f64,
         watchdog: Duration,
-    ) -> Self {
-        RobotEndpoint {
+    ) -> Result<Self, LinkError> {
+        // Non-blocking for good: a receive never changes the socket's mode.
+        socket
+            .set_nonblocking(true)
+            .map_err(io_error("socket mode"))?;
+        Ok(RobotEndpoint {
             socket,
             rig,
             control_rate,
@@ -866,8 +867,7 @@ impl RobotEndpoint {
             counters: Counters::default(),
             injected: Injected::default(),
             busy_poll: false,
-            nonblocking: false,
-        }
+        })
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
@@ -918,16 +918,6 @@ impl RobotEndpoint {
     /// Ends the session from the robot's side (shutting down).
     pub fn bye(&mut self) {
         self.end(ByeReason::Done);
-    }
-
-    fn set_nonblocking(&mut self, on: bool) -> Result<(), LinkError> {
-        if self.nonblocking != on {
-            self.socket
-                .set_nonblocking(on)
-                .map_err(io_error("socket mode"))?;
-            self.nonblocking = on;
-        }
-        Ok(())
     }
 
     /// Answers a hello of this version: a new session, the same session's hello
@@ -1046,24 +1036,20 @@ impl RobotEndpoint {
             if now >= until {
                 return Ok(true);
             }
-            if self.busy_poll {
-                self.set_nonblocking(true)?;
-            } else {
-                self.set_nonblocking(false)?;
-                self.socket
-                    .set_read_timeout(Some((until - now).max(Duration::from_micros(1))))
-                    .map_err(io_error("socket timeout"))?;
-            }
             let (n, from) = match self.socket.recv_from(&mut buf) {
                 Ok(x) => x,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) =>
-                {
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
                     if self.busy_poll {
                         std::hint::spin_loop();
+                    } else {
+                        // Until something comes, the watchdog's time or the slice's end.
+                        let mut wake = until;
+                        if let Some(t) = self.last_command
+                            && self.session.is_some_and(|c| c.commanded)
+                        {
+                            wake = wake.min(t + self.watchdog + Duration::from_micros(100));
+                        }
+                        wait_readable(&self.socket, wake).map_err(io_error("waiting"))?;
                     }
                     continue;
                 }

@@ -65,7 +65,7 @@ impl Robot {
     fn start(rig: Rig, faults: Faults, watchdog: Duration) -> Robot {
         let socket = UdpSocket::bind(loopback()).unwrap();
         let spoof = socket.try_clone().unwrap();
-        let mut ep = RobotEndpoint::on(socket, rig, 10_000.0, 20_000.0, watchdog);
+        let mut ep = RobotEndpoint::on(socket, rig, 10_000.0, 20_000.0, watchdog).unwrap();
         ep.faults = faults;
         let addr = ep.local_addr().unwrap();
         let quit = Arc::new(AtomicBool::new(false));

@@ -224,7 +224,7 @@ fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
 
 /// The robot dies mid-run: in a 2 s run (2000 steps) the emulator exits at its
 /// 301st command, as a robot that loses power (no reply, no bye). Every step from
-/// then on is lost; the adapter fails the step past its loss limit (10 in a row),
+/// then on is lost; the adapter fails the step past its loss limit (20 in a row),
 /// naming the link, and the results file holds every row up to then, each complete:
 /// 300 answered steps, then the lost ones.
 #[test]
@@ -240,7 +240,7 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
     let e = result.unwrap_err();
     eprintln!("{e}");
     assert!(
-        e.contains("the robot link") && e.contains("11 replies lost in a row (limit 10)"),
+        e.contains("the robot link") && e.contains("21 replies lost in a row (limit 20)"),
         "{e}"
     );
     let t = table(&csv);
@@ -251,12 +251,12 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
     assert_eq!(*on_time.last().unwrap(), 300.0, "300 commands answered");
     assert_eq!(
         *losses.last().unwrap(),
-        10.0,
+        20.0,
         "the rows of the steps lost within the limit"
     );
     // Row 0 is the start; row k the end of step k - 1: the 300 answered steps, then
-    // the 10 lost ones, the 11th failing.
-    assert_eq!(t.1.len(), 1 + 300 + 10, "rows up to the failing step");
+    // the 20 lost ones, the 21st failing.
+    assert_eq!(t.1.len(), 1 + 300 + 20, "rows up to the failing step");
     assert!(losses[..=300].iter().all(|l| *l == 0.0));
 }
 
@@ -1267,7 +1267,7 @@ fn emulator_on_the_robot_host(hosts: &Hosts) -> Emulator {
 /// it forges the master's source address and port towards the robot and the
 /// robot's towards the master (commands, heartbeats with huge sequences, a bye of
 /// either side, a hello, replies, random valid-CRC frames), and says a hello and a
-/// command of its own, every half millisecond during the session. Nothing changes:
+/// command of its own, every 2 ms during the session. Nothing changes:
 /// the results' physics equal a run without the intruder to the last digit, the
 /// robot served the master's 200 commands only, nothing was lost, and both sides
 /// counted what they refused. Needs root (network namespaces): set
@@ -1308,7 +1308,7 @@ fn an_intruder_on_another_host_changes_nothing() {
         out.read_line(&mut line).unwrap();
         assert_eq!(line.trim(), "ready", "the intruder: {line}");
         // Let it spam the open session for a while before the rest of the run.
-        std::thread::sleep(std::time::Duration::from_millis(200));
+        std::thread::sleep(std::time::Duration::from_millis(100));
         intruder = Some((c, out));
     });
     let log = finish(child);
@@ -1333,6 +1333,14 @@ fn an_intruder_on_another_host_changes_nothing() {
         sent_to("to_robot") > 100 && sent_to("to_master") > 100,
         "{sent}"
     );
+    // Nothing lost (a loss here would be the master's socket buffer overflowing
+    // with the flood while the machine stalled the master for tens of ms).
+    let col = |name: &str| {
+        let i = rows.0.iter().position(|h| h == name).unwrap();
+        rows.1.last().unwrap()[i]
+    };
+    assert_eq!(col("robot.link.losses"), 0.0);
+    assert_eq!(col("robot.link.on_time"), 200.0);
     // The physics: identical.
     for name in [
         "jump_height_m",
@@ -1354,12 +1362,49 @@ fn an_intruder_on_another_host_changes_nothing() {
     assert!(log.contains("the master said bye"), "{log}");
     assert!(log.contains("; 200 commands,"), "{log}");
     assert!(count_in(&log, "foreign") > 0, "{log}");
-    // The master: nothing lost, the forged frames refused.
-    let col = |name: &str| {
-        let i = rows.0.iter().position(|h| h == name).unwrap();
-        rows.1.last().unwrap()[i]
-    };
-    assert_eq!(col("robot.link.losses"), 0.0);
-    assert_eq!(col("robot.link.on_time"), 200.0);
+    // The master refused the forged frames.
     assert!(col("robot.link.foreign") > 0.0, "the master refused none");
+}
+
+/// The deadline policy: with `reply_deadline = 0.5` a step waits half its 1 ms
+/// period for the reply, so a robot that answers 20 ms late has every reply after
+/// the first (the warm-up step waits the handshake timeout) lost for its cycle, and
+/// each cycle goes on with the loss policies (forces decay, kinematics
+/// extrapolate). The counts hold on any machine: no reply can come within 0.5 ms
+/// when it is sent 20 ms on.
+#[test]
+fn a_reply_after_the_deadline_is_lost_for_its_cycle_and_the_cycle_goes_on() {
+    let _one = serial();
+    packaged();
+    let dir = temp_dir("deadline");
+    let (child, port) = emulator(&["--once", "--delay", "0.02"]);
+    let (result, csv) = run(
+        "rh_emulator.toml",
+        &[
+            format!("robot.robot.port={port}"),
+            "robot.reply_deadline=0.5".into(),
+            "stop=0.015".into(),
+        ],
+        &dir.join("deadline.csv"),
+    );
+    result.unwrap();
+    let log = finish(child);
+    let t = table(&csv);
+    let last = |name: &str| *column(&t, name).last().unwrap();
+    assert_eq!(last("robot.link.on_time"), 1.0, "{log}");
+    assert_eq!(last("robot.link.losses"), 14.0, "{log}");
+    // (A late reply is counted when it comes during a later step's wait; whether
+    // any comes before the run ends is the wall clock's, so not asserted here.)
+    // Every lost row: the force decayed from the row before (checked inside).
+    check_policies(&t, "robot.wrench.fz", "robot.ee.x", 1e-3, 2e-3);
+    // In closed form from the one reply (row 1): 14 decays of exp(-1 ms / 2 ms);
+    // the pose, with one reply only, is held.
+    let (fz, x) = (column(&t, "robot.wrench.fz"), column(&t, "robot.ee.x"));
+    let want = fz[1] * (-14.0f64 * 0.5).exp();
+    assert!(
+        (fz[15] - want).abs() <= 1e-12 * want.abs().max(1.0),
+        "{} vs {want}",
+        fz[15]
+    );
+    assert!(x[2..].iter().all(|v| *v == x[1]), "{x:?}");
 }

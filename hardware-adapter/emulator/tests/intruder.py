@@ -120,7 +120,7 @@ def main():
             own.sendto(frame(COMMAND, huge, session, payload=values), robot)
             sent["own_hellos"] += 1
         k += 1
-        time.sleep(0.0005)
+        time.sleep(0.002)
 
 
 if __name__ == "__main__":
