@@ -228,7 +228,10 @@ pub struct RobotLink {
     pub counters: Counters,
     limits: LossLimits,
     consecutive: u32,
+    /// The last `limits.window` exchanges (on time or not), and how many of them
+    /// were lost: kept as a count, so the accounting is O(1) per exchange.
     recent: VecDeque<bool>,
+    recent_losses: u32,
     /// The robot sent bye, and why: the session is over.
     robot_ended: Option<ByeReason>,
     /// This side said bye.
@@ -300,6 +303,7 @@ impl RobotLink {
             limits,
             consecutive: 0,
             recent: VecDeque::with_capacity(limits.window + 1),
+            recent_losses: 0,
             robot_ended: None,
             closed: false,
             handshaking: true,
@@ -630,8 +634,9 @@ impl RobotLink {
             self.consecutive += 1;
         }
         self.recent.push_back(on_time);
-        if self.recent.len() > self.limits.window {
-            self.recent.pop_front();
+        self.recent_losses += u32::from(!on_time);
+        if self.recent.len() > self.limits.window && self.recent.pop_front() == Some(false) {
+            self.recent_losses -= 1;
         }
         if self.consecutive > self.limits.consecutive {
             return Err(LinkError::ConsecutiveLosses {
@@ -641,7 +646,7 @@ impl RobotLink {
                 window: self.recent.len(),
             });
         }
-        let losses = self.recent.iter().filter(|ok| !**ok).count() as u32;
+        let losses = self.recent_losses;
         if losses > self.limits.window_limit {
             return Err(LinkError::WindowLosses {
                 losses,
@@ -657,7 +662,7 @@ impl RobotLink {
         if self.recent.is_empty() {
             return 1.0;
         }
-        self.recent.iter().filter(|ok| **ok).count() as f64 / self.recent.len() as f64
+        (self.recent.len() as u32 - self.recent_losses) as f64 / self.recent.len() as f64
     }
 
     /// Ends the session (once: a second call sends nothing).
@@ -1190,6 +1195,63 @@ impl RobotEndpoint {
         }
         if let Some((held, to)) = self.held.take() {
             self.send(&held, to);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn link(limits: LossLimits) -> RobotLink {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let robot = socket.local_addr().unwrap();
+        RobotLink {
+            socket,
+            robot,
+            session: 1,
+            watchdog: 0.1,
+            sequence: 0,
+            newest_peer_sequence: None,
+            started: Instant::now(),
+            counters: Counters::default(),
+            limits,
+            consecutive: 0,
+            recent: VecDeque::new(),
+            recent_losses: 0,
+            robot_ended: None,
+            closed: false,
+            handshaking: false,
+        }
+    }
+
+    /// The window's loss count, kept incrementally, equals a recount of the window
+    /// after every exchange, and so do the success rate and the window limit's
+    /// verdict (against a recount of the same pattern).
+    #[test]
+    fn the_loss_window_counts_incrementally_as_a_recount_does() {
+        let mut dice = Dice::new(3);
+        let limits = LossLimits {
+            consecutive: u32::MAX,
+            window: 37,
+            window_limit: 12,
+        };
+        let mut l = link(limits);
+        let mut all = Vec::new();
+        for _ in 0..5000 {
+            let on_time = dice.roll() > 0.2;
+            all.push(on_time);
+            let result = l.account(on_time);
+            let window = &all[all.len().saturating_sub(limits.window)..];
+            let lost = window.iter().filter(|ok| !**ok).count() as u32;
+            assert_eq!(l.recent_losses, lost);
+            let rate = (window.len() as u32 - lost) as f64 / window.len() as f64;
+            assert_eq!(l.success_rate(), rate);
+            assert_eq!(result.is_err(), lost > limits.window_limit);
+            if result.is_err() {
+                l = link(limits);
+                all.clear();
+            }
         }
     }
 }

@@ -166,6 +166,15 @@ fn patient(instance: &str) -> String {
     format!("{instance}.{LOCKSTEP_TIMEOUT}")
 }
 
+/// Applies a `--set`; a [`patient`] one also turns the instance's reply deadline off
+/// (an experiment file may set one), so that only the timeout applies.
+fn apply_patiently(exp: &mut Experiment, set: &str) {
+    cosim_file::apply_set(exp, set).unwrap();
+    if let Some(instance) = set.strip_suffix(&format!(".{LOCKSTEP_TIMEOUT}")) {
+        cosim_file::apply_set(exp, &format!("{instance}.reply_deadline=0")).unwrap();
+    }
+}
+
 /// A count from an emulator's log at its bye (`name: N`, the last one said).
 fn count_in(log: &str, name: &str) -> u64 {
     let key = format!("{name}: ");
@@ -669,6 +678,7 @@ fn five_percent_loss_completes_with_the_losses_counted_and_the_policies_applied(
         &[
             format!("water.robot.port={port}"),
             "water.reply_timeout=0.02".into(),
+            "water.reply_deadline=0".into(),
             "water.busy_poll=false".into(),
         ],
         &dir.join("swim.csv"),
@@ -856,7 +866,7 @@ fn run_recorded(
     replays: Vec<Replay>,
 ) -> (Metrics, Vec<(String, PathBuf)>) {
     for s in sets {
-        cosim_file::apply_set(&mut exp, s).unwrap();
+        apply_patiently(&mut exp, s);
     }
     // The tests start the emulators themselves (with their ports and faults).
     let options = SessionOptions {
@@ -1221,7 +1231,7 @@ fn jump_from_the_master_host(
             "robot.local.address=10.77.0.2:50200",
             &patient("robot"),
         ] {
-            cosim_file::apply_set(&mut exp, s).unwrap();
+            apply_patiently(&mut exp, s);
         }
         let options = SessionOptions {
             cache_dir: std::env::temp_dir().join("hardware-loop-cache"),

@@ -411,6 +411,29 @@ pub struct OsScheduling {
     class: Option<ThreadClass>,
 }
 
+impl OsScheduling {
+    /// Whether the thread was given a real-time class (SCHED_FIFO).
+    pub fn realtime_class(&self) -> bool {
+        self.class.is_some()
+    }
+}
+
+/// The busy wait before a deadline that keeps a SCHED_FIFO loop clear of the
+/// kernel's real-time throttling: a real-time thread may use 95 % of each second
+/// (`sched_rt_runtime_us`), and one that spins through every period (a 200 us busy
+/// wait at 10 kHz never sleeps) is stopped for the rest of the second, 30 to 50 ms
+/// (seen at 0.96 s and 1.95 s of a 10 kHz swim). Under SCHED_FIFO the timer slack
+/// is 0, so a sleep ends within microseconds; spinning at most half of each period
+/// keeps the loop's share of the CPU near half with the same deadlines. With normal
+/// scheduling (no throttling, 50 us of timer slack) the busy wait is kept.
+pub fn throttle_safe_busy_wait(busy_wait: Duration, period: Duration, fifo: bool) -> Duration {
+    if fifo {
+        busy_wait.min(period / 2)
+    } else {
+        busy_wait
+    }
+}
+
 /// A thread's scheduling policy and static priority, read and put back with
 /// `pthread_getschedparam` / `pthread_setschedparam`, which leave its nice value
 /// alone. Written by hand because `thread_priority` restores a normal policy by
@@ -617,6 +640,8 @@ impl Pacer for Paced {
         if self.pin || self.realtime_class {
             let (said, restore) = os_scheduling(self.pin.then_some(Cpu::Last), self.realtime_class);
             self.scheduling = said;
+            self.busy_wait =
+                throttle_safe_busy_wait(self.busy_wait, self.period, restore.realtime_class());
             self.restore = Some(restore);
         }
         self.t0 = self.clock.now();
@@ -821,6 +846,8 @@ impl Pacer for Measured {
         if self.pin || self.realtime_class {
             let (said, restore) = os_scheduling(self.pin.then_some(Cpu::Last), self.realtime_class);
             self.scheduling = said;
+            self.busy_wait =
+                throttle_safe_busy_wait(self.busy_wait, self.period, restore.realtime_class());
             self.restore = Some(restore);
         }
         // The grid's step is the nominal one (the same as `new`'s, in ticks).
