@@ -359,6 +359,8 @@ impl RobotLink {
                     channels: n,
                 } if answers_hello(frame.echo, hellos) => {
                     if name != rig.name {
+                        // The session ends (the robot takes the next master at once).
+                        let _ = link.bye();
                         return Err(LinkError::WrongRig {
                             robot: name,
                             expected: rig.name.into(),
@@ -389,7 +391,10 @@ impl RobotLink {
                 && channels.len() as u32 >= *n
             {
                 let got: Vec<_> = channels.values().cloned().collect();
-                check_channels(rig, &got)?;
+                if let Err(e) = check_channels(rig, &got) {
+                    let _ = link.bye();
+                    return Err(e);
+                }
                 let w = w.clone();
                 link.watchdog = w.watchdog;
                 link.handshaking = false;
@@ -516,6 +521,9 @@ impl RobotLink {
         // late. One receive (nothing waiting) when the link is quiet.
         let mut stale = None;
         self.drain(self.sequence.wrapping_add(1), Instant::now(), &mut stale)?;
+        if let Some(reason) = self.robot_ended {
+            return Err(self.ended(reason));
+        }
         let sent_at = Instant::now();
         let seq = self.send(Message::Command {
             values: *values,
@@ -536,6 +544,9 @@ impl RobotLink {
                             self.drain(seq, sent_at, &mut answer)?;
                             break;
                         }
+                        if self.robot_ended.is_some() {
+                            break;
+                        }
                     }
                     Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
                         if Instant::now() >= deadline {
@@ -547,7 +558,7 @@ impl RobotLink {
                 }
             }
         } else {
-            while answer.is_none() {
+            while answer.is_none() && self.robot_ended.is_none() {
                 let Some(f) = self.next_frame(deadline)? else {
                     break;
                 };
@@ -781,6 +792,10 @@ pub trait RobotSide {
     fn stop(&mut self);
 }
 
+/// The longest exchange period a robot takes in a hello (s): a robot slowed down
+/// 20 x at 1 ms is 20 ms; anything beyond is a bad or forged hello.
+pub const MAX_EXCHANGE_PERIOD: f64 = 10.0;
+
 /// How a robot's session ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SessionEnd {
@@ -818,6 +833,10 @@ pub struct RobotEndpoint {
     last_sent: Instant,
     /// How the last session ended.
     ended: Option<SessionEnd>,
+    /// The last session the robot ended itself (its master's address and id, and
+    /// why): its frames get the bye again (the first may have been lost), its hellos
+    /// a reject; it is never resumed.
+    ended_session: Option<(SocketAddr, u64, ByeReason)>,
     pub faults: Faults,
     dice: Dice,
     held: Option<([u8; FRAME_LEN], SocketAddr)>,
@@ -866,6 +885,7 @@ impl RobotEndpoint {
             newest_command: None,
             last_sent: Instant::now(),
             ended: None,
+            ended_session: None,
             faults: Faults::default(),
             dice: Dice::new(0x5eed),
             held: None,
@@ -915,6 +935,7 @@ impl RobotEndpoint {
         if let Some(c) = self.session.take() {
             let bytes = self.frame(0, c.id, Message::Bye { reason });
             self.send(&bytes, c.master);
+            self.ended_session = Some((c.master, c.id, reason));
         }
         self.last_command = None;
         self.newest_command = None;
@@ -957,6 +978,40 @@ impl RobotEndpoint {
         if frame.session == 0 {
             return reject(self, "a hello must carry a session id other than 0".into());
         }
+        if self
+            .ended_session
+            .is_some_and(|(a, id, _)| a == from && id == frame.session)
+        {
+            return reject(
+                self,
+                "this session was ended by the robot (see its bye); a new session needs a new id"
+                    .into(),
+            );
+        }
+        if !(exchange_period > 0.0 && exchange_period <= MAX_EXCHANGE_PERIOD) {
+            return reject(
+                self,
+                format!(
+                    "the hello's exchange period {exchange_period} s is not in (0, {MAX_EXCHANGE_PERIOD}] s"
+                ),
+            );
+        }
+        if 1.0 / exchange_period > self.max_exchange_rate * (1.0 + 1e-9) {
+            return reject(
+                self,
+                format!(
+                    "the hello asks for {:.0} exchanges per second; this robot sustains at most {:.0}",
+                    1.0 / exchange_period,
+                    self.max_exchange_rate
+                ),
+            );
+        }
+        if !(slowdown > 0.0 && slowdown <= 1e4) {
+            return reject(
+                self,
+                format!("the hello's slow-down {slowdown} is not in (0, 1e4]"),
+            );
+        }
         if let Some(c) = self.session {
             if c.master == from && c.id == frame.session {
                 if c.commanded {
@@ -971,12 +1026,15 @@ impl RobotEndpoint {
                 });
                 return self.welcome(frame.sequence, from, c.id);
             }
-            if c.last_heard.elapsed() <= self.watchdog {
-                // Taken: another master (or someone else) while this one is alive.
+            if c.commanded || c.last_heard.elapsed() <= self.watchdog {
+                // Taken: another master (or someone else) while this one is alive. A
+                // commanded session ends only on its bye or its watchdog (which stops
+                // the robot and tells its master), never here.
                 self.counters.foreign += 1;
                 return;
             }
-            // The last master went silent before commanding: released.
+            // The last master went silent before commanding (the robot never moved):
+            // released.
         }
         self.session = Some(Current {
             master: from,
@@ -1113,6 +1171,18 @@ impl RobotEndpoint {
                 self.hello(side, &frame, from, &rig, p, k);
                 continue;
             }
+            // A frame of a session the robot ended: the bye again.
+            if let Some((addr, id, reason)) = self.ended_session
+                && from == addr
+                && frame.session == id
+            {
+                self.counters.unexpected += 1;
+                if !matches!(frame.message, Message::Bye { .. }) {
+                    let bytes = self.frame(0, id, Message::Bye { reason });
+                    self.send(&bytes, from);
+                }
+                continue;
+            }
             // Everything else must be of the session: its master's address and id.
             let Some(current) = self.session else {
                 // No session: a command without a hello is not served.
@@ -1137,7 +1207,13 @@ impl RobotEndpoint {
                         ..current
                     });
                     self.counters.on_time += 1;
-                    let (status, reply) = side.command_step(&values, step_ns);
+                    let (mut status, mut reply) = side.command_step(&values, step_ns);
+                    if reply.iter().any(|x| !x.is_finite()) {
+                        // A frame carries finite numbers only: a robot side whose state
+                        // diverged reports an emergency stop, not a crash.
+                        status = Status(Status::EMERGENCY_STOP);
+                        reply = [0.0; SLOTS];
+                    }
                     let bytes = self.frame(
                         frame.sequence,
                         current.id,

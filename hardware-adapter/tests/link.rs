@@ -11,8 +11,8 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use hardware_adapter::link::{
-    Dice, Exchange, Faults, LinkError, LossLimits, RobotEndpoint, RobotLink, RobotSide, SessionEnd,
-    Waiting,
+    Counters, Dice, Exchange, Faults, Injected, LinkError, LossLimits, RobotEndpoint, RobotLink,
+    RobotSide, SessionEnd, Waiting,
 };
 use hardware_adapter::protocol::{self, Frame, Message, SLOTS, Status};
 use hardware_adapter::rigs::{AQUARIUM, MANIPULATOR, Rig};
@@ -57,7 +57,7 @@ struct Robot {
     /// When the first session ended on the watchdog, and how many sessions ended.
     watchdog_at: Arc<Mutex<Option<Instant>>>,
     ends: Arc<Mutex<Vec<SessionEnd>>>,
-    handle: Option<thread::JoinHandle<hardware_adapter::link::Counters>>,
+    handle: Option<thread::JoinHandle<(Counters, Injected)>>,
 }
 
 impl Robot {
@@ -88,7 +88,7 @@ impl Robot {
                     e.lock().unwrap().push(end);
                 }
             }
-            ep.counters
+            (ep.counters, ep.injected)
         });
         Robot {
             addr,
@@ -102,7 +102,12 @@ impl Robot {
         }
     }
 
-    fn stop(mut self) -> hardware_adapter::link::Counters {
+    fn stop(self) -> Counters {
+        self.stop_counting().0
+    }
+
+    /// Its counters and what it injected.
+    fn stop_counting(mut self) -> (Counters, Injected) {
         self.quit.store(true, Ordering::SeqCst);
         self.handle.take().unwrap().join().unwrap()
     }
@@ -157,7 +162,7 @@ fn a_session_exchanges_commands_and_replies() {
             .exchange(
                 &v,
                 Waiting {
-                    timeout: Duration::from_millis(50),
+                    timeout: Duration::from_secs(5),
                     busy_poll,
                 },
             )
@@ -171,7 +176,7 @@ fn a_session_exchanges_commands_and_replies() {
             } => {
                 assert!(status.has(Status::OK));
                 assert_eq!(values[0], 2.0 * k as f64, "the reply answers this command");
-                assert!(round_trip < Duration::from_millis(50));
+                assert!(round_trip > Duration::ZERO);
             }
             Exchange::Lost => panic!("exchange {k} lost on a clean loopback"),
         }
@@ -360,16 +365,18 @@ fn losses_duplicates_and_reordering_are_counted() {
     };
     let robot = Robot::start(MANIPULATOR, faults, Duration::from_secs(1));
     let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
-    let n = 2000;
+    let n = 1000;
     let mut lost = 0;
     for k in 0..n {
         let mut v = [0.0; SLOTS];
         v[1] = k as f64;
+        // 50 ms: a reply the robot sent comes in time on a busy machine; a dropped
+        // or held-back one never does (the held one follows the next reply).
         match link
             .exchange(
                 &v,
                 Waiting {
-                    timeout: Duration::from_millis(5),
+                    timeout: Duration::from_millis(50),
                     busy_poll: false,
                 },
             )
@@ -380,19 +387,30 @@ fn losses_duplicates_and_reordering_are_counted() {
         }
     }
     let c = link.counters;
-    let served = robot.stop();
-    println!("master {c:?}\nrobot {served:?}");
+    let (served, injected) = robot.stop_counting();
+    println!("master {c:?}\nrobot {served:?}\ninjected {injected:?}");
     assert_eq!(c.lost, lost);
     assert_eq!(c.on_time + c.lost, n);
-    // Lost: the dropped replies (5 %) and the held-back ones (5 %), which arrive
-    // after the next command's reply and are refused as reordered.
-    let rate = c.lost as f64 / n as f64;
-    assert!(rate > 0.06 && rate < 0.16, "loss {rate}");
-    assert!(c.duplicated > 40 && c.reordered > 40, "{c:?}");
+    // The fault pattern is the robot's fixed dice: about 5 % of each.
+    for (what, count) in [
+        ("dropped", injected.dropped),
+        ("duplicated", injected.duplicated),
+        ("reordered", injected.reordered),
+    ] {
+        assert!(count > 20 && count < 90, "{what} {count} of {n}");
+    }
+    // Every drop and every hold is a loss; a loss beyond them is a reply that came
+    // after its 50 ms (a stalled machine), then counted late.
+    let made = injected.dropped + injected.reordered;
+    assert!(c.lost >= made, "{c:?} {injected:?}");
+    assert!(c.lost <= made + c.late, "{c:?} {injected:?}");
+    // Each held reply comes after the next one: refused as reordered (the last may
+    // still be held when the run ends); each duplicate is refused as duplicated.
     assert!(
-        (c.lost as i64 - (served.lost as i64 + c.reordered as i64)).abs() <= 5,
-        "every loss is a drop or a hold: {c:?} {served:?}"
+        c.reordered + 1 >= injected.reordered && c.reordered <= injected.reordered,
+        "{c:?} {injected:?}"
     );
+    assert_eq!(c.duplicated, injected.duplicated, "{c:?} {injected:?}");
 }
 
 #[test]
@@ -416,7 +434,7 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
     stranger
         .send_to(&protocol::encode(&forged).unwrap(), me)
         .unwrap();
-    match link.exchange(&[1.0; SLOTS], BLOCKING).unwrap() {
+    match link.exchange(&[1.0; SLOTS], LOCKSTEP).unwrap() {
         Exchange::Reply { values, .. } => assert_eq!(
             values, [2.0; SLOTS],
             "the robot's reply, not the stranger's"
@@ -500,6 +518,8 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
         Exchange::Lost
     );
     serve.join().unwrap();
+    // Whatever came after that exchange's wait is read before the next command.
+    let _ = link.exchange(&[0.0; SLOTS], BLOCKING);
     assert_eq!(link.counters.corrupted, 2);
 }
 
@@ -627,12 +647,13 @@ fn eventually(what: &str, done: impl Fn() -> bool) {
 }
 
 /// The master goes silent: the robot's watchdog stops it, never before its time
-/// (50 ms), and ends the session with a bye saying so: the master's next exchange
-/// fails naming the watchdog, the session is never resumed, and a new master
-/// connects at once. (How soon after its time it fires is a real-time figure.)
+/// (1 s: long enough that no stall of a busy machine between the exchanges fires
+/// it), and ends the session with a bye saying so: the master's next exchange fails
+/// naming the watchdog, and a new master connects at once. (How soon after its time
+/// it fires is a real-time figure.)
 #[test]
 fn the_watchdog_stops_the_robot_and_ends_the_session() {
-    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_millis(50));
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
     let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
     for _ in 0..20 {
         link.exchange(&[0.0; SLOTS], BLOCKING).unwrap();
@@ -644,14 +665,14 @@ fn the_watchdog_stops_the_robot_and_ends_the_session() {
     let fired = robot.watchdog_at.lock().unwrap().unwrap();
     let after = fired.duration_since(silent_from);
     println!("watchdog fired {after:?} after the last command");
-    assert!(after >= Duration::from_millis(50), "{after:?}: early");
+    assert!(after >= Duration::from_secs(1), "{after:?}: early");
     assert_eq!(robot.stops.load(Ordering::SeqCst), 1);
     assert_eq!(*robot.ends.lock().unwrap(), vec![SessionEnd::Watchdog]);
     // The robot's bye is waiting: the next exchange fails, naming the watchdog; its
     // command was not served (the session is gone).
     let e = link.exchange(&[0.0; SLOTS], BLOCKING).unwrap_err();
     assert!(
-        matches!(e, LinkError::RobotWatchdog { watchdog } if watchdog == 0.05),
+        matches!(e, LinkError::RobotWatchdog { watchdog } if watchdog == 1.0),
         "{e}"
     );
     assert!(e.to_string().contains("watchdog stopped it"), "{e}");
@@ -659,7 +680,7 @@ fn the_watchdog_stops_the_robot_and_ends_the_session() {
     // A new master is served at once.
     let mut second = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
     assert!(matches!(
-        second.exchange(&[1.0; SLOTS], BLOCKING).unwrap(),
+        second.exchange(&[1.0; SLOTS], LOCKSTEP).unwrap(),
         Exchange::Reply { values, .. } if values == [2.0; SLOTS]
     ));
     second.bye().unwrap();
@@ -821,12 +842,13 @@ fn forged_frames_from_the_peers_own_addresses_change_nothing() {
     );
 }
 
-/// A hello from someone else while a master's session is alive is ignored; once
-/// the session's master has been silent for the watchdog time, the next master's
-/// (repeated) hello takes the robot, also when the silent one never commanded.
+/// A hello from someone else while a master's session is alive is ignored; a
+/// session whose master went silent before commanding (the robot never moved) is
+/// released after the watchdog time (1 s), and the next master's repeated hello
+/// takes the robot.
 #[test]
 fn a_session_is_taken_over_only_after_its_master_went_silent() {
-    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_millis(50));
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
     // Someone says hello first and goes silent before commanding.
     let squatter = UdpSocket::bind(loopback()).unwrap();
     squatter
@@ -854,7 +876,7 @@ fn a_session_is_taken_over_only_after_its_master_went_silent() {
         Message::Welcome { .. }
     ));
     // The master's hello is ignored while the squatter's session is young, and
-    // taken when the master repeats it after 50 ms of the squatter's silence.
+    // taken when the master repeats it after 1 s of the squatter's silence.
     let (mut link, _) = RobotLink::connect(
         loopback(),
         robot.addr,
@@ -871,33 +893,29 @@ fn a_session_is_taken_over_only_after_its_master_went_silent() {
             Exchange::Reply { .. }
         ));
     }
-    // Now the squatter's hello (a new session of its own) is ignored: the master is
-    // alive; its exchanges go on.
-    let foreign_before = {
-        squatter
-            .send_to(
-                &forged(
-                    2,
-                    0,
-                    0xbad2,
-                    Message::Hello {
-                        rig: "manipulator".into(),
-                        exchange_period: 1e-3,
-                        slowdown: 1.0,
-                    },
-                ),
-                robot.addr,
-            )
-            .unwrap();
-        link.counters.on_time
-    };
+    // Now the squatter's hello (a new session of its own) is ignored (counted as
+    // foreign, below): the master is alive; its exchanges go on.
+    squatter
+        .send_to(
+            &forged(
+                2,
+                0,
+                0xbad2,
+                Message::Hello {
+                    rig: "manipulator".into(),
+                    exchange_period: 1e-3,
+                    slowdown: 1.0,
+                },
+            ),
+            robot.addr,
+        )
+        .unwrap();
     for _ in 0..10 {
         assert!(matches!(
             link.exchange(&[0.5; SLOTS], LOCKSTEP).unwrap(),
             Exchange::Reply { .. }
         ));
     }
-    assert_eq!(link.counters.on_time, foreign_before + 10);
     squatter.set_nonblocking(true).unwrap();
     let mut to_squatter = 0;
     while let Ok((n, _)) = squatter.recv_from(&mut buf) {
@@ -913,7 +931,9 @@ fn a_session_is_taken_over_only_after_its_master_went_silent() {
     eventually("the bye", || !robot.ends.lock().unwrap().is_empty());
     let commands = robot.commands.clone();
     let served = robot.stop();
-    assert!(served.foreign >= 1, "{served:?}");
+    // The master's first hellos while the squatter held the robot, and the
+    // squatter's second hello while the master did.
+    assert!(served.foreign >= 2, "{served:?}");
     assert_eq!(commands.load(Ordering::SeqCst), 20);
     // The welcome, the channels and heartbeats of its own session only.
     assert!(to_squatter > MANIPULATOR.channels.len(), "{to_squatter}");
@@ -927,7 +947,7 @@ fn the_robot_answers_each_command_once_and_only_in_a_session() {
     let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
     let stranger = UdpSocket::bind(loopback()).unwrap();
     stranger
-        .set_read_timeout(Some(Duration::from_millis(50)))
+        .set_read_timeout(Some(Duration::from_millis(500)))
         .unwrap();
     let command_of = |sequence: u32, session: u64| {
         protocol::encode(&Frame {

@@ -639,11 +639,16 @@ impl RobotSide for Side {
                 let due = self.owed + length / self.sim.step_seconds();
                 let steps = due.round().max(0.0);
                 self.owed = due - steps;
+                // The hello's period and a command's step are bounded (10 s, 4.3 s),
+                // so this is at most some 10^5 rig steps; the first failure ends it.
                 let steps = steps as u64;
                 let c = self.effective_command();
                 let mut r = self.sim.set_command(&c);
                 for _ in 0..steps {
-                    r = r.and_then(|_| self.sim.step());
+                    if r.is_err() {
+                        break;
+                    }
+                    r = self.sim.step();
                 }
                 r.and_then(|_| self.sim.reply())
             }
@@ -651,6 +656,9 @@ impl RobotSide for Side {
             Clock::Realtime => self.sim.reply(),
         };
         match result {
+            Ok((reply, _)) if reply.iter().any(|x| !x.is_finite()) => {
+                self.fail(format!("the rig's state is not finite ({reply:?})"))
+            }
             Ok((reply, limit)) => {
                 self.last_reply = reply;
                 self.check_force();

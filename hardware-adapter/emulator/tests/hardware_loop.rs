@@ -270,12 +270,12 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
 }
 
 /// The master dies mid-run (here: a link that stops sending without a bye) with
-/// the emulator's watchdog at 50 ms: how long after the last command the emulator
-/// said it stopped the robot (at most 10 s, else the test fails).
-fn watchdog_after_the_master_dies() -> std::time::Duration {
+/// the emulator's watchdog at `watchdog` (s): how long after the last command the
+/// emulator said it stopped the robot (at most 10 s, else the test fails).
+fn watchdog_after_the_master_dies(watchdog: &str) -> std::time::Duration {
     use hardware_adapter::link::{LossLimits, RobotLink, Waiting};
     use hardware_adapter::rigs::MANIPULATOR;
-    let (mut child, port) = emulator(&["--watchdog", "0.05"]);
+    let (mut child, port) = emulator(&["--watchdog", watchdog]);
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
@@ -319,13 +319,14 @@ fn watchdog_after_the_master_dies() -> std::time::Duration {
 }
 
 /// The emulator's watchdog stops the robot when the master dies, and never before
-/// its time (50 ms) has passed without a command.
+/// its time (1 s: no stall of a busy machine between the master's exchanges is that
+/// long) has passed without a command.
 #[test]
 fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
     let _one = serial();
     packaged();
-    let after = watchdog_after_the_master_dies();
-    assert!(after >= std::time::Duration::from_millis(50), "{after:?}");
+    let after = watchdog_after_the_master_dies("1");
+    assert!(after >= std::time::Duration::from_secs(1), "{after:?}");
 }
 
 /// Real-time check (a quiet machine): the watchdog stops the robot within its time
@@ -335,7 +336,7 @@ fn a_master_that_dies_mid_run_is_caught_by_the_watchdog() {
 fn realtime_the_watchdog_stops_the_robot_within_its_time() {
     let _one = serial();
     packaged();
-    let after = watchdog_after_the_master_dies();
+    let after = watchdog_after_the_master_dies("0.05");
     assert!(
         after >= std::time::Duration::from_millis(50)
             && after < std::time::Duration::from_millis(150),
@@ -1091,7 +1092,7 @@ fn finish_running(mut child: Emulator) -> String {
 fn the_emulator_survives_a_closed_stderr() {
     let _one = serial();
     packaged();
-    let (mut child, port) = emulator(&["--once", "--watchdog", "0.05"]);
+    let (mut child, port) = emulator(&["--once", "--watchdog", "1"]);
     drop(child.stderr.take()); // the read end closes: every write now fails (EPIPE)
     let mut link = bare_link(port);
     let mut good = [0.0; 12];

@@ -1,7 +1,8 @@
-"""An intruder on the rig's network, for tests/namespaces.rs: it knows the master's
+"""An intruder on the rig's network, for the network-namespace test of
+tests/hardware_loop.rs (an_intruder_on_another_host_changes_nothing): it knows the master's
 and the robot's addresses and ports but cannot see their traffic (another host on
 the same switch), and it has a raw socket, so it forges the source address of
-either peer. Until it is stopped (SIGTERM) it sends, every half millisecond, frames
+either peer. Until it is stopped (SIGTERM) it sends, every 2 ms, frames
 of protocol version 2 that would move the robot, end the session or poison the
 sequence check if either side took them, and, from its own address, a hello and a
 command of a session of its own. On SIGTERM it prints how many datagrams it sent to

@@ -393,7 +393,16 @@ fn a_signal_stops_the_run_and_keeps_everything_up_to_it() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(700));
+        // The results file is made after the handlers are in place: then signal.
+        let start = std::time::Instant::now();
+        while !d.join("out/live.csv").exists() {
+            assert!(
+                start.elapsed() < std::time::Duration::from_secs(60),
+                "no run"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
         let sent = Command::new("kill")
             .args([&format!("-{signal}"), &child.id().to_string()])
             .status()

@@ -409,12 +409,14 @@ pub struct OsScheduling {
     thread: std::thread::ThreadId,
     affinity: Option<nix::sched::CpuSet>,
     class: Option<ThreadClass>,
+    /// SCHED_FIFO was granted (also when what the thread had could not be read).
+    fifo: bool,
 }
 
 impl OsScheduling {
     /// Whether the thread was given a real-time class (SCHED_FIFO).
     pub fn realtime_class(&self) -> bool {
-        self.class.is_some()
+        self.fifo
     }
 }
 
@@ -521,6 +523,7 @@ pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsSched
         thread: std::thread::current().id(),
         affinity: None,
         class: None,
+        fifo: false,
     };
     let mut parts = Vec::new();
     if let Some(which) = pin {
@@ -546,6 +549,7 @@ pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsSched
         match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, policy) {
             Ok(()) => {
                 restore.class = before;
+                restore.fifo = true;
                 parts.push("SCHED_FIFO".to_string())
             }
             Err(e) => {

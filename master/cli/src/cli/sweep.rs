@@ -206,8 +206,14 @@ fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[String]) -
         metrics: vec![],
         wall,
     };
+    let mut note = String::new();
     match code {
         Some(0) => {}
+        // A real-time run that did not keep real time is complete: its metrics count,
+        // and the sweep says so.
+        Some(c) if c == i32::from(super::EXIT_REALTIME_NOT_KEPT) => {
+            note = format!("real time not kept: {last_line}");
+        }
         Some(c) => return failed(format!("exit code {c}: {last_line}")),
         None => {
             return failed(format!(
@@ -222,7 +228,7 @@ fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[String]) -
     match values {
         Ok(values) => RunResult {
             ok: true,
-            message: String::new(),
+            message: note,
             metrics: metrics
                 .iter()
                 .map(|m| {
