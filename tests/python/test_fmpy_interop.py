@@ -46,7 +46,11 @@ def robot_emulator(rig="manipulator"):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    proc = subprocess.Popen([str(exe), "--rig", rig, "--fmus", str(FMU_DIR), "--bind", f"127.0.0.1:{port}", "--once"],
+    # Lock-step, with a 30 s watchdog: a busy machine may hold fmpy up for longer
+    # than the default 0.1 s between two steps, and the robot would (rightly) end
+    # the session.
+    proc = subprocess.Popen([str(exe), "--rig", rig, "--fmus", str(FMU_DIR), "--bind", f"127.0.0.1:{port}", "--once",
+                             "--watchdog", "30"],
                             stderr=subprocess.PIPE, text=True)
     line = proc.stderr.readline()
     assert f"on 127.0.0.1:{port}" in line, line
@@ -61,7 +65,9 @@ def test_default_experiment_simulates(fmu):
     if fmu.stem in rigs:
         # A hardware adapter needs its rig: the emulator on loopback.
         emulator, port = robot_emulator(rigs[fmu.stem])
-        start_values = {"robot.port": port}
+        # Patient: on a busy machine a reply may take milliseconds (a loss is not
+        # what this test is about).
+        start_values = {"robot.port": port, "reply_timeout": 1.0}
     try:
         result = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", validate=True, start_values=start_values)
     finally:

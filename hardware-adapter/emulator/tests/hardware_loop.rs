@@ -79,6 +79,14 @@ fn emulator(extra: &[&str]) -> (Emulator, u16) {
             &format!("127.0.0.1:{port}"),
         ])
         .args(extra)
+        // A watchdog of 30 s unless the test sets its own: a busy machine can hold
+        // the master up for more than the default 0.1 s between two commands, and
+        // the watchdog then (rightly) ends the session.
+        .args(if extra.contains(&"--watchdog") {
+            &[][..]
+        } else {
+            &["--watchdog", "30"][..]
+        })
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
