@@ -992,7 +992,7 @@ impl RobotEndpoint {
             return reject(
                 self,
                 format!(
-                    "the hello's exchange period {exchange_period} s is not in (0, {MAX_EXCHANGE_PERIOD}] s"
+                    "the hello's exchange period {exchange_period:?} s is not in (0, {MAX_EXCHANGE_PERIOD}] s"
                 ),
             );
         }
@@ -1009,7 +1009,7 @@ impl RobotEndpoint {
         if !(slowdown > 0.0 && slowdown <= 1e4) {
             return reject(
                 self,
-                format!("the hello's slow-down {slowdown} is not in (0, 1e4]"),
+                format!("the hello's slow-down {slowdown:?} is not in (0, 1e4]"),
             );
         }
         if let Some(c) = self.session {

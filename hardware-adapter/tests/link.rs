@@ -125,6 +125,21 @@ const LOCKSTEP: Waiting = Waiting {
     busy_poll: false,
 };
 
+/// A link to the manipulator rig at `robot` (1 ms exchanges, the default limits),
+/// waiting `timeout` for the handshake.
+fn connect_to(robot: SocketAddr, timeout: Duration) -> Result<RobotLink, LinkError> {
+    RobotLink::connect(
+        loopback(),
+        robot,
+        &MANIPULATOR,
+        1e-3,
+        1.0,
+        timeout,
+        LossLimits::default(),
+    )
+    .map(|(l, _)| l)
+}
+
 fn connect(robot: &Robot, rig: &Rig, limits: LossLimits) -> Result<RobotLink, LinkError> {
     RobotLink::connect(
         loopback(),
@@ -291,32 +306,16 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
         let old = protocol::encode_reject_v1(1, hello.sequence, 0, 1, "version 1 only");
         fake.send_to(&old, from).unwrap();
     });
-    let e = RobotLink::connect(
-        loopback(),
-        fake_addr,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_millis(500),
-        LossLimits::default(),
-    )
-    .err()
-    .unwrap();
+    let e = connect_to(fake_addr, Duration::from_millis(500))
+        .err()
+        .unwrap();
     assert_eq!(
         e.to_string(),
         "the robot speaks protocol version 3, this master version 2: update one side"
     );
-    let e = RobotLink::connect(
-        loopback(),
-        fake_addr,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_millis(500),
-        LossLimits::default(),
-    )
-    .err()
-    .unwrap();
+    let e = connect_to(fake_addr, Duration::from_millis(500))
+        .err()
+        .unwrap();
     answer.join().unwrap();
     assert_eq!(
         e.to_string(),
@@ -324,17 +323,9 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
     );
     // Nobody there.
     let silent = UdpSocket::bind(loopback()).unwrap();
-    let e = RobotLink::connect(
-        loopback(),
-        silent.local_addr().unwrap(),
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_secs(1),
-        LossLimits::default(),
-    )
-    .err()
-    .unwrap();
+    let e = connect_to(silent.local_addr().unwrap(), Duration::from_secs(1))
+        .err()
+        .unwrap();
     // Nobody answered, though the hello was repeated (after 50 ms, 100 ms, ...).
     match e {
         LinkError::NoAnswer { hellos, .. } => assert!(hellos >= 2, "{hellos} hellos"),
@@ -350,6 +341,51 @@ fn the_handshake_refuses_another_rig_and_another_version_naming_both() {
         hellos += 1;
     }
     assert!(hellos >= 2, "{hellos} hellos reached the port");
+}
+
+/// Hellos the robot cannot serve are refused with why: an exchange period out of
+/// range or faster than the robot sustains (20 kHz here), a slow-down out of range;
+/// and a master that said bye cannot exchange again.
+#[test]
+fn bad_hellos_are_refused_and_a_closed_link_says_so() {
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
+    for (period, slowdown, why) in [
+        (
+            1e300,
+            1.0,
+            "the hello's exchange period 1e300 s is not in (0, 10] s",
+        ),
+        (
+            1e-5,
+            1.0,
+            "the hello asks for 100000 exchanges per second; this robot sustains at most 20000",
+        ),
+        (1e-3, 0.0, "the hello's slow-down 0.0 is not in (0, 1e4]"),
+    ] {
+        let e = RobotLink::connect(
+            loopback(),
+            robot.addr,
+            &MANIPULATOR,
+            period,
+            slowdown,
+            Duration::from_secs(5),
+            LossLimits::default(),
+        )
+        .err()
+        .unwrap();
+        assert_eq!(
+            e.to_string(),
+            format!("the robot refused the session: {why}")
+        );
+    }
+    let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
+    link.exchange(&[0.0; SLOTS], LOCKSTEP).unwrap();
+    link.bye().unwrap();
+    let e = link.exchange(&[0.0; SLOTS], LOCKSTEP).unwrap_err();
+    assert!(matches!(e, LinkError::Closed), "{e}");
+    assert!(e.to_string().contains("no exchange after it"), "{e}");
+    assert_eq!(robot.commands.load(Ordering::SeqCst), 1);
+    robot.stop();
 }
 
 /// 5 % of the replies dropped, some duplicated or held back behind the next: every
@@ -503,16 +539,7 @@ fn datagrams_from_elsewhere_and_corrupted_ones_are_ignored_and_counted() {
         fake.send_to(&bad, from).unwrap();
         fake.send_to(b"not a frame", from).unwrap();
     });
-    let (mut link, _) = RobotLink::connect(
-        loopback(),
-        fake_addr,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_millis(500),
-        LossLimits::default(),
-    )
-    .unwrap();
+    let mut link = connect_to(fake_addr, Duration::from_millis(500)).unwrap();
     assert_eq!(
         link.exchange(&[0.0; SLOTS], BLOCKING).unwrap(),
         Exchange::Lost
@@ -686,6 +713,91 @@ fn the_watchdog_stops_the_robot_and_ends_the_session() {
     second.bye().unwrap();
     eventually("the bye", || robot.ends.lock().unwrap().len() == 2);
     assert_eq!(robot.ends.lock().unwrap()[1], SessionEnd::Bye);
+    robot.stop();
+}
+
+/// After its watchdog ended a session, the robot answers every later frame of that
+/// session with the bye again (the first may have been lost) and its hello with a
+/// reject: the session is never resumed.
+#[test]
+fn an_ended_session_gets_the_bye_again_and_is_never_resumed() {
+    let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
+    let master = UdpSocket::bind(loopback()).unwrap();
+    master
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let hello = || {
+        forged(
+            1,
+            0,
+            0x61,
+            Message::Hello {
+                rig: "manipulator".into(),
+                exchange_period: 1e-3,
+                slowdown: 1.0,
+            },
+        )
+    };
+    let command = |seq| {
+        forged(
+            seq,
+            0,
+            0x61,
+            Message::Command {
+                values: [0.0; SLOTS],
+                step_ns: 0,
+            },
+        )
+    };
+    let mut buf = [0u8; 256];
+    let mut next = |what: &str| -> Frame {
+        let (n, _) = master
+            .recv_from(&mut buf)
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
+        protocol::decode(&buf[..n]).unwrap()
+    };
+    master.send_to(&hello(), robot.addr).unwrap();
+    for _ in 0..=MANIPULATOR.channels.len() {
+        next("the welcome and the channels");
+    }
+    master.send_to(&command(2), robot.addr).unwrap();
+    assert!(matches!(next("the reply").message, Message::Reply { .. }));
+    // Silent past the watchdog: the bye, reason watchdog (heartbeats may come first).
+    let bye = loop {
+        let f = next("the watchdog's bye");
+        if !matches!(f.message, Message::Heartbeat) {
+            break f;
+        }
+    };
+    assert_eq!(
+        (bye.session, bye.message),
+        (
+            0x61,
+            Message::Bye {
+                reason: protocol::ByeReason::Watchdog
+            }
+        )
+    );
+    // A later command of the session: the bye again, no reply.
+    master.send_to(&command(3), robot.addr).unwrap();
+    assert_eq!(
+        next("the bye again").message,
+        Message::Bye {
+            reason: protocol::ByeReason::Watchdog
+        }
+    );
+    // Its hello: a reject.
+    master.send_to(&hello(), robot.addr).unwrap();
+    match next("the reject").message {
+        Message::Reject { reason, .. } => {
+            assert!(
+                reason.contains("this session was ended by the robot"),
+                "{reason}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(robot.commands.load(Ordering::SeqCst), 1);
     robot.stop();
 }
 
@@ -877,16 +989,7 @@ fn a_session_is_taken_over_only_after_its_master_went_silent() {
     ));
     // The master's hello is ignored while the squatter's session is young, and
     // taken when the master repeats it after 1 s of the squatter's silence.
-    let (mut link, _) = RobotLink::connect(
-        loopback(),
-        robot.addr,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_secs(5),
-        LossLimits::default(),
-    )
-    .unwrap();
+    let mut link = connect_to(robot.addr, Duration::from_secs(5)).unwrap();
     for _ in 0..10 {
         assert!(matches!(
             link.exchange(&[0.5; SLOTS], LOCKSTEP).unwrap(),
@@ -1035,16 +1138,7 @@ fn a_robot_that_says_bye_ends_the_session_at_once() {
         ep.serve(&mut side, until).unwrap();
         ep.bye();
     });
-    let (mut link, _) = RobotLink::connect(
-        loopback(),
-        addr,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        Duration::from_millis(500),
-        LossLimits::default(),
-    )
-    .unwrap();
+    let mut link = connect_to(addr, Duration::from_millis(500)).unwrap();
     let waiting = Waiting {
         timeout: Duration::from_millis(100),
         busy_poll: false,

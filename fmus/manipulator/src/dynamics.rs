@@ -108,6 +108,19 @@ impl Dynamics {
     /// links' coupling vanish except the EE's; no offset terms of the EE's centre of
     /// mass). Symmetric positive definite iff `ee.inertia > 0`.
     pub fn mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
+        let e = &self.arm.ee;
+        let (l0, l1) = (self.arm.links[0].length, self.arm.links[1].length);
+        let (m00, m11) = self.constant_inertias();
+        let m01 = -l0 * l1 * e.mass * (q[0] + q[1]).sin();
+        Matrix3::new(
+            m00, m01, 0.0, //
+            m01, m11, e.inertia, //
+            0.0, e.inertia, e.inertia,
+        )
+    }
+
+    /// The diagonal entries `M00` and `M11` of §4's `M`, which do not depend on `q`.
+    fn constant_inertias(&self) -> (f64, f64) {
         let l = &self.arm.links;
         let e = &self.arm.ee;
         let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
@@ -118,12 +131,7 @@ impl Dynamics {
             + l2 * l2 * (l[3].mass + l[4].mass)
             + e.inertia
             + e.mass * l1 * l1;
-        let m01 = -l0 * l1 * e.mass * (q[0] + q[1]).sin();
-        Matrix3::new(
-            m00, m01, 0.0, //
-            m01, m11, e.inertia, //
-            0.0, e.inertia, e.inertia,
-        )
+        (m00, m11)
     }
 
     /// `G(q) = dV/dq`, `V` the potential energy of the centres of mass of §4 (the
@@ -187,7 +195,7 @@ impl Dynamics {
     ) -> (Matrix3<f64>, [Matrix3<f64>; 3]) {
         let l = &self.arm.links;
         let e = &self.arm.ee;
-        let (l0, l1, l2) = (l[0].length, l[1].length, l[2].length);
+        let (l0, l1) = (l[0].length, l[1].length);
         let (a, b) = (e.cx, e.cz);
         let (su, cu) = (q[0] + q[1]).sin_cos();
         let (sw, cw) = (q[0] + q[1] + q[2]).sin_cos();
@@ -199,13 +207,7 @@ impl Dynamics {
         let dc0 = -l0 * (a * cw - b * sw);
         let c1 = l1 * (a * c2 - b * s2);
         let dc1 = -l1 * (a * s2 + b * c2);
-        let m00 =
-            l[0].inertia + l[3].inertia + l[4].inertia + l[1].mass * l0 * l0 + e.mass * l0 * l0;
-        let m11 = l[1].inertia
-            + l[2].inertia
-            + l2 * l2 * (l[3].mass + l[4].mass)
-            + e.inertia
-            + e.mass * l1 * l1;
+        let (m00, m11) = self.constant_inertias();
         let (m01, m02) = (-k * su + e.mass * c0, e.mass * c0);
         let m = Matrix3::new(
             m00,

@@ -281,8 +281,6 @@ fn a_robot_that_dies_mid_run_stops_the_run_cleanly() {
 /// the emulator's watchdog at `watchdog` (s): how long after the last command the
 /// emulator said it stopped the robot (at most 10 s, else the test fails).
 fn watchdog_after_the_master_dies(watchdog: &str) -> std::time::Duration {
-    use hardware_adapter::link::{LossLimits, RobotLink, Waiting};
-    use hardware_adapter::rigs::MANIPULATOR;
     let (mut child, port) = emulator(&["--watchdog", watchdog]);
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
@@ -291,26 +289,9 @@ fn watchdog_after_the_master_dies(watchdog: &str) -> std::time::Duration {
             let _ = tx.send((std::time::Instant::now(), line));
         }
     });
-    let robot: std::net::SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let (mut link, _) = RobotLink::connect(
-        "127.0.0.1:0".parse().unwrap(),
-        robot,
-        &MANIPULATOR,
-        1e-3,
-        1.0,
-        std::time::Duration::from_secs(5),
-        LossLimits::default(),
-    )
-    .unwrap();
-    let waiting = Waiting {
-        timeout: std::time::Duration::from_secs(1),
-        busy_poll: false,
-    };
+    let mut link = bare_link(port);
     for _ in 0..20 {
-        assert!(matches!(
-            link.exchange(&[0.0; 12], waiting).unwrap(),
-            hardware_adapter::link::Exchange::Reply { .. }
-        ));
+        status_of(&mut link, &[0.0; 12]);
     }
     let silent = std::time::Instant::now();
     std::mem::forget(link); // no bye: the master is gone

@@ -1233,6 +1233,12 @@ fn realtime_settings_are_checked() {
         &jump_error(append("\n[realtime]\nslowdown = 0.0\n")),
         "[realtime] slowdown = 0: it must be a positive number",
     );
+    // The verdict's limit: 1 % unless said, a share of the steps.
+    assert_eq!(r.max_missed, 0.01);
+    assert_contains(
+        &jump_error(append("\n[realtime]\nmax_missed = 2.0\n")),
+        "[realtime] max_missed = 2: it is a share of the steps, from 0 (none may be late) to 1 (any may); e.g. max_missed = 0.01",
+    );
 }
 
 /// `[realtime] mode`: "paced" by default; "measured" with `max_step` defaulting to
