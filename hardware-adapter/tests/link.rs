@@ -682,10 +682,13 @@ fn eventually(what: &str, done: impl Fn() -> bool) {
 fn the_watchdog_stops_the_robot_and_ends_the_session() {
     let robot = Robot::start(MANIPULATOR, Faults::default(), Duration::from_secs(1));
     let mut link = connect(&robot, &MANIPULATOR, LossLimits::default()).unwrap();
+    // The last command leaves after this instant: the watchdog's time counts from
+    // its arrival, so "never early" is measured from here.
+    let mut silent_from = Instant::now();
     for _ in 0..20 {
+        silent_from = Instant::now();
         link.exchange(&[0.0; SLOTS], BLOCKING).unwrap();
     }
-    let silent_from = Instant::now();
     eventually("the watchdog", || {
         robot.watchdog_at.lock().unwrap().is_some()
     });

@@ -290,10 +290,12 @@ fn watchdog_after_the_master_dies(watchdog: &str) -> std::time::Duration {
         }
     });
     let mut link = bare_link(port);
+    // Taken before the last command leaves: the watchdog counts from its arrival.
+    let mut silent = std::time::Instant::now();
     for _ in 0..20 {
+        silent = std::time::Instant::now();
         status_of(&mut link, &[0.0; 12]);
     }
-    let silent = std::time::Instant::now();
     std::mem::forget(link); // no bye: the master is gone
     let (at, line) = loop {
         match rx.recv_timeout(std::time::Duration::from_secs(10)) {
