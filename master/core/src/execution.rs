@@ -33,8 +33,12 @@ pub struct RunSummary {
     /// without threads reads the clock once between consecutive calls, so the
     /// few instructions between two calls count as the second one's).
     pub per_instance: Vec<(String, Duration, u64)>,
-    /// Time spent by observers (writing results).
+    /// Time spent by observers (writing results) on the loop's thread; with a
+    /// writer thread, copying the rows into its ring.
     pub output: Duration,
+    /// Rows the loop had to wait to hand on, because the writer thread was a whole
+    /// ring behind (0 without a writer thread).
+    pub output_waits: u64,
     /// Everything else: exchanging values, the algorithm's own work, get/set calls.
     pub overhead: Duration,
     /// A paced (real-time) run's deadlines, lateness and step times.
@@ -88,6 +92,12 @@ impl RunSummary {
             self.overhead.as_secs_f64() * 1e3,
             pct(self.overhead)
         );
+        if self.output_waits > 0 {
+            s += &format!(
+                "  the loop waited {} times for the results writer thread (a whole ring behind)\n",
+                self.output_waits
+            );
+        }
         if let Some(p) = &self.pacing {
             s += &p.report();
         }
@@ -191,7 +201,7 @@ fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(
     }
     let t = Instant::now();
     let row = &progress.row;
-    parts.observers.each(&mut |o| o.observe(time, row))?;
+    parts.observers.observe(time, row)?;
     progress.output += t.elapsed();
     Ok(())
 }
@@ -229,7 +239,7 @@ impl Progress {
         let result = (|| -> Result<(), RunError> {
             parts.algorithm.prepare(parts.system)?;
             let t = Instant::now();
-            parts.observers.each(&mut |o| o.start(columns))?;
+            parts.observers.start(columns)?;
             progress.output += t.elapsed();
             record(parts, &mut progress, parts.grid.start)?;
             parts.pacer.start(parts.grid);
@@ -348,7 +358,7 @@ impl Progress {
         result: Result<(), RunError>,
     ) -> Result<RunSummary, RunFailure> {
         let t = Instant::now();
-        let finish: std::io::Result<()> = parts.observers.each(&mut |o| o.finish());
+        let finish = parts.observers.finish();
         self.output += t.elapsed();
         let summary = self.summary(parts);
         match result.and(finish.map_err(RunError::from)) {
@@ -376,6 +386,7 @@ impl Progress {
             wall,
             per_instance,
             output: self.output,
+            output_waits: parts.observers.waits(),
             overhead: wall.saturating_sub(in_steps).saturating_sub(self.output),
             pacing: parts.pacer.summary().map(|mut p| {
                 p.max_missed = self.max_missed;

@@ -18,6 +18,8 @@ pub struct SummaryJson<'a> {
     pub final_time: f64,
     pub wall_s: f64,
     pub output_s: f64,
+    /// Rows the loop waited to hand to the results writer thread.
+    pub output_waits: u64,
     pub overhead_s: f64,
     pub instances: Vec<InstanceJson<'a>>,
     /// In the experiment's order (a JSON object keeps it).
@@ -172,6 +174,7 @@ pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathB
         final_time: s.final_time,
         wall_s: s.wall.as_secs_f64(),
         output_s: s.output.as_secs_f64(),
+        output_waits: s.output_waits,
         overhead_s: s.overhead.as_secs_f64(),
         instances: s
             .per_instance

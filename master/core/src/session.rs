@@ -22,7 +22,7 @@ use crate::companion::Companion;
 use crate::description::BaseType;
 use crate::execution::{Parts, Progress, RunFailure, RunSummary};
 use crate::experiment::Value;
-use crate::observer::{Column, Observer};
+use crate::observer::{Column, Direct, Observer, Observers, WriterThread};
 use crate::realtime::Pacer;
 use crate::recording::{self, RecordingHandle, ReplayHandle};
 use crate::setup::{Error, SessionOptions, Setup, Shared, Wired};
@@ -71,7 +71,9 @@ pub struct Session {
     replays: Vec<ReplayHandle>,
     pacer: Box<dyn Pacer + Send>,
     round_trips: Vec<(usize, u32, String)>,
-    observers: Vec<Box<dyn Observer + Send>>,
+    /// Until initialization the observers given; then, for a real-time run, the
+    /// ring to the writer thread that calls them.
+    observers: SessionObservers,
     telemetry: Option<Telemetry>,
     progress: Option<Progress>,
     state: State,
@@ -106,7 +108,7 @@ impl Session {
             replays: wired.replays,
             pacer: wired.pacer,
             round_trips: wired.round_trips,
-            observers: Vec::new(),
+            observers: SessionObservers::Direct(Vec::new()),
             telemetry: None,
             progress: None,
             state: State::Instantiated,
@@ -133,7 +135,12 @@ impl Session {
             self.state == State::Instantiated,
             "observe before initialize"
         );
-        self.observers.push(observer);
+        match &mut self.observers {
+            SessionObservers::Direct(o) => o.push(observer),
+            SessionObservers::Thread(_) => {
+                tracing::warn!("Session::observe after initialize: the observer is not used")
+            }
+        }
     }
 
     /// The current simulation time (s).
@@ -263,6 +270,18 @@ impl Session {
             self.telemetry = Some(
                 Telemetry::for_run(&self.system, &shared.grid).with_round_trips(&self.round_trips),
             );
+        }
+        // A real-time run's observers run on a writer thread: the loop only copies
+        // each row into a ring that holds a second of rows (at most 32 MiB).
+        if let Some(rows) = self.telemetry.as_ref().map(|_| self.writer_ring_rows())
+            && !self.observers.is_empty()
+        {
+            let SessionObservers::Direct(direct) =
+                std::mem::replace(&mut self.observers, SessionObservers::Direct(Vec::new()))
+            else {
+                unreachable!("observers are moved to a thread only here")
+            };
+            self.observers = SessionObservers::Thread(WriterThread::new(direct, rows));
         }
         self.state = State::Running;
         let decimation = shared.resolved.decimation;
@@ -465,6 +484,24 @@ impl Session {
         }
     }
 
+    /// Rows in the writer thread's ring: those of a second of the run's wall time,
+    /// within [256, the rows of the whole run] and at most 32 MiB.
+    fn writer_ring_rows(&self) -> usize {
+        let r = &self.shared.resolved;
+        let grid = &self.shared.grid;
+        let slowdown = r.realtime.map_or(1.0, |rt| rt.slowdown);
+        let step = grid.step_ticks as f64 / crate::time::TICKS_PER_SECOND as f64;
+        let per_second = 1.0 / (step * slowdown * r.decimation.max(1) as f64);
+        let whole_run = grid.steps / r.decimation.max(1) + 2;
+        let width = self.columns.len() + 1;
+        let most = (32 << 20) / (8 * width);
+        (per_second.ceil() as usize)
+            .max(256)
+            .min(usize::try_from(whole_run).unwrap_or(usize::MAX))
+            .min(most)
+            .max(2)
+    }
+
     fn replay_reports(&self) -> Vec<crate::recording::ReplayReport> {
         self.replays.iter().map(ReplayHandle::report).collect()
     }
@@ -548,4 +585,43 @@ fn apply_start_values(
         }
     }
     Ok(())
+}
+
+/// A session's observers: on the loop's thread, or on a writer thread.
+enum SessionObservers {
+    Direct(Direct),
+    Thread(WriterThread),
+}
+
+impl Observers for SessionObservers {
+    fn is_empty(&self) -> bool {
+        match self {
+            SessionObservers::Direct(o) => o.is_empty(),
+            SessionObservers::Thread(w) => w.is_empty(),
+        }
+    }
+    fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
+        match self {
+            SessionObservers::Direct(o) => o.start(columns),
+            SessionObservers::Thread(w) => w.start(columns),
+        }
+    }
+    fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        match self {
+            SessionObservers::Direct(o) => o.observe(time, values),
+            SessionObservers::Thread(w) => w.observe(time, values),
+        }
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        match self {
+            SessionObservers::Direct(o) => o.finish(),
+            SessionObservers::Thread(w) => w.finish(),
+        }
+    }
+    fn waits(&self) -> u64 {
+        match self {
+            SessionObservers::Direct(o) => o.waits(),
+            SessionObservers::Thread(w) => w.waits(),
+        }
+    }
 }

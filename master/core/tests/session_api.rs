@@ -9,7 +9,12 @@ use cosim_core::{Session, SessionOptions, model};
 
 /// The substrate alone, its foot pressed in by a ramp: 10 steps of 1 ms.
 fn press() -> Experiment {
-    Experiment::new(0.0, 0.01, 1e-3)
+    press_for(0.01)
+}
+
+/// The same for `stop` s.
+fn press_for(stop: f64) -> Experiment {
+    Experiment::new(0.0, stop, 1e-3)
         .named("press")
         .instance(
             "ground",
@@ -19,7 +24,7 @@ fn press() -> Experiment {
             "ground.foot.z",
             SignalSpec::Ramp {
                 t0: 0.0,
-                t1: 0.01,
+                t1: stop,
                 from: 0.0,
                 to: -0.002,
             },
@@ -142,5 +147,63 @@ fn a_failed_step_keeps_the_rows_and_ends_the_session() {
     assert!(
         rows.lock().times.len() >= 4,
         "the rows up to the failure are kept"
+    );
+}
+
+/// An observer that notes which thread observes each row.
+struct Threads(std::sync::Arc<std::sync::Mutex<Vec<String>>>);
+
+impl cosim_core::observer::Observer for Threads {
+    fn start(&mut self, _: &[cosim_core::observer::Column]) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn observe(&mut self, _: f64, _: &[f64]) -> std::io::Result<()> {
+        let name = std::thread::current().name().unwrap_or("").to_string();
+        self.0.lock().unwrap().push(name);
+        Ok(())
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The press over 1000 steps, offline or paced (1000 x faster than real time: the
+/// pacing holds nothing up, but the run is a real-time run).
+fn long_press(paced: bool) -> Experiment {
+    let e = press_for(1.0);
+    if !paced {
+        return e;
+    }
+    e.realtime(cosim_core::experiment::RealTimeSpec {
+        pin_cpu: false,
+        realtime_class: false,
+        ..cosim_core::experiment::RealTimeSpec::paced(1e-3)
+    })
+}
+
+#[test]
+fn a_real_time_runs_rows_go_through_the_writer_thread_to_the_same_file() {
+    use cosim_core::observer::CsvWriter;
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for paced in [false, true] {
+        let path = dir.path().join(format!("paced-{paced}.csv"));
+        let threads = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let mut s = Session::new(&long_press(paced), &SessionOptions::default()).unwrap();
+        s.observe(Box::new(CsvWriter::create(&path).unwrap()));
+        s.observe(Box::new(Threads(threads.clone())));
+        let summary = s.run().unwrap();
+        assert_eq!(summary.steps, 1000);
+        assert_eq!(summary.pacing.is_some(), paced);
+        let threads = threads.lock().unwrap();
+        assert_eq!(threads.len(), 1001, "every row and the initial one");
+        let on_writer = threads.iter().filter(|t| *t == "cosim-writer").count();
+        assert_eq!(on_writer, if paced { 1001 } else { 0 }, "paced {paced}");
+        files.push(std::fs::read(&path).unwrap());
+    }
+    assert!(files[0].len() > 20_000);
+    assert!(
+        files[0] == files[1],
+        "the writer thread's file differs from the loop's"
     );
 }

@@ -1,7 +1,7 @@
 //! CSV results, written so that a crash leaves a valid file: the header is
-//! written first, then each row, and each row reaches the file as one `write` of a
-//! complete line (the writer's buffer is flushed after every row, so it never holds
-//! part of one across a crash).
+//! written first, then the rows, formatted in memory and handed to the file only as
+//! whole lines, one `write` at each flush (the run loop flushes after every row, a
+//! writer thread after each batch), so the file never ends in part of a row.
 //!
 //! Numbers are written as Rust's shortest round-trip form (`{:?}`: `0.1`, `1e-5`,
 //! `100.0`), so reading a file back gives the recorded values bit for bit.
@@ -14,8 +14,16 @@ use super::{Column, Observer};
 
 pub struct CsvWriter {
     path: PathBuf,
-    rows: Option<CsvRows<File>>,
+    /// The rows formatted so far, whole lines only...
+    held: Vec<u8>,
+    /// ...which reach the file at each flush (or when they pass [`BATCH`]).
+    file: Option<File>,
+    number: Vec<u8>,
 }
+
+/// Bytes of formatted rows a [`CsvWriter`] holds before writing them without a
+/// flush (a writer thread flushes once per batch of rows).
+const BATCH: usize = 1 << 16;
 
 /// Formats `x` as a results file writes it, into `out` (cleared first).
 pub fn format_number(x: f64, out: &mut Vec<u8>) {
@@ -92,7 +100,9 @@ impl CsvWriter {
         })?;
         Ok(CsvWriter {
             path: path.to_owned(),
-            rows: Some(CsvRows::new(file)),
+            held: Vec::with_capacity(2 * BATCH),
+            file: Some(file),
+            number: Vec::with_capacity(32),
         })
     }
 
@@ -104,39 +114,57 @@ impl CsvWriter {
         std::io::Error::new(e.kind(), format!("writing {}: {e}", self.path.display()))
     }
 
-    /// Writes one row (given the rows) and hands it to the file.
-    fn row(
-        &mut self,
-        write: impl FnOnce(&mut CsvRows<File>) -> std::io::Result<()>,
-    ) -> std::io::Result<()> {
-        let Some(rows) = self.rows.as_mut() else {
+    /// Hands the formatted rows to the file (one `write` of whole lines) if they
+    /// are more than `at_least` bytes.
+    fn write_held(&mut self, at_least: usize) -> std::io::Result<()> {
+        let Some(file) = self.file.as_mut() else {
             return Ok(());
         };
-        let r = write(rows)
-            .and_then(|()| rows.end())
-            .and_then(|()| rows.flush());
-        r.map_err(|e| self.fail(e))
+        if self.held.len() > at_least {
+            let r = file.write_all(&self.held);
+            self.held.clear();
+            r.map_err(|e| self.fail(e))?;
+        }
+        Ok(())
     }
 }
 
 impl Observer for CsvWriter {
     fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
-        self.row(|rows| {
-            rows.text("time [s]")?;
-            columns.iter().try_for_each(|c| rows.text(&c.header()))
-        })
+        // The header's names are text, quoted as CSV needs.
+        let mut header = CsvRows::new(Vec::new());
+        header.text("time [s]")?;
+        columns.iter().try_for_each(|c| header.text(&c.header()))?;
+        header.end()?;
+        self.held.extend_from_slice(&header.into_inner()?);
+        self.write_held(0)
     }
 
+    /// Rows are numbers only, in their shortest round-trip form, which never needs
+    /// quoting: they are formatted here directly, as the csv crate would write them.
     fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
-        self.row(|rows| {
-            rows.real(time)?;
-            values.iter().try_for_each(|&v| rows.real(v))
-        })
+        if self.file.is_none() {
+            return Ok(());
+        }
+        for (k, &x) in std::iter::once(&time).chain(values).enumerate() {
+            if k > 0 {
+                self.held.push(b',');
+            }
+            format_number(x, &mut self.number);
+            self.held.extend_from_slice(&self.number);
+        }
+        self.held.push(b'\n');
+        self.write_held(BATCH)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.write_held(0)
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        if let Some(rows) = self.rows.take() {
-            let file = rows.into_inner().map_err(|e| self.fail(e))?;
+        let held = self.write_held(0);
+        if let Some(file) = self.file.take() {
+            held?;
             file.sync_all()?;
         }
         Ok(())

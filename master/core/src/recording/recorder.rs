@@ -15,6 +15,30 @@ use crate::system::PortType;
 struct Typed {
     vrs: Vec<u32>,
     columns: Vec<usize>,
+    /// `(vr, k)` sorted by vr: `vrs[k]` (the place in the scratch of its last read).
+    sorted: Vec<(u32, usize)>,
+}
+
+impl Typed {
+    fn push(&mut self, vr: u32, column: usize) {
+        self.sorted.push((vr, self.vrs.len()));
+        self.vrs.push(vr);
+        self.columns.push(column);
+    }
+
+    /// `vrs`' values from the last read (`scratch`), if every one was read.
+    fn cached<T: Copy>(&self, scratch: &[T], vrs: &[u32], out: &mut [T]) -> bool {
+        if vrs.len() != out.len() {
+            return false;
+        }
+        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+            match self.sorted.binary_search_by_key(&vr, |&(v, _)| v) {
+                Ok(i) => *o = scratch[self.sorted[i].1],
+                Err(_) => return false,
+            }
+        }
+        true
+    }
 }
 
 /// A sorted `(vr, column)` table of one type's inputs.
@@ -168,6 +192,11 @@ pub struct Recorded {
     bool_scratch: Vec<bool>,
     /// Outputs (as last read) then inputs (as last set).
     row: Vec<f64>,
+    /// Whether the scratch buffers hold the outputs as they are now (read after the
+    /// last step, nothing set since): the algorithm's, the sampler's and the
+    /// telemetry's reads of them are then answered from there, so each output is
+    /// read from the instance once per step.
+    fresh: bool,
     warned: bool,
 }
 
@@ -189,8 +218,10 @@ impl Recorded {
                 PortType::Integer => &mut out_int,
                 PortType::Boolean => &mut out_bool,
             };
-            t.vrs.push(v.vr);
-            t.columns.push(c);
+            t.push(v.vr, c);
+        }
+        for t in [&mut out_real, &mut out_int, &mut out_bool] {
+            t.sorted.sort_unstable();
         }
         let (mut in_real, mut in_int, mut in_bool) = (Vec::new(), Vec::new(), Vec::new());
         let mut row = vec![0.0; width];
@@ -232,6 +263,7 @@ impl Recorded {
             in_int,
             in_bool,
             row,
+            fresh: false,
             warned: false,
         };
         (recorded, log)
@@ -239,6 +271,7 @@ impl Recorded {
 
     /// Reads every recorded output into the row.
     fn read_outputs(&mut self) -> SlaveResult<()> {
+        self.fresh = false;
         if !self.out_real.vrs.is_empty() {
             self.inner
                 .get_real(&self.out_real.vrs, &mut self.real_scratch)?;
@@ -261,6 +294,7 @@ impl Recorded {
             }
         }
         debug_assert!(self.n_outputs <= self.row.len());
+        self.fresh = true;
         Ok(())
     }
 }
@@ -289,9 +323,11 @@ impl Slave for Recorded {
         stop: Option<f64>,
         tolerance: Option<f64>,
     ) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.setup_experiment(start, stop, tolerance)
     }
     fn enter_initialization_mode(&mut self) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.enter_initialization_mode()
     }
     fn exit_initialization_mode(&mut self) -> SlaveResult<()> {
@@ -303,17 +339,25 @@ impl Slave for Recorded {
         Ok(())
     }
     fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> SlaveResult<()> {
+        if self.fresh && self.out_real.cached(&self.real_scratch, vrs, out) {
+            return Ok(());
+        }
         self.inner.get_real(vrs, out)
     }
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.set_real(vrs, values)?;
         note_inputs(&mut self.row, &self.in_real, vrs, values.iter().copied());
         Ok(())
     }
     fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> SlaveResult<()> {
+        if self.fresh && self.out_int.cached(&self.int_scratch, vrs, out) {
+            return Ok(());
+        }
         self.inner.get_integer(vrs, out)
     }
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.set_integer(vrs, values)?;
         note_inputs(
             &mut self.row,
@@ -324,9 +368,13 @@ impl Slave for Recorded {
         Ok(())
     }
     fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()> {
+        if self.fresh && self.out_bool.cached(&self.bool_scratch, vrs, out) {
+            return Ok(());
+        }
         self.inner.get_boolean(vrs, out)
     }
     fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.set_boolean(vrs, values)?;
         note_inputs(
             &mut self.row,
@@ -337,9 +385,11 @@ impl Slave for Recorded {
         Ok(())
     }
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.set_string(vrs, values)
     }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
+        self.fresh = false;
         let began = Instant::now();
         let outcome = self.inner.do_step(time, step)?;
         let ended = Instant::now();
@@ -385,6 +435,136 @@ impl Slave for Recorded {
         ))
     }
     fn terminate(&mut self) -> SlaveResult<()> {
+        self.fresh = false;
         self.inner.terminate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mock::MockSlave;
+    use crate::recording::Variable;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A slave that counts the reads that reach it.
+    struct Counting(MockSlave, Arc<AtomicUsize>);
+
+    impl Slave for Counting {
+        fn name(&self) -> &str {
+            self.0.name()
+        }
+        fn setup_experiment(&mut self, a: f64, b: Option<f64>, c: Option<f64>) -> SlaveResult<()> {
+            self.0.setup_experiment(a, b, c)
+        }
+        fn enter_initialization_mode(&mut self) -> SlaveResult<()> {
+            self.0.enter_initialization_mode()
+        }
+        fn exit_initialization_mode(&mut self) -> SlaveResult<()> {
+            self.0.exit_initialization_mode()
+        }
+        fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> SlaveResult<()> {
+            self.1.fetch_add(1, Ordering::Relaxed);
+            self.0.get_real(vrs, out)
+        }
+        fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> SlaveResult<()> {
+            self.0.set_real(vrs, values)
+        }
+        fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> SlaveResult<()> {
+            self.0.get_integer(vrs, out)
+        }
+        fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> SlaveResult<()> {
+            self.0.set_integer(vrs, values)
+        }
+        fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()> {
+            self.0.get_boolean(vrs, out)
+        }
+        fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult<()> {
+            self.0.set_boolean(vrs, values)
+        }
+        fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
+            self.0.set_string(vrs, values)
+        }
+        fn do_step(&mut self, t: f64, h: f64) -> SlaveResult<StepOutcome> {
+            self.0.do_step(t, h)
+        }
+        fn can_save_state(&self) -> bool {
+            false
+        }
+        fn save_state(&mut self, into: Option<StateId>) -> SlaveResult<StateId> {
+            self.0.save_state(into)
+        }
+        fn restore_state(&mut self, s: StateId) -> SlaveResult<()> {
+            self.0.restore_state(s)
+        }
+        fn terminate(&mut self) -> SlaveResult<()> {
+            self.0.terminate()
+        }
+    }
+
+    #[test]
+    fn outputs_are_read_once_per_step_and_again_after_a_set() {
+        // y0 = x + u (feedthrough: it changes when u is set), y1 = 2 x; x += 1 a step.
+        let mock = MockSlave::new(
+            "rig",
+            1,
+            2,
+            vec![0.0],
+            |x, _u, _t, _h| {
+                x[0] += 1.0;
+                StepOutcome::Complete
+            },
+            |x, u, y| {
+                y[0] = x[0] + u[0];
+                y[1] = 2.0 * x[0];
+            },
+        );
+        let reads = Arc::new(AtomicUsize::new(0));
+        let var = |name: &str, vr| Variable {
+            name: name.into(),
+            vr,
+            kind: PortType::Real,
+            start: 0.0,
+        };
+        let (y0, y1, u) = (MockSlave::output(1, 0), MockSlave::output(1, 1), 0);
+        let variables = Variables {
+            outputs: vec![var("y0", y0), var("y1", y1)],
+            inputs: vec![var("u", u)],
+        };
+        let identity = Identity {
+            experiment: "e".into(),
+            instance: "rig".into(),
+            guid: "g".into(),
+            start: 0.0,
+        };
+        let (mut r, _log) = Recorded::new(
+            Box::new(Counting(mock, reads.clone())),
+            identity,
+            variables,
+            10,
+        );
+        r.exit_initialization_mode().unwrap();
+        r.do_step(0.0, 0.1).unwrap();
+        let after_step = reads.load(Ordering::Relaxed);
+        let mut out = [0.0; 2];
+        // In either order, one of them, or again: from the step's read.
+        r.get_real(&[y1, y0], &mut out).unwrap();
+        assert_eq!(out, [2.0, 1.0]);
+        r.get_real(&[y0], &mut out[..1]).unwrap();
+        assert_eq!(out[0], 1.0);
+        assert_eq!(reads.load(Ordering::Relaxed), after_step, "read again");
+        // An input is not a recorded output: it goes to the instance.
+        r.get_real(&[u], &mut out[..1]).unwrap();
+        assert_eq!(reads.load(Ordering::Relaxed), after_step + 1);
+        // After a set, the feedthrough output is read anew.
+        r.set_real(&[u], &[5.0]).unwrap();
+        r.get_real(&[y0], &mut out[..1]).unwrap();
+        assert_eq!(out[0], 6.0);
+        assert_eq!(reads.load(Ordering::Relaxed), after_step + 2);
+        // The next step reads once, and the recorded row holds its values.
+        r.do_step(0.1, 0.1).unwrap();
+        r.get_real(&[y0, y1], &mut out).unwrap();
+        assert_eq!(out, [7.0, 4.0]);
+        assert_eq!(reads.load(Ordering::Relaxed), after_step + 3);
     }
 }
