@@ -15,6 +15,11 @@
 //! Each rig is one FMU crate (`hardware-adapter/fmu`, `hardware-adapter/fmu-aquarium`)
 //! that names its rig with [`RigFmu`] and exports `Adapter<ItsRig>`.
 //!
+//! With `offline = true` it starts the rig's robot emulator on a thread of its own
+//! process (lock-step, on a free loopback port, the rig's models linked in) and
+//! exchanges with it over the same protocol: the FMU then runs in any importer
+//! without hardware or another program, deterministically.
+//!
 //! It declares no FMU state (`canGetAndSetFMUstate="false"`): a restored state
 //! cannot roll back the robot, so a master that rolls back would get silently wrong
 //! results; the state functions are refused with that reason.
@@ -33,14 +38,41 @@ use crate::link::{Exchange, LossLimits, RobotLink, Waiting};
 use crate::protocol::{Direction, SLOTS, Status};
 use crate::rigs::{LossPolicy, Rig};
 
-/// A rig an adapter FMU serves: its channel table and the FMU's identity.
+/// A rig an adapter FMU serves: its channel table and the FMU's identity, and the
+/// robot it emulates in process for `offline = true`.
 pub trait RigFmu: 'static {
     const RIG: Rig;
     const INFO: ModelInfo;
+    /// What `offline.preset` chooses, its default and its largest value.
+    const OFFLINE_PRESET: OfflinePreset;
+    /// Starts the rig's robot emulated in this process (lock-step, its models
+    /// linked in) with `preset`.
+    fn offline(preset: i32) -> Result<Box<dyn OfflineRobot>, String>;
 }
+
+/// The `offline.preset` parameter of a rig.
+#[derive(Debug, Clone, Copy)]
+pub struct OfflinePreset {
+    pub description: &'static str,
+    pub default: i32,
+    pub max: i32,
+}
+
+/// A robot emulated in the adapter's own process (`offline = true`): where it
+/// answers. Dropping it stops it.
+pub trait OfflineRobot: Send {
+    fn address(&self) -> SocketAddr;
+}
+
+/// How long an offline step waits for its reply: the emulated robot answers when it
+/// has computed the step (lock-step), so a reply that does not come is a fault, not
+/// a late packet.
+const OFFLINE_REPLY_TIMEOUT: f64 = 10.0;
 
 #[derive(Debug, Clone, Copy)]
 pub struct Vars {
+    pub offline: Boolean,
+    pub offline_preset: Integer,
     pub robot_host: StringVar,
     pub robot_port: Integer,
     pub local_address: StringVar,
@@ -86,6 +118,9 @@ struct Received {
 pub struct Adapter<R: RigFmu> {
     v: Vars,
     link: Shared,
+    /// The robot emulated in process (`offline`), once started: declared after the
+    /// link, so the link says bye before the robot stops.
+    offline: Arc<Mutex<Option<Box<dyn OfflineRobot>>>>,
     /// The newest reply and the one before it (for extrapolation).
     last: Option<Received>,
     previous: Option<Received>,
@@ -100,6 +135,7 @@ impl<R: RigFmu> Clone for Adapter<R> {
         Adapter {
             v: self.v,
             link: self.link.clone(),
+            offline: self.offline.clone(),
             last: self.last,
             previous: self.previous,
             stop_time: self.stop_time,
@@ -179,8 +215,21 @@ impl<R: RigFmu> Adapter<R> {
 
     fn connect(&self, s: &Store, period: f64) -> Result<RobotLink, ModelError> {
         let v = &self.v;
-        let robot = self.robot_address(s)?;
-        let local: SocketAddr = s.string(v.local_address).parse().map_err(|e| {
+        let (robot, local) = if s[v.offline] {
+            let robot = R::offline(s[v.offline_preset]).map_err(|e| {
+                ModelError::new(format!("offline: the emulated robot did not start: {e}"))
+            })?;
+            let address = robot.address();
+            *self
+                .offline
+                .lock()
+                .map_err(|_| ModelError::new("the offline robot's lock was poisoned"))? =
+                Some(robot);
+            (address, "127.0.0.1:0")
+        } else {
+            (self.robot_address(s)?, s.string(v.local_address))
+        };
+        let local: SocketAddr = local.parse().map_err(|e| {
             ModelError::new(format!(
                 "local.address {:?} is not ip:port (e.g. 127.0.0.1:0): {e}",
                 s.string(v.local_address)
@@ -192,7 +241,8 @@ impl<R: RigFmu> Adapter<R> {
             window_limit: s[v.max_window_losses].max(0) as u32,
         };
         let slowdown = s[v.slowdown];
-        if s[v.deadline] == 0.0 && s[v.timeout] < period * slowdown * (1.0 - 1e-9) {
+        if !s[v.offline] && s[v.deadline] == 0.0 && s[v.timeout] < period * slowdown * (1.0 - 1e-9)
+        {
             return Err(ModelError::new(format!(
                 "reply_timeout = {} s is shorter than one exchange period (step {period} s x slowdown {slowdown} = {} s): a reply could never be on time; set reply_timeout to at least {} s",
                 s[v.timeout],
@@ -257,6 +307,22 @@ impl<R: RigFmu> Model for Adapter<R> {
     );
 
     fn declare(t: &mut TableBuilder) -> Vars {
+        let offline = t
+            .parameter_boolean(
+                "offline",
+                false,
+                "Exchange with the rig's robot emulated in this process (lock-step, the rig's models linked in; robot.host and robot.port are then not used): the FMU runs anywhere without hardware, and every step waits for its reply, so results are deterministic",
+            )
+            .handle();
+        let offline_preset = t
+            .parameter_integer(
+                "offline.preset",
+                R::OFFLINE_PRESET.default,
+                R::OFFLINE_PRESET.description,
+            )
+            .min(0)
+            .max(R::OFFLINE_PRESET.max)
+            .handle();
         let robot_host = t
             .parameter_string(
                 "robot.host",
@@ -437,6 +503,8 @@ impl<R: RigFmu> Model for Adapter<R> {
             .output_boolean("link.connected", "The session with the robot is up")
             .handle();
         Vars {
+            offline,
+            offline_preset,
             robot_host,
             robot_port,
             local_address,
@@ -473,6 +541,7 @@ impl<R: RigFmu> Model for Adapter<R> {
         Ok(Adapter {
             v,
             link: Arc::new(Mutex::new(None)),
+            offline: Arc::new(Mutex::new(None)),
             last: None,
             previous: None,
             stop_time: None,
@@ -483,7 +552,17 @@ impl<R: RigFmu> Model for Adapter<R> {
     fn initialize(&mut self, s: &mut Store, context: &Context) -> Result<(), ModelError> {
         self.stop_time = context.stop_time;
         // Check what can be checked before any traffic; the handshake is at the first step.
-        self.robot_address(s)?;
+        if s[self.v.offline] {
+            let (p, max) = (s[self.v.offline_preset], R::OFFLINE_PRESET.max);
+            if !(0..=max).contains(&p) {
+                return Err(ModelError::new(format!(
+                    "offline.preset = {p} is not a preset (0..{max}: {})",
+                    R::OFFLINE_PRESET.description
+                )));
+            }
+        } else {
+            self.robot_address(s)?;
+        }
         for slot in 0..SLOTS {
             if self.v.policies[slot].is_some() {
                 self.policy(s, slot)?;
@@ -518,7 +597,9 @@ impl<R: RigFmu> Model for Adapter<R> {
         // models there): its reply may take up to the handshake timeout, like the
         // handshake, in the master's warm-up step.
         let first = l.counters.on_time + l.counters.lost == 0;
-        let timeout = if first {
+        let timeout = if s[v.offline] {
+            OFFLINE_REPLY_TIMEOUT
+        } else if first {
             s[v.handshake_timeout].max(s[v.timeout])
         } else if s[v.deadline] > 0.0 {
             // This step's share of its own length: measured-interval steps vary.

@@ -200,3 +200,40 @@ def test_cosim_and_fmpy_agree_on_the_same_run(tmp_path):
     # Row 0 is the state after initialization in both; then step by step.
     for k, name in enumerate(outputs):
         np.testing.assert_allclose(data[1:, k + 1], ref[name][1:], rtol=1e-12, atol=1e-9, err_msg=name)
+
+
+def _press_input():
+    """The foot tip's target pressed 3 mm down (into the substrate) over the run."""
+    return np.array([(0.0, 0.0), (0.2, -0.003)], dtype=[("time", np.float64), ("target.z", np.float64)])
+
+
+@pytest.mark.parametrize("rig", ["manipulator", "aquarium"])
+def test_an_adapter_offline_runs_alone_and_equals_the_emulator_program(rig):
+    """offline = true: the adapter FMU emulates its robot in process (no hardware, no
+    other program) and gives what the robot emulator program gives over loopback,
+    lock-step, bit for bit."""
+    fmu = FMU_DIR / ("robot_adapter.fmu" if rig == "manipulator" else "aquarium_adapter.fmu")
+    md = read_model_description(str(fmu))
+    outputs = [v.name for v in md.modelVariables
+               if v.causality == "output" and not v.name.startswith("link.")]
+    kwargs = dict(fmi_type="CoSimulation", validate=True, output=outputs)
+    if rig == "manipulator":
+        kwargs["input"] = _press_input()
+    else:
+        kwargs["start_values"] = {"body_velocity": 0.2}
+    offline = fmpy.simulate_fmu(str(fmu), **{**kwargs, "start_values": {**kwargs.get("start_values", {}), "offline": True}})
+    emulator, port = robot_emulator(rig)
+    try:
+        online = fmpy.simulate_fmu(str(fmu), **{**kwargs, "start_values": {**kwargs.get("start_values", {}),
+                                                                          "robot.port": port, "reply_timeout": 1.0}})
+    finally:
+        try:
+            emulator.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            emulator.kill()
+    assert len(offline) == len(online) > 10
+    for name in outputs:
+        assert np.array_equal(offline[name], online[name]), name
+    # It did something: the robot pressed the substrate / the foot met the water.
+    felt = offline["wrench.fz" if rig == "manipulator" else "F_normal"]
+    assert np.max(np.abs(felt)) > 1e-3, felt[-5:]

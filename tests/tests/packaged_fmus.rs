@@ -107,6 +107,29 @@ fn binaries_depend_only_on_the_c_runtime() {
 }
 
 #[test]
+fn binaries_export_the_fmi2_functions_and_nothing_else() {
+    // The adapters link the master (their offline robot runs a co-simulation in
+    // process): none of its symbols may leak out beside the FMI functions, where
+    // they could clash with the importer's own.
+    for path in packaged() {
+        let id = path.file_stem().unwrap().to_str().unwrap();
+        let dir = unpack(path);
+        let so = dir.path().join(format!("binaries/linux64/{id}.so"));
+        let out = Command::new("nm")
+            .args(["-D", "--defined-only", "--format=posix"])
+            .arg(&so)
+            .output()
+            .expect("nm (binutils) is installed");
+        let text = String::from_utf8_lossy(&out.stdout);
+        let exported: Vec<&str> = text.lines().filter_map(|l| l.split(' ').next()).collect();
+        let foreign: Vec<&&str> = exported.iter().filter(|s| !s.starts_with("fmi2")).collect();
+        assert!(foreign.is_empty(), "{id}.so exports {foreign:?}");
+        // The 34 functions of FMI 2.0 for co-simulation (and the common ones).
+        assert_eq!(exported.len(), 34, "{id}.so: {exported:?}");
+    }
+}
+
+#[test]
 fn musculotendon_runs_a_full_call_sequence_from_the_unpacked_fmu() {
     let dir = unpack(&fmu("musculotendon"));
     let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();

@@ -6,7 +6,7 @@
 //! by changing the instance's FMU. The model is `hardware_adapter::adapter`.
 
 use fmu_kit::{DefaultExperiment, ModelInfo};
-use hardware_adapter::adapter::{Adapter, RigFmu};
+use hardware_adapter::adapter::{Adapter, OfflinePreset, OfflineRobot, RigFmu};
 use hardware_adapter::rigs::{AQUARIUM, Rig};
 
 #[derive(Debug, Clone, Copy)]
@@ -27,6 +27,36 @@ impl RigFmu for AquariumRig {
             tolerance: None,
         },
     };
+    const OFFLINE_PRESET: OfflinePreset = OfflinePreset {
+        description: "Offline: the foot of the emulated aquarium (0-3: aspect ratio 0.74, 1.4, 2.9, 4.9)",
+        default: 1,
+        max: 3,
+    };
+    fn offline(preset: i32) -> Result<Box<dyn OfflineRobot>, String> {
+        let preset = preset.to_string();
+        // A day's watchdog: an importer may pause between steps (a notebook, a
+        // debugger), and nothing real moves.
+        let flags = [
+            "--rig",
+            "aquarium",
+            "--foot",
+            &preset,
+            "--watchdog",
+            "86400",
+        ];
+        Ok(Box::new(Emulated(robot_emulator::InProcess::start(
+            &flags,
+        )?)))
+    }
+}
+
+/// The emulator as the adapter's offline robot.
+struct Emulated(robot_emulator::InProcess);
+
+impl OfflineRobot for Emulated {
+    fn address(&self) -> std::net::SocketAddr {
+        self.0.address()
+    }
 }
 
 pub type AquariumAdapter = Adapter<AquariumRig>;

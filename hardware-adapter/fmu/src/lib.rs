@@ -6,7 +6,7 @@
 //! one by changing the instance's FMU. The model is `hardware_adapter::adapter`.
 
 use fmu_kit::{DefaultExperiment, ModelInfo};
-use hardware_adapter::adapter::{Adapter, RigFmu};
+use hardware_adapter::adapter::{Adapter, OfflinePreset, OfflineRobot, RigFmu};
 use hardware_adapter::rigs::{MANIPULATOR, Rig};
 
 #[derive(Debug, Clone, Copy)]
@@ -27,6 +27,36 @@ impl RigFmu for ManipulatorRig {
             tolerance: None,
         },
     };
+    const OFFLINE_PRESET: OfflinePreset = OfflinePreset {
+        description: "Offline: the substrate the emulated robot presses (0 rubber, 1 cardboard, 2 foam, 3 turf, 4 sponge)",
+        default: 0,
+        max: 4,
+    };
+    fn offline(preset: i32) -> Result<Box<dyn OfflineRobot>, String> {
+        let preset = preset.to_string();
+        // A day's watchdog: an importer may pause between steps (a notebook, a
+        // debugger), and nothing real moves.
+        let flags = [
+            "--rig",
+            "manipulator",
+            "--substrate",
+            &preset,
+            "--watchdog",
+            "86400",
+        ];
+        Ok(Box::new(Emulated(robot_emulator::InProcess::start(
+            &flags,
+        )?)))
+    }
+}
+
+/// The emulator as the adapter's offline robot.
+struct Emulated(robot_emulator::InProcess);
+
+impl OfflineRobot for Emulated {
+    fn address(&self) -> std::net::SocketAddr {
+        self.0.address()
+    }
 }
 
 pub type RobotAdapter = Adapter<ManipulatorRig>;
@@ -58,5 +88,31 @@ mod state_tests {
                 && problems.contains("canGetAndSetFMUstate is false"),
             "{problems}"
         );
+    }
+
+    /// offline = true: the adapter runs alone, against the robot it emulates in
+    /// process, every reply on time (lock-step); the robot presses the substrate.
+    #[test]
+    fn offline_it_runs_alone_against_its_emulated_robot() {
+        let mut h = Harness::<RobotAdapter>::new("robot");
+        let v = h.vars();
+        let i = &mut h.instance;
+        i.setup_experiment(None, 0.0, Some(0.05));
+        i.enter_initialization_mode();
+        i.set_boolean(&[v.offline.value_reference()], &[1]);
+        i.exit_initialization_mode();
+        let z = v.commands[1].expect("target.z");
+        let fz = v.replies[1].expect("wrench.fz");
+        let mut felt = 0.0f64;
+        for k in 0..50 {
+            h.set(z, -3e-3 * f64::from(k) / 50.0);
+            h.step(1e-3);
+            felt = felt.max(h.get(fz).abs());
+        }
+        assert_eq!(h.get_integer(v.on_time), 50);
+        assert_eq!(h.get_integer(v.losses), 0);
+        assert!(felt > 0.01, "the robot felt {felt} N");
+        let status = h.get_integer(v.status);
+        assert_eq!(status & 8, 0, "no emergency stop: {status}");
     }
 }

@@ -26,9 +26,27 @@
 
 typedef void *fmi2ComponentEnvironment;
 
-/* Implemented in Rust (src/fmu/logging.rs). */
-extern void cosim_fmi2_log_sink(fmi2ComponentEnvironment env, const char *instanceName,
-                                int status, const char *category, const char *message);
+/* The Rust side (src/fmu/logging.rs), given by cosim_fmi2_set_log_sink before any
+ * callback is handed out. A pointer rather than an extern symbol: a Rust symbol the
+ * C side names must be exported (#[no_mangle]), and a library that links the master
+ * (an FMU that runs a co-simulation inside) would then export it beside its fmi2
+ * functions. */
+typedef void (*cosim_log_sink_fn)(fmi2ComponentEnvironment env, const char *instanceName,
+                                  int status, const char *category, const char *message);
+
+static cosim_log_sink_fn log_sink_fn = NULL;
+
+void cosim_fmi2_set_log_sink(cosim_log_sink_fn sink) {
+    __atomic_store_n(&log_sink_fn, sink, __ATOMIC_RELEASE);
+}
+
+static void cosim_fmi2_log_sink(fmi2ComponentEnvironment env, const char *instanceName,
+                                int status, const char *category, const char *message) {
+    cosim_log_sink_fn sink = __atomic_load_n(&log_sink_fn, __ATOMIC_ACQUIRE);
+    if (sink != NULL) {
+        sink(env, instanceName, status, category, message);
+    }
+}
 
 #if defined(__GNUC__) || defined(__clang__)
 #define COSIM_PRINTF_FORMAT(fmt_index, first_arg) \

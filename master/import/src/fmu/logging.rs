@@ -137,10 +137,24 @@ unsafe extern "C" {
     fn cosim_fmi2_calloc(nobj: usize, size: usize) -> *mut c_void;
     /// `free` wrapper.
     fn cosim_fmi2_free(obj: *mut c_void);
+    /// Tells the shim where to deliver the formatted messages.
+    fn cosim_fmi2_set_log_sink(
+        sink: unsafe extern "C" fn(
+            fmi2ComponentEnvironment,
+            fmi2String,
+            c_int,
+            fmi2String,
+            fmi2String,
+        ),
+    );
 }
 
 /// The `fmi2CallbackFunctions` for an instance whose environment is `env`.
 pub(crate) fn callback_functions(env: *const LogEnvironment) -> fmi2::fmi2CallbackFunctions {
+    static SINK: std::sync::Once = std::sync::Once::new();
+    // SAFETY: stores a function pointer (atomically, on the C side); the function
+    // has the signature the shim calls it with.
+    SINK.call_once(|| unsafe { cosim_fmi2_set_log_sink(cosim_fmi2_log_sink) });
     fmi2::fmi2CallbackFunctions {
         logger: Some(cosim_fmi2_logger),
         allocateMemory: Some(cosim_fmi2_calloc),
@@ -169,7 +183,8 @@ unsafe fn c_string(ptr: *const c_char) -> Option<String> {
     )
 }
 
-/// Called by the C shim with the formatted message. Not for direct use.
+/// Called by the C shim with the formatted message (it is given this function by
+/// [`callback_functions`], before any FMU can log).
 ///
 /// # Safety
 ///
@@ -179,8 +194,7 @@ unsafe fn c_string(ptr: *const c_char) -> Option<String> {
 /// guarantees the strings; FMI guarantees that the FMU passes back the
 /// environment pointer it was given, which the instance keeps alive until after
 /// `fmi2FreeInstance` has returned.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn cosim_fmi2_log_sink(
+unsafe extern "C" fn cosim_fmi2_log_sink(
     env: fmi2ComponentEnvironment,
     instance_name: fmi2String,
     status: c_int,
