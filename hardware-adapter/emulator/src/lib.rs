@@ -158,12 +158,17 @@ pub struct Args {
     delay: f64,
     #[arg(long, default_value_t = 0.0)]
     jitter: f64,
-    /// Spin on the socket instead of sleeping in recv (always, with --clock realtime).
+    /// Spin on the socket instead of sleeping in poll (always, with --clock realtime).
+    /// A spinning emulator pins itself to the first CPU (the master's paced loop pins
+    /// itself to the last).
     #[arg(long)]
     busy_poll: bool,
-    /// With --clock realtime: also ask for SCHED_FIFO (the loop is pinned to the first
-    /// CPU either way). A real-time thread that spins starves everything else on its
-    /// CPU, so only where the emulator has a CPU to itself.
+    /// Also ask for SCHED_FIFO, pinned to the first CPU: the emulator then preempts
+    /// whatever else runs there the moment a command arrives. A real-time thread that
+    /// spins (--busy-poll, --clock realtime) starves everything else on its CPU, so
+    /// that only where the emulator has a CPU to itself; one that sleeps in poll
+    /// between commands costs the others only the time it computes (but in a VM each
+    /// wake-up from an idle CPU can take the hypervisor milliseconds).
     #[arg(long)]
     realtime_class: bool,
     /// Serve one session, then exit (tests).
@@ -794,14 +799,14 @@ pub fn run(args: &Args, stop: &AtomicBool, bound: impl FnOnce(SocketAddr)) -> i3
         error: None,
         die_after: args.die_after,
     };
-    // The real-time loop takes the first CPU (the master's paced loop pins itself
-    // to the last); SCHED_FIFO only if asked. Kept until the emulator exits.
-    let _scheduling = (args.clock == Clock::Realtime).then(|| {
+    // A spinning or real-time emulator takes the first CPU (the master's paced loop
+    // pins itself to the last); SCHED_FIFO only if asked. Kept until it exits.
+    let _scheduling = (ep.busy_poll || args.realtime_class).then(|| {
         let (said, restore) = cosim_core::realtime::os_scheduling(
             Some(cosim_core::realtime::Cpu::First),
             args.realtime_class,
         );
-        say!("real-time loop: {said}");
+        say!("scheduling: {said}");
         restore
     });
     bound(address);

@@ -518,7 +518,7 @@ fn realtime_both_rigs_on_the_emulators_real_time_clock_agree_with_the_simulation
     // a few more during the handshake.
     let ticks: f64 = log
         .split("real-time loop: ")
-        .nth(2)
+        .nth(1)
         .and_then(|t| t.split(' ').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no tick count in the emulator's log: {log}"));
