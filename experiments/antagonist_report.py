@@ -1,4 +1,4 @@
-"""The antagonist hinge's studies (MODELS.md §6, issue 7): tables and figures from
+"""The antagonist hinge's studies (fmus/antagonist/README.md, issue 7): tables and figures from
 the four sweeps.
 
     cosim sweep experiments/antagonist_stiffness.toml    --out results/antagonist-stiffness

@@ -7,7 +7,7 @@ against the substrate's loading curve.
 For each run: the depth of the foot's flat edge from the robot's own pose (its tip
 height and pitch from its encoders, `robot.measured.*`: the edge's lowest line at mid-length, `-(z + (r + L/2) cos(pitch) -
 r)` below the surface at z = 0), the force from its wrist sensor (filtered, interface
-frame), depth 0 where that force first exceeds 0.1 N (MODELS.md §3). The reference is
+frame), depth 0 where that force first exceeds 0.1 N (fmus/substrate/README.md). The reference is
 the substrate's rate-free loading curve along the same press (its `static_fz` against
 its own depth, shifted to the same 0.1 N origin), i.e. the table. Writes
 <out>-curves.png and <out>-summary.md (largest deviation per substrate, in N and

@@ -1,4 +1,4 @@
-//! The channels of the two rigs (MODELS.md §8), as a robot announces them in its
+//! The channels of the two rigs (docs/rigs-and-protocols.md), as a robot announces them in its
 //! handshake: which values a command carries to the robot and a reply brings back,
 //! in which slot, with which unit. The emulator serves them and the adapter FMU
 //! checks a real robot's announcement against them.

@@ -1,4 +1,4 @@
-//! The jump protocol's start heights (MODELS.md §8): the foot tip "barely touching",
+//! The jump protocol's start heights (docs/rigs-and-protocols.md): the foot tip "barely touching",
 //! defined as the first height at which the contact force exceeds 0.1 N, with the
 //! jumper in its start pose; the trials vary the start height around it. The
 //! heights in `experiments/jump.toml` are numbers in a file, so this test recomputes
@@ -17,7 +17,7 @@ const TOUCH_FORCE: f64 = 0.1;
 /// The trials' start heights relative to the touch height (m).
 const TRIAL_OFFSETS: [f64; 5] = [-0.5e-3, -0.25e-3, 0.0, 0.25e-3, 0.5e-3];
 
-/// The jumper's start pose (MODELS.md §2): knee and ankle at 135 deg, the tip under
+/// The jumper's start pose (fmus/jumper/README.md): knee and ankle at 135 deg, the tip under
 /// the hip. The foot's direction `phi3 = q_hip - q_knee + q_ankle` is then the hip
 /// angle, from `L1 sin(phi) + L2 sin(phi - 135 deg) + L3 sin(phi) = 0`.
 fn start_pitch() -> f64 {

@@ -34,7 +34,7 @@ fn table_force(points: &[(f64, f64)], d: f64) -> f64 {
     f0 + (d - d0) * (f1 - f0) / (d1 - d0)
 }
 
-/// The probe (MODELS.md §3, §8): the robot presses its foot's flat edge into the
+/// The probe (fmus/substrate/README.md, docs/rigs-and-protocols.md): the robot presses its foot's flat edge into the
 /// substrate at 0.5 mm/s; the force its wrist sensor measures against the depth of
 /// its foot as it knows it (forward kinematics of its encoders), with depth 0 where
 /// that force first exceeds 0.1 N, follows the substrate's table (shifted to that

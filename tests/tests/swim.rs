@@ -1,4 +1,4 @@
-//! The swim (MODELS.md §8) through the cosim CLI on the packaged frog and aquarium
+//! The swim (docs/rigs-and-protocols.md) through the cosim CLI on the packaged frog and aquarium
 //! FMUs: the body swims forward, the energy balances across the 0.1 ms exchange (with
 //! and without the stop), the thrust turns into drag once the foot can no longer
 //! outrun the flow, and the feet rank as the hydrodynamic load says.

@@ -74,7 +74,7 @@ pub struct Hinge {
     /// `[flexor, extensor]`.
     pub muscles: [Muscle; 2],
     pub curves: Curves,
-    /// A2 (defaults 10 ms / 40 ms, MODELS.md §1.1).
+    /// A2 (defaults 10 ms / 40 ms, fmus/muscle/README.md).
     pub activation: Bilinear,
     pub segment: Segment,
     /// End stops of the joint range.
@@ -99,7 +99,7 @@ impl Default for Hinge {
     }
 }
 
-/// A2 with MODELS.md §1.1's time constants, `tau_act = 10 ms`, `tau_deact = 40 ms`
+/// A2 with fmus/muscle/README.md's time constants, `tau_act = 10 ms`, `tau_deact = 40 ms`
 /// (the muscle crate's own default is 15/60 ms).
 pub fn default_activation() -> Bilinear {
     Bilinear {

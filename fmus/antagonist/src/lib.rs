@@ -1,4 +1,4 @@
-//! Antagonist hinge FMU (MODELS.md §6): a hinge joint driven by a flexor and an
+//! Antagonist hinge FMU (fmus/antagonist/README.md): a hinge joint driven by a flexor and an
 //! extensor, full Hill muscles (FL2, PE, FV3 with its eccentric branch, A2
 //! activation) of constant moment arms, end stops at the joint range, optional
 //! gravity and an external torque;

@@ -1,4 +1,4 @@
-//! The antagonistic pair (MODELS.md §6): a flexor and an extensor of constant moment
+//! The antagonistic pair (fmus/antagonist/README.md): a flexor and an extensor of constant moment
 //! arms, full Hill muscles with a rigid tendon,
 //! `F = a F0 FL2(l) FV3(v) + F0 PE(l)`.
 //!

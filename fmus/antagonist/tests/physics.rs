@@ -1,4 +1,4 @@
-//! The hinge's physics against closed forms and the claims of MODELS.md §6 and the
+//! The hinge's physics against closed forms and the claims of fmus/antagonist/README.md and the
 //! issue: a free joint when passive and unactivated in mid-range, A2 against its
 //! exact solution, stiffness from a small torque against the analytic one,
 //! co-activation vs differential activation, perturbation rejection with and

@@ -1,4 +1,4 @@
-//! Quasi-steady blade elements with added mass (MODELS.md §5.2).
+//! Quasi-steady blade elements with added mass (fmus/aquarium/README.md).
 //!
 //! An element at radius `r` moves normal to the plate, relative to the water, at
 //! `u_n = r w - Vb sin(theta)` (`w = dtheta/dt`; the oncoming flow of a body swimming

@@ -1,6 +1,6 @@
 //! The foot's rotation about the ankle: plate inertia plus added inertia, driven by
 //! the torque from the muscle (or motor), loaded by the quasi-steady hydrodynamic
-//! moment, and stopped at a maximum angle (MODELS.md §5.2).
+//! moment, and stopped at a maximum angle (fmus/aquarium/README.md).
 //!
 //! ```text
 //! (I_plate + I_added) dw/dt = torque - M_qs(theta, w, Vb) + torque_stop(theta, w)

@@ -1,4 +1,4 @@
-//! Virtual aquarium FMU (MODELS.md §5.2): the frog-swimming rig's water. The foot is
+//! Virtual aquarium FMU (fmus/aquarium/README.md): the frog-swimming rig's water. The foot is
 //! a flat plate rotating about the ankle axis, with a planform from four presets
 //! (equal area 6 cm^2, AR 0.74, 1.4, 2.9, 4.9) or a table; quasi-steady blade
 //! elements with added mass, plate inertia and a rotation stop. Torque and body

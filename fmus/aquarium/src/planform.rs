@@ -1,5 +1,5 @@
 //! The foot's planform: chord width `c(r)` along the radial distance `r` from the
-//! ankle axis, piecewise linear between points (MODELS.md §5.2).
+//! ankle axis, piecewise linear between points (fmus/aquarium/README.md).
 //!
 //! The four presets are trapezoids of equal area (6 cm^2) widening from heel to toe
 //! (toe width 3x heel width) with aspect ratio `AR = L_foot^2/area` of 0.74, 1.4 (the

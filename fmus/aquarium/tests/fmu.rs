@@ -268,7 +268,7 @@ fn thrust_while_the_foot_outruns_the_oncoming_flow_drag_when_it_cannot() {
     );
 }
 
-/// The swim loop of MODELS.md §5 with the frog's muscle written out from the muscle
+/// The swim loop of fmus/frog/README.md, fmus/aquarium/README.md with the frog's muscle written out from the muscle
 /// crate (the frog FMU crate cannot be linked here: each FMU crate exports the fmi2
 /// symbols) and the body at a constant velocity, exchanged every 0.1 ms.
 fn muscle_driven_swim(preset: i32, vb: f64) -> (Harness<Aquarium>, Vars, f64) {

@@ -1,4 +1,4 @@
-//! The virtual frog body (MODELS.md §5.1): a mass with added mass, pushed by the
+//! The virtual frog body (fmus/frog/README.md): a mass with added mass, pushed by the
 //! feet's thrust and held back by quadratic drag.
 //!
 //! ```text

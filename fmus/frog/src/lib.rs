@@ -1,4 +1,4 @@
-//! Frog swimmer FMU (MODELS.md §5.1): the in-silico Xenopus plantaris driving the
+//! Frog swimmer FMU (fmus/frog/README.md): the in-silico Xenopus plantaris driving the
 //! foot, and the virtual body the feet push. Activation (a force envelope, N), foot
 //! angle, rate and normal force in; torque on the foot and body velocity out, with
 //! the swim's analysis.

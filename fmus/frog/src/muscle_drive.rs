@@ -1,4 +1,4 @@
-//! The plantaris driving the foot (MODELS.md §5.1): force `A(t) FV2(V) FL1(L/Lo)`
+//! The plantaris driving the foot (fmus/frog/README.md): force `A(t) FV2(V) FL1(L/Lo)`
 //! (or a partial model), length and shortening velocity from the foot angle and rate
 //! through a constant moment arm, torque on the foot.
 //!
@@ -7,7 +7,7 @@
 //! F    = A FV(V) FL(L/Lo)   (model 0)            torque = r F,   power = F r dtheta/dt
 //! ```
 //!
-//! `A` is the A3 activation, a force envelope in N (MODELS.md §1.1): the muscle's
+//! `A` is the A3 activation, a force envelope in N (fmus/muscle/README.md): the muscle's
 //! isometric force at the optimal length. The relations are the muscle crate's
 //! `Hill::plantaris` (FV2) and `Otten` (FL1).
 

@@ -1,4 +1,4 @@
-//! The planar 4-DoF chain body -> thigh -> shank -> foot (MODELS.md §2).
+//! The planar 4-DoF chain body -> thigh -> shank -> foot (fmus/jumper/README.md).
 //!
 //! Generalized coordinates `q = (zb, q_hip, q_knee, q_ankle)`: the height of the
 //! hip point (m; the body slides vertically, no horizontal motion, no pitch) and

@@ -1,4 +1,4 @@
-//! Jump analysis (MODELS.md §8): contact and take-off detection from the wrench the
+//! Jump analysis (docs/rigs-and-protocols.md): contact and take-off detection from the wrench the
 //! jumper feels at its foot, and the metrics a jump is judged by: peak ground
 //! reaction force, take-off time, jump height (ballistic apex of the centre of mass
 //! above its start) and the muscle work done up to take-off.

@@ -1,4 +1,4 @@
-//! Muscle-powered planar jumper FMU (MODELS.md §2): a small rabbit's body, thigh,
+//! Muscle-powered planar jumper FMU (fmus/jumper/README.md): a small rabbit's body, thigh,
 //! shank and foot as a 4-DoF planar chain (vertical body slide, hip, knee, ankle),
 //! three Hill-type extensors, stiff joint limits, and the foot tip as the interface
 //! point (pose and velocity out, wrench in).

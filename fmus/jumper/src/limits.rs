@@ -1,4 +1,4 @@
-//! Joint limits as stiff unilateral spring-dampers (MODELS.md §2).
+//! Joint limits as stiff unilateral spring-dampers (fmus/jumper/README.md).
 //!
 //! Past a limit by `e > 0` (rad), moving deeper at `de/dt`, the joint feels
 //! `k max(0, e + t_d de/dt)` (N.m) pushing it back, never pulling: a Kelvin-Voigt

@@ -1,4 +1,4 @@
-//! The three extensors, one per joint (MODELS.md §2): each wraps a cylinder of
+//! The three extensors, one per joint (fmus/jumper/README.md): each wraps a cylinder of
 //! radius `r0` at its joint (constant moment arm), so it shortens by `r0` per radian
 //! of extension (the folding angle decreasing).
 //!
@@ -26,7 +26,7 @@ pub struct Extensor {
 pub const NAMES: [&str; 3] = ["hip", "knee", "ankle"];
 
 impl Extensor {
-    /// The table of MODELS.md §2: hip, knee, ankle.
+    /// The table of fmus/jumper/README.md: hip, knee, ankle.
     pub fn defaults() -> [Extensor; 3] {
         let fv = Hill {
             vmax: 15.0,

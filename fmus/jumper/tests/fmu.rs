@@ -308,7 +308,7 @@ fn a_segment_shorter_than_its_capsule_is_refused_with_the_names() {
     );
 }
 
-/// The jump protocol (MODELS.md §8) on a stand-in ground (a stiff spring-damper
+/// The jump protocol (docs/rigs-and-protocols.md) on a stand-in ground (a stiff spring-damper
 /// under the tip, normal and tangential (the foot sticks), closed in the test at every 0.1 ms step): after all `u` step to
 /// 1 at 0.05 s, the jumper pushes off and its predicted apex rises above the start.
 struct Jump {

@@ -1,5 +1,5 @@
 //! The rig's joint controller: a PD law on the joint acceleration and computed
-//! torque from the model of §4, divided by the gear ratios at the motors and clipped
+//! torque from the published model, divided by the gear ratios at the motors and clipped
 //! to the motor torque limits.
 //!
 //! `qdd_cmd = qdd_target + Kp (q_t - q) + Kd (qd_t - qd) + Ki int (q_t - q) dt`,
@@ -43,7 +43,7 @@ pub struct Controller {
     /// Per joint (1/s2 and 1/s).
     pub kp: Vector3<f64>,
     pub kd: Vector3<f64>,
-    /// Integral gains (1/s3), 0 by default: MODELS.md §4's rig is PD. A quasi-static
+    /// Integral gains (1/s3), 0 by default: the published rig is PD. A quasi-static
     /// task (the probe) uses them to hold the pose against the load.
     pub ki: Vector3<f64>,
     /// Gear ratios (30, 30, 1).

@@ -1,11 +1,11 @@
-//! Joint-space dynamics of MODELS.md §4: `tau = M(q) qdd + G(q) + D(qd)` (no
+//! Joint-space dynamics of fmus/manipulator/README.md: `tau = M(q) qdd + G(q) + D(qd)` (no
 //! Coriolis/centrifugal terms), the strain-wave gear drag `D`, and the plant's
 //! forward dynamics `qdd = M_p^-1 (gear tau_motor - G_p - D_p + J^T F)` with RK4.
 //!
-//! Sign convention: §4 prints `M` and `G` for the opposite sense of `q1` and `q2`
+//! Sign convention: the published model prints `M` and `G` for the opposite sense of `q1` and `q2`
 //! (positive = downwards) from its list of centre-of-mass positions (positive =
 //! upwards); this crate keeps the list's sense (the forward kinematics), so its
-//! `M = S M_§4(S q) S` and `G = S G_§4(S q)` with `S = diag(1, -1, -1)`: the same
+//! `M = S M_pub(S q) S` and `G = S G_pub(S q)` with `S = diag(1, -1, -1)`: the same
 //! expressions with `sin(q0 - q1) -> -sin(q0 + q1)` and the `q1`/`q2` rows of `G`
 //! negated. The tests check both this identity and `G = grad V` of the list.
 
@@ -76,7 +76,7 @@ impl GearDrag {
         Vector3::new(d(qd[0]), d(qd[1]), 0.0)
     }
 
-    /// [`GearDrag::torque`] bounded as §4 says: `|D_i| <= |(M qdd + G)_i|`, so that
+    /// [`GearDrag::torque`] bounded as the published model says: `|D_i| <= |(M qdd + G)_i|`, so that
     /// drag compensation never exceeds the rest of the model torque.
     pub fn bounded(&self, qd: &Vector3<f64>, rest: &Vector3<f64>) -> Vector3<f64> {
         let d = self.torque(qd);
@@ -104,7 +104,7 @@ impl Default for Dynamics {
 }
 
 impl Dynamics {
-    /// `M(q)` of §4: diagonal link terms plus the EE term (the parallelogram makes the
+    /// `M(q)` of the published model: diagonal link terms plus the EE term (the parallelogram makes the
     /// links' coupling vanish except the EE's; no offset terms of the EE's centre of
     /// mass). Symmetric positive definite iff `ee.inertia > 0`.
     pub fn mass_matrix(&self, q: &Vector3<f64>) -> Matrix3<f64> {
@@ -119,7 +119,7 @@ impl Dynamics {
         )
     }
 
-    /// The diagonal entries `M00` and `M11` of §4's `M`, which do not depend on `q`.
+    /// The diagonal entries `M00` and `M11` of the published `M`, which do not depend on `q`.
     fn constant_inertias(&self) -> (f64, f64) {
         let l = &self.arm.links;
         let e = &self.arm.ee;
@@ -134,7 +134,7 @@ impl Dynamics {
         (m00, m11)
     }
 
-    /// `G(q) = dV/dq`, `V` the potential energy of the centres of mass of §4 (the
+    /// `G(q) = dV/dq`, `V` the potential energy of the centres of mass of the published model (the
     /// rods' `l2 (m4 - m3) cos q1` term, zero for the table's equal rods, included).
     pub fn gravity_torque(&self, q: &Vector3<f64>) -> Vector3<f64> {
         let l = &self.arm.links;
@@ -178,7 +178,7 @@ impl Dynamics {
     }
 
     /// The mass matrix of the Lagrangian of the centre-of-mass list (for comparison,
-    /// not used by the model): §4's `M` plus the terms its simplification drops, the
+    /// not used by the model): the published `M` plus the terms its simplification drops, the
     /// forearm's `-m1 l0 cx1 sin(q0 + q1)` coupling and the EE centre-of-mass offset's
     /// couplings. Equal to [`Dynamics::mass_matrix`] when `q0 + q1 = 0` (mod pi) and
     /// `cx_ee = cz_ee = 0`.
@@ -241,7 +241,7 @@ impl Dynamics {
         let e = &self.arm.ee;
         if e.inertia.is_nan() || e.inertia <= 0.0 {
             return Err(format!(
-                "the EE inertia I_ee ({who}) is {} kg.m2: the wrist's row of M is I_ee alone (§4's diagonal has 0 there), so M is positive definite only if I_ee > 0; give the attachment's inertia about the wrist axis",
+                "the EE inertia I_ee ({who}) is {} kg.m2: the wrist's row of M is I_ee alone (the published diagonal has 0 there), so M is positive definite only if I_ee > 0; give the attachment's inertia about the wrist axis",
                 e.inertia
             ));
         }
@@ -282,7 +282,7 @@ pub enum PlantInertia {
     /// ([`Dynamics::lagrangian_mass_matrix`]) and the Coriolis and centrifugal terms
     /// that come with it. A physical arm: its energy is conserved when unforced.
     Lagrangian,
-    /// MODELS.md §4's simplified model, the controller's (no coupling terms, no
+    /// fmus/manipulator/README.md's simplified model, the controller's (no coupling terms, no
     /// Coriolis): the plant then differs from the controller only by the scale
     /// parameters, for checking the controller against its closed form.
     Simplified,

@@ -1,4 +1,4 @@
-//! The arm's geometry: the link table of MODELS.md §4, the end-effector (EE)
+//! The arm's geometry: the link table of fmus/manipulator/README.md, the end-effector (EE)
 //! attachment, forward kinematics of the interface point, its Jacobian, analytic
 //! inverse kinematics with workspace clamping, and the mapping between the
 //! interface frame (the jumper's and the substrate's) and the robot's frame.
@@ -31,7 +31,7 @@ pub struct Link {
     pub inertia: f64,
 }
 
-/// The link table of MODELS.md §4 in SI units: 0 upper arm, 1 forearm, 2 the
+/// The link table of fmus/manipulator/README.md in SI units: 0 upper arm, 1 forearm, 2 the
 /// parallelogram's crank at the base, 3 and 4 its two rods.
 pub const LINKS: [Link; 5] = [
     Link {
@@ -259,7 +259,7 @@ impl Arm {
     }
 
     /// Centre of mass (x, z) and rotation of links 0..4 and the EE, robot frame: the
-    /// list of MODELS.md §4, with the EE as the rigid offset `R(rot) (cx_ee, cz_ee)`.
+    /// list of fmus/manipulator/README.md, with the EE as the rigid offset `R(rot) (cx_ee, cz_ee)`.
     pub fn centres_of_mass(&self, q: &Vector3<f64>) -> [(f64, f64, f64); 6] {
         let l = &self.links;
         let (s0, c0, s1, c1) = (q[0].sin(), q[0].cos(), q[1].sin(), q[1].cos());
@@ -270,7 +270,7 @@ impl Arm {
         [
             (-l[0].cz * s0, l[0].cz * c0, q[0]),
             (l[1].cx * c1 + l0 * s0, l0 * c0 + l[1].cx * s1, q[1]),
-            // The crank: §4 puts its centre of mass on the base axis; a cz2 would sit
+            // The crank: the published model puts its centre of mass on the base axis; a cz2 would sit
             // a quarter turn from its axis, like the EE's cz.
             (-l[2].cz * s1, l[2].cz * c1, q[1]),
             (l2 * c1 - l[3].cz * s0, l[3].cz * c0 - l2 * s1, q[0]),

@@ -1,4 +1,4 @@
-//! Manipulator FMU (MODELS.md §4): the reverse-haptics rig's 3-DoF planar arm
+//! Manipulator FMU (fmus/manipulator/README.md): the reverse-haptics rig's 3-DoF planar arm
 //! (shoulder, parallelogram-driven elbow, wrist) holding a foot attachment. It takes
 //! a target pose of the foot tip (from the jumper) and the contact wrench (from a
 //! substrate), and returns the foot's actual pose (for the substrate) and the wrench
@@ -304,8 +304,8 @@ pub struct Vars {
     #[parameter(name = "plant.ee_inertia_scale", start = 1.0, min = 1e-3, max = 1e3)]
     pub plant_ee_inertia_scale: Real,
     /// The plant's inertia: 0 the full Lagrangian of the link table (coupled mass matrix,
-    /// Coriolis and centrifugal terms: a physical arm); 1 MODELS.md section 4's simplified
-    /// model, the controller's
+    /// Coriolis and centrifugal terms: a physical arm); 1 the published simplified model
+    /// (no coupling terms), the controller's
     #[parameter(name = "plant.inertia", start = 0, min = 0, max = 1)]
     pub plant_inertia: Integer,
     /// Scale of the plant's gear drag table (0 = no drag)

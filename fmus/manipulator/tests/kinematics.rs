@@ -1,5 +1,5 @@
 //! Forward and inverse kinematics, workspace clamping, and the dynamics model
-//! against the energies of the centre-of-mass list of MODELS.md §4.
+//! against the energies of the centre-of-mass list of fmus/manipulator/README.md.
 
 use manipulator::dynamics::Dynamics;
 use manipulator::kinematics::{ANGLE_SCALE, Arm, JointRanges, Pose, wrap};
@@ -164,7 +164,7 @@ proptest! {
         }
     }
 
-    /// The Lagrangian mass matrix is the kinetic energy's quadratic form, and §4's M
+    /// The Lagrangian mass matrix is the kinetic energy's quadratic form, and the published M
     /// differs from it by exactly the forearm coupling and the EE offset terms, so it
     /// equals it where q0 + q1 = 0 with the EE's centre of mass on the wrist axis.
     #[test]
@@ -178,11 +178,11 @@ proptest! {
         let on_diagonal = Vector3::new(q[0], -q[0], q[2]);
         let ke = kinetic_energy(&plain, &on_diagonal, &qd);
         let m = plain.mass_matrix(&on_diagonal);
-        prop_assert!((0.5 * qd.dot(&(m * qd)) - ke).abs() < 1e-7 * (1.0 + ke), "§4's M off the KE at q0 + q1 = 0");
+        prop_assert!((0.5 * qd.dot(&(m * qd)) - ke).abs() < 1e-7 * (1.0 + ke), "the published M off the KE at q0 + q1 = 0");
     }
 }
 
-/// How far §4's simplified M is from the Lagrangian's over the workspace (default EE).
+/// How far the published simplified M is from the Lagrangian's over the workspace (default EE).
 #[test]
 fn simplified_mass_matrix_error_over_the_workspace() {
     let d = Dynamics::default();
@@ -208,7 +208,7 @@ fn simplified_mass_matrix_error_over_the_workspace() {
         }
     }
     println!(
-        "§4 M vs Lagrangian M: worst relative Frobenius difference {worst:.3} at q = {:?} deg",
+        "published M vs Lagrangian M: worst relative Frobenius difference {worst:.3} at q = {:?} deg",
         at.map(f64::to_degrees)
     );
     // Dominated by the forearm coupling m1 l0 cx1 sin(q0 + q1) (up to 0.0143 kg.m2 at
@@ -216,7 +216,7 @@ fn simplified_mass_matrix_error_over_the_workspace() {
     assert!(worst > 0.1 && worst < 0.6, "{worst}");
 }
 
-/// §4 prints M and G for the opposite sense of q1 and q2 (positive downwards):
+/// The published model prints M and G for the opposite sense of q1 and q2 (positive downwards):
 /// this crate's M, G are them under q1 -> -q1, q2 -> -q2.
 #[test]
 fn model_is_section_4_with_q1_and_q2_mirrored() {

@@ -168,7 +168,7 @@ fn report(what: &str, f: &StepFigures, rise: &[f64; 3], settle: &[f64; 3]) {
 /// +20 % and +39 %.
 #[test]
 fn step_response_follows_the_pd_law() {
-    // The closed form holds when the plant is the controller's model (§4's M).
+    // The closed form holds when the plant is the controller's model (the published M).
     let ideal = Manipulator::rig_with(|v, s| {
         s[v.encoder_counts] = 1 << 30;
         s[v.velocity_cutoff] = 0.0;
@@ -364,7 +364,7 @@ fn the_integral_term_removes_the_static_yield() {
 /// The plant is a physical arm: unforced (no motor torque, no drag, no contact) its
 /// energy, kinetic with the Lagrangian mass matrix plus potential, is conserved
 /// while it swings under gravity for 1 s (RK4 at 10 us): drift below 1e-8 of the
-/// energy exchanged. With MODELS.md §4's simplified M (no Coriolis terms, a mass
+/// energy exchanged. With fmus/manipulator/README.md's simplified M (no Coriolis terms, a mass
 /// matrix that still depends on q) it is not, which is why the plant uses the full one.
 #[test]
 fn the_unforced_plant_conserves_energy() {

@@ -1,5 +1,5 @@
 //! Activation dynamics: from neural excitation `u` to muscle activation `a`
-//! (MODELS.md §1.1, relations A1, A2 and A3).
+//! (fmus/muscle/README.md, relations A1, A2 and A3).
 //!
 //! Excitation and activation are dimensionless in `[0, 1]` (A1, A2); times are in
 //! seconds. A3 is a prescribed waveform that already carries force units (N).
@@ -70,7 +70,7 @@ impl StateDependent {
 /// blends the two time constants by the excitation. For constant `u` the exact
 /// solution is `a(t) = u + (a0 - u) exp(-(u c1 + c2) t)`.
 ///
-/// Defaults: MODELS.md gives no values. `tau_act = 15 ms` is the activation time
+/// Defaults: the relation's sources give no values. `tau_act = 15 ms` is the activation time
 /// constant of Thelen (2003); `tau_deact = 60 ms` (four times `tau_act`) lies in the
 /// 40-60 ms range usual in EMG-driven lower-limb models. Both must be positive.
 #[derive(Debug, Clone, Copy, PartialEq)]

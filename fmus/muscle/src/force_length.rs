@@ -1,4 +1,4 @@
-//! Force-length relations of the fibre (MODELS.md §1.3: FL1, FL2 and PE).
+//! Force-length relations of the fibre (fmus/muscle/README.md: FL1, FL2 and PE).
 //!
 //! All take the normalised fibre length `l = L/L0` (dimensionless; `L0` the
 //! optimal fibre length) and return a force normalised by the maximum isometric

@@ -1,4 +1,4 @@
-//! Force-velocity relations (MODELS.md §1.2, relations FV1, FV2 and FV3).
+//! Force-velocity relations (fmus/muscle/README.md, relations FV1, FV2 and FV3).
 //!
 //! **Velocity convention.** Every `gain(v)` here takes the fibre *shortening*
 //! velocity normalised by the optimal (or resting) fibre length, `v` in `l0/s`:

@@ -1,4 +1,4 @@
-//! Hill-type muscle relations shared by every muscle-driven FMU (MODELS.md §1).
+//! Hill-type muscle relations shared by every muscle-driven FMU (fmus/muscle/README.md).
 //!
 //! Pure Rust, no `unsafe`, no FFI. SI units everywhere (m, s, N, rad); forces of
 //! the force-length, passive and tendon curves are normalised by the maximum

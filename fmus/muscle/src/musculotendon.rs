@@ -1,6 +1,6 @@
 //! A Hill-type musculotendon unit: contractile element (FL2 x FV), parallel
-//! elastic element (PE), pennation and a rigid or elastic tendon (MODELS.md §1.3
-//! and §7).
+//! elastic element (PE), pennation and a rigid or elastic tendon (the crate's README;
+//! the lower leg of fmus/musculotendon uses it).
 //!
 //! `F_MT = (a F0 FL(l) FV(v) + F0 PE(l)) cos(alpha)`, with `l = l_f/l_opt` the
 //! normalised fibre length and `v` the fibre **shortening** velocity normalised by

@@ -1,4 +1,4 @@
-//! Pennation: fibres at an angle `alpha` to the tendon (MODELS.md §1.3).
+//! Pennation: fibres at an angle `alpha` to the tendon (fmus/muscle/README.md).
 //!
 //! The fibre force acts on the tendon as `F cos(alpha)`, and the fibre length
 //! projected on the tendon's line of action is `l_f cos(alpha)`. Lengths in m,

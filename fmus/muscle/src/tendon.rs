@@ -1,4 +1,4 @@
-//! Series-elastic element: the tendon (MODELS.md §1.3, SE).
+//! Series-elastic element: the tendon (fmus/muscle/README.md, SE).
 //!
 //! Tendon strain is `(L_t - L_ts)/L_ts` (dimensionless), `L_t` the tendon length
 //! and `L_ts` its slack length (m); forces are normalised by the muscle's maximum

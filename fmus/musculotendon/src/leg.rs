@@ -1,6 +1,6 @@
 //! The physics of the lower-leg model, free of FMI: musculotendon kinematics from
 //! joint angles by constant moment arms, and each muscle's force from its
-//! activation and kinematics (MODELS.md §7).
+//! activation and kinematics (fmus/musculotendon/README.md).
 
 use muscle::{
     Bilinear, EquilibriumError, FibreState, MuscleForce, MusculotendonUnit, PassiveElastic, Tendon,
@@ -166,8 +166,8 @@ pub fn rigid(p: &MuscleParameters, activation: f64, k: &Kinematics) -> MuscleOut
     }
 }
 
-/// A unit no longer than its tendon's slack length carries no force (MODELS.md
-/// §1.3: a slack tendon pulls nothing): the fibre is taken as fully shortened,
+/// A unit no longer than its tendon's slack length carries no force (`fmus/muscle/README.md`:
+/// a slack tendon pulls nothing): the fibre is taken as fully shortened,
 /// as the rigid-tendon geometry does.
 fn slack(unit: &MusculotendonUnit, l_mt: f64, v_mt: f64) -> FibreState {
     unit.rigid_tendon_state(l_mt, v_mt)

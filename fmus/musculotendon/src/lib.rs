@@ -1,4 +1,4 @@
-//! EMG-driven lower-leg musculotendon FMU (MODELS.md §7): forces of tibialis
+//! EMG-driven lower-leg musculotendon FMU (fmus/musculotendon/README.md): forces of tibialis
 //! anterior, gastrocnemius lateralis and gastrocnemius medialis, and the ankle and
 //! knee moments they produce, from joint kinematics and normalised EMG.
 //!

@@ -1,4 +1,4 @@
-//! Substrate FMU (MODELS.md §3): the virtual ground. Takes the pose and velocity of
+//! Substrate FMU (fmus/substrate/README.md): the virtual ground. Takes the pose and velocity of
 //! a contact body (the jumper's foot, or the robot's foot attachment) and returns
 //! the contact wrench at its reference point, from a tabulated loading curve with a
 //! rate factor, plastic memory per surface location and stick-slip friction.

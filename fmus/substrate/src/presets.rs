@@ -1,4 +1,4 @@
-//! The five substrate presets of MODELS.md §3: loading-curve points (converted from
+//! The five substrate presets of fmus/substrate/README.md: loading-curve points (converted from
 //! mm -> N to SI), and the rate coefficient, friction coefficient and plastic
 //! residual fraction chosen for each (illustrative, like the points).
 
@@ -38,7 +38,7 @@ impl Preset {
         }
     }
 
-    /// The table of MODELS.md §3 in SI: (depth m, force N).
+    /// The table of fmus/substrate/README.md in SI: (depth m, force N).
     pub fn points(self) -> &'static [(f64, f64)] {
         match self {
             Preset::Rubber => &[(0.0, 0.0), (1.5e-3, 30.0)],

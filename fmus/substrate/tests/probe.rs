@@ -1,4 +1,4 @@
-//! The probe protocol (MODELS.md §3, §8): a flat foot edge (pitch +-90 deg) pressed
+//! The probe protocol (fmus/substrate/README.md, docs/rigs-and-protocols.md): a flat foot edge (pitch +-90 deg) pressed
 //! down at a constant 0.5 mm/s through doStep calls; depth 0 is where the force first
 //! exceeds 0.1 N. The force-depth curve reproduces each preset's table.
 //!

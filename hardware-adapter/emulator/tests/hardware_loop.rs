@@ -417,7 +417,7 @@ fn the_jump_at_10_khz_through_the_emulator_agrees_with_the_simulated_robot() {
     assert_eq!(metric(&live, "losses"), 0.0);
 }
 
-/// The swim through the aquarium rig at 10 kHz (its loop period, MODELS.md §8),
+/// The swim through the aquarium rig at 10 kHz (its loop period, docs/rigs-and-protocols.md),
 /// lock-step, paced at real time, against `swim.toml` (the virtual aquarium in the
 /// master): the same exchange, so the same swim up to the adapter's zero outputs
 /// before its first reply (the muscle is off then). Measured: impulse, peak

@@ -1,5 +1,5 @@
 //! A slave whose own time runs `scale` times faster than the experiment's: a robot
-//! rig slowed down for a model (MODELS.md §8: the rig stretched real time 20x) lives
+//! rig slowed down for a model (docs/rigs-and-protocols.md: the rig stretched real time 20x) lives
 //! in physical time while the model lives in experiment time. The wrapper converts
 //! every time argument, whatever the slave is (FMU or mock); values pass unchanged,
 //! so a rate crossing between the two time bases needs a connection gain.
