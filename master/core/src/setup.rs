@@ -562,7 +562,7 @@ fn slaves(shared: &Shared) -> Result<Slaves, Error> {
                     fmu.binary.clone(),
                     &inst.name,
                     &fmu.description.guid,
-                    resources.as_deref(),
+                    Some(&resources),
                     options.fmu_debug_log,
                     tracing_sink(),
                 );

@@ -56,7 +56,9 @@ fn loads_the_packaged_musculotendon_fmu() {
         loaded.dir.join("modelDescription.xml")
     );
     assert_eq!(loaded.description.model_structure.outputs.len(), 8);
-    assert!(loaded.resources_dir().is_none());
+    // No resources folder, yet its URI is what fmi2Instantiate gets (never NULL).
+    assert_eq!(loaded.resources_dir(), loaded.dir.join("resources"));
+    assert!(!loaded.resources_dir().exists());
     assert!(format!("{:?}", loaded.binary).contains("musculotendon.so"));
     // Loading again reuses the unpacked directory.
     let again = load(&fmu, cache.path()).unwrap();
@@ -175,6 +177,7 @@ fn loads_a_compiled_c_fmu_with_resources() {
         ],
     );
     let loaded = load(&fmu, &temp.path().join("cache")).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(loaded.resources_dir(), Some(loaded.dir.join("resources")));
+    assert_eq!(loaded.resources_dir(), loaded.dir.join("resources"));
+    assert!(loaded.resources_dir().join("table.csv").is_file());
     assert_eq!(loaded.description.guid, "{fixture}");
 }

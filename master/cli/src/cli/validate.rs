@@ -48,13 +48,14 @@ pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
     let id = md.model_identifier().unwrap_or_default().to_owned();
     let binary_path = fmu::binary_path(&dir, &id).map_err(|e| vec![e.to_string()])?;
     let binary = Fmi2Binary::load(&binary_path).map_err(|e| vec![e.to_string()])?;
+    // The URI of the resources directory, also when the FMU has none (FMUs that
+    // take it as a string crash on NULL).
     let resources = dir.join("resources");
-    let resources = resources.is_dir().then_some(resources);
     Fmi2Instance::instantiate(
         binary,
         "cosim-validate",
         &md.guid,
-        resources.as_deref(),
+        Some(&resources),
         false,
         cosim_core::tracing_sink(),
     )

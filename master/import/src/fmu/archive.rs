@@ -749,10 +749,12 @@ pub struct LoadedFmu {
 }
 
 impl LoadedFmu {
-    /// The FMU's `resources` directory, if it has one.
-    pub fn resources_dir(&self) -> Option<PathBuf> {
-        let resources = self.dir.join("resources");
-        resources.is_dir().then_some(resources)
+    /// The FMU's `resources` directory (where it would be if it has none).
+    pub fn resources_dir(&self) -> PathBuf {
+        // Also when the FMU has none: FMI 2.0 defines fmuResourceLocation as the URI
+        // of the resources directory, and FMUs that take it as a string without a
+        // NULL check crash on NULL (fmpy passes it always, too).
+        self.dir.join("resources")
     }
 }
 

@@ -1,0 +1,95 @@
+//! FMUs as other tools export them, through `cosim validate` and `cosim run`: the
+//! test C FMU (`../fixtures/cfmu/minimal.c`) compiled the way a vendor export
+//! behaves and packed without the folders such exports leave out.
+
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+use std::process::Command;
+
+use zip::write::{SimpleFileOptions, ZipWriter};
+
+fn manifest() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The C FMU compiled with `defines`, packed into `fmu` with its modelDescription
+/// and its binary only (no `resources/`).
+fn vendor_fmu(dir: &Path, fmu: &Path, defines: &[&str]) {
+    let library = dir.join("minimal.so");
+    let compiler = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
+    let output = Command::new(&compiler)
+        .args(["-shared", "-fPIC", "-O1", "-o"])
+        .arg(&library)
+        .arg(manifest().join("../fixtures/cfmu/minimal.c"))
+        .args(defines)
+        .output()
+        .unwrap_or_else(|e| panic!("running the C compiler `{compiler}`: {e}"));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let description =
+        fs::read_to_string(manifest().join("../fixtures/cfmu/modelDescription.xml")).unwrap();
+    let mut zip = ZipWriter::new(fs::File::create(fmu).unwrap());
+    zip.start_file("modelDescription.xml", SimpleFileOptions::default())
+        .unwrap();
+    zip.write_all(description.as_bytes()).unwrap();
+    zip.start_file("binaries/linux64/minimal.so", SimpleFileOptions::default())
+        .unwrap();
+    zip.write_all(&fs::read(&library).unwrap()).unwrap();
+    zip.finish().unwrap();
+}
+
+fn cosim(dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.code().unwrap_or(-1), text)
+}
+
+/// An FMU without a `resources/` folder that reads fmuResourceLocation as a string
+/// (strlen, no NULL check) is validated and run: the master passes the folder's
+/// `file://` URI, as the standard defines it, never NULL (which killed both
+/// commands with SIGSEGV and no message).
+#[test]
+fn an_fmu_without_resources_that_reads_the_resource_uri_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("vendor.fmu"), &["-DMINIMAL_STRLEN_RESOURCES"]);
+    let (code, out) = cosim(d, &["validate", "vendor.fmu"]);
+    assert_eq!(code, 0, "{out}");
+    fs::write(
+        d.join("exp.toml"),
+        r#"stop = 0.01
+step = 1e-3
+[instances.v]
+fmu = "vendor.fmu"
+[record]
+output = "out.csv"
+"#,
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml", "--fmi-log"]);
+    assert_eq!(code, 0, "{out}");
+    // What it was given: the resources folder's URI, ending in a slash.
+    let given = out
+        .lines()
+        .find(|l| l.contains("fmi2Instantiate("))
+        .unwrap_or_else(|| panic!("no fmi2Instantiate in the FMI log: {out}"));
+    assert!(given.contains("resources"), "{given}");
+    assert!(
+        fs::read_to_string(d.join("out.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            == 12
+    );
+}
