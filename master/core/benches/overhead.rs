@@ -423,7 +423,7 @@ fn ring_instances(ring: &Ring) -> Vec<Fmi2Instance> {
                 fmu.binary.clone(),
                 &format!("a{i}"),
                 &fmu.description.guid,
-                resources.as_deref(),
+                Some(&resources),
                 false,
                 cosim_core::tracing_sink(),
             )
