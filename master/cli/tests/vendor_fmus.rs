@@ -93,3 +93,47 @@ output = "out.csv"
             == 12
     );
 }
+
+/// An FMU that ends the model (fmi2Discard, then fmi2Terminated = true, as the
+/// Reference FMUs' Stair does) ends the run normally: exit 0, the results up to
+/// its last completed step, and the summary says who ended it when.
+#[test]
+fn an_fmu_that_terminates_ends_the_run_normally() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("stair.fmu"), &["-DMINIMAL_TERMINATE_AT_DISCARD"]);
+    fs::write(
+        d.join("exp.toml"),
+        r#"stop = 0.01
+step = 1e-3
+[instances.stair]
+fmu = "stair.fmu"
+[instances.stair.parameters]
+discard_at = 0.0055
+[record]
+output = "out.csv"
+variables = ["stair.y"]
+"#,
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml", "--summary-json", "s.json"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains(
+            "instance 'stair' ended the run in the step from t = 0.005 s (fmi2Terminated)"
+        ) && out.contains("the results end at t = 0.005 s"),
+        "{out}"
+    );
+    let csv = fs::read_to_string(d.join("out.csv")).unwrap();
+    let times: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(times, ["0.0", "0.001", "0.002", "0.003", "0.004", "0.005"]);
+    let json = fs::read_to_string(d.join("s.json")).unwrap();
+    assert!(
+        json.contains(r#""ended_by":{"instance":"stair","time":0.005}"#),
+        "{json}"
+    );
+}

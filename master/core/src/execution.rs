@@ -59,6 +59,9 @@ pub struct RunSummary {
     /// How the algorithm stepped the instances (Jacobi: in parallel or one after
     /// the other, and what decided it), when it says.
     pub stepping: Option<String>,
+    /// The instance that ended the run before its stop time (fmi2Terminated: the
+    /// model is over, a normal end), and the time of the step it ended in.
+    pub ended_by: Option<(String, f64)>,
 }
 
 impl RunSummary {
@@ -122,6 +125,12 @@ impl RunSummary {
         if let Some(how) = &self.stepping {
             s += &format!("  stepping: {how}\n");
         }
+        if let Some((instance, t)) = &self.ended_by {
+            s += &format!(
+                "  instance '{instance}' ended the run in the step from t = {t} s (fmi2Terminated): the results end at t = {} s, its last completed step\n",
+                self.final_time
+            );
+        }
         for r in &self.replay {
             s += &r.report();
         }
@@ -184,6 +193,8 @@ pub struct Progress {
     stop: Option<Arc<AtomicBool>>,
     /// The share of late steps up to which a real-time run kept real time.
     max_missed: f64,
+    /// The instance that ended the run (fmi2Terminated), and when.
+    ended_by: Option<(String, f64)>,
 }
 
 /// Reads the recorded variables and gives the row to the observers and the metrics.
@@ -235,6 +246,7 @@ impl Progress {
             next_record: decimation.max(1),
             stop: None,
             max_missed: crate::realtime::DEFAULT_MAX_MISSED,
+            ended_by: None,
         };
         let result = (|| -> Result<(), RunError> {
             parts.algorithm.prepare(parts.system)?;
@@ -318,6 +330,14 @@ impl Progress {
         }
         let began = parts.telemetry.is_some().then(|| parts.pacer.now());
         if let Err(e) = parts.algorithm.step(parts.system, grid, from, to) {
+            if let RunError::Terminated { instance, time } = e {
+                // The model is over (FMI 2.0: fmi2Terminated after fmi2Discard): a
+                // normal end at the last completed step (its row is recorded unless
+                // decimation skipped it: the others may have stepped on since).
+                self.ended_by = Some((instance, time));
+                self.end = from;
+                return Ok(());
+            }
             // Name the time of failures that do not carry one (get/set, FMU state).
             return Err(match e {
                 RunError::Slave(s) if s.time.is_none() => {
@@ -410,6 +430,7 @@ impl Progress {
                 .map(|(n, m)| (n.clone(), m.value()))
                 .collect(),
             stepping: parts.algorithm.stepping(),
+            ended_by: self.ended_by.clone(),
         }
     }
 }

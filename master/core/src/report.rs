@@ -26,8 +26,16 @@ pub struct SummaryJson<'a> {
     pub metrics: serde_json::Map<String, serde_json::Value>,
     pub pacing: Option<PacingJson<'a>>,
     pub stepping: Option<&'a str>,
+    /// The instance that ended the run early (fmi2Terminated), and the time of its step.
+    pub ended_by: Option<EndedJson<'a>>,
     pub replay: Vec<ReplayJson<'a>>,
     pub files: Vec<FileJson<'a>>,
+}
+
+#[derive(Serialize)]
+pub struct EndedJson<'a> {
+    pub instance: &'a str,
+    pub time: f64,
 }
 
 #[derive(Serialize)]
@@ -188,6 +196,10 @@ pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathB
         metrics,
         pacing,
         stepping: s.stepping.as_deref(),
+        ended_by: s.ended_by.as_ref().map(|(instance, time)| EndedJson {
+            instance,
+            time: *time,
+        }),
         replay: s
             .replay
             .iter()

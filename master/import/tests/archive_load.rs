@@ -56,9 +56,11 @@ fn loads_the_packaged_musculotendon_fmu() {
         loaded.dir.join("modelDescription.xml")
     );
     assert_eq!(loaded.description.model_structure.outputs.len(), 8);
-    // No resources folder, yet its URI is what fmi2Instantiate gets (never NULL).
+    // No resources folder in the archive: the unpacked FMU gets an empty one, whose
+    // URI fmi2Instantiate gets (never NULL).
     assert_eq!(loaded.resources_dir(), loaded.dir.join("resources"));
-    assert!(!loaded.resources_dir().exists());
+    assert!(loaded.resources_dir().is_dir());
+    assert_eq!(fs::read_dir(loaded.resources_dir()).unwrap().count(), 0);
     assert!(format!("{:?}", loaded.binary).contains("musculotendon.so"));
     // Loading again reuses the unpacked directory.
     let again = load(&fmu, cache.path()).unwrap();

@@ -570,6 +570,10 @@ fn set_mode(_path: &Path, _mode: Option<u32>) -> Result<(), ArchiveError> {
 
 /// Writes the marker into the complete `partial` directory and renames it to `target`.
 fn finish(partial: &Path, target: &Path) -> Result<(), ArchiveError> {
+    // An empty resources folder where the archive has none: fmi2Instantiate gets its
+    // URI either way, and an FMU that looks inside finds a folder.
+    let resources = partial.join("resources");
+    fs::create_dir_all(&resources).map_err(|e| io_error("cannot create", &resources, e))?;
     let marker = partial.join(MARKER);
     let mut file = File::create(&marker).map_err(|e| io_error("cannot create", &marker, e))?;
     file.write_all(b"complete\n")
