@@ -237,3 +237,34 @@ def test_an_adapter_offline_runs_alone_and_equals_the_emulator_program(rig):
     # It did something: the robot pressed the substrate / the foot met the water.
     felt = offline["wrench.fz" if rig == "manipulator" else "F_normal"]
     assert np.max(np.abs(felt)) > 1e-3, felt[-5:]
+
+
+MODEL_FMUS = [f for f in FMUS if not f.stem.endswith("_adapter")]
+
+
+@pytest.mark.parametrize("fmu", MODEL_FMUS, ids=lambda p: p.stem)
+def test_a_bare_cosim_run_of_an_fmu_equals_fmpy_simulate(fmu, tmp_path):
+    """`cosim run model.fmu` runs the FMU alone as `fmpy simulate` does: its
+    DefaultExperiment, every output, fmpy's CSV layout, and the same numbers."""
+    exe = ROOT / "target" / "debug" / "cosim"
+    if not exe.exists():
+        pytest.fail(f"{exe} missing; run `cargo build --workspace --all-targets` first")
+    out = tmp_path / "cosim.csv"
+    run = subprocess.run([str(exe), "--cache", str(tmp_path / "cache"), "run", str(fmu), "-o", str(out), "--quiet"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    md = read_model_description(str(fmu))
+    step = float(md.defaultExperiment.stepSize)
+    ref = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", output_interval=step)
+    with open(out) as f:
+        header = f.readline().strip()
+    assert header == ",".join(f'"{n}"' for n in ref.dtype.names), header
+    ours = np.genfromtxt(out, delimiter=",", skip_header=1)
+    assert ours.shape == (len(ref), len(ref.dtype.names))
+    # The same numbers: fmpy computes the communication points in floating point,
+    # cosim in whole nanoseconds, so a time (and what depends on it) may differ in
+    # its last bits.
+    for k, name in enumerate(ref.dtype.names):
+        theirs = ref[name].astype(float)
+        scale = max(np.max(np.abs(theirs)), 1e-300)
+        assert np.allclose(ours[:, k], theirs, rtol=0, atol=1e-12 * scale, equal_nan=True), name

@@ -137,3 +137,61 @@ variables = ["stair.y"]
         "{json}"
     );
 }
+
+/// `cosim run model.fmu`: the FMU alone, as `fmpy simulate` runs it: its
+/// DefaultExperiment (here overridden by the time options), every output (Reals
+/// first, then Integers, as fmpy orders them), start values by the variables' own
+/// names, fmpy's CSV header, `<model>_out.csv` in the current folder.
+#[test]
+fn a_bare_fmu_runs_with_its_default_experiment_and_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("minimal.fmu"), &[]);
+    let (code, out) = cosim(
+        d,
+        &[
+            "run",
+            "minimal.fmu",
+            "--stop-time",
+            "0.01",
+            "--step",
+            "1e-3",
+            "--output-interval",
+            "2e-3",
+            "--set",
+            "u=2",
+        ],
+    );
+    assert_eq!(code, 0, "{out}");
+    let csv = fs::read_to_string(d.join("minimal_out.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], r#""time","y","w","steps""#);
+    let times: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(times, ["0.0", "0.002", "0.004", "0.006", "0.008", "0.01"]);
+    // y = the integral of u = 2: 0.02 at 0.01 s; w = 2 u; 10 steps.
+    let last: Vec<f64> = lines[6].split(',').map(|x| x.parse().unwrap()).collect();
+    assert!(
+        (last[1] - 0.02).abs() < 1e-12 && last[2] == 4.0 && last[3] == 10.0,
+        "{last:?}"
+    );
+    // Its own DefaultExperiment without the options: 0 to 1 s in steps of 0.01 s.
+    let (code, out) = cosim(d, &["run", "minimal.fmu", "-o", "default.csv"]);
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(
+        fs::read_to_string(d.join("default.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        102
+    );
+    // An interval that is not a whole number of steps is refused with the fix.
+    let (code, out) = cosim(d, &["run", "minimal.fmu", "--output-interval", "0.015"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("--output-interval 0.015 s is not a whole number of steps of 0.01 s"),
+        "{out}"
+    );
+}

@@ -22,7 +22,7 @@ use crate::companion::Companion;
 use crate::description::BaseType;
 use crate::execution::{Parts, Progress, RunFailure, RunSummary};
 use crate::experiment::Value;
-use crate::observer::{Column, Direct, Observer, Observers, WriterThread};
+use crate::observer::{Buffered, Column, Observer, Observers, WriterThread};
 use crate::realtime::Pacer;
 use crate::recording::{self, RecordingHandle, ReplayHandle};
 use crate::setup::{Error, SessionOptions, Setup, Shared, Wired};
@@ -108,7 +108,7 @@ impl Session {
             replays: wired.replays,
             pacer: wired.pacer,
             round_trips: wired.round_trips,
-            observers: SessionObservers::Direct(Vec::new()),
+            observers: SessionObservers::Direct(Buffered::new(Vec::new())),
             telemetry: None,
             progress: None,
             state: State::Instantiated,
@@ -276,12 +276,13 @@ impl Session {
         if let Some(rows) = self.telemetry.as_ref().map(|_| self.writer_ring_rows())
             && !self.observers.is_empty()
         {
-            let SessionObservers::Direct(direct) =
-                std::mem::replace(&mut self.observers, SessionObservers::Direct(Vec::new()))
-            else {
+            let SessionObservers::Direct(direct) = std::mem::replace(
+                &mut self.observers,
+                SessionObservers::Direct(Buffered::new(Vec::new())),
+            ) else {
                 unreachable!("observers are moved to a thread only here")
             };
-            self.observers = SessionObservers::Thread(WriterThread::new(direct, rows));
+            self.observers = SessionObservers::Thread(WriterThread::new(direct.into_inner(), rows));
         }
         self.state = State::Running;
         let decimation = shared.resolved.decimation;
@@ -589,7 +590,8 @@ fn apply_start_values(
 
 /// A session's observers: on the loop's thread, or on a writer thread.
 enum SessionObservers {
-    Direct(Direct),
+    /// Offline: on the loop's thread, flushed every 100 ms.
+    Direct(Buffered),
     Thread(WriterThread),
 }
 

@@ -73,8 +73,22 @@ pub fn replay_results_path(results: &Path) -> PathBuf {
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct Args {
-    /// The experiment file (TOML, see docs/experiment-format.md).
+    /// The experiment file (TOML, see docs/experiment-format.md), or an FMU alone
+    /// (`model.fmu`: its DefaultExperiment, every output recorded, the results in
+    /// fmpy's layout in <model>_out.csv; --set takes its variables' own names).
     pub experiment: PathBuf,
+    /// Start time (s), over the experiment's (or the FMU's DefaultExperiment).
+    #[arg(long)]
+    pub start_time: Option<f64>,
+    /// Stop time (s), over the experiment's.
+    #[arg(long)]
+    pub stop_time: Option<f64>,
+    /// Communication step (s), over the experiment's.
+    #[arg(long)]
+    pub step: Option<f64>,
+    /// Record every this many seconds (a whole number of steps; default every step).
+    #[arg(long)]
+    pub output_interval: Option<f64>,
     /// Override a value: instance.variable=value, or start=, stop=, step=. Repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
@@ -127,13 +141,122 @@ pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), Error> {
     Ok(cosim_file::apply_set(exp, spec)?)
 }
 
+/// The instance name of a bare FMU run (not in its results' header).
+const BARE: &str = "model";
+
+/// Whether `path` is an FMU to run alone (an `.fmu` file, or an unpacked FMU's
+/// folder) rather than an experiment file.
+fn is_bare_fmu(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+        || path.join("modelDescription.xml").is_file()
+}
+
+/// Where a bare run writes by default: `<model>_out.csv` in the current folder, as
+/// `fmpy simulate` does.
+fn bare_results_path(fmu: &Path) -> PathBuf {
+    let stem = fmu
+        .file_stem()
+        .map_or_else(|| "model".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}_out.csv"))
+}
+
+/// The experiment of an FMU run alone: its DefaultExperiment (else 0 to 1 s in 500
+/// steps, as fmpy), one instance, every output recorded.
+fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<Experiment, Error> {
+    let (_, md) = cosim_core::fmu::load_description(fmu, cache).map_err(|source| Error::Fmu {
+        instance: BARE.into(),
+        fmu: fmu.to_owned(),
+        source,
+    })?;
+    let de = md.default_experiment.unwrap_or_default();
+    let start = de.start_time.unwrap_or(0.0);
+    let stop = de.stop_time.unwrap_or(start + 1.0);
+    let step = de.step_size.unwrap_or((stop - start) / 500.0);
+    // In fmpy's order: the Reals, then the Integers (and Enumerations), then the
+    // Booleans, each in the file's order. Strings are not recorded.
+    use cosim_core::description::{BaseType, Causality};
+    let mut outputs: Vec<(u8, String)> = md
+        .variables
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .filter_map(|v| {
+            let rank = match v.kind.base_type() {
+                BaseType::Real => 0,
+                BaseType::Integer => 1,
+                BaseType::Boolean => 2,
+                BaseType::String => return None,
+            };
+            Some((rank, format!("{BARE}.{}", v.name)))
+        })
+        .collect();
+    outputs.sort_by_key(|(rank, _)| *rank);
+    let outputs: Vec<String> = outputs.into_iter().map(|(_, name)| name).collect();
+    if outputs.is_empty() && !quiet {
+        eprintln!(
+            "cosim run: {} declares no outputs: the results hold the time only",
+            fmu.display()
+        );
+    }
+    let absolute =
+        std::path::absolute(fmu).map_err(|e| Error::Setup(format!("{}: {e}", fmu.display())))?;
+    let name = fmu.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let mut exp = Experiment::new(start, stop, step)
+        .instance(BARE, experiment::InstanceSpec::fmu(absolute))
+        .record(outputs);
+    if let Some(name) = name {
+        exp = exp.named(&name);
+    }
+    Ok(exp)
+}
+
+/// `--start-time`, `--stop-time`, `--step` and `--output-interval`.
+fn times_from_args(exp: &mut Experiment, args: &Args) -> Result<(), Error> {
+    if let Some(t) = args.start_time {
+        exp.start = t;
+    }
+    if let Some(t) = args.stop_time {
+        exp.stop = t;
+    }
+    if let Some(h) = args.step {
+        exp.step = h;
+    }
+    if let Some(interval) = args.output_interval {
+        let n = interval / exp.step;
+        let whole = n.round();
+        if !(whole >= 1.0 && (n - whole).abs() <= 1e-9 * whole) {
+            return Err(Error::Setup(format!(
+                "--output-interval {interval} s is not a whole number of steps of {} s; use a multiple of the step",
+                exp.step
+            )));
+        }
+        exp.record.get_or_insert_with(Default::default).decimation = whole as u64;
+    }
+    Ok(())
+}
+
 /// One run; its exit code when it ran to the end (0, or 4 when a real-time run did
 /// not keep real time).
 fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let stop = stop_on_signals()?;
-    let mut exp = cosim_file::load_experiment(&args.experiment)?;
+    let bare = is_bare_fmu(&args.experiment);
+    let mut exp = if bare {
+        bare_experiment(&args.experiment, cache, args.quiet)?
+    } else {
+        cosim_file::load_experiment(&args.experiment)?
+    };
+    times_from_args(&mut exp, args)?;
     for spec in &args.set {
-        apply_set(&mut exp, spec)?;
+        if bare
+            && !["start=", "stop=", "step="]
+                .iter()
+                .any(|p| spec.starts_with(p))
+        {
+            // A bare FMU's variables by their own names.
+            apply_set(&mut exp, &format!("{BARE}.{spec}"))?;
+        } else {
+            apply_set(&mut exp, spec)?;
+        }
     }
     for spec in &args.metric {
         let Some((name, definition)) = spec.split_once('=') else {
@@ -167,10 +290,11 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     };
     let setup = Setup::new(&exp, &options)?;
     let resolved = setup.resolved();
-    let results = resolved
-        .output
-        .clone()
-        .unwrap_or_else(|| args.experiment.with_extension("csv"));
+    let results = match &resolved.output {
+        Some(o) => o.clone(),
+        None if bare => bare_results_path(&args.experiment),
+        None => args.experiment.with_extension("csv"),
+    };
     let output = match &args.output {
         Some(o) => o.clone(),
         None if !options.replays.is_empty() => replay_results_path(&results),
@@ -179,7 +303,10 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
     session.stop_when(stop);
-    let csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
+    let mut csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
+    if bare {
+        csv = csv.fmpy_header(&format!("{BARE}."));
+    }
     session.observe(Box::new(csv));
     let result = session.run();
     // Telemetry and hardware recordings, also of a failed run (its steps so far).

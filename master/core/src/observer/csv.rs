@@ -1,7 +1,8 @@
 //! CSV results, written so that a crash leaves a valid file: the header is
 //! written first, then the rows, formatted in memory and handed to the file only as
-//! whole lines, one `write` at each flush (the run loop flushes after every row, a
-//! writer thread after each batch), so the file never ends in part of a row.
+//! whole lines, one `write` at each flush (an offline run flushes every 100 ms, a
+//! writer thread after each batch; either when 64 KiB are held), so the file never
+//! ends in part of a row.
 //!
 //! Numbers are written as Rust's shortest round-trip form (`{:?}`: `0.1`, `1e-5`,
 //! `100.0`), so reading a file back gives the recorded values bit for bit.
@@ -19,6 +20,8 @@ pub struct CsvWriter {
     /// ...which reach the file at each flush (or when they pass [`BATCH`]).
     file: Option<File>,
     number: Vec<u8>,
+    /// fmpy's header: every name quoted, without units and without this prefix.
+    fmpy_header: Option<String>,
 }
 
 /// Bytes of formatted rows a [`CsvWriter`] holds before writing them without a
@@ -103,7 +106,16 @@ impl CsvWriter {
             held: Vec::with_capacity(2 * BATCH),
             file: Some(file),
             number: Vec::with_capacity(32),
+            fmpy_header: None,
         })
+    }
+
+    /// Writes the header as `fmpy` does (`"time","x",...`: every name quoted, no
+    /// units), each column's name without `prefix` (a bare FMU run's instance), so
+    /// the file reads as fmpy's results of the same FMU.
+    pub fn fmpy_header(mut self, prefix: &str) -> CsvWriter {
+        self.fmpy_header = Some(prefix.to_owned());
+        self
     }
 
     pub fn path(&self) -> &Path {
@@ -131,6 +143,19 @@ impl CsvWriter {
 
 impl Observer for CsvWriter {
     fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
+        if let Some(prefix) = &self.fmpy_header {
+            let quoted = |name: &str| format!("\"{}\"", name.replace('"', "\"\""));
+            let names: Vec<String> = std::iter::once(quoted("time"))
+                .chain(
+                    columns
+                        .iter()
+                        .map(|c| quoted(c.name.strip_prefix(prefix.as_str()).unwrap_or(&c.name))),
+                )
+                .collect();
+            self.held.extend_from_slice(names.join(",").as_bytes());
+            self.held.push(b'\n');
+            return self.write_held(0);
+        }
         // The header's names are text, quoted as CSV needs.
         let mut header = CsvRows::new(Vec::new());
         header.text("time [s]")?;

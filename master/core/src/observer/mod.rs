@@ -3,9 +3,10 @@
 //! [`MemoryRecorder`] keeps everything in memory (tests, notebooks), also shared
 //! with the caller while a session owns it ([`MemoryRecorder::shared`]).
 //!
-//! The run loop hands rows on through [`Observers`]: to the observers themselves
-//! (offline runs), or through a preallocated lock-free ring to a [`WriterThread`]
-//! that calls them (real-time runs: the loop thread only copies the row).
+//! The run loop hands rows on through [`Observers`]: to the observers themselves,
+//! flushed every 100 ms ([`Buffered`], offline runs), or through a preallocated
+//! lock-free ring to a [`WriterThread`] that calls them (real-time runs: the loop
+//! thread only copies the row).
 
 mod csv;
 mod memory;
@@ -120,5 +121,132 @@ impl Observers for Direct {
     }
     fn finish(&mut self) -> std::io::Result<()> {
         finish_all(&mut self.iter_mut().map(|o| o.as_mut() as _))
+    }
+}
+
+/// How often [`Buffered`] hands the rows to the observers' files.
+pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// Owned observers on the loop's thread whose rows reach their files in batches:
+/// every [`FLUSH_EVERY`] of wall time (a results file also writes when it holds
+/// 64 KiB), at the end and when the run fails. A crash of the process loses at
+/// most the rows of the last 100 ms; the file still ends in a whole row.
+pub struct Buffered {
+    observers: Direct,
+    flushed: std::time::Instant,
+}
+
+impl Buffered {
+    pub fn new(observers: Direct) -> Buffered {
+        Buffered {
+            observers,
+            flushed: std::time::Instant::now(),
+        }
+    }
+
+    pub fn push(&mut self, observer: Box<dyn Observer + Send>) {
+        self.observers.push(observer);
+    }
+
+    /// The observers.
+    pub fn into_inner(self) -> Direct {
+        self.observers
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.flushed = std::time::Instant::now();
+        self.observers.iter_mut().try_for_each(|o| o.flush())
+    }
+}
+
+impl Observers for Buffered {
+    fn is_empty(&self) -> bool {
+        self.observers.is_empty()
+    }
+    fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
+        Observers::start(&mut self.observers, columns)?;
+        self.flush()
+    }
+    fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        for o in self.observers.iter_mut() {
+            o.observe(time, values)?;
+        }
+        if self.flushed.elapsed() >= FLUSH_EVERY {
+            self.flush()?;
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        // Finishing flushes what each holds.
+        Observers::finish(&mut self.observers)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// Counts rows and flushes.
+    struct Counter(Arc<AtomicUsize>, Arc<AtomicUsize>);
+
+    impl Observer for Counter {
+        fn start(&mut self, _: &[Column]) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn observe(&mut self, _: f64, _: &[f64]) -> std::io::Result<()> {
+            self.0.fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            self.1.fetch_add(1, Ordering::Relaxed);
+            Ok(())
+        }
+        fn finish(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn buffered_observers_flush_in_batches_not_per_row() {
+        let (rows, flushes) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
+        let mut b = Buffered::new(vec![Box::new(Counter(rows.clone(), flushes.clone()))]);
+        b.start(&[]).unwrap();
+        let began = std::time::Instant::now();
+        for i in 0..10_000 {
+            b.observe(f64::from(i), &[]).unwrap();
+        }
+        let allowed = 2 + (began.elapsed().as_millis() / FLUSH_EVERY.as_millis()) as usize;
+        assert_eq!(rows.load(Ordering::Relaxed), 10_000);
+        let n = flushes.load(Ordering::Relaxed);
+        assert!(
+            n <= allowed,
+            "{n} flushes for 10 000 rows (at most {allowed})"
+        );
+    }
+
+    #[test]
+    fn a_results_file_holds_every_row_after_finish_and_whole_lines_before() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.csv");
+        let mut b = Buffered::new(vec![Box::new(CsvWriter::create(&path).unwrap())]);
+        let columns = [Column {
+            name: "m.x".into(),
+            unit: None,
+        }];
+        b.start(&columns).unwrap();
+        for i in 0..20_000 {
+            b.observe(f64::from(i), &[0.5]).unwrap();
+            if i % 5000 == 0 {
+                // Whatever has reached the file so far ends in a whole row.
+                let text = std::fs::read_to_string(&path).unwrap();
+                assert!(text.ends_with('\n'), "{:?}", &text[text.len() - 20..]);
+            }
+        }
+        b.finish().unwrap();
+        let r = Results::read(&path).unwrap();
+        assert_eq!(r.rows.len(), 20_000);
+        assert_eq!(r.rows[19_999], vec![19_999.0, 0.5]);
     }
 }
