@@ -16,6 +16,16 @@ fn manifest() -> &'static Path {
 /// The C FMU compiled with `defines`, packed into `fmu` with its modelDescription
 /// and its binary only (no `resources/`).
 fn vendor_fmu(dir: &Path, fmu: &Path, defines: &[&str]) {
+    vendor_fmu_described(dir, fmu, defines, |xml| xml);
+}
+
+/// The same with the modelDescription edited by `edit`.
+fn vendor_fmu_described(
+    dir: &Path,
+    fmu: &Path,
+    defines: &[&str],
+    edit: impl FnOnce(String) -> String,
+) {
     let library = dir.join("minimal.so");
     let compiler = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
     let output = Command::new(&compiler)
@@ -31,7 +41,7 @@ fn vendor_fmu(dir: &Path, fmu: &Path, defines: &[&str]) {
         String::from_utf8_lossy(&output.stderr)
     );
     let description =
-        fs::read_to_string(manifest().join("../fixtures/cfmu/modelDescription.xml")).unwrap();
+        edit(fs::read_to_string(manifest().join("../fixtures/cfmu/modelDescription.xml")).unwrap());
     let mut zip = ZipWriter::new(fs::File::create(fmu).unwrap());
     zip.start_file("modelDescription.xml", SimpleFileOptions::default())
         .unwrap();
@@ -194,4 +204,61 @@ fn a_bare_fmu_runs_with_its_default_experiment_and_every_output() {
         out.contains("--output-interval 0.015 s is not a whole number of steps of 0.01 s"),
         "{out}"
     );
+}
+
+/// An FMU whose <ModelStructure> leaves an output out of <Outputs> and
+/// <InitialUnknowns> (as some 20-sim and older OpenModelica exports do) runs, as in
+/// fmpy: `cosim validate` lists the warnings with line, column and the fix and
+/// exits 0; `cosim run` prints each once and records the output; `--strict`
+/// refuses it on both.
+#[test]
+fn an_incomplete_model_structure_is_a_warning_and_strict_refuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu_described(d, &d.join("lax.fmu"), &[], |xml| {
+        // w is variable 4: drop it from both lists.
+        let cut = xml.replacen("      <Unknown index=\"4\"/>\n", "", 2);
+        assert_ne!(cut, xml);
+        cut
+    });
+    let (code, out) = cosim(d, &["validate", "lax.fmu"]);
+    assert_eq!(code, 0, "{out}");
+    for needle in [
+        "warning: ",
+        "variable \"w\": is an output but is not listed in <ModelStructure><Outputs>; add <Unknown index=\"4\"/> there",
+        "variable \"w\": is an output with initial approx or calculated but is not listed in <ModelStructure><InitialUnknowns>",
+        "2 warning(s) in lax.fmu: it runs",
+        "lax.fmu: ok",
+    ] {
+        assert!(out.contains(needle), "{needle}\n{out}");
+    }
+    assert!(
+        out.contains("modelDescription.xml:"),
+        "line:col named: {out}"
+    );
+    let (code, out) = cosim(d, &["validate", "lax.fmu", "--strict"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(out.contains("warning (--strict): "), "{out}");
+    fs::write(
+        d.join("exp.toml"),
+        "stop = 0.01\nstep = 1e-3\n[instances.lax]\nfmu = \"lax.fmu\"\n[instances.lax.parameters]\n[record]\noutput = \"out.csv\"\nvariables = [\"lax.w\", \"lax.y\"]\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml", "--set", "lax.u=1"]);
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(
+        out.matches("is an output but is not listed in <ModelStructure><Outputs>")
+            .count(),
+        1,
+        "once per FMU: {out}"
+    );
+    assert!(out.contains("--strict refuses it"), "{out}");
+    let csv = fs::read_to_string(d.join("out.csv")).unwrap();
+    assert!(
+        csv.lines().nth(1).unwrap().starts_with("0.0,2.0,"),
+        "w = 2 u: {csv}"
+    );
+    let (code, out) = cosim(d, &["run", "exp.toml", "--strict"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(out.contains("is an output but is not listed"), "{out}");
 }

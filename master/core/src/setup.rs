@@ -84,6 +84,9 @@ pub struct SessionOptions {
     pub replays: Vec<Replay>,
     /// Start the experiment's `[[companions]]` with each session (default true).
     pub companions: bool,
+    /// Refuse FMUs whose model description has warnings too (`--strict`), not only
+    /// errors.
+    pub strict: bool,
 }
 
 impl Default for SessionOptions {
@@ -94,6 +97,7 @@ impl Default for SessionOptions {
             fmu_debug_log: false,
             replays: Vec::new(),
             companions: true,
+            strict: false,
         }
     }
 }
@@ -144,7 +148,12 @@ struct Models {
 }
 
 impl Models {
-    fn load(exp: &Experiment, cache_dir: &Path, replayed: &[&str]) -> Result<Models, Error> {
+    fn load(
+        exp: &Experiment,
+        cache_dir: &Path,
+        replayed: &[&str],
+        strict: bool,
+    ) -> Result<Models, Error> {
         let mut sources: Vec<Source> = Vec::new();
         let mut keys: Vec<Fmu> = Vec::new();
         let mut instances = Vec::new();
@@ -175,13 +184,32 @@ impl Models {
                         .iter()
                         .filter(|(_, f)| f == fmu)
                         .all(|(n, _)| replayed.contains(n));
-                    if only_replayed {
+                    let source = if only_replayed {
                         let (_, description) =
                             fmu::load_description(path, cache_dir).map_err(fail)?;
                         Source::Described(description)
                     } else {
                         Source::Fmu(fmu::load(path, cache_dir).map_err(fail)?)
+                    };
+                    let description = match &source {
+                        Source::Described(d) => d,
+                        Source::Fmu(f) => &f.description,
+                        Source::Linked(..) => unreachable!("a file"),
+                    };
+                    // Once per FMU: incompleteness fmpy tolerates runs, said here.
+                    let warnings = fmu::description_warnings(description);
+                    if strict && !warnings.is_empty() {
+                        return Err(fail(fmu::ArchiveError::InvalidDescription {
+                            file: description.file.clone(),
+                            problems: warnings,
+                        }));
                     }
+                    for w in &warnings {
+                        tracing::warn!(
+                            "{w} (a warning: the FMU runs; --strict refuses it; docs/fmu-checks.md lists the checks)"
+                        );
+                    }
+                    source
                 }
                 Fmu::Linked(model) => {
                     let description = model.description().map_err(|e| {
@@ -340,7 +368,7 @@ impl Setup {
             .iter()
             .map(|r| r.instance.as_str())
             .collect();
-        let models = Models::load(exp, &options.cache_dir, &replayed)?;
+        let models = Models::load(exp, &options.cache_dir, &replayed, options.strict)?;
         let descriptions = models
             .instances
             .iter()

@@ -68,9 +68,11 @@ fn loads_the_packaged_musculotendon_fmu() {
 }
 
 #[test]
-fn an_invalid_description_lists_every_problem() {
+fn an_invalid_description_lists_every_error_and_not_its_warnings() {
     let temp = tempfile::tempdir().unwrap();
     let fmu = temp.path().join("invalid.fmu");
+    // An error (k has no start value) and a warning (an undeclared unit only
+    // labels the results).
     let description = String::from_utf8(valid_description())
         .unwrap()
         .replace("<Real unit=\"m\" start=\"1\"/>", "<Real unit=\"N\"/>");
@@ -79,17 +81,27 @@ fn an_invalid_description_lists_every_problem() {
     let ArchiveError::InvalidDescription { problems, .. } = &error else {
         panic!("{error:?}");
     };
-    assert_eq!(problems.len(), 2, "{problems:#?}");
+    assert_eq!(problems.len(), 1, "{problems:#?}");
     let message = error.to_string();
     let lines: Vec<&str> = message.lines().collect();
-    assert_eq!(lines.len(), 3, "{message}");
+    assert_eq!(lines.len(), 2, "{message}");
     assert!(
-        lines[0].ends_with("modelDescription.xml has 2 problems:"),
+        lines[0].ends_with("modelDescription.xml has 1 problem:"),
         "{message}"
     );
     assert!(lines[1].contains(":8:5: variable \"k\": "), "{message}");
-    assert!(lines[1].contains("needs a start value") || lines[2].contains("needs a start value"));
-    assert!(message.contains("unit \"N\" is not declared"), "{message}");
+    assert!(lines[1].contains("needs a start value"), "{message}");
+    assert!(
+        !message.contains("unit \"N\""),
+        "a warning is not an error: {message}"
+    );
+    let md = cosim_fmi::description::parse(&description, Path::new("m.xml")).unwrap();
+    let warnings = cosim_fmi::fmu::description_warnings(&md);
+    assert_eq!(warnings.len(), 1, "{warnings:#?}");
+    assert!(
+        warnings[0].message.contains("unit \"N\" is not declared"),
+        "{warnings:#?}"
+    );
 }
 
 #[test]

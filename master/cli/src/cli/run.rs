@@ -117,6 +117,10 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Refuse an FMU whose model description has warnings too (incompleteness
+    /// fmpy tolerates, docs/fmu-checks.md), not only errors.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
@@ -287,6 +291,7 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         fmu_debug_log: args.fmu_debug,
         replays,
         companions: true,
+        strict: args.strict,
     };
     let setup = Setup::new(&exp, &options)?;
     let resolved = setup.resolved();

@@ -11,11 +11,24 @@ use cosim_fmi::fmu::{self, Fmi2Binary, Fmi2Instance};
 pub struct Args {
     /// An .fmu file or an unpacked FMU directory.
     pub fmu: PathBuf,
+    /// Count warnings (incompleteness fmpy tolerates) as errors.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
-    match check(&args.fmu, cache) {
-        Ok(summary) => {
+    match check(&args.fmu, cache, args.strict) {
+        Ok((summary, warnings)) => {
+            for w in &warnings {
+                eprintln!("warning: {w}");
+            }
+            if !warnings.is_empty() {
+                eprintln!(
+                    "cosim validate: {} warning(s) in {}: it runs (cosim run --strict refuses it)",
+                    warnings.len(),
+                    args.fmu.display()
+                );
+            }
             println!("{summary}");
             EXIT_OK
         }
@@ -33,17 +46,24 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
     }
 }
 
-/// Runs the checks; `Ok` holds a one-line summary, `Err` every problem found.
-pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
+/// Runs the checks; `Ok` holds a one-line summary and the warnings, `Err` every
+/// problem found (errors, then warnings; with `strict` warnings make it an `Err`).
+pub fn check(
+    path: &Path,
+    cache: &Path,
+    strict: bool,
+) -> Result<(String, Vec<String>), Vec<String>> {
     let dir = fmu::unpack(path, cache).map_err(|e| vec![e.to_string()])?;
     let md = description::parse_file(&dir.join("modelDescription.xml"))
         .map_err(|e| vec![e.to_string()])?;
-    let problems: Vec<String> = description::validate(&md)
-        .iter()
-        .map(|p| p.to_string())
-        .collect();
-    if !problems.is_empty() {
-        return Err(problems);
+    let (errors, warnings): (Vec<_>, Vec<_>) = description::validate(&md)
+        .into_iter()
+        .partition(|p| p.is_error());
+    let warnings: Vec<String> = warnings.iter().map(|p| p.to_string()).collect();
+    if !errors.is_empty() || (strict && !warnings.is_empty()) {
+        let errors = errors.iter().map(|p| p.to_string());
+        let warnings = warnings.iter().map(|w| format!("warning (--strict): {w}"));
+        return Err(errors.chain(warnings).collect());
     }
     let id = md.model_identifier().unwrap_or_default().to_owned();
     let binary_path = fmu::binary_path(&dir, &id).map_err(|e| vec![e.to_string()])?;
@@ -65,7 +85,7 @@ pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
             md.guid
         )]
     })?;
-    Ok(format!(
+    let summary = format!(
         "{}: ok ({} \"{}\", FMI {}, {} variables, GUID {})",
         path.display(),
         id,
@@ -73,5 +93,6 @@ pub fn check(path: &Path, cache: &Path) -> Result<String, Vec<String>> {
         md.fmi_version,
         md.variables.len(),
         md.guid
-    ))
+    );
+    Ok((summary, warnings))
 }

@@ -7,4 +7,4 @@ pub mod validate;
 
 pub use model::*;
 pub use parse::{ParseError, parse, parse_file};
-pub use validate::{Problem, validate};
+pub use validate::{Problem, Severity, validate};

@@ -2,11 +2,33 @@
 //! that a co-simulation master relies on (§2.2.7 variable attributes, §2.2.8
 //! ModelStructure, §2.2.9 variable naming), reporting every problem with the
 //! location of the variable or element it is about.
+//!
+//! Two levels ([`Severity`]): what makes a run impossible or wrong is an error (the
+//! FMU is refused); incompleteness that fmpy and fmusim tolerate, and that the
+//! master does not rely on, is a warning (the FMU runs; `--strict` refuses it). The
+//! warnings: a `<ModelStructure>` list that leaves out, repeats or over-lists
+//! variables (`<Outputs>`, `<Derivatives>`, `<InitialUnknowns>`: the master takes
+//! the outputs from the variables' causality and computes no dependencies from the
+//! lists), a name that breaks `variableNamingConvention="structured"` (the master
+//! looks variables up by their exact names), and a unit or display unit missing
+//! from `<UnitDefinitions>` (units only label the results). Everything else is an
+//! error.
 
 use std::collections::{HashMap, HashSet};
 use std::fmt;
 
 use super::model::*;
+
+/// Whether a problem refuses the FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Severity {
+    /// The FMU cannot be run correctly: it is refused.
+    #[default]
+    Error,
+    /// Incomplete in a way the master does not rely on (and fmpy tolerates): it runs,
+    /// with the warning printed; `--strict` refuses it.
+    Warning,
+}
 
 /// One rule of the standard the model description breaks.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +40,13 @@ pub struct Problem {
     pub variable: Option<String>,
     /// What is wrong, and what the standard requires.
     pub message: String,
+    pub severity: Severity,
+}
+
+impl Problem {
+    pub fn is_error(&self) -> bool {
+        self.severity == Severity::Error
+    }
 }
 
 impl fmt::Display for Problem {
@@ -139,11 +168,24 @@ impl Checker<'_> {
             location: location.clone(),
             variable: variable.map(str::to_owned),
             message,
+            severity: Severity::Error,
         });
     }
 
     fn variable_problem(&mut self, variable: &ScalarVariable, message: String) {
         self.problem(&variable.location, Some(&variable.name), message);
+    }
+
+    /// A [`Severity::Warning`].
+    fn warning(&mut self, location: &Location, variable: Option<&str>, message: String) {
+        self.problem(location, variable, message);
+        if let Some(p) = self.problems.last_mut() {
+            p.severity = Severity::Warning;
+        }
+    }
+
+    fn variable_warning(&mut self, variable: &ScalarVariable, message: String) {
+        self.warning(&variable.location, Some(&variable.name), message);
     }
 
     fn interface(&mut self) {
@@ -213,7 +255,7 @@ impl Checker<'_> {
                 seen.insert(&variable.name, variable);
             }
             if structured && !is_structured_name(&variable.name) {
-                self.variable_problem(
+                self.variable_warning(
                     variable,
                     "the name is not valid under variableNamingConvention=\"structured\": \
                      expected dot-separated identifiers (letters, digits, _; or 'quoted'), each \
@@ -563,7 +605,7 @@ impl Checker<'_> {
         };
         match (unit, display_unit) {
             (Some(unit), display) => match self.md.unit(unit) {
-                None => self.variable_problem(
+                None => self.variable_warning(
                     variable,
                     format!(
                         "unit \"{unit}\" is not declared in <UnitDefinitions>; add \
@@ -574,7 +616,7 @@ impl Checker<'_> {
                     if let Some(display) = display
                         && !declared.display_units.iter().any(|d| &d.name == display)
                     {
-                        self.variable_problem(
+                        self.variable_warning(
                             variable,
                             format!(
                                 "displayUnit \"{display}\" is not a <DisplayUnit> of unit \
@@ -584,7 +626,7 @@ impl Checker<'_> {
                     }
                 }
             },
-            (None, Some(display)) => self.variable_problem(
+            (None, Some(display)) => self.variable_warning(
                 variable,
                 format!("displayUnit \"{display}\" is given, but the variable has no unit"),
             ),
@@ -645,7 +687,7 @@ impl Checker<'_> {
             if let Some(variable) = self.indexed(unknown, list) {
                 let name = variable.name.clone();
                 if !listed.insert(unknown.index) {
-                    self.problem(
+                    self.warning(
                         &unknown.location,
                         Some(&name),
                         format!("is listed twice in <{list}> (index {})", unknown.index),
@@ -682,7 +724,7 @@ impl Checker<'_> {
                 && variable.causality != Causality::Output
                 && reported.insert(unknown.index)
             {
-                self.problem(
+                self.warning(
                     &unknown.location,
                     Some(&variable.name),
                     format!(
@@ -697,7 +739,7 @@ impl Checker<'_> {
         }
         for (i, variable) in md.variables.iter().enumerate() {
             if variable.causality == Causality::Output && !outputs.contains(&(i + 1)) {
-                self.variable_problem(
+                self.variable_warning(
                     variable,
                     format!(
                         "is an output but is not listed in <ModelStructure><Outputs>; add \
@@ -721,7 +763,7 @@ impl Checker<'_> {
                     }
                 );
                 if !has_derivative && reported.insert(unknown.index) {
-                    self.problem(
+                    self.warning(
                         &unknown.location,
                         Some(&variable.name),
                         format!(
@@ -788,7 +830,7 @@ impl Checker<'_> {
                     .effective_initial()
                     .map(|i| format!(", initial {}", i.as_str()))
                     .unwrap_or_default();
-                self.problem(
+                self.warning(
                     &unknown.location,
                     Some(&variable.name),
                     format!(
@@ -809,7 +851,7 @@ impl Checker<'_> {
         missing.sort_unstable();
         for (index, why) in missing {
             let variable = &md.variables[index - 1];
-            self.variable_problem(
+            self.variable_warning(
                 variable,
                 format!(
                     "is {why} but is not listed in <ModelStructure><InitialUnknowns>; add \
@@ -1015,6 +1057,7 @@ mod tests {
             },
             variable: Some("x".into()),
             message: "bad".into(),
+            severity: Severity::Error,
         };
         assert_eq!(problem.to_string(), "m.xml:3:5: variable \"x\": bad");
     }

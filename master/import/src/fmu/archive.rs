@@ -777,6 +777,16 @@ pub fn load(fmu: &Path, cache_dir: &Path) -> Result<LoadedFmu, ArchiveError> {
     })
 }
 
+/// The warnings of a loaded FMU's model description: incompleteness the master
+/// does not rely on ([`description::Severity::Warning`]); [`load`] and
+/// [`load_description`] refuse only errors.
+pub fn description_warnings(description: &ModelDescription) -> Vec<Problem> {
+    description::validate(description)
+        .into_iter()
+        .filter(|p| !p.is_error())
+        .collect()
+}
+
 /// [`load`] without the binary: unpacks `fmu`, parses and validates its model
 /// description (a replayed instance needs its variables, not its code). Returns the
 /// unpacked directory and the description.
@@ -787,7 +797,11 @@ pub fn load_description(
     let dir = unpack(fmu, cache_dir)?;
     let file = dir.join("modelDescription.xml");
     let description = description::parse_file(&file)?;
-    let problems = description::validate(&description);
+    // Warnings do not refuse the FMU: the caller prints them ([`description_warnings`]).
+    let problems: Vec<Problem> = description::validate(&description)
+        .into_iter()
+        .filter(Problem::is_error)
+        .collect();
     if !problems.is_empty() {
         return Err(ArchiveError::InvalidDescription { file, problems });
     }
@@ -803,6 +817,7 @@ pub fn load_description(
                 },
                 variable: None,
                 message: "there is no <CoSimulation> element".to_owned(),
+                severity: description::Severity::Error,
             }],
         });
     }
