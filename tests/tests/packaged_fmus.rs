@@ -107,6 +107,19 @@ fn binaries_depend_only_on_the_c_runtime() {
 }
 
 #[test]
+fn our_fmus_have_no_warnings_either() {
+    // The master runs FMUs with an incomplete description (warnings); ours must be
+    // complete, as --strict asks.
+    for path in packaged() {
+        let dir = unpack(path);
+        let md =
+            cosim_fmi::description::parse_file(&dir.path().join("modelDescription.xml")).unwrap();
+        let problems = cosim_fmi::description::validate(&md);
+        assert!(problems.is_empty(), "{}: {problems:#?}", path.display());
+    }
+}
+
+#[test]
 fn binaries_export_the_fmi2_functions_and_nothing_else() {
     // The adapters link the master (their offline robot runs a co-simulation in
     // process): none of its symbols may leak out beside the FMI functions, where
