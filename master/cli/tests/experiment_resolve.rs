@@ -693,8 +693,20 @@ fn source_targets() {
     ));
     assert_contains(
         &m,
-        "\"mode\" is an Integer input, but the signal has the value 1.5; use whole numbers",
+        "\"mode\" is an Integer input, but the signal has the value 1.5; use whole numbers from -2147483648 to 2147483647",
     );
+    // The 32-bit range's ends are levels; one beyond is not.
+    for source in [
+        "[[sources]]\nto = \"jumper.mode\"\nsignal = { kind = \"constant\", value = -2147483648.0 }\n",
+        "[[sources]]\nto = \"jumper.mode\"\nsignal = { kind = \"constant\", value = 2147483647.0 }\n",
+    ] {
+        let ok = jump_with(append(source)).unwrap();
+        assert!(Models::new().resolve(&ok).is_ok(), "{source}");
+    }
+    let m = jump_error(append(
+        "[[sources]]\nto = \"jumper.mode\"\nsignal = { kind = \"constant\", value = 2147483648.0 }\n",
+    ));
+    assert_contains(&m, "the signal has the value 2147483648; use whole numbers");
     let ok = jump_with(append(
         "[[sources]]\nto = \"jumper.mode\"\nsignal = { kind = \"step\", t0 = 0.1, after = 2 }\n",
     ))

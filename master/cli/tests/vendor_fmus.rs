@@ -262,3 +262,57 @@ fn an_incomplete_model_structure_is_a_warning_and_strict_refuses_it() {
     assert_eq!(code, 2, "{out}");
     assert!(out.contains("is an output but is not listed"), "{out}");
 }
+
+/// An algorithm that rolls back, with an FMU that cannot save its state, is refused
+/// before anything starts (exit 2, no results file), not at the first step.
+#[test]
+fn rollback_with_an_fmu_without_state_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu_described(d, &d.join("nostate.fmu"), &[], |xml| {
+        let cut = xml.replace(
+            r#"canGetAndSetFMUstate="true""#,
+            r#"canGetAndSetFMUstate="false""#,
+        );
+        assert_ne!(cut, xml);
+        cut.replace(
+            r#"canSerializeFMUstate="true""#,
+            r#"canSerializeFMUstate="false""#,
+        )
+    });
+    fs::write(
+        d.join("exp.toml"),
+        "stop = 0.01\nstep = 1e-3\nalgorithm = \"iterative\"\n[instances.n]\nfmu = \"nostate.fmu\"\n[record]\noutput = \"out.csv\"\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("algorithm \"iterative\" repeats steps from saved FMU states, but the FMU of 'n' declares canGetAndSetFMUstate=\"false\"; use algorithm = \"jacobi\" or \"gauss-seidel\""),
+        "{out}"
+    );
+    assert!(!d.join("out.csv").exists(), "nothing was started");
+}
+
+/// A run that records nothing says so (its results hold the time only).
+#[test]
+fn a_run_that_records_nothing_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    fs::write(
+        d.join("exp.toml"),
+        "stop = 0.01\nstep = 1e-3\n[instances.m]\nfmu = \"m.fmu\"\n[record]\noutput = \"out.csv\"\nvariables = []\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("nothing is recorded"), "{out}");
+    assert_eq!(
+        fs::read_to_string(d.join("out.csv"))
+            .unwrap()
+            .lines()
+            .next(),
+        Some("time [s]")
+    );
+}

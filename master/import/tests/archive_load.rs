@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use cosim_fmi::fmu::{ArchiveError, LoadError, load};
+use cosim_fmi::fmu::{ArchiveError, LoadError, load, load_description};
 use zip::write::{SimpleFileOptions, ZipWriter};
 
 fn manifest() -> &'static Path {
@@ -142,6 +142,24 @@ fn a_missing_binary_lists_the_platforms() {
     assert!(
         error.to_string().contains("binaries only for win64"),
         "{error}"
+    );
+    // Also when its description has problems: the platform is what stops it here.
+    let broken = temp.path().join("windows_only_broken.fmu");
+    let description = String::from_utf8(valid_description())
+        .unwrap()
+        .replace("<Real unit=\"m\" start=\"1\"/>", "<Real/>");
+    write_zip(
+        &broken,
+        &[
+            ("modelDescription.xml", description.as_bytes()),
+            ("binaries/win64/fixture.dll", b"MZ"),
+        ],
+    );
+    assert!(load_description(&broken, &temp.path().join("cache")).is_err());
+    let error = load(&broken, &temp.path().join("cache")).unwrap_err();
+    assert!(
+        matches!(error, ArchiveError::NoPlatformBinary { .. }),
+        "{error:?}"
     );
 }
 

@@ -45,6 +45,15 @@ fn start(v: &ScalarVariable) -> String {
     .unwrap_or_default()
 }
 
+/// The variable's type as declared: `Enumeration(T)` for an enumeration of type
+/// `T` (it goes through fmi2GetInteger, but its values are T's items).
+fn type_name(v: &ScalarVariable) -> String {
+    match &v.kind {
+        VariableKind::Enumeration { declared_type, .. } => format!("Enumeration({declared_type})"),
+        kind => kind.base_type().name().to_owned(),
+    }
+}
+
 /// The text `inspect` prints.
 pub fn render(md: &ModelDescription, only: Option<&str>) -> String {
     let mut s = format!(
@@ -79,7 +88,7 @@ pub fn render(md: &ModelDescription, only: Option<&str>) -> String {
                 v.name.clone(),
                 v.causality.as_str().to_owned(),
                 v.variability.as_str().to_owned(),
-                v.kind.base_type().name().to_owned(),
+                type_name(v),
                 start(v),
                 v.kind.unit().unwrap_or("").to_owned(),
                 format!(
@@ -119,4 +128,35 @@ pub fn render(md: &ModelDescription, only: Option<&str>) -> String {
     }
     s += &format!("{} variables\n", rows.len());
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_enumeration_is_shown_as_one_with_its_type() {
+        let xml = r#"<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}">
+  <CoSimulation modelIdentifier="m"/>
+  <TypeDefinitions>
+    <SimpleType name="Mode"><Enumeration><Item name="off" value="1"/><Item name="on" value="2"/></Enumeration></SimpleType>
+  </TypeDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="mode" valueReference="0" causality="parameter" variability="fixed"><Enumeration declaredType="Mode" start="2"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="1" causality="parameter" variability="fixed"><Integer start="3"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>"#;
+        let md = cosim_fmi::description::parse(xml, std::path::Path::new("m.xml")).unwrap();
+        let text = render(&md, None);
+        let line = |name: &str| {
+            text.lines()
+                .find(|l| l.trim_start().starts_with(name))
+                .unwrap_or_else(|| panic!("{text}"))
+                .to_owned()
+        };
+        assert!(line("mode").contains("Enumeration(Mode)"), "{text}");
+        assert!(line("n ").contains("Integer"), "{text}");
+    }
 }

@@ -295,6 +295,11 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     };
     let setup = Setup::new(&exp, &options)?;
     let resolved = setup.resolved();
+    if resolved.recorded.is_empty() && !args.quiet && !bare {
+        eprintln!(
+            "cosim run: nothing is recorded ([record] variables names none, or, without it, no instance has outputs): the results hold the time only; name the variables to record in [record] variables"
+        );
+    }
     let results = match &resolved.output {
         Some(o) => o.clone(),
         None if bare => bare_results_path(&args.experiment),

@@ -765,6 +765,17 @@ impl LoadedFmu {
 /// Unpacks `fmu` (see [`unpack`]), parses and validates its model description and
 /// loads its binary for this platform.
 pub fn load(fmu: &Path, cache_dir: &Path) -> Result<LoadedFmu, ArchiveError> {
+    // The platform first: an FMU with binaries for other platforms only cannot run
+    // here whatever its description says (a win64-only FMU is told so, not its
+    // XML's problems).
+    let dir = unpack(fmu, cache_dir)?;
+    if let Ok(description) = description::parse_file(&dir.join("modelDescription.xml"))
+        && let Some(id) = description.model_identifier()
+        && let Err(e @ ArchiveError::NoPlatformBinary { .. }) = binary_path(&dir, id)
+        && matches!(&e, ArchiveError::NoPlatformBinary { platforms, .. } if !platforms.is_empty())
+    {
+        return Err(e);
+    }
     let (dir, description) = load_description(fmu, cache_dir)?;
     let model_identifier = description
         .model_identifier()

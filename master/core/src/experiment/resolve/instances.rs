@@ -84,6 +84,21 @@ impl Resolver<'_> {
                     self.exp.algorithm.as_str()
                 )));
             }
+            let rolls_back = matches!(
+                self.exp.algorithm,
+                AlgorithmName::Iterative | AlgorithmName::Adaptive
+            );
+            let can_save = self.descriptions[i]
+                .co_simulation
+                .as_ref()
+                .is_some_and(|c| c.can_get_and_set_fmu_state);
+            if rolls_back && !can_save {
+                // Said before anything starts (the run would fail at its first step).
+                return Err(self.err(format!(
+                    "[instances.{name}]: algorithm \"{}\" repeats steps from saved FMU states, but the FMU of '{name}' declares canGetAndSetFMUstate=\"false\"; use algorithm = \"jacobi\" or \"gauss-seidel\"",
+                    self.exp.algorithm.as_str()
+                )));
+            }
             out.push(ResolvedInstance {
                 name: name.to_string(),
                 fmu: self.fmus[i].clone(),

@@ -84,10 +84,14 @@ impl Resolver<'_> {
                 v.name,
                 base.name()
             ))),
-            BaseType::Integer => match levels.iter().find(|x| x.fract() != 0.0 || x.abs() > f64::from(i32::MAX)) {
+            BaseType::Integer => match levels.iter().find(|x| {
+                x.fract() != 0.0 || !(f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(*x)
+            }) {
                 Some(x) => Err(self.err(format!(
-                    "{context}: \"{}\" is an Integer input, but the signal has the value {x}; use whole numbers",
-                    v.name
+                    "{context}: \"{}\" is an Integer input, but the signal has the value {x}; use whole numbers from {} to {}",
+                    v.name,
+                    i32::MIN,
+                    i32::MAX
                 ))),
                 None => Ok(()),
             },
