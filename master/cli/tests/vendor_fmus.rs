@@ -316,3 +316,78 @@ fn a_run_that_records_nothing_says_so() {
         Some("time [s]")
     );
 }
+
+/// An experiment whose FMU hangs in fmi2DoStep ("hang" from t = 0.005).
+fn hanging(d: &Path, extra: &str) {
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    fs::write(
+        d.join("exp.toml"),
+        format!(
+            "stop = 0.01\nstep = 1e-3\n{extra}[instances.stuck]\nfmu = \"m.fmu\"\n[instances.stuck.parameters]\nlabel = \"hang\"\n[record]\noutput = \"out.csv\"\n"
+        ),
+    )
+    .unwrap();
+}
+
+/// `step_timeout` (in the file, or `--step-timeout`) stops a run whose FMU hangs,
+/// naming the instance and the time (exit 5); the results file holds whole lines.
+#[test]
+fn a_hung_fmu_is_stopped_by_the_step_timeout_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    hanging(d, "step_timeout = 2.0\n");
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 5, "{out}");
+    assert!(
+        out.contains("no step completed in 2 s (step_timeout): instance 'stuck' has not returned from fmi2DoStep at t = 0.005 s"),
+        "{out}"
+    );
+    let csv = fs::read_to_string(d.join("out.csv")).unwrap();
+    assert!(csv.starts_with("time [s],") && csv.ends_with('\n'), "{csv}");
+    // The command line's over the file's.
+    let (code, out) = cosim(d, &["run", "exp.toml", "--step-timeout", "1.5"]);
+    assert_eq!(code, 5, "{out}");
+    assert!(out.contains("no step completed in 1.5 s"), "{out}");
+    let (code, out) = cosim(d, &["run", "exp.toml", "--step-timeout=0"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("step_timeout = 0: it must be a positive number of seconds"),
+        "{out}"
+    );
+}
+
+/// `cosim sweep --run-timeout` stops a run that hangs and goes on with the others.
+#[test]
+fn a_sweep_stops_a_hung_run_and_keeps_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    hanging(d, "");
+    let text = fs::read_to_string(d.join("exp.toml")).unwrap()
+        + "[sweep]\n[sweep.list]\n\"stuck.label\" = [\"fine\", \"hang\"]\n";
+    fs::write(d.join("exp.toml"), text).unwrap();
+    let (code, out) = cosim(
+        d,
+        &[
+            "sweep",
+            "exp.toml",
+            "--jobs",
+            "2",
+            "--run-timeout",
+            "3",
+            "--out",
+            "sw",
+        ],
+    );
+    assert_eq!(code, 3, "{out}");
+    let summary = fs::read_to_string(d.join("sw/summary.csv")).unwrap();
+    let lines: Vec<&str> = summary.lines().collect();
+    assert_eq!(lines.len(), 3, "{summary}");
+    assert!(
+        lines[1].contains("fine") && lines[1].contains(",ok,"),
+        "{summary}"
+    );
+    assert!(
+        lines[2].contains("hang") && lines[2].contains("timed out: still running after 3 s"),
+        "{summary}"
+    );
+}

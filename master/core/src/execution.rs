@@ -360,6 +360,7 @@ impl Progress {
         let steps = n + 1;
         self.steps = steps;
         self.reached = to;
+        parts.system.step_done();
         let recorded = steps == self.next_record;
         if recorded {
             self.next_record = steps.saturating_add(self.decimation);

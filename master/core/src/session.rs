@@ -446,6 +446,20 @@ impl Session {
         Ok(written)
     }
 
+    /// Where the run is, for a watchdog on another thread: steps completed and the
+    /// instance inside `fmi2DoStep` ([`crate::system::Liveness`]).
+    pub fn liveness(&self) -> std::sync::Arc<crate::system::Liveness> {
+        self.system.liveness()
+    }
+
+    /// The instances' names, in experiment order (the slave indices of
+    /// [`crate::system::Activity`]).
+    pub fn instance_names(&self) -> Vec<String> {
+        (0..self.system.len())
+            .map(|i| self.system.name(i).to_owned())
+            .collect()
+    }
+
     /// When the first step was due (the origin of telemetry and recordings).
     pub fn started(&self) -> Option<Instant> {
         self.progress.as_ref().map(Progress::started)

@@ -130,6 +130,8 @@ pub struct System {
     /// Slaves that have stepped past the current time: their outputs, connected and
     /// recorded, stay as they were until the others reach the end of that step.
     pending: Vec<bool>,
+    /// Which call the run is in, for a watchdog on another thread.
+    liveness: std::sync::Arc<Liveness>,
 }
 
 impl System {
@@ -205,7 +207,19 @@ impl System {
             step_calls: vec![0; n],
             step_multiple: vec![1; n],
             pending: vec![false; n],
+            liveness: std::sync::Arc::default(),
         }
+    }
+
+    /// What a watchdog on another thread reads to tell a run that stopped moving
+    /// (an FMU that hangs) and where: steps completed, the slave in `do_step`.
+    pub fn liveness(&self) -> std::sync::Arc<Liveness> {
+        self.liveness.clone()
+    }
+
+    /// Counts a completed communication step (for [`System::liveness`]).
+    pub fn step_done(&self) {
+        self.liveness.step_done();
     }
 
     /// Gives slave `i` a communication step of `multiples[i]` experiment steps.
@@ -400,7 +414,9 @@ impl System {
     /// the instance, the function and the time.
     pub fn step_slave(&mut self, i: usize, t: f64, h: f64) -> SlaveResult<StepOutcome> {
         let start = Instant::now();
+        self.liveness.enter(i, t);
         let r = self.slaves[i].do_step(t, h);
+        self.liveness.leave();
         self.step_time[i] += start.elapsed();
         self.step_calls[i] += 1;
         r
@@ -421,8 +437,11 @@ impl System {
         let mut first_incomplete = None;
         let mut last = Instant::now();
         let timing = self.step_time.iter_mut().zip(self.step_calls.iter_mut());
+        let live = &self.liveness;
         for (i, (s, (time, calls))) in self.slaves.iter_mut().zip(timing).enumerate() {
+            live.enter(i, t);
             let r = s.do_step(t, h);
+            live.leave();
             let now = Instant::now();
             *time += now.duration_since(last);
             *calls += 1;
@@ -447,7 +466,9 @@ impl System {
     ) -> SlaveResult<Option<(usize, StepOutcome)>> {
         let mut first_incomplete = None;
         let (times, calls) = (&mut self.step_time, &mut self.step_calls);
-        workers.step_all(
+        self.liveness.enter(Liveness::SEVERAL, t);
+        let live = &self.liveness;
+        let r = workers.step_all(
             &mut self.slaves,
             t,
             h,
@@ -462,7 +483,9 @@ impl System {
                 }
                 Ok(())
             },
-        )?;
+        );
+        live.leave();
+        r?;
         Ok(first_incomplete)
     }
 
@@ -523,5 +546,64 @@ impl System {
 
     pub fn total_step_time(&self) -> Duration {
         self.step_time.iter().sum()
+    }
+}
+
+/// Where a run is, for a watchdog on another thread (`cosim run --step-timeout`):
+/// the steps completed and the slave inside `do_step` (relaxed atomics, a few per
+/// step: nothing the loop waits for).
+#[derive(Debug, Default)]
+pub struct Liveness {
+    steps: std::sync::atomic::AtomicU64,
+    /// The slave in `do_step` plus one (0: none; `SEVERAL`: the parallel workers').
+    stepping: std::sync::atomic::AtomicUsize,
+    /// The time the step started at (f64 bits).
+    time: std::sync::atomic::AtomicU64,
+}
+
+/// What [`Liveness::now`] sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Activity {
+    /// Not inside a slave's `do_step` (initialization, an exchange, observers).
+    Between,
+    /// Slave `i` is in `do_step` from time `t`.
+    Stepping { slave: usize, time: f64 },
+    /// The parallel workers are stepping every slave from time `t`.
+    SteppingAll { time: f64 },
+}
+
+impl Liveness {
+    const SEVERAL: usize = usize::MAX - 1;
+
+    fn enter(&self, slave: usize, t: f64) {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.time.store(t.to_bits(), Relaxed);
+        self.stepping.store(slave.wrapping_add(1), Relaxed);
+    }
+
+    fn leave(&self) {
+        self.stepping.store(0, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Counts a completed communication step.
+    pub fn step_done(&self) {
+        self.steps
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Communication steps completed.
+    pub fn steps(&self) -> u64 {
+        self.steps.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// What the run is doing now.
+    pub fn now(&self) -> Activity {
+        use std::sync::atomic::Ordering::Relaxed;
+        let time = f64::from_bits(self.time.load(Relaxed));
+        match self.stepping.load(Relaxed) {
+            0 => Activity::Between,
+            n if n == Self::SEVERAL.wrapping_add(1) => Activity::SteppingAll { time },
+            n => Activity::Stepping { slave: n - 1, time },
+        }
     }
 }

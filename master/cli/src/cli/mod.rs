@@ -24,6 +24,8 @@ pub const EXIT_INVALID_INPUT: u8 = 2;
 pub const EXIT_SWEEP_PARTIAL: u8 = 3;
 /// A real-time run finished but did not keep real time (`[realtime] max_missed`).
 pub const EXIT_REALTIME_NOT_KEPT: u8 = 4;
+/// `cosim run`: a step did not complete within `step_timeout` (an FMU hangs).
+pub const EXIT_STEP_TIMEOUT: u8 = 5;
 
 #[derive(Parser)]
 #[command(

@@ -9,7 +9,9 @@ use cosim_core::observer::CsvWriter;
 use cosim_core::recording::Recording;
 use cosim_core::{Error, Replay, SessionOptions, Setup};
 
-use super::{EXIT_INVALID_INPUT, EXIT_OK, EXIT_REALTIME_NOT_KEPT, EXIT_RUN_FAILED};
+use super::{
+    EXIT_INVALID_INPUT, EXIT_OK, EXIT_REALTIME_NOT_KEPT, EXIT_RUN_FAILED, EXIT_STEP_TIMEOUT,
+};
 
 /// The signal that stopped the run (0: none).
 static SIGNAL: AtomicUsize = AtomicUsize::new(0);
@@ -117,6 +119,11 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Stop the run when a step (or the initialization) has not completed within
+    /// this many seconds of wall time, naming the instance that hangs (exit 5);
+    /// over the experiment's `step_timeout`.
+    #[arg(long, value_name = "SECONDS")]
+    pub step_timeout: Option<f64>,
     /// Refuse an FMU whose model description has warnings too (incompleteness
     /// fmpy tolerates, docs/fmu-checks.md), not only errors.
     #[arg(long)]
@@ -143,6 +150,72 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
 /// Applies a `--set NAME=VALUE` ([`cosim_file::apply_set`]).
 pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), Error> {
     Ok(cosim_file::apply_set(exp, spec)?)
+}
+
+/// Stops the process when the run has not completed a step for `timeout` of wall
+/// time (an FMU that hangs in a call never returns to the loop): says which
+/// instance is in fmi2DoStep, and since when, and exits with [`EXIT_STEP_TIMEOUT`].
+/// The results file keeps the rows flushed so far (whole lines). Dropping it ends
+/// the watch.
+struct Watchdog {
+    done: Arc<AtomicBool>,
+}
+
+impl Watchdog {
+    fn start(session: &cosim_core::Session, timeout: std::time::Duration) -> Watchdog {
+        use cosim_core::system::Activity;
+        let live = session.liveness();
+        let names = session.instance_names();
+        let done = Arc::new(AtomicBool::new(false));
+        let stop = done.clone();
+        let poll = (timeout / 10).clamp(
+            std::time::Duration::from_millis(1),
+            std::time::Duration::from_millis(100),
+        );
+        let spawned = std::thread::Builder::new()
+            .name("cosim-watchdog".into())
+            .spawn(move || {
+                let (mut seen, mut since) = (live.steps(), std::time::Instant::now());
+                while !stop.load(Ordering::Acquire) {
+                    std::thread::sleep(poll);
+                    let steps = live.steps();
+                    if steps != seen {
+                        (seen, since) = (steps, std::time::Instant::now());
+                        continue;
+                    }
+                    if since.elapsed() < timeout || stop.load(Ordering::Acquire) {
+                        continue;
+                    }
+                    let what = match live.now() {
+                        Activity::Stepping { slave, time } => format!(
+                            "instance '{}' has not returned from fmi2DoStep at t = {time} s",
+                            names.get(slave).map_or("?", String::as_str)
+                        ),
+                        Activity::SteppingAll { time } => format!(
+                            "the instances stepping in parallel at t = {time} s have not all returned from fmi2DoStep"
+                        ),
+                        Activity::Between => format!(
+                            "the run has not moved since step {steps} (in the initialization, an exchange or a get/set call)"
+                        ),
+                    };
+                    eprintln!(
+                        "cosim run: no step completed in {} s (step_timeout): {what}; the run is stopped (exit {EXIT_STEP_TIMEOUT}); the results written so far are kept",
+                        timeout.as_secs_f64()
+                    );
+                    std::process::exit(i32::from(EXIT_STEP_TIMEOUT));
+                }
+            });
+        if let Err(e) = spawned {
+            eprintln!("cosim run: cannot start the step_timeout watchdog: {e}; running without it");
+        }
+        Watchdog { done }
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
+    }
 }
 
 /// The instance name of a bare FMU run (not in its results' header).
@@ -313,12 +386,23 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
     session.stop_when(stop);
+    let timeout = match args.step_timeout.or(exp.step_timeout) {
+        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(Error::Setup(format!(
+                "step_timeout = {t}: it must be a positive number of seconds"
+            )));
+        }
+        None => None,
+    };
+    let watchdog = timeout.map(|t| Watchdog::start(&session, t));
     let mut csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
     if bare {
         csv = csv.fmpy_header(&format!("{BARE}."));
     }
     session.observe(Box::new(csv));
     let result = session.run();
+    drop(watchdog);
     // Telemetry and hardware recordings, also of a failed run (its steps so far).
     let files = session.write_run_files(&output, result.is_ok());
     // Free the instances (a hardware adapter says bye), then let the companions end.

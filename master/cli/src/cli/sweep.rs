@@ -28,6 +28,10 @@ pub struct Args {
     /// Folder for the runs' results and summary.csv (default: <experiment>-sweep/).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Stop a run (its worker is killed) that has not ended after this many seconds
+    /// of wall time: it is reported as failed, timed out, and the sweep goes on.
+    #[arg(long, value_name = "SECONDS")]
+    pub run_timeout: Option<f64>,
 }
 
 /// What one run produced.
@@ -104,6 +108,15 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
+    let run_timeout = match args.run_timeout {
+        Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(Error::Setup(format!(
+                "--run-timeout {t}: it must be a positive number of seconds"
+            )));
+        }
+        None => None,
+    };
     let exe = std::env::current_exe()
         .map_err(|e| Error::Setup(format!("cannot find the cosim executable: {e}")))?;
 
@@ -154,11 +167,40 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         }
         let mut k = 0;
         while k < running.len() {
+            if let Some(limit) = run_timeout
+                && running[k].2.elapsed() > limit
+                && matches!(running[k].1.try_wait(), Ok(None))
+            {
+                // A run that hangs (an FMU that never returns): its worker is ours.
+                let (i, mut child, started) = running.swap_remove(k);
+                let _ = child.kill();
+                let _ = child.wait();
+                failed += 1;
+                bar.set_message(format!("{failed} failed"));
+                let base = out.join(format!("run-{:04}", sweep.runs[i].index));
+                let log = std::fs::read_to_string(base.with_extension("log")).unwrap_or_default();
+                let last = log
+                    .lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .unwrap_or("");
+                results[i] = Some(RunResult {
+                    ok: false,
+                    message: format!(
+                        "timed out: still running after {} s (--run-timeout), the worker was stopped; {last}",
+                        limit.as_secs_f64()
+                    ),
+                    metrics: vec![],
+                    wall: started.elapsed(),
+                });
+                bar.inc(1);
+                continue;
+            }
             match running[k].1.try_wait() {
                 Ok(Some(status)) => {
                     let (i, _, started) = running.swap_remove(k);
                     let base = out.join(format!("run-{:04}", sweep.runs[i].index));
-                    let r = collect(&base, status.code(), started.elapsed(), &sweep.metrics);
+                    let r = collect(&base, status, started.elapsed(), &sweep.metrics);
                     if !r.ok {
                         failed += 1;
                         bar.set_message(format!("{failed} failed"));
@@ -192,7 +234,13 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
 
 /// Reads one finished run's files: status from the exit code and log, metrics from
 /// its summary.
-fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[String]) -> RunResult {
+fn collect(
+    base: &Path,
+    status: std::process::ExitStatus,
+    wall: Duration,
+    metrics: &[String],
+) -> RunResult {
+    let code = status.code();
     let log = std::fs::read_to_string(base.with_extension("log")).unwrap_or_default();
     let last_line = log
         .lines()
@@ -216,8 +264,21 @@ fn collect(base: &Path, code: Option<i32>, wall: Duration, metrics: &[String]) -
         }
         Some(c) => return failed(format!("exit code {c}: {last_line}")),
         None => {
+            use std::os::unix::process::ExitStatusExt;
+            let signal = status.signal().map_or("a signal".to_string(), |s| {
+                let name = match s {
+                    4 => " (SIGILL)",
+                    6 => " (SIGABRT)",
+                    7 => " (SIGBUS)",
+                    8 => " (SIGFPE)",
+                    9 => " (SIGKILL)",
+                    11 => " (SIGSEGV)",
+                    _ => "",
+                };
+                format!("signal {s}{name}")
+            });
             return failed(format!(
-                "the worker was killed by a signal (a crash in an FMU?): {last_line}"
+                "the worker was killed by {signal} (a crash in an FMU?): {last_line}"
             ));
         }
     }

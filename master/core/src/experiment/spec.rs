@@ -73,6 +73,11 @@ pub struct Experiment {
     /// `[[companions]]`: programs `cosim run` starts beside the FMUs (a robot emulator).
     #[serde(default)]
     pub companions: Vec<CompanionSpec>,
+    /// Wall-clock seconds within which every communication step (and the
+    /// initialization) must complete, else `cosim run` stops, naming the instance
+    /// that hangs (exit 5). Default: none.
+    #[serde(default)]
+    pub step_timeout: Option<f64>,
     /// What messages call the experiment: its file (absolute), or for one built in
     /// code `experiment "<name>"`.
     #[serde(skip)]
@@ -542,6 +547,7 @@ impl Experiment {
             metrics: OrderedMap::default(),
             realtime: None,
             companions: Vec::new(),
+            step_timeout: None,
             file: PathBuf::from("experiment"),
             dir: PathBuf::from("."),
             origins: Vec::new(),
