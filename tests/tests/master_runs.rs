@@ -351,7 +351,9 @@ fn a_sweep_loses_only_the_run_whose_fmu_crashes() {
     };
     ok_row(lines[1]);
     assert!(
-        lines[2].contains("crash") && lines[2].contains("failed") && lines[2].contains("signal"),
+        lines[2].contains("failed")
+            && lines[2].contains("instance 'a' crashed in fmi2DoStep")
+            && lines[2].contains("SIGABRT"),
         "{}",
         lines[2]
     );

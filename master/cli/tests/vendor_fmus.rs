@@ -391,3 +391,40 @@ fn a_sweep_stops_a_hung_run_and_keeps_the_others() {
         "{summary}"
     );
 }
+
+/// An FMU that crashes the process in fmi2DoStep (a segmentation fault, an abort,
+/// exit()) is named, with the call and the time, and the run exits with 6, not with
+/// the signal's status or the FMU's own code; the results file holds whole lines.
+#[test]
+fn a_crashing_fmu_is_named_and_the_exit_code_is_documented() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    for (label, what) in [
+        ("segfault", "SIGSEGV, a segmentation fault"),
+        ("crash", "SIGABRT, an abort"),
+        ("exit", "the FMU called exit()"),
+    ] {
+        fs::write(
+            d.join("exp.toml"),
+            format!(
+                "stop = 0.01\nstep = 1e-3\n[instances.bad]\nfmu = \"m.fmu\"\n[instances.bad.parameters]\nlabel = \"{label}\"\n[record]\noutput = \"out.csv\"\n"
+            ),
+        )
+        .unwrap();
+        let (code, out) = cosim(d, &["run", "exp.toml"]);
+        assert_eq!(code, 6, "{label}: {out}");
+        let at = if label == "crash" { "0" } else { "0.003" };
+        assert!(
+            out.contains(&format!(
+                "cosim run: instance 'bad' crashed in fmi2DoStep from t = {at} s: {what}; the results flushed so far are kept"
+            )),
+            "{label}: {out}"
+        );
+        let csv = fs::read_to_string(d.join("out.csv")).unwrap();
+        assert!(
+            csv.starts_with("time [s],") && csv.ends_with('\n'),
+            "{label}: {csv}"
+        );
+    }
+}

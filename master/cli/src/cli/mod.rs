@@ -8,6 +8,7 @@
 //! signal: results, telemetry, recordings and summary up to then are written, and
 //! a hardware adapter said bye).
 
+mod crash;
 pub mod inspect;
 pub mod run;
 pub mod sweep;
@@ -26,6 +27,8 @@ pub const EXIT_SWEEP_PARTIAL: u8 = 3;
 pub const EXIT_REALTIME_NOT_KEPT: u8 = 4;
 /// `cosim run`: a step did not complete within `step_timeout` (an FMU hangs).
 pub const EXIT_STEP_TIMEOUT: u8 = 5;
+/// `cosim run`: an FMU crashed the process (a fatal signal or exit() in a call).
+pub const EXIT_FMU_CRASHED: u8 = 6;
 
 #[derive(Parser)]
 #[command(

@@ -202,6 +202,7 @@ impl Watchdog {
                         "cosim run: no step completed in {} s (step_timeout): {what}; the run is stopped (exit {EXIT_STEP_TIMEOUT}); the results written so far are kept",
                         timeout.as_secs_f64()
                     );
+                    super::crash::exiting();
                     std::process::exit(i32::from(EXIT_STEP_TIMEOUT));
                 }
             });
@@ -386,6 +387,7 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
     session.stop_when(stop);
+    super::crash::report_crashes_of(&session);
     let timeout = match args.step_timeout.or(exp.step_timeout) {
         Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
         Some(t) => {
