@@ -387,7 +387,7 @@ fn a_sweep_stops_a_hung_run_and_keeps_the_others() {
         "{summary}"
     );
     assert!(
-        lines[2].contains("hang") && lines[2].contains("timed out: still running after 3 s"),
+        lines[2].contains("hang") && lines[2].contains("timed out: still running after 5 s"),
         "{summary}"
     );
 }
