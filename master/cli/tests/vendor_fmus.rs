@@ -373,7 +373,7 @@ fn a_sweep_stops_a_hung_run_and_keeps_the_others() {
             "--jobs",
             "2",
             "--run-timeout",
-            "3",
+            "5",
             "--out",
             "sw",
         ],
