@@ -88,11 +88,11 @@ impl Resolver<'_> {
                 self.exp.algorithm,
                 AlgorithmName::Iterative | AlgorithmName::Adaptive
             );
-            let can_save = self.descriptions[i]
+            let cannot_save = self.descriptions[i]
                 .co_simulation
                 .as_ref()
-                .is_some_and(|c| c.can_get_and_set_fmu_state);
-            if rolls_back && !can_save {
+                .is_some_and(|c| !c.can_get_and_set_fmu_state);
+            if rolls_back && cannot_save {
                 // Said before anything starts (the run would fail at its first step).
                 return Err(self.err(format!(
                     "[instances.{name}]: algorithm \"{}\" repeats steps from saved FMU states, but the FMU of '{name}' declares canGetAndSetFMUstate=\"false\"; use algorithm = \"jacobi\" or \"gauss-seidel\"",
