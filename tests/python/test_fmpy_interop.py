@@ -268,3 +268,37 @@ def test_a_bare_cosim_run_of_an_fmu_equals_fmpy_simulate(fmu, tmp_path):
         theirs = ref[name].astype(float)
         scale = max(np.max(np.abs(theirs)), 1e-300)
         assert np.allclose(ours[:, k], theirs, rtol=0, atol=1e-12 * scale, equal_nan=True), name
+
+
+def test_a_bare_run_with_an_input_file_equals_fmpy_with_the_same_input(tmp_path):
+    """`cosim run model.fmu --input in.csv` drives the inputs from a file in fmpy's
+    layout as fmpy does: a continuous Real input linear between rows. The FMU
+    (master/fixtures/cfmu, y the integral of u, w = 2 u) gives the same outputs."""
+    exe = ROOT / "target" / "debug" / "cosim"
+    src = ROOT / "master" / "fixtures" / "cfmu"
+    unpacked = tmp_path / "minimal"
+    (unpacked / "binaries" / "linux64").mkdir(parents=True)
+    subprocess.run(["cc", "-shared", "-fPIC", "-O1", "-o", str(unpacked / "binaries" / "linux64" / "minimal.so"),
+                    str(src / "minimal.c")], check=True)
+    (unpacked / "modelDescription.xml").write_text((src / "modelDescription.xml").read_text())
+    import shutil
+    fmu = tmp_path / "minimal.fmu"
+    shutil.make_archive(str(tmp_path / "minimal"), "zip", str(unpacked))
+    (tmp_path / "minimal.zip").rename(fmu)
+    signal = np.array([(0.0, 0.0), (0.3, 3.0), (0.6, -1.0), (1.0, 2.0)],
+                      dtype=[("time", np.float64), ("u", np.float64)])
+    inputs = tmp_path / "in.csv"
+    fmpy.util.write_csv(str(inputs), signal)
+    out = tmp_path / "cosim.csv"
+    run = subprocess.run([str(exe), "--cache", str(tmp_path / "cache"), "run", str(fmu), "--input", str(inputs),
+                          "-o", str(out), "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    ref = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", input=signal, output=["y", "w"], output_interval=0.01)
+    ours = np.genfromtxt(out, delimiter=",", names=True)
+    assert len(ours) == len(ref)
+    for name in ["y", "w"]:
+        assert np.allclose(ours[name], ref[name], rtol=0, atol=1e-12), name
+    # It did follow the file: the row at t = 0.31 holds w = 2 u(0.30) = 6, the input
+    # of the step that ended there.
+    k = int(np.argmin(np.abs(ref["time"] - 0.31)))
+    assert abs(ours["w"][k] - 6.0) < 1e-9

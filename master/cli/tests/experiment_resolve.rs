@@ -1368,3 +1368,33 @@ fn hardware_instances_are_checked() {
         "[instances.ground] hardware = true: algorithm \"iterative\" repeats steps from saved states, but hardware cannot be rolled back",
     );
 }
+
+#[test]
+fn a_table_drives_integer_and_boolean_inputs_holding_each_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("levels.csv");
+    std::fs::write(&table, "t,mode,touch,bad\n0,1,0,0\n0.1,3,1,2\n0.1,4,0,1\n").unwrap();
+    let source = |to: &str, column: &str| -> &'static str {
+        Box::leak(
+            format!(
+                "[[sources]]\nto = \"{to}\"\nsignal = {{ kind = \"table\", file = \"{}\", column = \"{column}\" }}\n",
+                table.display()
+            )
+            .into_boxed_str(),
+        )
+    };
+    let ok = jump_with(append(source("jumper.mode", "mode"))).unwrap();
+    let r = Models::new().resolve(&ok).unwrap();
+    let s = r.sources.last().unwrap();
+    assert_eq!(s.target.base_type, BaseType::Integer);
+    // Held, not interpolated; from the event row on, its second value.
+    assert_eq!(s.signal.value(0.05), 1.0);
+    assert_eq!(s.signal.value(0.1), 4.0);
+    let ok = jump_with(append(source("ground.touching", "touch"))).unwrap();
+    assert!(Models::new().resolve(&ok).is_ok());
+    let m = jump_error(append(source("ground.touching", "bad")));
+    assert_contains(
+        &m,
+        "\"touching\" is a Boolean input, but the signal has the value 2; use 0 (false) or 1 (true)",
+    );
+}

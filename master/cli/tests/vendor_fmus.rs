@@ -428,3 +428,49 @@ fn a_crashing_fmu_is_named_and_the_exit_code_is_documented() {
         );
     }
 }
+
+/// `--input` drives a bare FMU's inputs from a file in fmpy's layout (quoted
+/// header, time first, inputs by their own names; a Boolean held); a column that is
+/// not an input is refused with what it is.
+#[test]
+fn an_input_file_drives_a_bare_fmus_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("minimal.fmu"), &[]);
+    fs::write(
+        d.join("in.csv"),
+        "\"time\",\"u\",\"flag\"\n0,1,0\n0.005,1,1\n0.01,1,1\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(
+        d,
+        &[
+            "run",
+            "minimal.fmu",
+            "--stop-time",
+            "0.01",
+            "--step",
+            "1e-3",
+            "--input",
+            "in.csv",
+        ],
+    );
+    assert_eq!(code, 0, "{out}");
+    let csv = fs::read_to_string(d.join("minimal_out.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // y = the integral of u = 1 over 0.01 s, w = 2 u.
+    assert!((last[1] - 0.01).abs() < 1e-12 && last[2] == 2.0, "{csv}");
+    fs::write(d.join("bad.csv"), "time,y\n0,1\n").unwrap();
+    let (code, out) = cosim(d, &["run", "minimal.fmu", "--input", "bad.csv"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("a source drives an input, but \"model.y\" is an output"),
+        "{out}"
+    );
+}

@@ -119,6 +119,12 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Drive inputs from a CSV file in fmpy's layout: time first, then one column per
+    /// input by name (`<instance>.<input>`; a bare FMU's inputs by their own names).
+    /// Continuous Reals are interpolated linearly, Integers, Booleans and discrete
+    /// Reals held; two rows of one time are an event.
+    #[arg(long, value_name = "FILE")]
+    pub input: Option<PathBuf>,
     /// Stop the run when a step (or the initialization) has not completed within
     /// this many seconds of wall time, naming the instance that hangs (exit 5);
     /// over the experiment's `step_timeout`.
@@ -288,6 +294,47 @@ fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<Experiment, 
     Ok(exp)
 }
 
+/// `--input FILE`: a table source per column of its header after the time, to the
+/// input the column names (prefixed with `instance` in a bare run).
+fn inputs_from_file(
+    exp: &mut Experiment,
+    file: &Path,
+    instance: Option<&str>,
+) -> Result<(), Error> {
+    let fail = |m: String| Error::Setup(format!("--input {}: {m}", file.display()));
+    let absolute = std::path::absolute(file).map_err(|e| fail(e.to_string()))?;
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_path(&absolute)
+        .map_err(|e| fail(e.to_string()))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| fail(e.to_string()))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if header.len() < 2 {
+        return Err(fail(
+            "the header names no input: time first, then one column per input".into(),
+        ));
+    }
+    for column in &header[1..] {
+        let to = match instance {
+            Some(i) => format!("{i}.{column}"),
+            None => column.clone(),
+        };
+        exp.sources.push(experiment::SourceSpec {
+            to,
+            signal: experiment::SignalSpec::Table {
+                file: absolute.to_string_lossy().into_owned(),
+                column: column.clone(),
+            },
+        });
+    }
+    Ok(())
+}
+
 /// `--start-time`, `--stop-time`, `--step` and `--output-interval`.
 fn times_from_args(exp: &mut Experiment, args: &Args) -> Result<(), Error> {
     if let Some(t) = args.start_time {
@@ -324,6 +371,9 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         cosim_file::load_experiment(&args.experiment)?
     };
     times_from_args(&mut exp, args)?;
+    if let Some(file) = &args.input {
+        inputs_from_file(&mut exp, file, bare.then_some(BARE))?;
+    }
     for spec in &args.set {
         if bare
             && !["start=", "stop=", "step="]

@@ -191,10 +191,14 @@ pub struct Table {
     pub file: PathBuf,
     /// The column's header.
     pub column: String,
-    /// Strictly increasing times (s).
+    /// Times (s), never decreasing: two rows of the same time are an event, the
+    /// value before it and the value from it on.
     pub times: Vec<f64>,
     /// The column's values, one per time.
     pub values: Vec<f64>,
+    /// Hold each value until the next row instead of interpolating: for Integer,
+    /// Boolean and discrete Real inputs (set when the table is resolved).
+    pub hold: bool,
 }
 
 /// Why a table could not be loaded: the message and, if on one line, the line.
@@ -299,12 +303,22 @@ impl Table {
             };
             let t = number(0)?;
             let v = number(index)?;
-            if let Some(&last) = times.last().filter(|&&last| t <= last) {
+            if let Some(&last) = times.last().filter(|&&last| t < last) {
                 return Err(TableError {
                     line,
                     message: format!(
-                        "time {t} does not increase (previous row: {last}); times (first column) \
-                         must be strictly increasing"
+                        "time {t} is before the previous row's {last}; times (first column) must \
+                         not decrease (two rows of one time are an event: the value before it, \
+                         then the value from it on)"
+                    ),
+                });
+            }
+            if times.len() >= 2 && times[times.len() - 1] == t && times[times.len() - 2] == t {
+                return Err(TableError {
+                    line,
+                    message: format!(
+                        "time {t} is on three rows; an event takes two (the value before it and \
+                         the value from it on)"
                     ),
                 });
             }
@@ -322,17 +336,20 @@ impl Table {
             column: column.to_string(),
             times,
             values,
+            hold: false,
         })
     }
 
-    /// Linear interpolation at `t`; the first/last value outside the table's time range.
+    /// The value at `t`: linear interpolation (or, with `hold`, the last row's value
+    /// at or before `t`); the first/last value outside the table's time range. At an
+    /// event (two rows of one time) the second row's value applies from its time on.
     pub fn value(&self, t: f64) -> f64 {
-        // Number of rows with time <= t.
+        // Number of rows with time <= t: an event's second row is then the last.
         let i = self.times.partition_point(|&x| x <= t);
         if i == 0 {
             return self.values[0];
         }
-        if i == self.times.len() {
+        if i == self.times.len() || self.hold {
             return self.values[i - 1];
         }
         let (t0, t1) = (self.times[i - 1], self.times[i]);
@@ -466,6 +483,29 @@ mod tests {
     }
 
     #[test]
+    fn an_event_row_jumps_and_hold_keeps_each_value_to_the_next_row() {
+        let csv = "t,x\n0,0\n1,10\n1,20\n2,0\n";
+        let mut t = Table::parse(csv, Path::new("x.csv"), "x").unwrap();
+        assert_eq!(t.value(0.5), 5.0);
+        assert_eq!(t.value(1.0 - 1e-9).round(), 10.0);
+        assert_eq!(
+            t.value(1.0),
+            20.0,
+            "from the event on, the second row's value"
+        );
+        assert_eq!(t.value(1.5), 10.0);
+        t.hold = true;
+        assert_eq!(t.value(0.999), 0.0);
+        assert_eq!(t.value(1.0), 20.0);
+        assert_eq!(t.value(1.999), 20.0);
+        assert_eq!(t.value(5.0), 0.0);
+        let e = Table::parse("t,x\n0,0\n1,1\n1,2\n1,3\n", Path::new("x.csv"), "x").unwrap_err();
+        assert!(e.message.contains("three rows"), "{e:?}");
+        let e = Table::parse("t,x\n1,0\n0,1\n", Path::new("x.csv"), "x").unwrap_err();
+        assert!(e.message.contains("must not decrease"), "{e:?}");
+    }
+
+    #[test]
     fn table_interpolates_and_holds() {
         let s = Signal::Table(table());
         assert_eq!(s.value(-5.0), 0.0);
@@ -506,9 +546,9 @@ mod tests {
         assert_eq!(e.line, Some(1));
         assert!(e.message.contains("no column \"TX\""), "{}", e.message);
         assert!(e.message.contains("did you mean \"TA\"?"), "{}", e.message);
-        let e = Table::parse("time,TA\n0,1\n0,2\n", f, "TA").unwrap_err();
+        let e = Table::parse("time,TA\n1,1\n0,2\n", f, "TA").unwrap_err();
         assert_eq!(e.line, Some(3));
-        assert!(e.message.contains("strictly increasing"), "{}", e.message);
+        assert!(e.message.contains("must not decrease"), "{}", e.message);
         let e = Table::parse("time,TA\n", f, "TA").unwrap_err();
         assert!(e.message.contains("no data rows"), "{}", e.message);
         let e = Table::parse("time,TA\n0,1\n", f, "time").unwrap_err();

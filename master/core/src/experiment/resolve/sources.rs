@@ -45,7 +45,12 @@ impl Resolver<'_> {
                     other + 1
                 )));
             }
-            let signal = self.signal(&s.signal, &context)?;
+            let mut signal = self.signal(&s.signal, &context)?;
+            if let Signal::Table(table) = &mut signal {
+                // Integer, Boolean and discrete Real inputs hold each row's value.
+                table.hold = v.kind.base_type() != BaseType::Real
+                    || v.variability == cosim_fmi::description::Variability::Discrete;
+            }
             signal
                 .check()
                 .map_err(|why| self.err(format!("{context}: signal {}: {why}", signal.kind())))?;
@@ -69,6 +74,7 @@ impl Resolver<'_> {
         let levels: Vec<f64> = match signal {
             Signal::Constant { value } => vec![*value],
             Signal::Step { before, after, .. } => vec![*before, *after],
+            Signal::Table(table) => table.values.clone(),
             _ => Vec::new(),
         };
         match base {
@@ -79,7 +85,7 @@ impl Resolver<'_> {
             ))),
             BaseType::Integer | BaseType::Boolean if levels.is_empty() => Err(self.err(format!(
                 "{context}: a {} signal can only drive a Real input, but \"{}\" is {}; use a constant or \
-                 step signal",
+                 step signal, or a table",
                 signal.kind(),
                 v.name,
                 base.name()
