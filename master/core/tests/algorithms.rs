@@ -583,10 +583,12 @@ fn a_time_scaled_slave_runs_its_own_clock() {
     }
 }
 
-/// Paced (real-time) runs: step n starts no earlier than its absolute deadline
-/// `t0 + n h slowdown`, so a run of 200 steps of 1 ms takes at least 0.2 s; a slave
-/// slower than the period makes deadlines pass: counted under "warn", the schedule
-/// moved under "skip", the run stopped under "abort".
+/// Paced (real-time) runs on the wall clock, asserting only what holds on a busy
+/// machine too: step n starts no earlier than its absolute deadline `t0 + n h
+/// slowdown`, so a run of 200 steps of 1 ms takes at least 0.2 s; a slave slower
+/// than the period (2 ms against 1 ms) makes deadlines pass however idle the
+/// machine: counted under "warn", the schedule moved under "skip", the run stopped
+/// under "abort".
 #[test]
 fn paced_runs_hold_deadlines_and_apply_the_missed_deadline_policy() {
     use cosim_core::realtime::{MissedDeadline, Paced};
@@ -634,11 +636,10 @@ fn paced_runs_hold_deadlines_and_apply_the_missed_deadline_policy() {
         "{wall:?}: deadlines held"
     );
     assert_eq!(s.steps, 200);
-    // On an idle machine none is missed; a shared, loaded one (CI) oversleeps now
-    // and then, so this only asserts that most steps are on time (the benchmark
-    // measures misses over a minute).
-    assert!(p.missed < 50, "{p:?}");
-    assert!(p.lateness.p50 < 1e-3, "{:?}", p.lateness);
+    // How many are missed depends on the machine's load (under two CPU hogs, 74 of
+    // 200 were): counted, not asserted. The exact counts are the mock clock's
+    // (tests/realtime_runs.rs); wall-clock figures are the benchmark's.
+    assert!(p.missed <= 200, "{p:?}");
     // 2 ms per step against a 1 ms period.
     let (r, _) = run(Duration::from_millis(2), MissedDeadline::Warn);
     let p = r.unwrap().pacing.unwrap();

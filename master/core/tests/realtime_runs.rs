@@ -170,7 +170,9 @@ fn telemetry_records_every_step_with_each_instances_do_step_time() {
     let (name, p) = &s.do_step[0];
     assert_eq!(name, "slow");
     assert!(p.p50 >= 300e-6 && p.p50 <= p.p99 && p.p99 <= p.p999 && p.p999 <= p.max);
-    assert!(s.do_step[1].1.p50 < 300e-6, "{:?}", s.do_step[1]);
+    // The sleeper's median is at least its 300 us; the other's, which does nothing,
+    // is below it (an order, not a figure: it holds on a busy machine).
+    assert!(s.do_step[1].1.p50 < p.p50, "{:?}", s.do_step);
     assert!(s.report().contains("doStep slow"), "{}", s.report());
 
     let dir = tempfile::tempdir().unwrap();
