@@ -945,6 +945,25 @@ impl InProcess {
     }
 }
 
+impl hardware_adapter::adapter::OfflineRobot for InProcess {
+    fn address(&self) -> SocketAddr {
+        self.address
+    }
+}
+
+/// An adapter FMU's offline robot: `rig` emulated in process with `preset` given
+/// to `preset_flag` (`--substrate`, `--foot`). A day's watchdog: an importer may
+/// pause between steps (a notebook, a debugger), and nothing real moves.
+pub fn offline_robot(
+    rig: &str,
+    preset_flag: &str,
+    preset: i32,
+) -> Result<Box<dyn hardware_adapter::adapter::OfflineRobot>, String> {
+    let preset = preset.to_string();
+    let flags = ["--rig", rig, preset_flag, &preset, "--watchdog", "86400"];
+    Ok(Box::new(InProcess::start(&flags)?))
+}
+
 impl Drop for InProcess {
     fn drop(&mut self) {
         self.halt();

@@ -33,29 +33,7 @@ impl RigFmu for AquariumRig {
         max: 3,
     };
     fn offline(preset: i32) -> Result<Box<dyn OfflineRobot>, String> {
-        let preset = preset.to_string();
-        // A day's watchdog: an importer may pause between steps (a notebook, a
-        // debugger), and nothing real moves.
-        let flags = [
-            "--rig",
-            "aquarium",
-            "--foot",
-            &preset,
-            "--watchdog",
-            "86400",
-        ];
-        Ok(Box::new(Emulated(robot_emulator::InProcess::start(
-            &flags,
-        )?)))
-    }
-}
-
-/// The emulator as the adapter's offline robot.
-struct Emulated(robot_emulator::InProcess);
-
-impl OfflineRobot for Emulated {
-    fn address(&self) -> std::net::SocketAddr {
-        self.0.address()
+        robot_emulator::offline_robot("aquarium", "--foot", preset)
     }
 }
 

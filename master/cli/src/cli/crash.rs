@@ -43,6 +43,19 @@ const SIGNALS: [(libc::c_int, &str); 5] = [
     (libc::SIGABRT, "SIGABRT, an abort"),
 ];
 
+/// The name of a signal that ends a process, for messages (`SIGSEGV`).
+pub fn signal_name(signal: i32) -> Option<&'static str> {
+    match signal {
+        libc::SIGKILL => Some("SIGKILL"),
+        libc::SIGTERM => Some("SIGTERM"),
+        libc::SIGINT => Some("SIGINT"),
+        _ => SIGNALS
+            .iter()
+            .find(|(s, _)| *s == signal)
+            .and_then(|(_, what)| what.split(',').next()),
+    }
+}
+
 /// Reports crashes of the session's instances from now on (once per process).
 pub fn report_crashes_of(session: &cosim_core::Session) {
     let instances = session
@@ -198,5 +211,13 @@ mod tests {
         assert_eq!(text(1e-9), "0.000000001");
         assert_eq!(text(-0.5), "-0.5");
         assert_eq!(text(f64::NAN), "?");
+    }
+
+    #[test]
+    fn signals_are_named() {
+        assert_eq!(signal_name(libc::SIGSEGV), Some("SIGSEGV"));
+        assert_eq!(signal_name(libc::SIGABRT), Some("SIGABRT"));
+        assert_eq!(signal_name(libc::SIGKILL), Some("SIGKILL"));
+        assert_eq!(signal_name(12345), None);
     }
 }

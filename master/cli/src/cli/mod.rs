@@ -8,7 +8,7 @@
 //! signal: results, telemetry, recordings and summary up to then are written, and
 //! a hardware adapter said bye).
 
-mod crash;
+pub(crate) mod crash;
 pub mod inspect;
 pub mod run;
 pub mod sweep;

@@ -265,18 +265,14 @@ fn collect(
         Some(c) => return failed(format!("exit code {c}: {last_line}")),
         None => {
             use std::os::unix::process::ExitStatusExt;
-            let signal = status.signal().map_or("a signal".to_string(), |s| {
-                let name = match s {
-                    4 => " (SIGILL)",
-                    6 => " (SIGABRT)",
-                    7 => " (SIGBUS)",
-                    8 => " (SIGFPE)",
-                    9 => " (SIGKILL)",
-                    11 => " (SIGSEGV)",
-                    _ => "",
-                };
-                format!("signal {s}{name}")
-            });
+            let signal =
+                status.signal().map_or(
+                    "a signal".to_string(),
+                    |s| match super::crash::signal_name(s) {
+                        Some(name) => format!("signal {s} ({name})"),
+                        None => format!("signal {s}"),
+                    },
+                );
             return failed(format!(
                 "the worker was killed by {signal} (a crash in an FMU?): {last_line}"
             ));

@@ -78,11 +78,6 @@ impl WriterThread {
         }
     }
 
-    /// The ring's size in rows.
-    pub fn capacity(&self) -> usize {
-        self.rows
-    }
-
     /// Rows that fit in the ring now (0 before the start).
     pub fn room(&self) -> usize {
         self.producer.as_ref().map_or(0, |p| p.slots() / self.width)

@@ -164,11 +164,21 @@ impl Checker<'_> {
     }
 
     fn problem(&mut self, location: &Location, variable: Option<&str>, message: String) {
+        self.push(Severity::Error, location, variable, message);
+    }
+
+    fn push(
+        &mut self,
+        severity: Severity,
+        location: &Location,
+        variable: Option<&str>,
+        message: String,
+    ) {
         self.problems.push(Problem {
             location: location.clone(),
             variable: variable.map(str::to_owned),
             message,
-            severity: Severity::Error,
+            severity,
         });
     }
 
@@ -178,10 +188,7 @@ impl Checker<'_> {
 
     /// A [`Severity::Warning`].
     fn warning(&mut self, location: &Location, variable: Option<&str>, message: String) {
-        self.problem(location, variable, message);
-        if let Some(p) = self.problems.last_mut() {
-            p.severity = Severity::Warning;
-        }
+        self.push(Severity::Warning, location, variable, message);
     }
 
     fn variable_warning(&mut self, variable: &ScalarVariable, message: String) {
