@@ -4,7 +4,8 @@
 # cmake and libclang-dev for sundials-sys, which the CVODE-based FMUs build;
 # python3-venv where the system Python lacks it) and, in a virtual environment
 # at .venv/ (so a system Python that refuses pip installs is left alone), the
-# Python packages: fmpy for the interop tests, pytest, matplotlib for plots.
+# Python packages: fmpy for the interop tests (with scipy, which its cross-check
+# rule needs), pytest, matplotlib for plots.
 # Scripts then use .venv/bin/python.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,7 +38,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating the Python environment .venv"
   python3 -m venv .venv
 fi
-if ! .venv/bin/python -c "import fmpy, pytest, matplotlib" >/dev/null 2>&1; then
-  echo "setup: installing Python packages into .venv: fmpy pytest matplotlib"
-  .venv/bin/python -m pip install -q --disable-pip-version-check "fmpy==0.3.32" pytest matplotlib
+if ! .venv/bin/python -c "import fmpy, pytest, matplotlib, scipy" >/dev/null 2>&1; then
+  echo "setup: installing Python packages into .venv: fmpy pytest matplotlib scipy"
+  .venv/bin/python -m pip install -q --disable-pip-version-check "fmpy==0.3.32" pytest matplotlib scipy
 fi

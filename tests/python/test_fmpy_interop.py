@@ -18,6 +18,8 @@ from fmpy import read_model_description, extract
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from conftest import build_minimal_fmu, cosim_binary
+
 ROOT = Path(__file__).resolve().parents[2]
 FMU_DIR = Path(os.environ.get("FMU_DIR", ROOT / "target" / "fmus"))
 FMUS = sorted(FMU_DIR.glob("*.fmu"))
@@ -165,14 +167,6 @@ def test_musculotendon_state_round_trip_in_fmpy(tmp_path):
     fmu.freeInstance()
 
 
-def cosim_binary():
-    for profile in ("debug", "release"):
-        exe = ROOT / "target" / profile / "cosim"
-        if exe.exists():
-            return exe
-    pytest.fail("the cosim binary is not built; run `cargo build -p cosim`")
-
-
 def test_cosim_and_fmpy_agree_on_the_same_run(tmp_path):
     """The master and fmpy, the reference importer, give the same trajectories."""
     path = musculotendon()
@@ -274,17 +268,8 @@ def test_a_bare_run_with_an_input_file_equals_fmpy_with_the_same_input(tmp_path)
     """`cosim run model.fmu --input in.csv` drives the inputs from a file in fmpy's
     layout as fmpy does: a continuous Real input linear between rows. The FMU
     (master/fixtures/cfmu, y the integral of u, w = 2 u) gives the same outputs."""
-    exe = ROOT / "target" / "debug" / "cosim"
-    src = ROOT / "master" / "fixtures" / "cfmu"
-    unpacked = tmp_path / "minimal"
-    (unpacked / "binaries" / "linux64").mkdir(parents=True)
-    subprocess.run(["cc", "-shared", "-fPIC", "-O1", "-o", str(unpacked / "binaries" / "linux64" / "minimal.so"),
-                    str(src / "minimal.c")], check=True)
-    (unpacked / "modelDescription.xml").write_text((src / "modelDescription.xml").read_text())
-    import shutil
-    fmu = tmp_path / "minimal.fmu"
-    shutil.make_archive(str(tmp_path / "minimal"), "zip", str(unpacked))
-    (tmp_path / "minimal.zip").rename(fmu)
+    exe = cosim_binary()
+    fmu = build_minimal_fmu(tmp_path)
     signal = np.array([(0.0, 0.0), (0.3, 3.0), (0.6, -1.0), (1.0, 2.0)],
                       dtype=[("time", np.float64), ("u", np.float64)])
     inputs = tmp_path / "in.csv"

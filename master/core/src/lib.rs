@@ -41,7 +41,8 @@
 //! * [`realtime`]: the pacers (free running, paced, measured intervals);
 //!   [`telemetry`]: per-step timing of a real-time run;
 //! * [`recording`]: record and replay of hardware instances;
-//! * [`companion`]: programs a run needs beside its FMUs.
+//! * [`companion`]: programs a run needs beside its FMUs;
+//! * [`compare`]: a result against a reference (the cross-check's band rule).
 //!
 //! FMUs are imported by the `cosim-fmi` crate, re-exported as [`fmu`] and
 //! [`description`].
@@ -52,6 +53,7 @@
 
 pub mod algorithm;
 pub mod companion;
+pub mod compare;
 pub mod execution;
 pub mod experiment;
 pub mod mock;

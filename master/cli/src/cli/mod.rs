@@ -3,12 +3,15 @@
 //! Exit codes: 0 success; 1 the simulation failed after it started (results up
 //! to the failure are kept); 2 invalid input (experiment file, FMU,
 //! modelDescription problems, command-line usage); 3 a sweep finished with
-//! failed runs; 4 a real-time run finished without keeping real time (more late
-//! steps than `[realtime] max_missed`; everything is written); 130 and 143 a run stopped by SIGINT or SIGTERM (128 + the
-//! signal: results, telemetry, recordings and summary up to then are written, and
-//! a hardware adapter said bye).
+//! failed runs, or a cross-check with failed or rejected models; 4 a real-time
+//! run finished without keeping real time (more late steps than `[realtime]
+//! max_missed`; everything is written); 5 a step did not complete within
+//! `step_timeout`; 6 an FMU crashed the process; 130 and 143 a run stopped by
+//! SIGINT or SIGTERM (128 + the signal: results, telemetry, recordings and
+//! summary up to then are written, and a hardware adapter said bye).
 
 pub(crate) mod crash;
+pub mod cross_check;
 pub mod inspect;
 pub mod run;
 pub mod sweep;
@@ -57,6 +60,9 @@ pub enum Command {
     Validate(validate::Args),
     /// List an FMU's variables.
     Inspect(inspect::Args),
+    /// Run a tree of FMUs in the FMI cross-check layout and compare each with its
+    /// reference (exit 3 when any failed or was rejected).
+    CrossCheck(cross_check::Args),
 }
 
 const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
@@ -110,6 +116,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(a) => sweep::run(a, &cache, &cli.log_level),
         Command::Validate(a) => validate::run(a, &cache),
         Command::Inspect(a) => inspect::run(a, &cache),
+        Command::CrossCheck(a) => cross_check::run(a, &cache),
     };
     ExitCode::from(code)
 }

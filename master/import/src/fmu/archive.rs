@@ -34,6 +34,11 @@ const PLATFORM: (&str, &str) = ("win64", "dll");
 #[cfg(not(any(target_os = "macos", target_os = "windows")))]
 const PLATFORM: (&str, &str) = ("linux64", "so");
 
+/// This platform's folder under `binaries/` (`linux64` on Linux).
+pub fn platform_folder() -> &'static str {
+    PLATFORM.0
+}
+
 /// Limits against zip bombs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {

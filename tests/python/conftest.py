@@ -1,0 +1,34 @@
+"""Shared helpers of the Python tests."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def build_minimal_fmu(folder, name="minimal", cflags=()):
+    """Builds the C fixture FMU (master/fixtures/cfmu: y the integral of u, w = 2 u)
+    as folder/<name>.fmu, compiled with `cflags`."""
+    src = ROOT / "master" / "fixtures" / "cfmu"
+    folder = Path(folder)
+    unpacked = folder / (name + ".unpacked")
+    (unpacked / "binaries" / "linux64").mkdir(parents=True)
+    subprocess.run(["cc", "-shared", "-fPIC", "-O1", *cflags, "-o",
+                    str(unpacked / "binaries" / "linux64" / "minimal.so"), str(src / "minimal.c")], check=True)
+    (unpacked / "modelDescription.xml").write_text((src / "modelDescription.xml").read_text())
+    archive = shutil.make_archive(str(folder / name), "zip", str(unpacked))
+    fmu = folder / (name + ".fmu")
+    Path(archive).rename(fmu)
+    shutil.rmtree(unpacked)
+    return fmu
+
+
+def cosim_binary():
+    for profile in ("debug", "release"):
+        exe = ROOT / "target" / profile / "cosim"
+        if exe.exists():
+            return exe
+    pytest.fail("the cosim binary is not built; run `cargo build -p cosim`")
