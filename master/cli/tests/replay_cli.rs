@@ -4,51 +4,16 @@
 //! hardware recording beside the results; `--replay` reruns it offline without the
 //! hardware FMU's binary and writes the same results.
 
+mod common;
+
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use zip::write::{SimpleFileOptions, ZipWriter};
+use common::{description, pack};
 
-fn manifest() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn description() -> String {
-    fs::read_to_string(manifest().join("../fixtures/cfmu/modelDescription.xml")).unwrap()
-}
-
-/// The C FMU as a shared library.
 fn compile(dir: &Path) -> Vec<u8> {
-    let library = dir.join("minimal.so");
-    let compiler = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
-    let output = Command::new(&compiler)
-        .args(["-shared", "-fPIC", "-O1", "-o"])
-        .arg(&library)
-        .arg(manifest().join("../fixtures/cfmu/minimal.c"))
-        .output()
-        .unwrap_or_else(|e| panic!("running the C compiler `{compiler}`: {e}"));
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    fs::read(&library).unwrap()
-}
-
-/// An .fmu of `description`, with the binary if given.
-fn pack(path: &Path, description: &str, binary: Option<&[u8]>) {
-    let mut zip = ZipWriter::new(fs::File::create(path).unwrap());
-    zip.start_file("modelDescription.xml", SimpleFileOptions::default())
-        .unwrap();
-    zip.write_all(description.as_bytes()).unwrap();
-    if let Some(b) = binary {
-        zip.start_file("binaries/linux64/minimal.so", SimpleFileOptions::default())
-            .unwrap();
-        zip.write_all(b).unwrap();
-    }
-    zip.finish().unwrap();
+    common::compile(dir, &[])
 }
 
 /// `model` is driven by a ramp and drives `hw.u`; `hw` is the hardware.

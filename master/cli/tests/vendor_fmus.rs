@@ -2,68 +2,12 @@
 //! test C FMU (`../fixtures/cfmu/minimal.c`) compiled the way a vendor export
 //! behaves and packed without the folders such exports leave out.
 
+mod common;
+
 use std::fs;
-use std::io::Write;
 use std::path::Path;
-use std::process::Command;
 
-use zip::write::{SimpleFileOptions, ZipWriter};
-
-fn manifest() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The C FMU compiled with `defines`, packed into `fmu` with its modelDescription
-/// and its binary only (no `resources/`).
-fn vendor_fmu(dir: &Path, fmu: &Path, defines: &[&str]) {
-    vendor_fmu_described(dir, fmu, defines, |xml| xml);
-}
-
-/// The same with the modelDescription edited by `edit`.
-fn vendor_fmu_described(
-    dir: &Path,
-    fmu: &Path,
-    defines: &[&str],
-    edit: impl FnOnce(String) -> String,
-) {
-    let library = dir.join("minimal.so");
-    let compiler = std::env::var("CC").unwrap_or_else(|_| "cc".to_owned());
-    let output = Command::new(&compiler)
-        .args(["-shared", "-fPIC", "-O1", "-o"])
-        .arg(&library)
-        .arg(manifest().join("../fixtures/cfmu/minimal.c"))
-        .args(defines)
-        .output()
-        .unwrap_or_else(|e| panic!("running the C compiler `{compiler}`: {e}"));
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let description =
-        edit(fs::read_to_string(manifest().join("../fixtures/cfmu/modelDescription.xml")).unwrap());
-    let mut zip = ZipWriter::new(fs::File::create(fmu).unwrap());
-    zip.start_file("modelDescription.xml", SimpleFileOptions::default())
-        .unwrap();
-    zip.write_all(description.as_bytes()).unwrap();
-    zip.start_file("binaries/linux64/minimal.so", SimpleFileOptions::default())
-        .unwrap();
-    zip.write_all(&fs::read(&library).unwrap()).unwrap();
-    zip.finish().unwrap();
-}
-
-fn cosim(dir: &Path, args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
-        .arg("--cache")
-        .arg(dir.join("cache"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap();
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.code().unwrap_or(-1), text)
-}
+use common::{cosim, vendor_fmu, vendor_fmu_described};
 
 /// An FMU without a `resources/` folder that reads fmuResourceLocation as a string
 /// (strlen, no NULL check) is validated and run: the master passes the folder's
@@ -427,6 +371,19 @@ fn a_crashing_fmu_is_named_and_the_exit_code_is_documented() {
             "{label}: {csv}"
         );
     }
+    // In the initialization (fmi2ExitInitializationMode).
+    let text = fs::read_to_string(d.join("exp.toml"))
+        .unwrap()
+        .replace("label = \"exit\"", "label = \"segfault-init\"");
+    fs::write(d.join("exp.toml"), text).unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 6, "{out}");
+    assert!(
+        out.contains(
+            "cosim run: instance 'bad' crashed in its initialization: SIGSEGV, a segmentation fault"
+        ),
+        "{out}"
+    );
 }
 
 /// `--input` drives a bare FMU's inputs from a file in fmpy's layout (quoted

@@ -42,6 +42,7 @@
 //!   [`telemetry`]: per-step timing of a real-time run;
 //! * [`recording`]: record and replay of hardware instances;
 //! * [`companion`]: programs a run needs beside its FMUs;
+//! * [`isolation`]: an FMU instance in a worker process of its own;
 //! * [`compare`]: a result against a reference (the cross-check's band rule).
 //!
 //! FMUs are imported by the `cosim-fmi` crate, re-exported as [`fmu`] and
@@ -56,6 +57,7 @@ pub mod companion;
 pub mod compare;
 pub mod execution;
 pub mod experiment;
+pub mod isolation;
 pub mod mock;
 pub mod model;
 pub mod observer;

@@ -249,6 +249,15 @@ impl<M: Model> Slave for ModelSlave<M> {
         self.inner
             .call("fmi2SetString", |i| ok(i.set_string(vrs, &values)))
     }
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        let values = self
+            .inner
+            .call("fmi2GetString", |i| i.get_string_owned(vrs))?;
+        for (o, v) in out.iter_mut().zip(values) {
+            *o = v;
+        }
+        Ok(())
+    }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         let status = self
             .inner

@@ -66,6 +66,9 @@ impl Slave for TimeScaled {
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
         self.inner.set_string(vrs, values)
     }
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        self.inner.get_string(vrs, out)
+    }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         let scale = self.scale;
         // Errors name the experiment's time, as every other instance's do.

@@ -54,6 +54,19 @@ pub enum Error {
 }
 
 impl Error {
+    /// The failed call into an instance behind this error, if one is.
+    pub fn slave_error(&self) -> Option<&SlaveError> {
+        match self {
+            Error::Slave(e) => Some(e),
+            Error::Initialization(RunError::Slave(e)) => Some(e),
+            Error::Run(f) => match &f.error {
+                RunError::Slave(e) => Some(e),
+                _ => None,
+            },
+            _ => None,
+        }
+    }
+
     /// Whether the input was at fault (bad experiment or FMU) rather than the run.
     pub fn is_input_error(&self) -> bool {
         !matches!(
@@ -254,6 +267,8 @@ pub(crate) struct Shared {
     companions: Vec<experiment::CompanionSpec>,
     dir: PathBuf,
     replays: Vec<(String, Arc<Recording>)>,
+    /// `step_timeout`: isolated instances are stopped when a call takes longer.
+    step_timeout: Option<std::time::Duration>,
 }
 
 impl Shared {
@@ -390,6 +405,15 @@ impl Setup {
             )));
         }
         check_capabilities(&models, &resolved)?;
+        let step_timeout = match exp.step_timeout {
+            Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
+            Some(t) => {
+                return Err(Error::Setup(format!(
+                    "step_timeout = {t}: it must be a positive number of seconds"
+                )));
+            }
+            None => None,
+        };
         let experiment_name = resolved.name.clone().unwrap_or_else(|| {
             resolved
                 .file
@@ -435,6 +459,7 @@ impl Setup {
                 companions: exp.companions.clone(),
                 dir: exp.dir().to_path_buf(),
                 replays,
+                step_timeout,
             }),
         })
     }
@@ -583,7 +608,49 @@ fn slaves(shared: &Shared) -> Result<Slaves, Error> {
             replay_handles.push(handle);
             continue;
         }
+        let can_save = description
+            .co_simulation
+            .as_ref()
+            .is_some_and(|c| c.can_get_and_set_fmu_state);
         let slave: Box<dyn Slave> = match source {
+            Source::Fmu(fmu) if inst.isolated => {
+                let program = crate::isolation::worker_program()
+                    .map_err(|m| Error::Setup(format!("instance '{}': {m}", inst.name)))?;
+                let workers = crate::isolation::Workers {
+                    program,
+                    cache_dir: options.cache_dir.clone(),
+                    timeout: shared.step_timeout,
+                    sink: tracing_sink(),
+                };
+                let slave = crate::isolation::IsolatedSlave::spawn(
+                    &workers,
+                    &fmu.dir,
+                    &inst.name,
+                    options.fmu_debug_log,
+                    can_save,
+                );
+                if options.fmi_log {
+                    tracing::info!(
+                        target: "fmi",
+                        "{}: fmi2Instantiate in a worker process ({}) -> {}",
+                        inst.name,
+                        workers.program.display(),
+                        match &slave { Ok(s) => format!("ok, pid {}", s.pid()), Err(e) => format!("error: {e}") }
+                    );
+                }
+                match slave {
+                    Ok(s) => Box::new(s),
+                    // A crash or hang while instantiating is the run's failure; any
+                    // other refusal is the FMU's (as in process).
+                    Err(e)
+                        if e.status == crate::isolation::STATUS_CRASHED
+                            || e.status == crate::isolation::STATUS_TIMED_OUT =>
+                    {
+                        return Err(Error::Slave(e));
+                    }
+                    Err(e) => return Err(Error::Setup(e.to_string())),
+                }
+            }
             Source::Fmu(fmu) => {
                 let resources = fmu.resources_dir();
                 let instance = Fmi2Instance::instantiate(
@@ -605,11 +672,6 @@ fn slaves(shared: &Shared) -> Result<Slaves, Error> {
                         match &instance { Ok(_) => "ok".to_string(), Err(e) => format!("error: {e}") }
                     );
                 }
-                let can_save = fmu
-                    .description
-                    .co_simulation
-                    .as_ref()
-                    .is_some_and(|c| c.can_get_and_set_fmu_state);
                 Box::new(FmuSlave::new(instance?, can_save))
             }
             Source::Linked(model, _) => model.instantiate(&inst.name, options.fmu_debug_log)?,
@@ -821,10 +883,13 @@ fn slowdown_from_realtime(models: &Models, resolved: &mut ResolvedExperiment) ->
 fn check_capabilities(models: &Models, resolved: &ResolvedExperiment) -> Result<(), Error> {
     let mut by_fmu: BTreeMap<&Path, Vec<&str>> = BTreeMap::new();
     for inst in &resolved.instances {
-        by_fmu
-            .entry(inst.fmu.as_path())
-            .or_default()
-            .push(&inst.name);
+        // Each isolated instance has a process of its own.
+        if !inst.isolated {
+            by_fmu
+                .entry(inst.fmu.as_path())
+                .or_default()
+                .push(&inst.name);
+        }
         let Some(cs) = models
             .description(&inst.name)
             .and_then(|d| d.co_simulation.as_ref())
@@ -857,7 +922,7 @@ fn check_capabilities(models: &Models, resolved: &ResolvedExperiment) -> Result<
             .is_some_and(|cs| cs.can_be_instantiated_only_once_per_process);
         if once && names.len() > 1 {
             return Err(Error::Setup(format!(
-                "{} declares canBeInstantiatedOnlyOncePerProcess=\"true\", but instances {} all use it; keep one instance of it per experiment",
+                "{} declares canBeInstantiatedOnlyOncePerProcess=\"true\", but instances {} all use it in this process; give all but one isolation = \"process\" (a worker process each), or keep one instance of it",
                 path.display(),
                 names
                     .iter()

@@ -93,6 +93,20 @@ pub trait Slave: Send {
     fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> SlaveResult<()>;
     fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> SlaveResult<()>;
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()>;
+    /// Reads String variables into `out` (one per reference). Slaves without
+    /// String variables need not implement it.
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        let _ = out;
+        if vrs.is_empty() {
+            return Ok(());
+        }
+        Err(SlaveError::new(
+            self.name(),
+            "fmi2GetString",
+            "unsupported",
+            "this participant has no String variables to read",
+        ))
+    }
     /// From `time` to `time + step`.
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome>;
     /// Whether [`Slave::save_state`] and [`Slave::restore_state`] work.
@@ -167,6 +181,13 @@ impl Slave for FmuSlave {
     }
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
         call(self.instance.set_string(vrs, values)).map(drop)
+    }
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        let values = call(self.instance.get_string(vrs))?;
+        for (o, v) in out.iter_mut().zip(values) {
+            *o = v;
+        }
+        Ok(())
     }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         let status = call(self.instance.do_step(time, step, false)).map_err(|e| e.at(time))?;
@@ -272,6 +293,10 @@ impl<S: Slave + ?Sized> Slave for Box<S> {
     #[inline]
     fn set_string(&mut self, vrs: &[u32], values: &[&str]) -> SlaveResult<()> {
         (**self).set_string(vrs, values)
+    }
+    #[inline]
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        (**self).get_string(vrs, out)
     }
     #[inline]
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {

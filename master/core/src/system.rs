@@ -412,6 +412,18 @@ impl System {
 
     /// Steps slave `i`, timing the call; a discard or failure is an error naming
     /// the instance, the function and the time.
+    /// An initialization call `f` into slave `i`, seen by [`Liveness`].
+    pub fn initialization_call<T>(
+        &mut self,
+        i: usize,
+        f: impl FnOnce(&mut dyn Slave) -> SlaveResult<T>,
+    ) -> SlaveResult<T> {
+        self.liveness.enter_initialization(i);
+        let r = f(self.slaves[i].as_mut());
+        self.liveness.leave_initialization();
+        r
+    }
+
     pub fn step_slave(&mut self, i: usize, t: f64, h: f64) -> SlaveResult<StepOutcome> {
         let start = Instant::now();
         self.liveness.enter(i, t);
@@ -559,6 +571,8 @@ pub struct Liveness {
     stepping: std::sync::atomic::AtomicUsize,
     /// The time the step started at (f64 bits).
     time: std::sync::atomic::AtomicU64,
+    /// The slave is in an initialization call, not in `do_step`.
+    initializing: std::sync::atomic::AtomicBool,
 }
 
 /// What [`Liveness::now`] sees.
@@ -570,6 +584,9 @@ pub enum Activity {
     Stepping { slave: usize, time: f64 },
     /// The parallel workers are stepping every slave from time `t`.
     SteppingAll { time: f64 },
+    /// Slave `i` is in an initialization call (fmi2SetupExperiment,
+    /// fmi2EnterInitializationMode, fmi2ExitInitializationMode).
+    Initializing { slave: usize },
 }
 
 impl Liveness {
@@ -583,6 +600,18 @@ impl Liveness {
 
     fn leave(&self) {
         self.stepping.store(0, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn enter_initialization(&self, slave: usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.initializing.store(true, Relaxed);
+        self.stepping.store(slave.wrapping_add(1), Relaxed);
+    }
+
+    fn leave_initialization(&self) {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.stepping.store(0, Relaxed);
+        self.initializing.store(false, Relaxed);
     }
 
     /// Counts a completed communication step.
@@ -603,6 +632,7 @@ impl Liveness {
         match self.stepping.load(Relaxed) {
             0 => Activity::Between,
             n if n == Self::SEVERAL.wrapping_add(1) => Activity::SteppingAll { time },
+            n if self.initializing.load(Relaxed) => Activity::Initializing { slave: n - 1 },
             n => Activity::Stepping { slave: n - 1, time },
         }
     }

@@ -111,6 +111,10 @@ impl<S: Slave> Slave for Traced<S> {
             "vr={vrs:?}, value={values:?}"
         )
     }
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        let r = self.inner.get_string(vrs, out);
+        trace!(self, "fmi2GetString", r, "vr={vrs:?} -> {out:?}")
+    }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         trace!(
             self,

@@ -35,26 +35,8 @@ pub fn exiting() {
     EXITING.store(true, std::sync::atomic::Ordering::SeqCst);
 }
 
-const SIGNALS: [(libc::c_int, &str); 5] = [
-    (libc::SIGSEGV, "SIGSEGV, a segmentation fault"),
-    (libc::SIGBUS, "SIGBUS, a bus error"),
-    (libc::SIGILL, "SIGILL, an illegal instruction"),
-    (libc::SIGFPE, "SIGFPE, a floating-point trap"),
-    (libc::SIGABRT, "SIGABRT, an abort"),
-];
-
-/// The name of a signal that ends a process, for messages (`SIGSEGV`).
-pub fn signal_name(signal: i32) -> Option<&'static str> {
-    match signal {
-        libc::SIGKILL => Some("SIGKILL"),
-        libc::SIGTERM => Some("SIGTERM"),
-        libc::SIGINT => Some("SIGINT"),
-        _ => SIGNALS
-            .iter()
-            .find(|(s, _)| *s == signal)
-            .and_then(|(_, what)| what.split(',').next()),
-    }
-}
+use cosim_core::isolation::CRASH_SIGNALS as SIGNALS;
+pub use cosim_core::isolation::signal_name;
 
 /// Reports crashes of the session's instances from now on (once per process).
 pub fn report_crashes_of(session: &cosim_core::Session) {
@@ -118,6 +100,13 @@ fn report(what: &str) {
             );
             put_time(&mut put, time);
             put(b" s: ");
+        }
+        Activity::Initializing { slave } => {
+            put(crash
+                .instances
+                .get(slave)
+                .map_or(b"cosim run: an instance".as_slice(), Vec::as_slice));
+            put(b" crashed in its initialization: ");
         }
         Activity::Between => {
             put(b"cosim run: the process crashed outside fmi2DoStep (in the initialization, a get/set call or the master) after ");

@@ -10,7 +10,8 @@ use cosim_core::recording::Recording;
 use cosim_core::{Error, Replay, SessionOptions, Setup};
 
 use super::{
-    EXIT_INVALID_INPUT, EXIT_OK, EXIT_REALTIME_NOT_KEPT, EXIT_RUN_FAILED, EXIT_STEP_TIMEOUT,
+    EXIT_FMU_CRASHED, EXIT_INVALID_INPUT, EXIT_OK, EXIT_REALTIME_NOT_KEPT, EXIT_RUN_FAILED,
+    EXIT_STEP_TIMEOUT,
 };
 
 /// The signal that stopped the run (0: none).
@@ -134,6 +135,11 @@ pub struct Args {
     /// fmpy tolerates, docs/fmu-checks.md), not only errors.
     #[arg(long)]
     pub strict: bool,
+    /// Run every FMU instance in a worker process of its own (isolation =
+    /// "process"): a crash or hang in an FMU ends the run with a message naming
+    /// the instance, the call and t (exit 6 or 5), the results so far kept.
+    #[arg(long)]
+    pub isolate: bool,
 }
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
@@ -142,8 +148,14 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
         Err(e) => {
             eprintln!("cosim run: {e}");
             let signal = SIGNAL.load(Ordering::SeqCst);
+            let status = e.slave_error().map(|s| s.status.as_str());
             if signal != 0 {
                 (128 + signal).min(255) as u8
+            } else if status == Some(cosim_core::isolation::STATUS_CRASHED) {
+                // An isolated FMU's worker died: the same as a crash in process.
+                EXIT_FMU_CRASHED
+            } else if status == Some(cosim_core::isolation::STATUS_TIMED_OUT) {
+                EXIT_STEP_TIMEOUT
             } else if e.is_input_error() {
                 EXIT_INVALID_INPUT
             } else {
@@ -168,7 +180,12 @@ struct Watchdog {
 }
 
 impl Watchdog {
-    fn start(session: &cosim_core::Session, timeout: std::time::Duration) -> Watchdog {
+    /// `isolated[i]`: instance i runs in a worker process, which times out on its own.
+    fn start(
+        session: &cosim_core::Session,
+        timeout: std::time::Duration,
+        isolated: Vec<bool>,
+    ) -> Watchdog {
         use cosim_core::system::Activity;
         let live = session.liveness();
         let names = session.instance_names();
@@ -192,6 +209,12 @@ impl Watchdog {
                     if since.elapsed() < timeout || stop.load(Ordering::Acquire) {
                         continue;
                     }
+                    if let Activity::Stepping { slave, .. } | Activity::Initializing { slave } =
+                        live.now()
+                        && isolated.get(slave).copied().unwrap_or(false)
+                    {
+                        continue; // its worker is stopped at the timeout
+                    }
                     let what = match live.now() {
                         Activity::Stepping { slave, time } => format!(
                             "instance '{}' has not returned from fmi2DoStep at t = {time} s",
@@ -199,6 +222,10 @@ impl Watchdog {
                         ),
                         Activity::SteppingAll { time } => format!(
                             "the instances stepping in parallel at t = {time} s have not all returned from fmi2DoStep"
+                        ),
+                        Activity::Initializing { slave } => format!(
+                            "instance '{}' has not returned from its initialization",
+                            names.get(slave).map_or("?", String::as_str)
                         ),
                         Activity::Between => format!(
                             "the run has not moved since step {steps} (in the initialization, an exchange or a get/set call)"
@@ -371,6 +398,16 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         cosim_file::load_experiment(&args.experiment)?
     };
     times_from_args(&mut exp, args)?;
+    if args.step_timeout.is_some() {
+        exp.step_timeout = args.step_timeout;
+    }
+    if args.isolate {
+        for spec in exp.instances.values_mut() {
+            if spec.fmu.file().is_some() {
+                spec.isolation = experiment::Isolation::Process;
+            }
+        }
+    }
     if let Some(file) = &args.input {
         inputs_from_file(&mut exp, file, bare.then_some(BARE))?;
     }
@@ -438,16 +475,14 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let mut session = setup.session()?;
     session.stop_when(stop);
     super::crash::report_crashes_of(&session);
-    let timeout = match args.step_timeout.or(exp.step_timeout) {
-        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
-        Some(t) => {
-            return Err(Error::Setup(format!(
-                "step_timeout = {t}: it must be a positive number of seconds"
-            )));
-        }
-        None => None,
+    // Setup checked it. Isolated instances time out on their own (their worker is
+    // stopped and the run ends as failed); the watchdog is for those in process.
+    let timeout = exp.step_timeout.map(std::time::Duration::from_secs_f64);
+    let isolated: Vec<bool> = resolved.instances.iter().map(|i| i.isolated).collect();
+    let watchdog = match timeout {
+        Some(t) if !isolated.iter().all(|&i| i) => Some(Watchdog::start(&session, t, isolated)),
+        _ => None,
     };
-    let watchdog = timeout.map(|t| Watchdog::start(&session, t));
     let mut csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
     if bare {
         csv = csv.fmpy_header(&format!("{BARE}."));

@@ -23,13 +23,11 @@ pub fn initialize(
 ) -> Result<(), RunError> {
     let t0 = grid.start;
     for i in 0..system.len() {
-        system
-            .slave(i)
-            .setup_experiment(t0, Some(grid.stop()), tolerance)?;
+        system.initialization_call(i, |s| s.setup_experiment(t0, Some(grid.stop()), tolerance))?;
     }
     start_values(system)?;
     for i in 0..system.len() {
-        system.slave(i).enter_initialization_mode()?;
+        system.initialization_call(i, |s| s.enter_initialization_mode())?;
     }
     let (mut before, mut after) = (Vec::new(), Vec::new());
     let mut converged = false;
@@ -58,7 +56,7 @@ pub fn initialize(
         )));
     }
     for i in 0..system.len() {
-        system.slave(i).exit_initialization_mode()?;
+        system.initialization_call(i, |s| s.exit_initialization_mode())?;
     }
     system.read_all_outputs()?;
     Ok(())

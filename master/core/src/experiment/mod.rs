@@ -38,6 +38,6 @@ pub use resolve::{
 pub use signal::{Signal, Table, TableError};
 pub use spec::{
     AlgorithmName, AlgorithmOptions, CompanionSpec, ConnectionSpec, ConversionSpec, Experiment,
-    Fmu, InstanceSpec, RealTimeMode, RealTimeSpec, RecordSpec, SignalSpec, SourceSpec,
+    Fmu, InstanceSpec, Isolation, RealTimeMode, RealTimeSpec, RecordSpec, SignalSpec, SourceSpec,
 };
 pub use value::{OrderedMap, Value};

@@ -237,6 +237,22 @@ pub struct InstanceSpec {
     /// Start values of parameters and other variables settable before initialization.
     #[serde(default)]
     pub parameters: OrderedMap<Value>,
+    /// Where the FMU runs: in the master's process (`"none"`, the default) or in a
+    /// worker process of its own (`"process"`), so that a crash in it ends the run
+    /// with a message instead of killing the master.
+    #[serde(default)]
+    pub isolation: Isolation,
+}
+
+/// `isolation` of an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Isolation {
+    /// In the master's process.
+    #[default]
+    None,
+    /// In a worker process of its own ([`crate::isolation`]).
+    Process,
 }
 
 /// `[[connections]]`.
@@ -471,6 +487,7 @@ impl InstanceSpec {
             time_scale: 1.0,
             hardware: false,
             parameters: OrderedMap::default(),
+            isolation: Isolation::None,
         }
     }
 
@@ -495,6 +512,12 @@ impl InstanceSpec {
     /// It talks to hardware: recorded at every step, replayable.
     pub fn hardware(mut self, hardware: bool) -> InstanceSpec {
         self.hardware = hardware;
+        self
+    }
+
+    /// Where it runs: in process, or in a worker process of its own.
+    pub fn isolation(mut self, isolation: Isolation) -> InstanceSpec {
+        self.isolation = isolation;
         self
     }
 }

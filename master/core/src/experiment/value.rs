@@ -202,6 +202,10 @@ impl<V> OrderedMap<V> {
         self.0.iter().map(|(k, v)| (k.as_str(), v))
     }
 
+    pub fn values_mut(&mut self) -> impl Iterator<Item = &mut V> {
+        self.0.iter_mut().map(|(_, v)| v)
+    }
+
     pub fn len(&self) -> usize {
         self.0.len()
     }

@@ -388,6 +388,9 @@ impl Slave for Recorded {
         self.fresh = false;
         self.inner.set_string(vrs, values)
     }
+    fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> SlaveResult<()> {
+        self.inner.get_string(vrs, out)
+    }
     fn do_step(&mut self, time: f64, step: f64) -> SlaveResult<StepOutcome> {
         self.fresh = false;
         let began = Instant::now();

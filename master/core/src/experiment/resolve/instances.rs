@@ -3,7 +3,7 @@
 
 use super::{ResolvedInstance, Resolver, StartValue};
 use crate::experiment::error::ExperimentError;
-use crate::experiment::spec::{AlgorithmName, InstanceSpec};
+use crate::experiment::spec::{AlgorithmName, Fmu, InstanceSpec, Isolation};
 
 impl Resolver<'_> {
     /// An instance's `step` as a multiple of the experiment's, and its `time_scale`.
@@ -73,6 +73,11 @@ impl Resolver<'_> {
                 });
             }
             let (step_multiple, time_scale) = self.instance_timing(name, spec)?;
+            if spec.isolation == Isolation::Process && matches!(spec.fmu, Fmu::Linked(_)) {
+                return Err(self.err(format!(
+                    "[instances.{name}] isolation = \"process\": '{name}' is a model linked into this program, not an FMU, so it cannot run in a worker process; give its .fmu file, or leave isolation out"
+                )));
+            }
             if spec.hardware
                 && matches!(
                     self.exp.algorithm,
@@ -106,6 +111,7 @@ impl Resolver<'_> {
                 step_multiple,
                 time_scale,
                 hardware: spec.hardware,
+                isolated: spec.isolation == Isolation::Process,
             });
         }
         Ok(out)

@@ -124,6 +124,8 @@ pub struct ResolvedInstance {
     pub time_scale: f64,
     /// It talks to hardware: recorded in every run, replayable.
     pub hardware: bool,
+    /// It runs in a worker process of its own.
+    pub isolated: bool,
 }
 
 /// A start value, already of the variable's base type.
