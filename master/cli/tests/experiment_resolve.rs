@@ -756,9 +756,15 @@ fn non_integer_step_count() {
     assert_contains(&m, "(stop - start) / step = 0.2 / 0.0003 = 666.66");
     assert_contains(
         &m,
-        "is not a whole number of steps; the nearest valid step is 0.000299850074963 ",
+        "is not a whole number of steps (in nanoseconds: 200000000 / 300000); the nearest valid step is 0.0003125 s (640 steps), or change stop to 0.2001",
     );
-    assert_contains(&m, "(667 steps), or change stop to 0.2001");
+    // A step that is only nearly a divisor (1/3 s rounded to whole ns) would end the
+    // run 1 ns short of stop: refused too.
+    let m = jump_error(replace("step = 1e-4", "step = 0.066666667"));
+    assert_contains(
+        &m,
+        "(in nanoseconds: 200000000 / 66666667); the nearest valid step is 0.05 s (4 steps), or change stop to 0.200000001",
+    );
     let m = jump_error(replace("stop = 0.2", "stop = 0.0"));
     assert_contains(&m, "stop = 0 is not after start = 0; make stop > start");
     let m = jump_error(replace("step = 1e-4", "step = -1e-4"));

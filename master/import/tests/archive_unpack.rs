@@ -318,6 +318,54 @@ fn refuses_a_total_size_above_the_limit() {
     assert!(error.to_string().contains("max_total"), "{error}");
 }
 
+/// Many entries, each under the per-entry ratio (and the per-entry size it applies
+/// above), together far more than the archive's size: refused, with the sizes.
+#[test]
+fn refuses_an_archive_that_unpacks_to_far_more_than_its_size() {
+    let temp = tempfile::tempdir().unwrap();
+    let path = temp.path().join("many.fmu");
+    let mut zip = ZipWriter::new(fs::File::create(&path).unwrap());
+    zip.start_file("modelDescription.xml", options()).unwrap();
+    zip.write_all(&description()).unwrap();
+    for k in 0..8 {
+        let deflated = options()
+            .compression_method(CompressionMethod::Deflated)
+            .compression_level(Some(9));
+        zip.start_file(format!("resources/part{k}.bin"), deflated)
+            .unwrap();
+        zip.write_all(&vec![0u8; 600_000]).unwrap();
+    }
+    zip.finish().unwrap();
+    let archive = fs::metadata(&path).unwrap().len();
+    let limits = Limits {
+        max_archive_ratio: 100,
+        archive_ratio_min_size: 1 << 20,
+        ..Limits::default()
+    };
+    let error = unpack_with_limits(&path, &temp.path().join("cache"), limits).unwrap_err();
+    let ArchiveError::ArchiveRatio {
+        archive: a,
+        total,
+        limit,
+        ..
+    } = &error
+    else {
+        panic!("{error:?}");
+    };
+    assert_eq!((*a, *limit), (archive, 100));
+    assert!(
+        *total > 100 * archive && *total <= 8 * 600_000 + 10_000,
+        "{error}"
+    );
+    let message = error.to_string();
+    assert!(
+        message.contains("zip bomb") && message.contains("max_archive_ratio"),
+        "{message}"
+    );
+    // Under the default limits (above 256 MiB only) it unpacks.
+    unpack(&path, &temp.path().join("cache")).unwrap();
+}
+
 /// Rewrites the declared uncompressed size of `entry` in its local and central headers.
 fn lie_about_size(bytes: &mut [u8], entry: &str, size: u32) {
     let mut patched = 0;

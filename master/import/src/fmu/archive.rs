@@ -48,15 +48,24 @@ pub struct Limits {
     pub max_ratio: u64,
     /// ...for entries larger than this many bytes (small files compress well legitimately).
     pub ratio_min_size: u64,
+    /// The largest total uncompressed size over the archive file's size (a bomb
+    /// of many entries each under `max_ratio`)...
+    pub max_archive_ratio: u64,
+    /// ...for totals larger than this many bytes.
+    pub archive_ratio_min_size: u64,
 }
 
 impl Default for Limits {
-    /// 4 GiB in total; a ratio of at most 1000 for entries above 1 MiB.
+    /// 4 GiB in total; a ratio of at most 1000 for entries above 1 MiB; at most
+    /// 100 times the archive's size in all, above 256 MiB (a 2 MB archive may
+    /// unpack to 256 MiB, not to 1.8 GB).
     fn default() -> Self {
         Limits {
             max_total: 4 << 30,
             max_ratio: 1000,
             ratio_min_size: 1 << 20,
+            max_archive_ratio: 100,
+            archive_ratio_min_size: 256 << 20,
         }
     }
 }
@@ -149,6 +158,24 @@ pub enum ArchiveError {
         limit: u64,
         /// The declared total, or the entry whose extraction passed the limit.
         what: String,
+    },
+    /// The entries' total over the archive's size exceeds the limit.
+    #[error(
+        "FMU {}: the archive of {archive} bytes unpacks to {total} bytes or more (more than \
+         {limit} times its size), which is refused as a possible zip bomb; if the FMU is \
+         genuine, unpack it yourself (e.g. `unzip`) and give the folder instead of the .fmu \
+         (library users: raise Limits::max_archive_ratio)",
+        path.display()
+    )]
+    ArchiveRatio {
+        /// The FMU.
+        path: PathBuf,
+        /// The archive file's size.
+        archive: u64,
+        /// The declared total so far, or the bytes extracted so far.
+        total: u64,
+        /// The limit.
+        limit: u64,
     },
     /// An entry's compression ratio exceeds the limit.
     #[error(
@@ -337,14 +364,21 @@ pub fn unpack_with_limits(
             path: fmu.to_owned(),
             source,
         })?;
-    let entries = check_entries(&mut archive, fmu, limits)?;
+    let entries = check_entries(&mut archive, fmu, metadata.len(), limits)?;
 
     fs::create_dir_all(cache_dir)
         .map_err(|e| io_error("cannot create the cache directory", cache_dir, e))?;
     remove_stale_partials(cache_dir, &target);
     let partial = partial_dir(cache_dir, &target);
-    let result = extract(&mut archive, &entries, fmu, &partial, limits)
-        .and_then(|()| finish(&partial, &target));
+    let result = extract(
+        &mut archive,
+        &entries,
+        fmu,
+        metadata.len(),
+        &partial,
+        limits,
+    )
+    .and_then(|()| finish(&partial, &target));
     if result.is_err() {
         let _ = fs::remove_dir_all(&partial);
     }
@@ -367,6 +401,7 @@ struct Entry {
 fn check_entries<R: Read + io::Seek>(
     archive: &mut ZipArchive<R>,
     fmu: &Path,
+    archive_size: u64,
     limits: Limits,
 ) -> Result<Vec<Entry>, ArchiveError> {
     let mut entries = Vec::with_capacity(archive.len());
@@ -417,6 +452,7 @@ fn check_entries<R: Read + io::Seek>(
                     what: format!("the entries declare at least {total} bytes"),
                 });
             }
+            check_archive_ratio(fmu, total, archive_size, limits)?;
             if ratio_exceeded(declared, compressed, limits) {
                 return Err(ArchiveError::CompressionRatio {
                     path: fmu.to_owned(),
@@ -448,6 +484,27 @@ fn check_entries<R: Read + io::Seek>(
 
 fn ratio_exceeded(size: u64, compressed: u64, limits: Limits) -> bool {
     size > limits.ratio_min_size && size > compressed.saturating_mul(limits.max_ratio)
+}
+
+/// The archive-wide limit: `Err` when `total` is too much for an archive of
+/// `archive` bytes.
+fn check_archive_ratio(
+    fmu: &Path,
+    total: u64,
+    archive: u64,
+    limits: Limits,
+) -> Result<(), ArchiveError> {
+    if total > limits.archive_ratio_min_size
+        && total > archive.saturating_mul(limits.max_archive_ratio)
+    {
+        return Err(ArchiveError::ArchiveRatio {
+            path: fmu.to_owned(),
+            archive,
+            total,
+            limit: limits.max_archive_ratio,
+        });
+    }
+    Ok(())
 }
 
 /// The entry name as a relative path, or why it is refused.
@@ -487,6 +544,7 @@ fn extract<R: Read + io::Seek>(
     archive: &mut ZipArchive<R>,
     entries: &[Entry],
     fmu: &Path,
+    archive_size: u64,
     dir: &Path,
     limits: Limits,
 ) -> Result<(), ArchiveError> {
@@ -536,6 +594,7 @@ fn extract<R: Read + io::Seek>(
                     what: format!("reached while extracting \"{}\"", entry.name),
                 });
             }
+            check_archive_ratio(fmu, total, archive_size, limits)?;
             if ratio_exceeded(written, entry.compressed, limits) {
                 return Err(ArchiveError::CompressionRatio {
                     path: fmu.to_owned(),

@@ -4,9 +4,7 @@
 use super::Resolver;
 use crate::experiment::error::ExperimentError;
 use crate::experiment::spec::Experiment;
-
-/// How far `(stop - start) / step` may be from a whole number, relative.
-pub const STEP_COUNT_TOLERANCE: f64 = 1e-9;
+use crate::time::{TICKS_PER_SECOND, to_ticks};
 
 /// `x` rounded to 12 significant digits, so suggested numbers read as typed
 /// (0.2001, not 0.20009999999999997).
@@ -52,14 +50,95 @@ impl Resolver<'_> {
                 "step = {step} is longer than stop - start = {span}; use step = {span} or less"
             )));
         }
-        if (n - whole).abs() > STEP_COUNT_TOLERANCE * whole {
+        let (Some(t0), Some(t1)) = (to_ticks(start), to_ticks(stop)) else {
             return Err(self.err(format!(
-                "(stop - start) / step = {span} / {step} = {n} is not a whole number of steps; \
-                 the nearest valid step is {} ({whole} steps), or change stop to {}",
-                tidy(span / whole),
-                tidy(start + whole * step)
+                "start = {start} s and stop = {stop} s must be whole numbers of nanoseconds (the master keeps time in ns); round them"
+            )));
+        };
+        let step_ticks = ns.round() as i64;
+        let span_ticks = t1 - t0;
+        // Exactly, in nanoseconds: a step count that is only nearly whole would end
+        // the run short of stop.
+        if span_ticks % step_ticks != 0 {
+            let whole = whole.max(1.0);
+            let end = tidy(start + whole * step);
+            let nearest = match nearest_divisor_step(span_ticks, step_ticks) {
+                Some((m, ticks)) => format!(
+                    "the nearest valid step is {} s ({m} steps), or ",
+                    tidy(ticks as f64 / TICKS_PER_SECOND as f64)
+                ),
+                None => String::new(),
+            };
+            return Err(self.err(format!(
+                "(stop - start) / step = {span} / {step} = {n} is not a whole number of steps \
+                 (in nanoseconds: {span_ticks} / {step_ticks}); {nearest}change stop to {end}"
             )));
         }
-        Ok(whole as u64)
+        Ok((span_ticks / step_ticks) as u64)
+    }
+}
+
+/// The step nearest to `step_ticks` that divides `span_ticks` into whole steps
+/// (both in nanoseconds): its step count and length. Searched outwards from the
+/// nearest counts, at most a million of them.
+fn nearest_divisor_step(span_ticks: i64, step_ticks: i64) -> Option<(i64, i64)> {
+    let n = span_ticks / step_ticks; // the count just below
+    let mut best: Option<(i64, i64)> = None;
+    let better = |m: i64, best: &Option<(i64, i64)>| {
+        let ticks = span_ticks / m;
+        let d = (ticks - step_ticks).abs();
+        match best {
+            Some((_, b)) if (b - step_ticks).abs() <= d => None,
+            _ => Some((m, ticks)),
+        }
+    };
+    for k in 0..1_000_000i64 {
+        // Fewer steps (longer ones), then more (shorter ones).
+        for m in [n - k, n + 1 + k] {
+            if m >= 1 && span_ticks % m == 0 {
+                if let Some(b) = better(m, &best) {
+                    best = Some(b);
+                }
+            }
+        }
+        // Once a candidate is found, farther counts cannot be nearer than it on
+        // both sides; stop when the window's steps are farther than the best.
+        if let Some((_, b)) = best {
+            let d = (b - step_ticks).abs();
+            let lo = (n - k).max(1);
+            let far_long = span_ticks / lo - step_ticks;
+            let far_short = step_ticks - span_ticks / (n + 1 + k);
+            if far_long > d && far_short > d {
+                break;
+            }
+        }
+        if n - k < 1 && n + 1 + k > span_ticks {
+            break;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::nearest_divisor_step;
+
+    #[test]
+    fn the_nearest_valid_step_divides_the_span_in_whole_nanoseconds() {
+        // 0.2 s in steps near 0.3 ms: 640 steps of 312.5 us.
+        assert_eq!(
+            nearest_divisor_step(200_000_000, 300_000),
+            Some((640, 312_500))
+        );
+        // 1 s in steps near 0.3 s: 4 of 0.25 s (3 would be 333333333.3 ns).
+        assert_eq!(
+            nearest_divisor_step(1_000_000_000, 300_000_000),
+            Some((4, 250_000_000))
+        );
+        // A prime number of ns has only itself and 1 ns.
+        assert_eq!(
+            nearest_divisor_step(1_000_000_007, 300_000_000),
+            Some((1, 1_000_000_007))
+        );
     }
 }
