@@ -95,10 +95,11 @@ fn nearest_divisor_step(span_ticks: i64, step_ticks: i64) -> Option<(i64, i64)> 
     for k in 0..1_000_000i64 {
         // Fewer steps (longer ones), then more (shorter ones).
         for m in [n - k, n + 1 + k] {
-            if m >= 1 && span_ticks % m == 0 {
-                if let Some(b) = better(m, &best) {
-                    best = Some(b);
-                }
+            if m >= 1
+                && span_ticks % m == 0
+                && let Some(b) = better(m, &best)
+            {
+                best = Some(b);
             }
         }
         // Once a candidate is found, farther counts cannot be nearer than it on
