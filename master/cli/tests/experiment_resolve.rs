@@ -955,7 +955,7 @@ fn record_pattern_matching_nothing() {
     let m = jump_error(replace("\"jumper.*.force\"", "\"jumper.*.forse\""));
     assert_contains(
         &m,
-        "[record] variables[0] \"jumper.*.forse\": the pattern matches no variable (\"*\" matches any characters, \"?\" one; names are \"<instance>.<variable>\"; String variables are not recorded); did you mean \"jumper.hip.force\"?",
+        "[record] variables[0] \"jumper.*.forse\": the pattern matches no variable (\"*\" matches any characters, \"?\" one; names are \"<instance>.<variable>\"; String variables are recorded by name only); did you mean \"jumper.hip.force\"?",
     );
     // A name without wildcards gets the unknown-variable message.
     let m = jump_error(replace(
@@ -966,10 +966,13 @@ fn record_pattern_matching_nothing() {
         &m,
         "[record] variables[1] \"ground.contact.fy\": unknown variable \"contact.fy\" of instance \"ground\"",
     );
-    let m = jump_error(replace("\"jumper.foot.?\"", "\"jumper.status\""));
-    assert_contains(
-        &m,
-        "[record] variables[2] \"jumper.status\": \"jumper.status\" is a String variable",
+    // A String variable named is recorded (patterns skip them).
+    let experiment = jump_with(replace("\"jumper.foot.?\"", "\"jumper.status\"")).unwrap();
+    let resolved = Models::new().resolve(&experiment).unwrap();
+    let status = resolved.recorded.iter().find(|r| r.name == "jumper.status");
+    assert_eq!(
+        status.map(|r| r.variable.base_type),
+        Some(cosim_core::description::BaseType::String)
     );
     let m = jump_error(replace("decimation = 10", "decimation = 0"));
     assert_contains(&m, "[record] decimation = 0: it must be at least 1");

@@ -431,3 +431,60 @@ fn an_input_file_drives_a_bare_fmus_inputs() {
         "{out}"
     );
 }
+
+/// A String input driven from a table of texts (held from row to row, two rows of
+/// one time an event), and String variables recorded by name: their texts in the
+/// results, quoted; the same through a worker process (`--isolate`).
+#[test]
+fn string_inputs_come_from_a_table_and_string_variables_are_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    fs::write(
+        d.join("notes.csv"),
+        "time,note\n0,start\n0.25,\"say \"\"hi\"\", then go\"\n0.5,\"a,b\"\n0.5,after\n",
+    )
+    .unwrap();
+    fs::write(
+        d.join("exp.toml"),
+        "stop = 1.0\nstep = 0.25\n[instances.m]\nfmu = \"m.fmu\"\n[[sources]]\nto = \"m.note\"\nsignal = { kind = \"table\", file = \"notes.csv\", column = \"note\" }\n[record]\nvariables = [\"m.echo\", \"m.steps\", \"m.label\"]\noutput = \"out.csv\"\n[instances.m.parameters]\nlabel = \"fixed, \\\"quoted\\\"\"\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 0, "{out}");
+    let csv = fs::read_to_string(d.join("out.csv")).unwrap();
+    let label = "\"fixed, \"\"quoted\"\"\"";
+    assert_eq!(
+        csv,
+        format!(
+            "time [s],m.echo,m.steps,m.label\n\
+             0.0,\"start\",0.0,{label}\n\
+             0.25,\"start\",1.0,{label}\n\
+             0.5,\"say \"\"hi\"\", then go\",2.0,{label}\n\
+             0.75,\"after\",3.0,{label}\n\
+             1.0,\"after\",4.0,{label}\n"
+        ),
+        "{csv}"
+    );
+    let (code, out) = cosim(d, &["run", "exp.toml", "--isolate"]);
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(fs::read_to_string(d.join("out.csv")).unwrap(), csv);
+    // A String variable has no number for a metric; a string input takes no ramp.
+    let (code, out) = cosim(d, &["run", "exp.toml", "--metric", "x=max(m.echo)"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("\"m.echo\" is a String variable; metrics are computed from numbers"),
+        "{out}"
+    );
+    let text = fs::read_to_string(d.join("exp.toml")).unwrap().replace(
+        "{ kind = \"table\", file = \"notes.csv\", column = \"note\" }",
+        "{ kind = \"ramp\", t0 = 0.0, t1 = 1.0, from = 0.0, to = 1.0 }",
+    );
+    fs::write(d.join("exp.toml"), text).unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(
+        out.contains("\"note\" is a String input; drive it from a table"),
+        "{out}"
+    );
+}

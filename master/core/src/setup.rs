@@ -517,14 +517,12 @@ pub(crate) struct Wired {
     pub(crate) round_trips: Vec<(usize, u32, String)>,
 }
 
-fn port_type(b: BaseType) -> Result<PortType, Error> {
+fn port_type(b: BaseType) -> PortType {
     match b {
-        BaseType::Real => Ok(PortType::Real),
-        BaseType::Integer => Ok(PortType::Integer),
-        BaseType::Boolean => Ok(PortType::Boolean),
-        BaseType::String => Err(Error::Setup(
-            "String variables cannot be connected or recorded".into(),
-        )),
+        BaseType::Real => PortType::Real,
+        BaseType::Integer => PortType::Integer,
+        BaseType::Boolean => PortType::Boolean,
+        BaseType::String => PortType::String,
     }
 }
 
@@ -740,7 +738,12 @@ fn wire(
                 slave: c.to.instance,
                 vr: c.to.vr,
             },
-            kind: port_type(c.from.base_type)?,
+            kind: match port_type(c.from.base_type) {
+                PortType::String => {
+                    return Err(Error::Setup("String variables cannot be connected".into()));
+                }
+                kind => kind,
+            },
             gain: c.transform(1.0) - offset,
             offset,
         });
@@ -753,7 +756,8 @@ fn wire(
                 slave: s.target.instance,
                 vr: s.target.vr,
             },
-            kind: port_type(s.target.base_type)?,
+            kind: port_type(s.target.base_type),
+            texts: s.texts.clone(),
             signal: Box::new(move |t| signal.value(t)),
         });
     }
@@ -765,14 +769,14 @@ fn wire(
                 slave: r.variable.instance,
                 vr: r.variable.vr,
             },
-            kind: port_type(r.variable.base_type)?,
+            kind: port_type(r.variable.base_type),
         });
-        columns.push(Column {
-            name: r.name.clone(),
-            unit: r.unit.clone(),
-        });
+        columns.push(Column::new(r.name.clone(), r.unit.clone()));
     }
     let mut system = System::new(slaves, &connections, sources, &probes);
+    for (column, table) in columns.iter_mut().zip(system.string_tables()) {
+        column.strings = table;
+    }
     let multiples: Vec<u64> = resolved.instances.iter().map(|i| i.step_multiple).collect();
     system.set_step_multiples(&multiples);
     Ok((system, columns))

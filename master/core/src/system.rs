@@ -7,14 +7,18 @@
 
 use std::time::{Duration, Instant};
 
+use crate::observer::StringTable;
 use crate::slave::{Slave, SlaveResult, StepOutcome};
 
-/// The base types that can be connected.
+/// The base types of ports: Real, Integer and Boolean are connected, recorded
+/// and driven by sources; String is recorded and driven by sources (a table of
+/// texts), never connected, and never in a recording of a hardware instance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PortType {
     Real,
     Integer,
     Boolean,
+    String,
 }
 
 /// A variable of a slave: slave index and value reference.
@@ -40,6 +44,8 @@ pub type SignalFn = Box<dyn Fn(f64) -> f64 + Send + Sync>;
 pub struct Source {
     pub to: Port,
     pub kind: PortType,
+    /// For a String input: `signal` gives the index of the text here.
+    pub texts: Option<std::sync::Arc<[String]>>,
     pub signal: SignalFn,
 }
 
@@ -98,6 +104,9 @@ struct Ports {
     rec_real: Group<f64>,
     rec_int: Group<i32>,
     rec_bool: Group<bool>,
+    rec_string: Group<String>,
+    /// String inputs driven by sources.
+    in_string: Group<String>,
 }
 
 /// Where a probe's value lives.
@@ -106,6 +115,14 @@ struct ProbeSlot {
     slave: usize,
     kind: PortType,
     index: usize,
+}
+
+/// A recorded String variable: its table of values and the last one seen (most
+/// samples repeat it: no lock, no allocation then).
+#[derive(Debug)]
+struct StringProbe {
+    table: std::sync::Arc<StringTable>,
+    last: Option<(String, f64)>,
 }
 
 /// A copy of every slave's output buffers, for rollback.
@@ -122,6 +139,8 @@ pub struct System {
     ports: Vec<Ports>,
     sources: Vec<Source>,
     probes: Vec<ProbeSlot>,
+    /// Per probe, for String ones.
+    string_probes: Vec<Option<StringProbe>>,
     /// Time spent inside each slave's `do_step`.
     step_time: Vec<Duration>,
     step_calls: Vec<u64>,
@@ -146,6 +165,8 @@ impl System {
         let mut ports: Vec<Ports> = (0..n).map(|_| Ports::default()).collect();
         for c in connections {
             let (src_index, dst_index) = match c.kind {
+                // Refused when the experiment is resolved.
+                PortType::String => continue,
                 PortType::Real => (
                     ports[c.from.slave].out_real.index(c.from.vr),
                     ports[c.to.slave].in_real.index(c.to.vr),
@@ -171,6 +192,7 @@ impl System {
                 PortType::Real => p.real_links.push(link),
                 PortType::Integer => p.int_links.push(link),
                 PortType::Boolean => p.bool_links.push(link),
+                PortType::String => {}
             }
         }
         for (i, s) in sources.iter().enumerate() {
@@ -179,10 +201,11 @@ impl System {
                 PortType::Real => p.in_real.index(s.to.vr),
                 PortType::Integer => p.in_int.index(s.to.vr),
                 PortType::Boolean => p.in_bool.index(s.to.vr),
+                PortType::String => p.in_string.index(s.to.vr),
             };
             p.sources.push((i, index, s.kind));
         }
-        let probes = probes
+        let probes: Vec<ProbeSlot> = probes
             .iter()
             .map(|pr| {
                 let p = &mut ports[pr.port.slave];
@@ -190,6 +213,7 @@ impl System {
                     PortType::Real => p.rec_real.index(pr.port.vr),
                     PortType::Integer => p.rec_int.index(pr.port.vr),
                     PortType::Boolean => p.rec_bool.index(pr.port.vr),
+                    PortType::String => p.rec_string.index(pr.port.vr),
                 };
                 ProbeSlot {
                     slave: pr.port.slave,
@@ -198,11 +222,21 @@ impl System {
                 }
             })
             .collect();
+        let string_probes = probes
+            .iter()
+            .map(|pr: &ProbeSlot| {
+                (pr.kind == PortType::String).then(|| StringProbe {
+                    table: std::sync::Arc::default(),
+                    last: None,
+                })
+            })
+            .collect();
         System {
             slaves,
             ports,
             sources,
             probes,
+            string_probes,
             step_time: vec![Duration::ZERO; n],
             step_calls: vec![0; n],
             step_multiple: vec![1; n],
@@ -317,11 +351,23 @@ impl System {
         }
         let p = &mut self.ports[i];
         for &(src, index, kind) in &p.sources {
-            let v = (self.sources[src].signal)(t);
+            let source = &self.sources[src];
+            let v = (source.signal)(t);
             match kind {
                 PortType::Real => p.in_real.values[index] = v,
                 PortType::Integer => p.in_int.values[index] = v.round() as i32,
                 PortType::Boolean => p.in_bool.values[index] = v != 0.0,
+                PortType::String => {
+                    let text = source
+                        .texts
+                        .as_ref()
+                        .and_then(|texts| texts.get(v as usize))
+                        .map_or("", String::as_str);
+                    let value = &mut p.in_string.values[index];
+                    if value != text {
+                        text.clone_into(value);
+                    }
+                }
             }
         }
     }
@@ -337,6 +383,10 @@ impl System {
         }
         if !p.in_bool.vrs.is_empty() {
             s.set_boolean(&p.in_bool.vrs, &p.in_bool.values)?;
+        }
+        if !p.in_string.vrs.is_empty() {
+            let texts: Vec<&str> = p.in_string.values.iter().map(String::as_str).collect();
+            s.set_string(&p.in_string.vrs, &texts)?;
         }
         Ok(())
     }
@@ -528,19 +578,50 @@ impl System {
             if !p.rec_bool.vrs.is_empty() {
                 s.get_boolean(&p.rec_bool.vrs, &mut p.rec_bool.values)?;
             }
+            if !p.rec_string.vrs.is_empty() {
+                s.get_string(&p.rec_string.vrs, &mut p.rec_string.values)?;
+            }
         }
         row.clear();
         // `extend` of an exact-size iterator: one capacity check, not one per probe.
         let ports = &self.ports;
-        row.extend(self.probes.iter().map(|pr| {
-            let p = &ports[pr.slave];
-            match pr.kind {
-                PortType::Real => p.rec_real.values[pr.index],
-                PortType::Integer => p.rec_int.values[pr.index] as f64,
-                PortType::Boolean => p.rec_bool.values[pr.index] as u8 as f64,
-            }
-        }));
+        row.extend(
+            self.probes
+                .iter()
+                .zip(&mut self.string_probes)
+                .map(|(pr, sp)| {
+                    let p = &ports[pr.slave];
+                    match pr.kind {
+                        PortType::Real => p.rec_real.values[pr.index],
+                        PortType::Integer => p.rec_int.values[pr.index] as f64,
+                        PortType::Boolean => p.rec_bool.values[pr.index] as u8 as f64,
+                        PortType::String => {
+                            let value = &p.rec_string.values[pr.index];
+                            match sp {
+                                Some(StringProbe {
+                                    last: Some((text, code)),
+                                    ..
+                                }) if text == value => *code,
+                                Some(sp) => {
+                                    let code = sp.table.code(value);
+                                    sp.last = Some((value.clone(), code));
+                                    code
+                                }
+                                None => f64::NAN,
+                            }
+                        }
+                    }
+                }),
+        );
         Ok(())
+    }
+
+    /// Per probe, the table of values of a String one (rows hold indices into it).
+    pub fn string_tables(&self) -> Vec<Option<std::sync::Arc<StringTable>>> {
+        self.string_probes
+            .iter()
+            .map(|sp| sp.as_ref().map(|sp| sp.table.clone()))
+            .collect()
     }
 
     pub fn probe_count(&self) -> usize {

@@ -83,16 +83,7 @@ fn exact(t: f64) -> [f64; 2] {
 }
 
 fn columns() -> Vec<Column> {
-    vec![
-        Column {
-            name: "one.y".into(),
-            unit: None,
-        },
-        Column {
-            name: "two.y".into(),
-            unit: None,
-        },
-    ]
+    vec![Column::new("one.y", None), Column::new("two.y", None)]
 }
 
 fn simulate(algorithm: &mut dyn Algorithm, step: f64) -> (MemoryRecorder, RunSummary) {
@@ -289,6 +280,7 @@ fn failing_system() -> System {
     let sources = vec![Source {
         to: Port { slave: 0, vr: 0 },
         kind: PortType::Real,
+        texts: None,
         signal: Box::new(|t| if t >= 0.1 { 1.0 } else { 0.0 }),
     }];
     System::new(
@@ -311,10 +303,7 @@ fn an_error_mid_run_stops_it_naming_instance_function_and_time_and_keeps_results
     let path = dir.path().join("out/results.csv");
     let mut csv = CsvWriter::create(&path).unwrap();
     let mut mem = MemoryRecorder::new();
-    let cols = [Column {
-        name: "bad.y".into(),
-        unit: Some("m".into()),
-    }];
+    let cols = [Column::new("bad.y", Some("m".into()))];
     let mut observers: [&mut dyn Observer; 2] = [&mut csv, &mut mem];
     let failure = execution::run(
         &mut system,

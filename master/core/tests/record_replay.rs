@@ -156,10 +156,7 @@ fn wire(rig: Box<dyn Slave>, model: Box<dyn Slave>) -> System {
 fn columns() -> Vec<Column> {
     ["model.y", "rig.force", "rig.round_trip"]
         .iter()
-        .map(|n| Column {
-            name: n.to_string(),
-            unit: None,
-        })
+        .map(|n| Column::new(n.to_string(), None))
         .collect()
 }
 

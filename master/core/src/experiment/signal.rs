@@ -224,6 +224,41 @@ impl Table {
 
     /// [`Table::load`] from text already read (`file` is only remembered).
     pub fn parse(text: &str, file: &Path, column: &str) -> Result<Table, TableError> {
+        Table::parse_values(text, file, column, |field| {
+            field.parse::<f64>().ok().filter(|x| x.is_finite())
+        })
+    }
+
+    /// `column` of the CSV file at `file` as texts (a String input's values): the
+    /// table's values are indices into the texts returned, held from row to row.
+    /// Times as in [`Table::load`].
+    pub fn load_texts(file: &Path, column: &str) -> Result<(Table, Vec<String>), TableError> {
+        let text = std::fs::read_to_string(file).map_err(|e| TableError {
+            line: None,
+            message: format!(
+                "cannot read it: {e}; check the path (relative to the experiment file)"
+            ),
+        })?;
+        let mut texts: Vec<String> = Vec::new();
+        let mut table = Table::parse_values(&text, file, column, |field| {
+            let k = texts.iter().position(|t| t == field).unwrap_or_else(|| {
+                texts.push(field.to_owned());
+                texts.len() - 1
+            });
+            Some(k as f64)
+        })?;
+        table.hold = true;
+        Ok((table, texts))
+    }
+
+    /// The table, each value of `column` made a number by `value` (`None`: not a
+    /// number, refused).
+    fn parse_values(
+        text: &str,
+        file: &Path,
+        column: &str,
+        mut value: impl FnMut(&str) -> Option<f64>,
+    ) -> Result<Table, TableError> {
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
@@ -286,23 +321,21 @@ impl Table {
                     ),
                 });
             }
-            let number = |i: usize| {
-                row[i]
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| TableError {
-                        line,
-                        message: format!(
-                            "column {} (\"{}\"): \"{}\" is not a finite number",
-                            i + 1,
-                            headers[i],
-                            &row[i]
-                        ),
-                    })
+            let not_a_number = |i: usize| TableError {
+                line,
+                message: format!(
+                    "column {} (\"{}\"): \"{}\" is not a finite number",
+                    i + 1,
+                    headers[i],
+                    &row[i]
+                ),
             };
-            let t = number(0)?;
-            let v = number(index)?;
+            let t = row[0]
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| not_a_number(0))?;
+            let v = value(&row[index]).ok_or_else(|| not_a_number(index))?;
             if let Some(&last) = times.last().filter(|&&last| t < last) {
                 return Err(TableError {
                     line,

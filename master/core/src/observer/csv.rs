@@ -22,6 +22,8 @@ pub struct CsvWriter {
     number: Vec<u8>,
     /// fmpy's header: every name quoted, without units and without this prefix.
     fmpy_header: Option<String>,
+    /// Per column, the values of a String one (its rows hold indices into them).
+    strings: Vec<Option<std::sync::Arc<super::StringTable>>>,
 }
 
 /// Bytes of formatted rows a [`CsvWriter`] holds before writing them without a
@@ -107,6 +109,7 @@ impl CsvWriter {
             file: Some(file),
             number: Vec::with_capacity(32),
             fmpy_header: None,
+            strings: Vec::new(),
         })
     }
 
@@ -143,6 +146,7 @@ impl CsvWriter {
 
 impl Observer for CsvWriter {
     fn start(&mut self, columns: &[Column]) -> std::io::Result<()> {
+        self.strings = columns.iter().map(|c| c.strings.clone()).collect();
         if let Some(prefix) = &self.fmpy_header {
             let quoted = |name: &str| format!("\"{}\"", name.replace('"', "\"\""));
             let names: Vec<String> = std::iter::once(quoted("time"))
@@ -165,8 +169,9 @@ impl Observer for CsvWriter {
         self.write_held(0)
     }
 
-    /// Rows are numbers only, in their shortest round-trip form, which never needs
-    /// quoting: they are formatted here directly, as the csv crate would write them.
+    /// Numbers in their shortest round-trip form, which never needs quoting, are
+    /// formatted here directly, as the csv crate would write them; a String
+    /// column's text is always quoted (its quotes doubled).
     fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
         if self.file.is_none() {
             return Ok(());
@@ -174,6 +179,20 @@ impl Observer for CsvWriter {
         for (k, &x) in std::iter::once(&time).chain(values).enumerate() {
             if k > 0 {
                 self.held.push(b',');
+            }
+            if let Some(Some(table)) = k.checked_sub(1).and_then(|c| self.strings.get(c)) {
+                let held = &mut self.held;
+                table.with(x, |text| {
+                    held.push(b'"');
+                    for b in text.unwrap_or("").bytes() {
+                        if b == b'"' {
+                            held.push(b'"');
+                        }
+                        held.push(b);
+                    }
+                    held.push(b'"');
+                });
+                continue;
             }
             format_number(x, &mut self.number);
             self.held.extend_from_slice(&self.number);
@@ -216,14 +235,11 @@ impl Results {
             .map_err(|e| fail(&e))?
             .iter()
             .map(|h| match h.rsplit_once(" [") {
-                Some((name, unit)) if unit.ends_with(']') => Column {
-                    name: name.to_string(),
-                    unit: Some(unit.trim_end_matches(']').to_string()),
-                },
-                _ => Column {
-                    name: h.to_string(),
-                    unit: None,
-                },
+                Some((name, unit)) if unit.ends_with(']') => Column::new(
+                    name.to_string(),
+                    Some(unit.trim_end_matches(']').to_string()),
+                ),
+                _ => Column::new(h.to_string(), None),
             })
             .collect::<Vec<_>>();
         let mut rows = Vec::new();

@@ -21,9 +21,66 @@ pub use writer::WriterThread;
 pub struct Column {
     pub name: String,
     pub unit: Option<String>,
+    /// For a String variable: its values so far; a row holds the index of its
+    /// value in them ([`StringTable::get`] gives the text back).
+    pub strings: Option<std::sync::Arc<StringTable>>,
+}
+
+/// The values of a String column. Rows hold numbers, so a String value travels
+/// as its index here (the first value 0, the next new one 1, ...); the table grows
+/// by one entry for every value not seen before.
+#[derive(Debug, Default)]
+pub struct StringTable(std::sync::Mutex<Vec<String>>);
+
+impl StringTable {
+    /// The index of `value`, added if new.
+    pub fn code(&self, value: &str) -> f64 {
+        let mut values = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let k = match values.iter().rposition(|v| v == value) {
+            Some(k) => k,
+            None => {
+                values.push(value.to_owned());
+                values.len() - 1
+            }
+        };
+        k as f64
+    }
+
+    /// Calls `f` with the value of index `code` (none for an unknown index).
+    pub fn with<R>(&self, code: f64, f: impl FnOnce(Option<&str>) -> R) -> R {
+        let values = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let value = (code >= 0.0 && code.fract() == 0.0)
+            .then(|| values.get(code as usize))
+            .flatten();
+        f(value.map(String::as_str))
+    }
+
+    /// The value of index `code`.
+    pub fn get(&self, code: f64) -> Option<String> {
+        self.with(code, |v| v.map(str::to_owned))
+    }
+}
+
+impl PartialEq for StringTable {
+    fn eq(&self, other: &StringTable) -> bool {
+        std::ptr::eq(self, other) || {
+            let a = self.0.lock().unwrap_or_else(|p| p.into_inner()).clone();
+            let b = other.0.lock().unwrap_or_else(|p| p.into_inner());
+            a == *b
+        }
+    }
 }
 
 impl Column {
+    /// A column of numbers.
+    pub fn new(name: impl Into<String>, unit: Option<String>) -> Column {
+        Column {
+            name: name.into(),
+            unit,
+            strings: None,
+        }
+    }
+
     /// The header of the column in a results file: `name [unit]`, or `name`.
     pub fn header(&self) -> String {
         match &self.unit {
@@ -231,10 +288,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.csv");
         let mut b = Buffered::new(vec![Box::new(CsvWriter::create(&path).unwrap())]);
-        let columns = [Column {
-            name: "m.x".into(),
-            unit: None,
-        }];
+        let columns = [Column::new("m.x", None)];
         b.start(&columns).unwrap();
         for i in 0..20_000 {
             b.observe(f64::from(i), &[0.5]).unwrap();

@@ -243,10 +243,7 @@ mod tests {
 
     fn columns(n: usize) -> Vec<Column> {
         (0..n)
-            .map(|k| Column {
-                name: format!("m.x{k}"),
-                unit: None,
-            })
+            .map(|k| Column::new(format!("m.x{k}"), None))
             .collect()
     }
 

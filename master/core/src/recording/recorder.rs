@@ -135,7 +135,10 @@ impl RecordingHandle {
                 for (&x, kind) in row.iter().zip(&kinds) {
                     match kind {
                         PortType::Real => rows.real(x)?,
-                        PortType::Integer | PortType::Boolean => rows.integer(x as i128)?,
+                        // (A recording holds no String variable: Variables::of.)
+                        PortType::Integer | PortType::Boolean | PortType::String => {
+                            rows.integer(x as i128)?
+                        }
                     }
                 }
                 rows.end()
@@ -217,6 +220,7 @@ impl Recorded {
                 PortType::Real => &mut out_real,
                 PortType::Integer => &mut out_int,
                 PortType::Boolean => &mut out_bool,
+                PortType::String => continue, // never: Variables::of has none
             };
             t.push(v.vr, c);
         }
@@ -232,6 +236,7 @@ impl Recorded {
                 PortType::Real => in_real.push((v.vr, c)),
                 PortType::Integer => in_int.push((v.vr, c)),
                 PortType::Boolean => in_bool.push((v.vr, c)),
+                PortType::String => {} // never: Variables::of has none
             }
         }
         for index in [&mut in_real, &mut in_int, &mut in_bool] {

@@ -171,6 +171,7 @@ impl ReplaySlave {
             PortType::Real => real.push((vr, slot)),
             PortType::Integer => integer.push((vr, slot)),
             PortType::Boolean => boolean.push((vr, slot)),
+            PortType::String => {} // never: Variables::of has none
         };
         for v in &variables.outputs {
             let c = recording

@@ -190,6 +190,8 @@ pub struct Source {
     /// `<instance>.<variable>`.
     pub name: String,
     pub signal: Signal,
+    /// For a String input: the texts; the signal gives the index of the one to set.
+    pub texts: Option<std::sync::Arc<[String]>>,
 }
 
 /// A variable to record.

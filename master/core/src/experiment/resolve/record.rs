@@ -10,7 +10,8 @@ use crate::experiment::error::ExperimentError;
 use crate::experiment::metric::Metric;
 use crate::experiment::names::{did_you_mean, glob_match, is_glob};
 
-/// Recording (and metrics) take numbers: Real, Integer and Boolean variables.
+/// What patterns and the default record (and metrics take): Real, Integer and
+/// Boolean variables. A String variable is recorded when named.
 fn recordable(v: &ScalarVariable) -> bool {
     v.kind.base_type() != BaseType::String
 }
@@ -45,12 +46,6 @@ impl Resolver<'_> {
             let context = format!("[record] variables[{k}] \"{pattern}\"");
             if !is_glob(pattern) {
                 let (i, v) = self.lookup(pattern, &context)?;
-                if !recordable(v) {
-                    return Err(self.err(format!(
-                        "{context}: \"{pattern}\" is a String variable; only Real, Integer and Boolean \
-                         variables are recorded: remove it"
-                    )));
-                }
                 add(i, v, &mut out);
                 continue;
             }
@@ -77,7 +72,7 @@ impl Resolver<'_> {
                     .collect();
                 return Err(self.err(format!(
                     "{context}: the pattern matches no variable (\"*\" matches any characters, \"?\" one; \
-                     names are \"<instance>.<variable>\"; String variables are not recorded){}",
+                     names are \"<instance>.<variable>\"; String variables are recorded by name only){}",
                     did_you_mean(pattern, all.iter().map(String::as_str))
                 )));
             }
@@ -121,7 +116,15 @@ impl Resolver<'_> {
         text: &str,
         recorded: &[RecordedVariable],
     ) -> Result<Metric, ExperimentError> {
-        Metric::parse(name, text, recorded.iter().map(|r| r.name.as_str()))
-            .map_err(|why| self.err(format!("{table} {name} = \"{text}\": {why}")))
+        let metric = Metric::parse(name, text, recorded.iter().map(|r| r.name.as_str()))
+            .map_err(|why| self.err(format!("{table} {name} = \"{text}\": {why}")))?;
+        let r = &recorded[metric.recorded];
+        if r.variable.base_type == BaseType::String {
+            return Err(self.err(format!(
+                "{table} {name} = \"{text}\": \"{}\" is a String variable; metrics are computed from numbers",
+                r.name
+            )));
+        }
+        Ok(metric)
     }
 }

@@ -45,6 +45,31 @@ impl Resolver<'_> {
                     other + 1
                 )));
             }
+            if v.kind.base_type() == BaseType::String {
+                // A String input takes texts from a table, held from row to row.
+                let SignalSpec::Table { file, column } = &s.signal else {
+                    return Err(self.err(format!(
+                        "{context}: \"{}\" is a String input; drive it from a table (a column of texts, `--input` too), or give it a constant text under [instances.<name>.parameters]",
+                        v.name
+                    )));
+                };
+                let path = self.exp.dir.join(file);
+                let (table, texts) =
+                    Table::load_texts(&path, column).map_err(|e| ExperimentError::Table {
+                        file: self.exp.file.clone(),
+                        context: context.clone(),
+                        table: path.clone(),
+                        line: e.line,
+                        message: e.message,
+                    })?;
+                out.push(Source {
+                    target,
+                    name: s.to.clone(),
+                    signal: Signal::Table(table),
+                    texts: Some(texts.into()),
+                });
+                continue;
+            }
             let mut signal = self.signal(&s.signal, &context)?;
             if let Signal::Table(table) = &mut signal {
                 // Integer, Boolean and discrete Real inputs hold each row's value.
@@ -59,6 +84,7 @@ impl Resolver<'_> {
                 target,
                 name: s.to.clone(),
                 signal,
+                texts: None,
             });
         }
         Ok(out)
@@ -79,10 +105,8 @@ impl Resolver<'_> {
         };
         match base {
             BaseType::Real => Ok(()),
-            BaseType::String => Err(self.err(format!(
-                "{context}: \"{}\" is a String input; signals drive Real, Integer and Boolean inputs only",
-                v.name
-            ))),
+            // Taken from a table of texts before this (see `sources`).
+            BaseType::String => Ok(()),
             BaseType::Integer | BaseType::Boolean if levels.is_empty() => Err(self.err(format!(
                 "{context}: a {} signal can only drive a Real input, but \"{}\" is {}; use a constant or \
                  step signal, or a table",
