@@ -488,3 +488,42 @@ fn string_inputs_come_from_a_table_and_string_variables_are_recorded() {
         "{out}"
     );
 }
+
+/// Two FMUs whose outputs depend directly on their inputs (w = 2 u, declared in
+/// ModelStructure), connected both ways: the loop is named, with what Jacobi does
+/// with it and what solves it; `iterative` solves it and is not warned about.
+#[test]
+fn an_algebraic_loop_of_declared_feedthrough_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let declared = |xml: String| {
+        xml.replacen(
+            "<Unknown index=\"4\"/>",
+            "<Unknown index=\"4\" dependencies=\"1\"/>",
+            1,
+        )
+    };
+    vendor_fmu_described(d, &d.join("m.fmu"), &[], declared);
+    let experiment = |algorithm: &str| {
+        format!(
+            "stop = 0.01\nstep = 1e-3\nalgorithm = \"{algorithm}\"\n[instances.a]\nfmu = \"m.fmu\"\n[instances.b]\nfmu = \"m.fmu\"\n[[connections]]\nfrom = \"a.w\"\nto = \"b.u\"\n[[connections]]\nfrom = \"b.w\"\nto = \"a.u\"\n[record]\noutput = \"out.csv\"\n"
+        )
+    };
+    fs::write(d.join("exp.toml"), experiment("jacobi")).unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("the connections form an algebraic loop through outputs that depend directly on inputs (their ModelStructure says so): a.w -> b.u -> b.w -> a.u -> a.w; algorithm \"jacobi\" and \"gauss-seidel\" break it with a one-step delay"),
+        "{out}"
+    );
+    fs::write(d.join("exp.toml"), experiment("iterative")).unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(!out.contains("algebraic loop"), "{out}");
+    // Without declared dependencies (the fixture as it is) nothing is said.
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    fs::write(d.join("exp.toml"), experiment("jacobi")).unwrap();
+    let (code, out) = cosim(d, &["run", "exp.toml"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(!out.contains("algebraic loop"), "{out}");
+}

@@ -405,6 +405,22 @@ impl Setup {
             )));
         }
         check_capabilities(&models, &resolved)?;
+        if matches!(
+            resolved.algorithm,
+            experiment::Algorithm::Jacobi { .. } | experiment::Algorithm::GaussSeidel { .. }
+        ) {
+            let ordered: Option<Vec<&ModelDescription>> = resolved
+                .instances
+                .iter()
+                .map(|i| models.description(&i.name))
+                .collect();
+            if let Some(found) = ordered
+                .as_deref()
+                .and_then(|d| experiment::loops::find(&resolved, d))
+            {
+                tracing::warn!("{}: {found}", resolved.file.display());
+            }
+        }
         let step_timeout = match exp.step_timeout {
             Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
             Some(t) => {

@@ -9,6 +9,7 @@
 mod algorithm;
 mod connections;
 mod instances;
+pub mod loops;
 mod realtime;
 mod record;
 mod sources;
