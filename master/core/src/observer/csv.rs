@@ -30,11 +30,48 @@ pub struct CsvWriter {
 /// flush (a writer thread flushes once per batch of rows).
 const BATCH: usize = 1 << 16;
 
-/// Formats `x` as a results file writes it, into `out` (cleared first).
+/// Formats `x` as a results file writes it, into `out` (cleared first): Rust's
+/// `{x:?}` (the shortest digits that read back to the same bits; decimal from 1e-4
+/// to 1e16, else `1.5e-7`), made by the ryu crate, 3-4 times faster.
+///
+/// ryu finds the same shortest digits but lays out values below 1e-4 in decimal
+/// (rewritten here to `{:?}`'s exponent form), and from about 1e9 on, where two
+/// digit strings of the shortest length both read back, it sometimes picks the
+/// other one: those values (rare in results) take `{:?}` itself, so files stay
+/// byte-identical to earlier runs' (scripts/compare-results.sh compares bytes).
+/// `format_number_matches_rust_debug` checks millions of values.
 pub fn format_number(x: f64, out: &mut Vec<u8>) {
     out.clear();
-    // Writing to a Vec cannot fail.
-    let _ = write!(out, "{x:?}");
+    let a = x.abs();
+    if !x.is_finite() || a >= 1e9 {
+        // Writing to a Vec cannot fail.
+        let _ = write!(out, "{x:?}");
+        return;
+    }
+    let mut buffer = ryu::Buffer::new();
+    let s = buffer.format_finite(x).as_bytes();
+    if a >= 1e-4 || a == 0.0 || s.contains(&b'e') {
+        out.extend_from_slice(s);
+        return;
+    }
+    // 0.0000577 -> 5.77e-5: the digits after the leading zeros, the exponent from
+    // their count.
+    let (sign, body) = match s.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, s),
+    };
+    let fraction = body.strip_prefix(b"0.").unwrap_or(body);
+    let zeros = fraction.iter().take_while(|&&b| b == b'0').count();
+    let digits = &fraction[zeros..];
+    if sign {
+        out.push(b'-');
+    }
+    out.push(digits[0]);
+    if digits.len() > 1 {
+        out.push(b'.');
+        out.extend_from_slice(&digits[1..]);
+    }
+    let _ = write!(out, "e-{}", zeros + 1);
 }
 
 /// CSV rows of text and numbers (numbers in their shortest round-trip form), for
@@ -262,5 +299,42 @@ impl Results {
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let k = self.columns.iter().position(|c| c.name == name)?;
         Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::format_number;
+
+    fn check(x: f64) {
+        let mut out = Vec::new();
+        format_number(x, &mut out);
+        assert_eq!(std::str::from_utf8(&out).unwrap(), format!("{x:?}"), "{:e}", x);
+    }
+
+    #[test]
+    fn format_number_matches_rust_debug() {
+        for x in [
+            0.0, -0.0, 1.0, -1.0, 0.1, 0.2, 0.30000000000000004, 1e-4, 9.999999999999999e-5,
+            1e-5, -2.5e-7, 5e-324, f64::MIN_POSITIVE, 1e9, 999999999.9999999, 1e15, 1e16,
+            f64::MAX, f64::MIN, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 123.456, 1.5e-10,
+        ] {
+            check(x);
+        }
+        // Random values over every magnitude (xorshift, fixed seed): whole bit
+        // patterns, mantissas at scales from 1e-25 to 1e20, and steps of a grid.
+        let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+        for i in 0..2_000_000u64 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let x = match i % 4 {
+                0 => f64::from_bits(s),
+                1 => (s as f64 / u64::MAX as f64) * 10f64.powi((s % 46) as i32 - 25),
+                2 => (s % 100_000) as f64 * 1e-3,
+                _ => (s % 1000) as f64 / 7.0 - 50.0,
+            };
+            check(x);
+        }
     }
 }

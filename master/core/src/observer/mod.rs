@@ -191,13 +191,24 @@ pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(10
 pub struct Buffered {
     observers: Direct,
     flushed: std::time::Instant,
+    /// The clock is read every this many rows (a clock read costs as much as
+    /// formatting a number on some machines): doubled while rows come faster than
+    /// one per millisecond between reads, halved when slower than one per 10 ms,
+    /// so a flush is at most about 10 ms late.
+    check_every: u32,
+    rows: u32,
+    checked: std::time::Instant,
 }
 
 impl Buffered {
     pub fn new(observers: Direct) -> Buffered {
+        let now = std::time::Instant::now();
         Buffered {
             observers,
-            flushed: std::time::Instant::now(),
+            flushed: now,
+            check_every: 1,
+            rows: 0,
+            checked: now,
         }
     }
 
@@ -228,7 +239,20 @@ impl Observers for Buffered {
         for o in self.observers.iter_mut() {
             o.observe(time, values)?;
         }
-        if self.flushed.elapsed() >= FLUSH_EVERY {
+        self.rows += 1;
+        if self.rows < self.check_every {
+            return Ok(());
+        }
+        self.rows = 0;
+        let now = std::time::Instant::now();
+        let between = now - self.checked;
+        self.checked = now;
+        if between < std::time::Duration::from_millis(1) {
+            self.check_every = (self.check_every * 2).min(1 << 14);
+        } else if between > std::time::Duration::from_millis(10) {
+            self.check_every = (self.check_every / 2).max(1);
+        }
+        if now - self.flushed >= FLUSH_EVERY {
             self.flush()?;
         }
         Ok(())
