@@ -239,6 +239,13 @@ pub unsafe fn instantiate<M: Model>(
         let Some(name) = name else {
             return refuse("?", "instanceName is NULL or not UTF-8".into());
         };
+        if name.trim().is_empty() {
+            // FMI 2.0: instanceName is a non-empty string.
+            return refuse(
+                name,
+                "instanceName is empty; FMI 2.0 requires a non-empty name for each instance".into(),
+            );
+        }
         let meta = match meta.get_or_init(Meta::<M>::build) {
             Ok(m) => m.clone(),
             Err(e) => return refuse(name, format!("the model's variable table is invalid: {e}")),

@@ -382,6 +382,18 @@ fn instantiate_checks_its_arguments() {
     let c = unsafe { fmi2Instantiate(null(), fmi2CoSimulation, g.as_ptr(), null(), &cb, 0, 0) };
     assert!(c.is_null());
     assert!(log.lock().unwrap()[0].2.contains("instanceName is NULL"));
+    // FMI 2.0: the name is non-empty; blank counts as empty.
+    for blank in ["", "  "] {
+        let (c, log) = Fmu::try_new(blank, fmi2CoSimulation, &guid(), None);
+        assert!(c.is_null(), "{blank:?}");
+        assert!(
+            log.lock().unwrap()[0]
+                .2
+                .contains("instanceName is empty; FMI 2.0 requires a non-empty name"),
+            "{:?}",
+            log.lock().unwrap()
+        );
+    }
 }
 
 #[test]

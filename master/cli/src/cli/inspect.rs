@@ -10,8 +10,8 @@ use cosim_fmi::fmu;
 pub struct Args {
     /// An .fmu file or an unpacked FMU directory.
     pub fmu: PathBuf,
-    /// Only variables with this causality (parameter, input, output, local, ...).
-    #[arg(long)]
+    /// Only variables with this causality.
+    #[arg(long, value_parser = ["parameter", "calculatedParameter", "input", "output", "local", "independent"])]
     pub causality: Option<String>,
 }
 

@@ -309,15 +309,41 @@ mod tests {
     fn check(x: f64) {
         let mut out = Vec::new();
         format_number(x, &mut out);
-        assert_eq!(std::str::from_utf8(&out).unwrap(), format!("{x:?}"), "{:e}", x);
+        assert_eq!(
+            std::str::from_utf8(&out).unwrap(),
+            format!("{x:?}"),
+            "{:e}",
+            x
+        );
     }
 
     #[test]
     fn format_number_matches_rust_debug() {
         for x in [
-            0.0, -0.0, 1.0, -1.0, 0.1, 0.2, 0.30000000000000004, 1e-4, 9.999999999999999e-5,
-            1e-5, -2.5e-7, 5e-324, f64::MIN_POSITIVE, 1e9, 999999999.9999999, 1e15, 1e16,
-            f64::MAX, f64::MIN, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 123.456, 1.5e-10,
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            0.2,
+            0.30000000000000004,
+            1e-4,
+            9.999999999999999e-5,
+            1e-5,
+            -2.5e-7,
+            5e-324,
+            f64::MIN_POSITIVE,
+            1e9,
+            999999999.9999999,
+            1e15,
+            1e16,
+            f64::MAX,
+            f64::MIN,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            123.456,
+            1.5e-10,
         ] {
             check(x);
         }
