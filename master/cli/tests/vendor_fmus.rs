@@ -527,3 +527,54 @@ fn an_algebraic_loop_of_declared_feedthrough_is_named() {
     assert_eq!(code, 0, "{out}");
     assert!(!out.contains("algebraic loop"), "{out}");
 }
+
+/// Every run writes where its results came from beside them: the version and
+/// commit, the experiment file and every FMU with their SHA-256 (checked here with
+/// coreutils' sha256sum), the overrides, the host and the start time; the same
+/// in the summary JSON.
+#[test]
+fn a_run_writes_its_provenance_beside_the_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    vendor_fmu(d, &d.join("m.fmu"), &[]);
+    fs::write(
+        d.join("exp.toml"),
+        "stop = 0.01\nstep = 1e-3\n[instances.m]\nfmu = \"m.fmu\"\n[record]\noutput = \"out.csv\"\n",
+    )
+    .unwrap();
+    let (code, out) = cosim(
+        d,
+        &[
+            "run",
+            "exp.toml",
+            "--set",
+            "m.discard_at=5",
+            "--summary-json",
+            "s.json",
+        ],
+    );
+    assert_eq!(code, 0, "{out}");
+    let sha256sum = |f: &str| {
+        let o = std::process::Command::new("sha256sum")
+            .arg(d.join(f))
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stdout)
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    let p: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(d.join("out.provenance.json")).unwrap()).unwrap();
+    assert_eq!(p["experiment"]["sha256"], sha256sum("exp.toml"), "{p}");
+    assert_eq!(p["fmus"][0]["instance"], "m");
+    assert_eq!(p["fmus"][0]["guid"], "{minimal-test}");
+    assert_eq!(p["fmus"][0]["sha256"], sha256sum("m.fmu"), "{p}");
+    assert_eq!(p["overrides"][0], "m.discard_at=5");
+    assert_eq!(p["cosim_version"], env!("CARGO_PKG_VERSION"));
+    assert!(p["started"].as_str().unwrap().ends_with('Z'), "{p}");
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["provenance"], p);
+}

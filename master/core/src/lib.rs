@@ -43,6 +43,7 @@
 //! * [`recording`]: record and replay of hardware instances;
 //! * [`companion`]: programs a run needs beside its FMUs;
 //! * [`isolation`]: an FMU instance in a worker process of its own;
+//! * [`provenance`]: where a result came from (version, commit, files' SHA-256);
 //! * [`compare`]: a result against a reference (the cross-check's band rule).
 //!
 //! FMUs are imported by the `cosim-fmi` crate, re-exported as [`fmu`] and
@@ -61,6 +62,7 @@ pub mod isolation;
 pub mod mock;
 pub mod model;
 pub mod observer;
+pub mod provenance;
 pub mod realtime;
 pub mod recording;
 pub mod report;

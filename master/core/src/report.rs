@@ -30,6 +30,8 @@ pub struct SummaryJson<'a> {
     pub ended_by: Option<EndedJson<'a>>,
     pub replay: Vec<ReplayJson<'a>>,
     pub files: Vec<FileJson<'a>>,
+    /// Where the result came from ([`crate::provenance::Provenance`]).
+    pub provenance: Option<serde_json::Value>,
 }
 
 #[derive(Serialize)]
@@ -137,7 +139,12 @@ fn percentile_map(items: &[(String, Percentiles)]) -> serde_json::Map<String, se
 /// The summary of a run as JSON text (one line and a newline). `error` is the
 /// failure of a run that did not complete; `metrics` are reported for a completed
 /// run only.
-pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathBuf)]) -> String {
+pub fn summary_json(
+    s: &RunSummary,
+    error: Option<&str>,
+    files: &[(String, PathBuf)],
+    provenance: Option<&crate::provenance::Provenance>,
+) -> String {
     let metrics = if error.is_none() {
         s.metrics
             .iter()
@@ -221,6 +228,7 @@ pub fn summary_json(s: &RunSummary, error: Option<&str>, files: &[(String, PathB
                 max_deviation: r.max_deviation,
             })
             .collect(),
+        provenance: provenance.map(crate::provenance::Provenance::to_json),
         files: files
             .iter()
             .map(|(what, path)| FileJson {

@@ -471,6 +471,16 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         None if !options.replays.is_empty() => replay_results_path(&results),
         None => results,
     };
+    // Where the results come from, beside them (written first: a crash keeps it).
+    let provenance = cosim_core::provenance::Provenance::of(&setup, &args.set);
+    let provenance_file = provenance_path(&output);
+    write_atomically(
+        &provenance_file,
+        serde_json::to_string_pretty(&provenance.to_json())
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| Error::Setup(format!("{}: {e}", provenance_file.display())))?;
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
     session.stop_when(stop);
@@ -522,11 +532,13 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
                     eprintln!("{what}: {}", path.display());
                 }
             }
+            eprintln!("provenance: {}", provenance_file.display());
         }
         if let Some(path) = &args.summary_json {
             let written = files.as_ref().map(Vec::as_slice).unwrap_or(&[]);
             let error = result.as_ref().err().map(|e| e.to_string());
-            let json = cosim_core::report::summary_json(s, error.as_deref(), written);
+            let json =
+                cosim_core::report::summary_json(s, error.as_deref(), written, Some(&provenance));
             write_atomically(path, json.as_bytes())
                 .map_err(|e| Error::Setup(format!("{}: {e}", path.display())))?;
         }
@@ -544,6 +556,12 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
             _ => Ok(EXIT_OK),
         },
     }
+}
+
+/// Where the provenance of the results file `results` goes: `X.provenance.json`
+/// beside `X.csv`.
+pub fn provenance_path(results: &Path) -> PathBuf {
+    results.with_extension("provenance.json")
 }
 
 /// Writes a file through a temporary name, so a reader never sees half of it.

@@ -93,6 +93,8 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         .filter_map(|n| Some((n.to_string(), setup.description(n)?)))
         .collect();
     let sweep = sweep_plan::plan(&exp, &spec, &descriptions)?;
+    // Each run's own provenance is in its run-NNNN.provenance.json and .json.
+    let provenance = cosim_core::provenance::Provenance::of(&setup, &args.set);
     drop(setup);
     let out = args.out.clone().unwrap_or_else(|| {
         let stem = args
@@ -225,6 +227,16 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         std::thread::sleep(Duration::from_millis(2));
     }
     bar.finish();
+    let sidecar = out.join("summary.provenance.json");
+    let mut json = provenance.to_json();
+    json["runs"] = serde_json::json!(sweep.runs.len());
+    super::run::write_atomically(
+        &sidecar,
+        serde_json::to_string_pretty(&json)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| Error::Setup(format!("{}: {e}", sidecar.display())))?;
     let summary = out.join("summary.csv");
     let text = summary_csv(&sweep.runs, &sweep.metrics, &results);
     super::run::write_atomically(&summary, &text)
