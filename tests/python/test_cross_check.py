@@ -38,7 +38,8 @@ def checked(tmp_path_factory):
     signal = np.array([(0.0, 0.0), (0.3, 3.0), (0.6, -1.0), (1.0, 2.0)],
                       dtype=[("time", np.float64), ("u", np.float64)])
     fmu = build_minimal_fmu(tmp)
-    reference = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", input=signal, output=["y", "w"],
+    # The input u in the reference too: the cross-check compares whatever it holds.
+    reference = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", input=signal, output=["u", "y", "w"],
                                   output_interval=0.01)
 
     def minimal_model(model, ref, fmu=fmu, **opts):
@@ -82,13 +83,14 @@ def checked(tmp_path_factory):
         folder = model_folder(tree, "HandC", "Elsewhere", platform=platform, kind=kind)
         shutil.copy(fmu, folder / "Elsewhere.fmu")
 
-    # One of ours, with no inputs: the musculotendon unit over 0.4 s.
+    # One of ours, with no inputs: the musculotendon unit over 5 s in steps of 1 ms
+    # (5000 steps: the result is decimated to about 2000 rows).
     mt = FMU_DIR / "musculotendon.fmu"
     folder = model_folder(tree, "cosim-fmus", "musculotendon")
     shutil.copy(mt, folder / "musculotendon.fmu")
-    mt_ref = fmpy.simulate_fmu(str(mt), stop_time=0.4, step_size=1e-3, output_interval=1e-3)
+    mt_ref = fmpy.simulate_fmu(str(mt), stop_time=5.0, step_size=1e-3, output_interval=1e-2)
     write_csv(str(folder / "musculotendon_ref.csv"), mt_ref)
-    ref_opt(folder, "musculotendon", stop=0.4, step=1e-3)
+    ref_opt(folder, "musculotendon", stop=5.0, step=1e-3)
 
     results = tmp / "results"
     run = subprocess.run([str(cosim_binary()), "--cache", str(tmp / "cache"), "cross-check", str(tree),
@@ -121,7 +123,7 @@ def test_verdicts_and_outliers_equal_the_cross_checks_own_rule(checked, tool, mo
     out = result_dir(results, tool, model)
     result = read_csv(str(out / f"{model}_out.csv"))
     reference = read_csv(str(tree / "2.0" / "cs" / "linux64" / tool / "1.0" / model / f"{model}_ref.csv"))
-    stop = 1.0 if tool == "HandC" else 0.4
+    stop = 1.0 if tool == "HandC" else 5.0
     problem = validate_result(result=result, reference=reference, t_start=0.0, t_stop=stop)
     expected = "passed" if problem is None else "failed"
     assert rows[model]["verdict"] == expected, (problem, rows[model])
@@ -144,6 +146,25 @@ def test_verdicts_and_outliers_equal_the_cross_checks_own_rule(checked, tool, mo
         assert all(5 < c < len(result) - 5 for c in counts.values()), counts
     readme = (out / "README.md").read_text()
     assert f"--stop-time {stop:g}" in readme and expected in readme
+
+
+def test_the_results_pass_the_cross_check_repositorys_own_validation(checked):
+    """fmpy's validate_cross_check_result (what the repository runs on a pull
+    request) finds nothing wrong with a passed model's folder, and each folder holds
+    only what the repository takes; the logs are beside the tree."""
+    from fmpy.cross_check.validate_vendor_repo import validate_cross_check_result
+    tree, results, run, rows = checked
+    for tool, model in [("HandC", "Ramp"), ("cosim-fmus", "musculotendon")]:
+        out = result_dir(results, tool, model)
+        assert validate_cross_check_result(str(out)) == [], model
+        assert {p.name for p in out.iterdir()} == {"passed", f"{model}_out.csv", "README.md"}, model
+        logs = results / "logs" / tool / "1.0" / model
+        assert (logs / "cosim.log").exists() and (logs / "provenance.json").exists()
+    # 5000 steps, every third recorded.
+    mt = read_csv(str(result_dir(results, "cosim-fmus", "musculotendon") / "musculotendon_out.csv"))
+    assert len(mt) == 1668 and mt["time"][1] == 0.003, len(mt)
+    # The reference's input column was recorded and compared like the outputs.
+    assert "u" in read_csv(str(result_dir(results, "HandC", "Ramp") / "Ramp_out.csv")).dtype.names
 
 
 def test_a_crash_fails_only_its_model_and_says_what_happened(checked):

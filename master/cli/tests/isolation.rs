@@ -78,6 +78,15 @@ fn a_crash_in_an_isolated_fmu_names_the_instance_the_call_the_signal_and_t() {
             )),
             "{label}: {out}"
         );
+        if label == "segfault" {
+            // What the FMU said just before it crashed reaches the master's log.
+            assert!(
+                out.contains(
+                    "[fmi2Warning] bad (logStatusWarning): fmi2DoStep: about to crash at t = 0.003"
+                ),
+                "{out}"
+            );
+        }
         if call == "fmi2DoStep" {
             // The rows up to the crash are kept, whole; the instance in process
             // went on to the last one (y = 2 t).

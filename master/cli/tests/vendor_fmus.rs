@@ -542,6 +542,7 @@ fn a_run_writes_its_provenance_beside_the_results() {
         "stop = 0.01\nstep = 1e-3\n[instances.m]\nfmu = \"m.fmu\"\n[record]\noutput = \"out.csv\"\n",
     )
     .unwrap();
+    fs::write(d.join("in.csv"), "time,m.u\n0,1\n1,2\n").unwrap();
     let (code, out) = cosim(
         d,
         &[
@@ -549,6 +550,8 @@ fn a_run_writes_its_provenance_beside_the_results() {
             "exp.toml",
             "--set",
             "m.discard_at=5",
+            "--input",
+            "in.csv",
             "--summary-json",
             "s.json",
         ],
@@ -572,6 +575,17 @@ fn a_run_writes_its_provenance_beside_the_results() {
     assert_eq!(p["fmus"][0]["guid"], "{minimal-test}");
     assert_eq!(p["fmus"][0]["sha256"], sha256sum("m.fmu"), "{p}");
     assert_eq!(p["overrides"][0], "m.discard_at=5");
+    assert_eq!(p["inputs"][0]["sha256"], sha256sum("in.csv"), "{p}");
+    let command: Vec<&str> = p["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap())
+        .collect();
+    assert!(
+        command.ends_with(&["--summary-json", "s.json"]),
+        "{command:?}"
+    );
     assert_eq!(p["cosim_version"], env!("CARGO_PKG_VERSION"));
     assert!(p["started"].as_str().unwrap().ends_with('Z'), "{p}");
     let s: serde_json::Value =

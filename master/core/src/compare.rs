@@ -11,9 +11,11 @@
 //!
 //! This is the rule of the cross-check's own tool (fmpy's `validate_signal` with
 //! `num = 1000, dx = 21, dy = 0.1`), down to its arithmetic: numpy's `linspace` and
-//! `interp`, scipy's min/max filters in their default mode. The one difference: a
-//! NaN sample counts as an outlier here (a NaN compares false against both edges
-//! there, so it would pass).
+//! `interp`, scipy's min/max filters in their default mode. Two differences, both
+//! about NaN: a NaN sample of the result counts as an outlier here (it compares
+//! false against both edges there, so it would pass), and a NaN in the reference
+//! is left out of its range and window here (numpy's would make the band NaN, and
+//! then nothing could fail).
 //!
 //! Written by hand: the rule is a few array operations, and no crate does this one.
 

@@ -12,10 +12,13 @@
 //!
 //! The worker is the `cosim` program (`cosim fmu-worker`, [`worker_main`]); the
 //! library finds it through [`WORKER_ENV`], else as the running program or beside
-//! it ([`worker_program`]).
+//! it ([`worker_program`]). It runs in a process group of its own (Ctrl-C stops the
+//! master, which then closes it) and dies with the master: with the *thread* that
+//! started it, in fact (Linux's PR_SET_PDEATHSIG), so a library user sets a
+//! session up on a thread that outlives it.
 //!
-//! The FMU's log messages travel with the replies and reach the master's log sink
-//! (the same as an instance in process). The wire format is a length-prefixed frame of little-endian fields, written by
+//! The FMU's log messages reach the master's log sink as they are logged (frames of
+//! their own on the reply pipe), also those of a call that then crashes or hangs. The wire format is a length-prefixed frame of little-endian fields, written by
 //! hand: a dozen fixed messages of numbers and value references, encoded into
 //! buffers kept across calls (a serialization crate would add a schema and
 //! allocations per message for no gain here).
@@ -31,6 +34,8 @@ use crate::slave::{FmuSlave, Slave, SlaveError, SlaveResult, StateId, StepOutcom
 
 /// The environment variable naming the worker program (the `cosim` executable).
 pub const WORKER_ENV: &str = "COSIM_FMU_WORKER";
+/// The master's pid, for its worker to check that it is still its parent.
+const MASTER_PID_ENV: &str = "COSIM_MASTER_PID";
 /// The worker's first argument: `cosim fmu-worker ...`.
 pub const WORKER_COMMAND: &str = "fmu-worker";
 /// The status of a call whose worker process died (a crash in the FMU).
@@ -127,6 +132,12 @@ mod op {
 
 const OK: u8 = 0;
 const FAILED: u8 = 1;
+
+/// What a frame from the worker is: a call's reply, or a log record of the FMU
+/// (sent as it is logged, so that the messages of a call that crashes or hangs
+/// arrive too).
+const REPLY_FRAME: u8 = 0;
+const LOG_FRAME: u8 = 1;
 
 /// A frame being written: a length placeholder, then the fields.
 struct Out(Vec<u8>);
@@ -257,7 +268,10 @@ fn readable_by(fd: libc::c_int, deadline: Option<Instant>) -> bool {
         if n > 0 {
             return true; // readable, or closed (read then says so)
         }
-        if n == 0 && Instant::now() >= deadline {
+        if n < 0 && std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+            return true; // poll itself failed: the read says what is wrong
+        }
+        if Instant::now() >= deadline {
             return false;
         }
         // Interrupted by a signal, or woken early: wait for what is left.
@@ -317,7 +331,12 @@ impl IsolatedSlave {
         can_save: bool,
     ) -> SlaveResult<IsolatedSlave> {
         let worker = &workers.program;
+        use std::os::unix::process::CommandExt;
         let mut child = Command::new(worker)
+            // A group of its own: Ctrl-C at the terminal stops the master, which
+            // ends the run before its next step and then closes the worker.
+            .process_group(0)
+            .env(MASTER_PID_ENV, std::process::id().to_string())
             .arg(WORKER_COMMAND)
             .arg(fmu_dir)
             .arg(&workers.cache_dir)
@@ -440,14 +459,16 @@ impl IsolatedSlave {
 
     fn receive(&mut self, function: &str, time: Option<f64>) -> SlaveResult<()> {
         let deadline = self.timeout.map(|t| Instant::now() + t);
-        if let Err(why) = self.read_exact(4, deadline) {
-            return Err(self.lost(function, time, why));
-        }
-        let len = u32::from_le_bytes([self.reply[0], self.reply[1], self.reply[2], self.reply[3]])
-            as usize;
-        if let Err(why) = self.read_exact(len, deadline) {
-            return Err(self.lost(function, time, why));
-        }
+        self.receive_by(function, time, deadline)
+    }
+
+    /// Reads frames until the call's reply (log records go to the sink).
+    fn receive_by(
+        &mut self,
+        function: &str,
+        time: Option<f64>,
+        deadline: Option<Instant>,
+    ) -> SlaveResult<()> {
         let garbled = |name: &str, m: String| {
             SlaveError::new(
                 name,
@@ -456,24 +477,39 @@ impl IsolatedSlave {
                 format!("its worker process sent a garbled reply: {m}"),
             )
         };
-        // The FMU's log messages of this call first.
-        let mut r = In::new(&self.reply);
-        let logged = (|| -> Result<(), String> {
-            for _ in 0..r.u32()? {
-                let status = fmi2::Status::from_raw(libc::c_int::from(r.u8()?))
-                    .unwrap_or(fmi2::Status::Error);
-                let record = LogRecord {
-                    instance: r.str()?.to_owned(),
-                    status,
-                    category: r.str()?.to_owned(),
-                    message: r.str()?.to_owned(),
-                };
-                (self.sink)(&record);
+        loop {
+            if let Err(why) = self.read_exact(4, deadline) {
+                return Err(self.lost(function, time, why));
             }
-            Ok(())
-        })();
-        logged.map_err(|m| garbled(&self.name, m))?;
-        self.status_at = r.at;
+            let len =
+                u32::from_le_bytes([self.reply[0], self.reply[1], self.reply[2], self.reply[3]])
+                    as usize;
+            if let Err(why) = self.read_exact(len, deadline) {
+                return Err(self.lost(function, time, why));
+            }
+            match self.reply.first() {
+                Some(&REPLY_FRAME) => break,
+                Some(&LOG_FRAME) => {
+                    // A message the FMU logged during the call: to the sink, then
+                    // the next frame (within the same deadline).
+                    let mut r = In::new(&self.reply[1..]);
+                    let record = (|| -> Result<LogRecord, String> {
+                        let status = fmi2::Status::from_raw(libc::c_int::from(r.u8()?))
+                            .unwrap_or(fmi2::Status::Error);
+                        Ok(LogRecord {
+                            instance: r.str()?.to_owned(),
+                            status,
+                            category: r.str()?.to_owned(),
+                            message: r.str()?.to_owned(),
+                        })
+                    })()
+                    .map_err(|m| garbled(&self.name, m))?;
+                    (self.sink)(&record);
+                }
+                _ => return Err(garbled(&self.name, "an unknown frame".into())),
+            }
+        }
+        self.status_at = 1;
         match self.reply.get(self.status_at) {
             Some(&OK) => Ok(()),
             Some(&FAILED) => {
@@ -746,6 +782,14 @@ pub fn worker_main(args: &[String]) -> i32 {
     unsafe {
         libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
     }
+    // The master may have died before that: then this is an orphan already.
+    // SAFETY: getppid takes no arguments and cannot fail.
+    let parent = unsafe { libc::getppid() };
+    if let Ok(master) = std::env::var(MASTER_PID_ENV)
+        && master.parse::<libc::pid_t>().ok() != Some(parent)
+    {
+        return 1;
+    }
     // SAFETY: dup and dup2 on the standard descriptors, which are open: the
     // replies keep a copy of standard output, and standard output becomes standard
     // error, so an FMU's printf cannot garble a reply.
@@ -761,52 +805,42 @@ pub fn worker_main(args: &[String]) -> i32 {
         fd
     };
     // SAFETY: `reply_fd` was just made by dup and is owned by nothing else.
-    let mut replies = std::io::BufWriter::new(unsafe { std::fs::File::from_raw_fd(reply_fd) });
+    let file = unsafe { std::fs::File::from_raw_fd(reply_fd) };
+    // Replies and the FMU's log records share the pipe: a record goes out as it is
+    // logged (from inside the call), a reply when the call returns.
+    let replies = std::sync::Arc::new(std::sync::Mutex::new(std::io::BufWriter::new(file)));
+    let send = |out: &mut Out| -> std::io::Result<()> {
+        let mut w = replies.lock().unwrap_or_else(|p| p.into_inner());
+        w.write_all(out.frame()).and_then(|()| w.flush())
+    };
+    let to_master = replies.clone();
+    let sink: LogSink = std::sync::Arc::new(move |r: &LogRecord| {
+        let mut frame = Out(Vec::with_capacity(64 + r.message.len()));
+        frame.start(LOG_FRAME);
+        frame.u8(r.status as u8);
+        frame.str(&r.instance);
+        frame.str(&r.category);
+        frame.str(&r.message);
+        let mut w = to_master.lock().unwrap_or_else(|p| p.into_inner());
+        // A master that is gone hears nothing; the next reply says so.
+        let _ = w.write_all(frame.frame()).and_then(|()| w.flush());
+    });
     let mut requests = std::io::BufReader::new(std::io::stdin().lock());
     let mut out = Out(Vec::with_capacity(256));
-    let send = |out: &mut Out, replies: &mut std::io::BufWriter<std::fs::File>| {
-        replies
-            .write_all(out.frame())
-            .and_then(|()| replies.flush())
-    };
-    // The FMU's messages, kept until the reply of the call that logged them.
-    let logged: std::sync::Arc<std::sync::Mutex<Vec<LogRecord>>> = Default::default();
-    let keep = logged.clone();
-    let sink: LogSink = std::sync::Arc::new(move |r: &LogRecord| {
-        if let Ok(mut l) = keep.lock() {
-            l.push(r.clone());
-        }
-    });
-    // Starts a reply: its length, then the messages logged since the last one.
-    let begin = |out: &mut Out| {
-        out.0.clear();
-        out.0.extend_from_slice(&[0; 4]);
-        let records = logged
-            .lock()
-            .map(|mut l| std::mem::take(&mut *l))
-            .unwrap_or_default();
-        out.u32(records.len() as u32);
-        for r in &records {
-            out.u8(r.status as u8);
-            out.str(&r.instance);
-            out.str(&r.category);
-            out.str(&r.message);
-        }
-    };
 
     let slave = instantiate(Path::new(dir), Path::new(cache), name, logging == "1", sink);
-    begin(&mut out);
+    out.start(REPLY_FRAME);
     let mut slave = match slave {
         Ok(s) => {
             out.u8(OK);
-            if send(&mut out, &mut replies).is_err() {
+            if send(&mut out).is_err() {
                 return 1;
             }
             s
         }
         Err(e) => {
             put_error(&mut out, &e);
-            let _ = send(&mut out, &mut replies);
+            let _ = send(&mut out);
             return 1;
         }
     };
@@ -847,10 +881,9 @@ pub fn worker_main(args: &[String]) -> i32 {
                 ),
             );
         }
-        // The messages the call logged go before its answer.
-        begin(&mut out);
+        out.start(REPLY_FRAME);
         out.0.extend_from_slice(&answer.0);
-        if send(&mut out, &mut replies).is_err() {
+        if send(&mut out).is_err() {
             break;
         }
     }

@@ -42,7 +42,12 @@ pub struct Provenance {
     pub experiment: Option<FileIdentity>,
     /// `--set` overrides, as given.
     pub overrides: Vec<String>,
+    /// The program's command line (times, input files, isolation and replays given
+    /// there change results too).
+    pub command: Vec<String>,
     pub fmus: Vec<FmuIdentity>,
+    /// The tables that drive inputs (`kind = "table"`, `--input`), each once.
+    pub inputs: Vec<FileIdentity>,
     pub host: String,
     /// When it was taken (the start of the run), RFC 3339, UTC.
     pub started: String,
@@ -93,12 +98,25 @@ impl Provenance {
                 sha256: sha256_file(&i.fmu),
             })
             .collect();
+        let mut inputs: Vec<FileIdentity> = Vec::new();
+        for s in &resolved.sources {
+            if let crate::experiment::Signal::Table(t) = &s.signal {
+                let file = t.file.display().to_string();
+                if !inputs.iter().any(|i| i.file == file)
+                    && let Some(sha256) = sha256_file(&t.file)
+                {
+                    inputs.push(FileIdentity { file, sha256 });
+                }
+            }
+        }
         Provenance {
             cosim_version: env!("CARGO_PKG_VERSION"),
             commit: COMMIT,
             experiment,
             overrides: overrides.to_vec(),
+            command: std::env::args().collect(),
             fmus,
+            inputs,
             host: nix::unistd::gethostname()
                 .map(|h| h.to_string_lossy().into_owned())
                 .unwrap_or_default(),

@@ -460,8 +460,6 @@ impl System {
         }
     }
 
-    /// Steps slave `i`, timing the call; a discard or failure is an error naming
-    /// the instance, the function and the time.
     /// An initialization call `f` into slave `i`, seen by [`Liveness`].
     pub fn initialization_call<T>(
         &mut self,
@@ -474,6 +472,8 @@ impl System {
         r
     }
 
+    /// Steps slave `i`, timing the call; a discard or failure is an error naming
+    /// the instance, the function and the time.
     pub fn step_slave(&mut self, i: usize, t: f64, h: f64) -> SlaveResult<StepOutcome> {
         let start = Instant::now();
         self.liveness.enter(i, t);

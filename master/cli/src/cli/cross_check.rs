@@ -151,12 +151,10 @@ impl RefOptions {
         let mut found: [Option<f64>; 4] = [None; 4];
         const NAMES: [&str; 4] = ["StartTime", "StopTime", "StepSize", "RelTol"];
         for (n, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() {
+            // As the cross-check reads it: a line of two fields, else ignored.
+            let fields: Vec<&str> = line.trim().split(',').collect();
+            let [name, value] = fields[..] else {
                 continue;
-            }
-            let Some((name, value)) = line.split_once(',') else {
-                return Err(format!("line {}: \"{line}\" is not Name,value", n + 1));
             };
             let Some(k) = NAMES.iter().position(|&x| x == name.trim()) else {
                 continue; // other options are the exporting tool's
@@ -291,8 +289,14 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, String> {
             .join(&m.tool_version)
             .join(&m.model);
         std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+        let logs = results
+            .join("logs")
+            .join(&m.tool)
+            .join(&m.tool_version)
+            .join(&m.model);
+        std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
         let started = Instant::now();
-        let (checked, command) = check_model(&exe, cache, m, folder, fmu, &out, timeout);
+        let (checked, command) = check_model(&exe, cache, m, folder, fmu, &out, &logs, timeout);
         let wall = started.elapsed();
         write_model_result(&out, m, &checked, &command, wall)
             .map_err(|e| format!("{}: {e}", out.display()))?;
@@ -330,6 +334,10 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, String> {
 }
 
 /// Runs one model and compares it; the outcome and the command it ran.
+/// Rows a result file holds at most, about (decimated to a whole number of steps).
+const MAX_ROWS: f64 = 2000.0;
+
+#[allow(clippy::too_many_arguments)]
 fn check_model(
     exe: &Path,
     cache: &Path,
@@ -337,9 +345,15 @@ fn check_model(
     folder: &Path,
     fmu: &Path,
     out: &Path,
+    logs: &Path,
     timeout: Duration,
 ) -> (Checked, String) {
-    let (outcome, command) = run_and_compare(exe, cache, m, folder, fmu, out, timeout);
+    let (outcome, command) = run_and_compare(exe, cache, m, folder, fmu, out, logs, timeout);
+    // The run's provenance goes with its log.
+    let provenance = super::run::provenance_path(&out.join(format!("{}_out.csv", m.model)));
+    if provenance.is_file() {
+        let _ = std::fs::rename(&provenance, logs.join("provenance.json"));
+    }
     match outcome {
         Ok(checked) => (checked, command),
         Err(o) => (Checked::new(o), command),
@@ -347,6 +361,7 @@ fn check_model(
 }
 
 /// [`check_model`]'s work: an `Err` for a model that was not compared.
+#[allow(clippy::too_many_arguments)]
 fn run_and_compare(
     exe: &Path,
     cache: &Path,
@@ -354,6 +369,7 @@ fn run_and_compare(
     folder: &Path,
     fmu: &Path,
     out: &Path,
+    logs: &Path,
     timeout: Duration,
 ) -> (Result<Checked, Outcome>, String) {
     let file = |suffix: &str| folder.join(format!("{}{suffix}", m.model));
@@ -373,7 +389,9 @@ fn run_and_compare(
     };
     let input = file("_in.csv");
     let result_csv = out.join(format!("{}_out.csv", m.model));
-    let log = out.join("cosim.log");
+    // Beside the results tree, so that the model's folder holds only what the
+    // cross-check repository takes.
+    let log = logs.join("cosim.log");
     let mut cmd = Command::new(exe);
     cmd.arg("--cache").arg(cache).arg("run").arg(fmu);
     cmd.arg("--start-time").arg(options.start.to_string());
@@ -383,6 +401,19 @@ fn run_and_compare(
     }
     if input.is_file() {
         cmd.arg("--input").arg(&input);
+    }
+    // The reference's signals (inputs or locals too, not only outputs).
+    for (name, _) in &reference.signals {
+        cmd.arg("--record").arg(name);
+    }
+    // At most about 2000 rows: a result file of the repository stays under 1 MB.
+    if options.step > 0.0 {
+        let steps = ((options.stop - options.start) / options.step).round();
+        let every = (steps / MAX_ROWS).ceil();
+        if every > 1.0 {
+            cmd.arg("--output-interval")
+                .arg((every * options.step).to_string());
+        }
     }
     cmd.arg("--output").arg(&result_csv).arg("--quiet");
     let command = format!(

@@ -135,6 +135,11 @@ pub struct Args {
     /// fmpy tolerates, docs/fmu-checks.md), not only errors.
     #[arg(long)]
     pub strict: bool,
+    /// Record these variables instead of the experiment's [record] variables (or,
+    /// for an FMU alone, instead of every output), by name or glob pattern (a bare
+    /// FMU's by their own names). Repeatable.
+    #[arg(long = "record", value_name = "VARIABLE")]
+    pub record: Vec<String>,
     /// Run every FMU instance in a worker process of its own (isolation =
     /// "process"): a crash or hang in an FMU ends the run with a message naming
     /// the instance, the call and t (exit 6 or 5), the results so far kept.
@@ -209,11 +214,20 @@ impl Watchdog {
                     if since.elapsed() < timeout || stop.load(Ordering::Acquire) {
                         continue;
                     }
-                    if let Activity::Stepping { slave, .. } | Activity::Initializing { slave } =
-                        live.now()
+                    let now = live.now();
+                    if let Activity::Stepping { slave, .. } | Activity::Initializing { slave } = now
                         && isolated.get(slave).copied().unwrap_or(false)
                     {
                         continue; // its worker is stopped at the timeout
+                    }
+                    // Where it cannot tell which instance is in a call (a get/set,
+                    // the parallel workers), an isolated one may be: its own
+                    // timeout comes first; the watchdog waits for a second one.
+                    if matches!(now, Activity::Between | Activity::SteppingAll { .. })
+                        && isolated.iter().any(|&i| i)
+                        && since.elapsed() < 2 * timeout
+                    {
+                        continue;
                     }
                     let what = match live.now() {
                         Activity::Stepping { slave, time } => format!(
@@ -273,8 +287,9 @@ fn bare_results_path(fmu: &Path) -> PathBuf {
 }
 
 /// The experiment of an FMU run alone: its DefaultExperiment (else 0 to 1 s in 500
-/// steps, as fmpy), one instance, every output recorded.
-fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<Experiment, Error> {
+/// steps, as fmpy), one instance, every output recorded; and whether the step is
+/// that default (no stepSize).
+fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<(Experiment, bool), Error> {
     let (_, md) = cosim_core::fmu::load_description(fmu, cache).map_err(|source| Error::Fmu {
         instance: BARE.into(),
         fmu: fmu.to_owned(),
@@ -318,7 +333,7 @@ fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<Experiment, 
     if let Some(name) = name {
         exp = exp.named(&name);
     }
-    Ok(exp)
+    Ok((exp, de.step_size.is_none()))
 }
 
 /// `--input FILE`: a table source per column of its header after the time, to the
@@ -392,12 +407,23 @@ fn times_from_args(exp: &mut Experiment, args: &Args) -> Result<(), Error> {
 fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let stop = stop_on_signals()?;
     let bare = is_bare_fmu(&args.experiment);
-    let mut exp = if bare {
+    let (mut exp, default_step) = if bare {
         bare_experiment(&args.experiment, cache, args.quiet)?
     } else {
-        cosim_file::load_experiment(&args.experiment)?
+        (cosim_file::load_experiment(&args.experiment)?, false)
     };
     times_from_args(&mut exp, args)?;
+    if default_step && args.step.is_none() {
+        // No step anywhere: 500 steps over the span as given (fmpy's default).
+        exp.step = (exp.stop - exp.start) / 500.0;
+    }
+    if !args.record.is_empty() {
+        let names = args.record.iter().map(|n| match bare {
+            true => format!("{BARE}.{n}"),
+            false => n.clone(),
+        });
+        exp.record.get_or_insert_with(Default::default).variables = Some(names.collect());
+    }
     if args.step_timeout.is_some() {
         exp.step_timeout = args.step_timeout;
     }

@@ -35,15 +35,17 @@ const BATCH: usize = 1 << 16;
 /// to 1e16, else `1.5e-7`), made by the ryu crate, 3-4 times faster.
 ///
 /// ryu finds the same shortest digits but lays out values below 1e-4 in decimal
-/// (rewritten here to `{:?}`'s exponent form), and from about 1e9 on, where two
-/// digit strings of the shortest length both read back, it sometimes picks the
-/// other one: those values (rare in results) take `{:?}` itself, so files stay
+/// (rewritten here to `{:?}`'s exponent form), and where the value lies exactly
+/// half-way between two shortest digit strings it picks the even one, `{:?}` the
+/// upper one. Such ties need a value whose exact decimal expansion has at most 18
+/// significant digits ([`tie_possible`]: short binary fractions such as
+/// 10 + 2^-16); those, and values from 1e9 on, take `{:?}` itself, so files stay
 /// byte-identical to earlier runs' (scripts/compare-results.sh compares bytes).
-/// `format_number_matches_rust_debug` checks millions of values.
+/// `format_number_matches_rust_debug` checks millions of values, ties among them.
 pub fn format_number(x: f64, out: &mut Vec<u8>) {
     out.clear();
     let a = x.abs();
-    if !x.is_finite() || a >= 1e9 {
+    if !x.is_finite() || a >= 1e9 || tie_possible(x) {
         // Writing to a Vec cannot fail.
         let _ = write!(out, "{x:?}");
         return;
@@ -72,6 +74,32 @@ pub fn format_number(x: f64, out: &mut Vec<u8>) {
         out.extend_from_slice(&digits[1..]);
     }
     let _ = write!(out, "e-{}", zeros + 1);
+}
+
+/// Whether `x`'s exact decimal expansion has at most 18 significant digits, so
+/// that it may lie exactly half-way between two 17-digit (or shorter) strings.
+/// `x = m 2^e` with `m` odd: for `e >= 0` an integer (exact, no tie below 1e9),
+/// else `m 5^-e / 10^-e`, whose digits are those of `m 5^-e`.
+fn tie_possible(x: f64) -> bool {
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let fraction = bits & ((1 << 52) - 1);
+    let (m, e) = if biased == 0 {
+        (fraction, -1074)
+    } else {
+        (fraction | (1 << 52), biased - 1075)
+    };
+    if m == 0 {
+        return false;
+    }
+    let zeros = m.trailing_zeros();
+    let (m, e) = (m >> zeros, e + zeros as i32);
+    if e >= 0 {
+        return false;
+    }
+    // 5^k > 10^18 for k >= 26: the digits of m 5^k are then more than 18.
+    let k = (-e) as u32;
+    k < 26 && u128::from(m) * 5u128.pow(k) < 1_000_000_000_000_000_000
 }
 
 /// CSV rows of text and numbers (numbers in their shortest round-trip form), for
@@ -346,6 +374,15 @@ mod tests {
             1.5e-10,
         ] {
             check(x);
+        }
+        // Exact ties (10 + 2^-16 is 10.0000152587890625: {:?} rounds up), and short
+        // binary fractions at every scale, where ties occur.
+        check(10.0 + 2f64.powi(-16));
+        for k in 1..45 {
+            for i in 0..20_000u64 {
+                check(i as f64 * 2f64.powi(-k));
+                check(-(i as f64) * 2f64.powi(-k) + 3.0);
+            }
         }
         // Random values over every magnitude (xorshift, fixed seed): whole bit
         // patterns, mantissas at scales from 1e-25 to 1e20, and steps of a grid.

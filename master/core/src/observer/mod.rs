@@ -29,18 +29,28 @@ pub struct Column {
 /// The values of a String column. Rows hold numbers, so a String value travels
 /// as its index here (the first value 0, the next new one 1, ...); the table grows
 /// by one entry for every value not seen before.
+/// Every distinct value is kept (a String that changes at every step grows it by
+/// one per step).
 #[derive(Debug, Default)]
-pub struct StringTable(std::sync::Mutex<Vec<String>>);
+pub struct StringTable(std::sync::Mutex<Texts>);
+
+#[derive(Debug, Default, Clone, PartialEq)]
+struct Texts {
+    values: Vec<String>,
+    index: std::collections::HashMap<String, usize>,
+}
 
 impl StringTable {
     /// The index of `value`, added if new.
     pub fn code(&self, value: &str) -> f64 {
-        let mut values = self.0.lock().unwrap_or_else(|p| p.into_inner());
-        let k = match values.iter().rposition(|v| v == value) {
-            Some(k) => k,
+        let mut texts = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let k = match texts.index.get(value) {
+            Some(&k) => k,
             None => {
-                values.push(value.to_owned());
-                values.len() - 1
+                let k = texts.values.len();
+                texts.values.push(value.to_owned());
+                texts.index.insert(value.to_owned(), k);
+                k
             }
         };
         k as f64
@@ -48,9 +58,9 @@ impl StringTable {
 
     /// Calls `f` with the value of index `code` (none for an unknown index).
     pub fn with<R>(&self, code: f64, f: impl FnOnce(Option<&str>) -> R) -> R {
-        let values = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let texts = self.0.lock().unwrap_or_else(|p| p.into_inner());
         let value = (code >= 0.0 && code.fract() == 0.0)
-            .then(|| values.get(code as usize))
+            .then(|| texts.values.get(code as usize))
             .flatten();
         f(value.map(String::as_str))
     }
@@ -64,9 +74,14 @@ impl StringTable {
 impl PartialEq for StringTable {
     fn eq(&self, other: &StringTable) -> bool {
         std::ptr::eq(self, other) || {
-            let a = self.0.lock().unwrap_or_else(|p| p.into_inner()).clone();
+            let a = self
+                .0
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .values
+                .clone();
             let b = other.0.lock().unwrap_or_else(|p| p.into_inner());
-            a == *b
+            a == b.values
         }
     }
 }
@@ -190,25 +205,47 @@ pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(10
 /// most the rows of the last 100 ms; the file still ends in a whole row.
 pub struct Buffered {
     observers: Direct,
-    flushed: std::time::Instant,
-    /// The clock is read every this many rows (a clock read costs as much as
-    /// formatting a number on some machines): doubled while rows come faster than
-    /// one per millisecond between reads, halved when slower than one per 10 ms,
-    /// so a flush is at most about 10 ms late.
-    check_every: u32,
-    rows: u32,
-    checked: std::time::Instant,
+    /// The [`ticks`] at the last flush.
+    flushed: u64,
+}
+
+/// How often [`ticks`] advances.
+const TICK: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// A coarse clock for [`Buffered`]: a count that a thread of its own advances
+/// every [`TICK`]. Reading it is one relaxed load, where a clock read costs as much
+/// as formatting a number (25 ns on a VM): an offline run checks it after every
+/// row. Without the thread (it could not start) it falls back to the clock.
+fn ticks() -> u64 {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static TICKS: AtomicU64 = AtomicU64::new(0);
+    static TICKER: OnceLock<Option<std::time::Instant>> = OnceLock::new();
+    let fallback = TICKER.get_or_init(|| {
+        let started = std::thread::Builder::new()
+            .name("cosim-ticks".into())
+            .spawn(|| {
+                loop {
+                    std::thread::sleep(TICK);
+                    TICKS.fetch_add(1, Ordering::Relaxed);
+                }
+            });
+        match started {
+            Ok(_) => None,
+            Err(_) => Some(std::time::Instant::now()),
+        }
+    });
+    match fallback {
+        None => TICKS.load(Ordering::Relaxed),
+        Some(origin) => (origin.elapsed().as_millis() / TICK.as_millis()) as u64,
+    }
 }
 
 impl Buffered {
     pub fn new(observers: Direct) -> Buffered {
-        let now = std::time::Instant::now();
         Buffered {
             observers,
-            flushed: now,
-            check_every: 1,
-            rows: 0,
-            checked: now,
+            flushed: ticks(),
         }
     }
 
@@ -222,7 +259,7 @@ impl Buffered {
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        self.flushed = std::time::Instant::now();
+        self.flushed = ticks();
         self.observers.iter_mut().try_for_each(|o| o.flush())
     }
 }
@@ -239,20 +276,9 @@ impl Observers for Buffered {
         for o in self.observers.iter_mut() {
             o.observe(time, values)?;
         }
-        self.rows += 1;
-        if self.rows < self.check_every {
-            return Ok(());
-        }
-        self.rows = 0;
-        let now = std::time::Instant::now();
-        let between = now - self.checked;
-        self.checked = now;
-        if between < std::time::Duration::from_millis(1) {
-            self.check_every = (self.check_every * 2).min(1 << 14);
-        } else if between > std::time::Duration::from_millis(10) {
-            self.check_every = (self.check_every / 2).max(1);
-        }
-        if now - self.flushed >= FLUSH_EVERY {
+        // A flush is due FLUSH_EVERY after the last, within a tick.
+        if ticks().wrapping_sub(self.flushed) >= (FLUSH_EVERY.as_millis() / TICK.as_millis()) as u64
+        {
             self.flush()?;
         }
         Ok(())

@@ -56,8 +56,7 @@ pub fn find(
     descriptions: &[&ModelDescription],
 ) -> Option<AlgebraicLoop> {
     let c = &resolved.connections;
-    // Connection k feeds connection m when k's input and m's output are of one
-    // instance and that output depends directly on that input.
+    // Each connection's input and output as variable indices, looked up once.
     let input_of = |k: &Connection| -> Option<(usize, usize)> {
         let to = k.to.instance;
         Some((
@@ -65,16 +64,24 @@ pub fn find(
             index_of(descriptions.get(to)?, k.to.vr, Causality::Input)?,
         ))
     };
+    let output_of = |k: &Connection| -> Option<(usize, usize)> {
+        let from = k.from.instance;
+        Some((
+            from,
+            index_of(descriptions.get(from)?, k.from.vr, Causality::Output)?,
+        ))
+    };
+    let inputs: Vec<Option<(usize, usize)>> = c.iter().map(input_of).collect();
+    let outputs: Vec<Option<(usize, usize)>> = c.iter().map(output_of).collect();
+    // Connection k feeds connection m when k's input and m's output are of one
+    // instance and that output depends directly on that input.
     let feeds = |k: usize, m: usize| -> bool {
-        let from = &c[m].from;
-        let Some((inst, input)) = input_of(&c[k]) else {
-            return false;
-        };
-        if from.instance != inst {
-            return false;
+        match (inputs[k], outputs[m]) {
+            (Some((i, input)), Some((j, output))) if i == j => {
+                feeds_through(descriptions[i], output, input)
+            }
+            _ => false,
         }
-        let md = descriptions[inst];
-        index_of(md, from.vr, Causality::Output).is_some_and(|o| feeds_through(md, o, input))
     };
     let next: Vec<Vec<usize>> = (0..c.len())
         .map(|k| (0..c.len()).filter(|&m| feeds(k, m)).collect())
