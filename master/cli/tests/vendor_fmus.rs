@@ -587,6 +587,9 @@ fn a_run_writes_its_provenance_beside_the_results() {
         "{command:?}"
     );
     assert_eq!(p["cosim_version"], env!("CARGO_PKG_VERSION"));
+    // The commit the program was built from (a 40-digit hash in a checkout).
+    let commit = p["commit"].as_str().unwrap();
+    assert!(commit == "unknown" || commit.len() == 40, "{commit}");
     assert!(p["started"].as_str().unwrap().ends_with('Z'), "{p}");
     let s: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(d.join("s.json")).unwrap()).unwrap();

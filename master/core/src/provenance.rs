@@ -12,9 +12,6 @@ use sha2::{Digest, Sha256};
 
 use crate::Setup;
 
-/// The commit the master was built from (`unknown` outside a git checkout).
-pub const COMMIT: &str = env!("COSIM_COMMIT");
-
 /// An FMU of the run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FmuIdentity {
@@ -37,7 +34,9 @@ pub struct FileIdentity {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Provenance {
     pub cosim_version: &'static str,
-    pub commit: &'static str,
+    /// The commit the program was built from, as the program says
+    /// ([`Provenance::with_commit`]); `unknown` by default.
+    pub commit: String,
     /// None for an experiment built in code (or an FMU run alone).
     pub experiment: Option<FileIdentity>,
     /// `--set` overrides, as given.
@@ -111,7 +110,7 @@ impl Provenance {
         }
         Provenance {
             cosim_version: env!("CARGO_PKG_VERSION"),
-            commit: COMMIT,
+            commit: "unknown".into(),
             experiment,
             overrides: overrides.to_vec(),
             command: std::env::args().collect(),
@@ -122,6 +121,12 @@ impl Provenance {
                 .unwrap_or_default(),
             started: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
         }
+    }
+
+    /// The commit of the program that runs (the `cosim` program records its own).
+    pub fn with_commit(mut self, commit: &str) -> Provenance {
+        commit.clone_into(&mut self.commit);
+        self
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -157,11 +162,8 @@ mod tests {
         let setup = Setup::new(&exp, &crate::SessionOptions::default()).unwrap();
         let p = Provenance::of(&setup, &["ground.preset=2".into()]);
         assert_eq!(p.cosim_version, env!("CARGO_PKG_VERSION"));
-        assert!(
-            p.commit == "unknown" || p.commit.len() == 40,
-            "{}",
-            p.commit
-        );
+        assert_eq!(p.commit, "unknown");
+        assert_eq!(p.clone().with_commit("abc").commit, "abc");
         assert_eq!(p.experiment, None, "built in code: no file");
         assert_eq!(p.overrides, ["ground.preset=2"]);
         assert_eq!(p.fmus.len(), 1);

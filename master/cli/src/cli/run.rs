@@ -498,7 +498,8 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         None => results,
     };
     // Where the results come from, beside them (written first: a crash keeps it).
-    let provenance = cosim_core::provenance::Provenance::of(&setup, &args.set);
+    let provenance =
+        cosim_core::provenance::Provenance::of(&setup, &args.set).with_commit(env!("COSIM_COMMIT"));
     let provenance_file = provenance_path(&output);
     write_atomically(
         &provenance_file,

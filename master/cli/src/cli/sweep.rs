@@ -94,7 +94,8 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         .collect();
     let sweep = sweep_plan::plan(&exp, &spec, &descriptions)?;
     // Each run's own provenance is in its run-NNNN.provenance.json and .json.
-    let provenance = cosim_core::provenance::Provenance::of(&setup, &args.set);
+    let provenance =
+        cosim_core::provenance::Provenance::of(&setup, &args.set).with_commit(env!("COSIM_COMMIT"));
     drop(setup);
     let out = args.out.clone().unwrap_or_else(|| {
         let stem = args

@@ -1,5 +1,6 @@
-//! Records the commit this library is built from (`COSIM_COMMIT`, for the
-//! provenance of results), when built in a git checkout.
+//! Records the commit the cosim program is built from (`COSIM_COMMIT`, for the
+//! provenance of results), when built in a git checkout. Here, not in the core
+//! library: a new commit then rebuilds only this crate.
 
 use std::process::Command;
 
