@@ -50,13 +50,7 @@ struct Output {
 }
 
 fn cosim(dir: &Path, args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
-        .arg("--cache")
-        .arg(dir.join("cache"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .unwrap();
+    let out = common::cosim_output(dir, args);
     Output {
         code: out.status.code().unwrap_or(-1),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),

@@ -105,8 +105,10 @@ struct Ports {
     rec_int: Group<i32>,
     rec_bool: Group<bool>,
     rec_string: Group<String>,
-    /// String inputs driven by sources.
+    /// String inputs driven by sources, and whether one changed since they were
+    /// last set (texts are set only then: building the call allocates).
     in_string: Group<String>,
+    in_string_changed: bool,
 }
 
 /// Where a probe's value lives.
@@ -201,7 +203,10 @@ impl System {
                 PortType::Real => p.in_real.index(s.to.vr),
                 PortType::Integer => p.in_int.index(s.to.vr),
                 PortType::Boolean => p.in_bool.index(s.to.vr),
-                PortType::String => p.in_string.index(s.to.vr),
+                PortType::String => {
+                    p.in_string_changed = true; // set at least once
+                    p.in_string.index(s.to.vr)
+                }
             };
             p.sources.push((i, index, s.kind));
         }
@@ -366,6 +371,7 @@ impl System {
                     let value = &mut p.in_string.values[index];
                     if value != text {
                         text.clone_into(value);
+                        p.in_string_changed = true;
                     }
                 }
             }
@@ -374,7 +380,7 @@ impl System {
 
     /// Sets slave `i`'s inputs from the input buffers.
     pub fn write_inputs(&mut self, i: usize) -> SlaveResult<()> {
-        let (s, p) = (&mut self.slaves[i], &self.ports[i]);
+        let (s, p) = (&mut self.slaves[i], &mut self.ports[i]);
         if !p.in_real.vrs.is_empty() {
             s.set_real(&p.in_real.vrs, &p.in_real.values)?;
         }
@@ -384,9 +390,10 @@ impl System {
         if !p.in_bool.vrs.is_empty() {
             s.set_boolean(&p.in_bool.vrs, &p.in_bool.values)?;
         }
-        if !p.in_string.vrs.is_empty() {
+        if p.in_string_changed {
             let texts: Vec<&str> = p.in_string.values.iter().map(String::as_str).collect();
             s.set_string(&p.in_string.vrs, &texts)?;
+            p.in_string_changed = false;
         }
         Ok(())
     }
@@ -423,6 +430,10 @@ impl System {
 
     /// Puts back output buffers saved by [`System::save_output_buffers`].
     pub fn restore_output_buffers(&mut self, from: &OutputBuffers) {
+        // The slaves were rolled back too: their String inputs are set again.
+        for p in &mut self.ports {
+            p.in_string_changed |= !p.in_string.vrs.is_empty();
+        }
         let (mut r, mut i, mut b) = (0, 0, 0);
         for p in &mut self.ports {
             let (nr, ni, nb) = (

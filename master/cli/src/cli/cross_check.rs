@@ -296,7 +296,19 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, String> {
             .join(&m.model);
         std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
         let started = Instant::now();
-        let (checked, command) = check_model(&exe, cache, m, folder, fmu, &out, &logs, timeout);
+        let runner = Runner {
+            exe: &exe,
+            cache,
+            timeout,
+        };
+        let job = Job {
+            m,
+            folder,
+            fmu,
+            out: &out,
+            logs: &logs,
+        };
+        let (checked, command) = check_model(runner, job);
         let wall = started.elapsed();
         write_model_result(&out, m, &checked, &command, wall)
             .map_err(|e| format!("{}: {e}", out.display()))?;
@@ -337,18 +349,27 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, String> {
 /// Rows a result file holds at most, about (decimated to a whole number of steps).
 const MAX_ROWS: f64 = 2000.0;
 
-#[allow(clippy::too_many_arguments)]
-fn check_model(
-    exe: &Path,
-    cache: &Path,
-    m: &ModelPath,
-    folder: &Path,
-    fmu: &Path,
-    out: &Path,
-    logs: &Path,
+/// How every model runs: the cosim program, its cache, the wall-clock limit.
+#[derive(Clone, Copy)]
+struct Runner<'a> {
+    exe: &'a Path,
+    cache: &'a Path,
     timeout: Duration,
-) -> (Checked, String) {
-    let (outcome, command) = run_and_compare(exe, cache, m, folder, fmu, out, logs, timeout);
+}
+
+/// One model: its place, folder and FMU, where its results and its log go.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    m: &'a ModelPath,
+    folder: &'a Path,
+    fmu: &'a Path,
+    out: &'a Path,
+    logs: &'a Path,
+}
+
+fn check_model(runner: Runner<'_>, job: Job<'_>) -> (Checked, String) {
+    let Job { m, out, logs, .. } = job;
+    let (outcome, command) = run_and_compare(runner, job);
     // The run's provenance goes with its log.
     let provenance = super::run::provenance_path(&out.join(format!("{}_out.csv", m.model)));
     if provenance.is_file() {
@@ -361,17 +382,19 @@ fn check_model(
 }
 
 /// [`check_model`]'s work: an `Err` for a model that was not compared.
-#[allow(clippy::too_many_arguments)]
-fn run_and_compare(
-    exe: &Path,
-    cache: &Path,
-    m: &ModelPath,
-    folder: &Path,
-    fmu: &Path,
-    out: &Path,
-    logs: &Path,
-    timeout: Duration,
-) -> (Result<Checked, Outcome>, String) {
+fn run_and_compare(runner: Runner<'_>, job: Job<'_>) -> (Result<Checked, Outcome>, String) {
+    let Runner {
+        exe,
+        cache,
+        timeout,
+    } = runner;
+    let Job {
+        m,
+        folder,
+        fmu,
+        out,
+        logs,
+    } = job;
     let file = |suffix: &str| folder.join(format!("{}{suffix}", m.model));
     let options = match RefOptions::read(&file("_ref.opt")) {
         Ok(o) => o,

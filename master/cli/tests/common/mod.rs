@@ -68,16 +68,20 @@ pub fn vendor_fmu_described(
     pack(fmu, &edit(description()), Some(&binary));
 }
 
-/// `cosim --cache <dir>/cache ARGS` in `dir`: its exit code and output (stdout,
-/// then stderr).
-pub fn cosim(dir: &Path, args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_cosim"))
+/// `cosim --cache <dir>/cache ARGS` in `dir`, as it ended.
+pub fn cosim_output(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_cosim"))
         .arg("--cache")
         .arg(dir.join("cache"))
         .args(args)
         .current_dir(dir)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// [`cosim_output`]: its exit code and output (stdout, then stderr).
+pub fn cosim(dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = cosim_output(dir, args);
     let text =
         String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
     (out.status.code().unwrap_or(-1), text)
