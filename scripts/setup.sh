@@ -42,3 +42,29 @@ if ! .venv/bin/python -c "import fmpy, pytest, matplotlib, scipy" >/dev/null 2>&
   echo "setup: installing Python packages into .venv: fmpy pytest matplotlib scipy"
   .venv/bin/python -m pip install -q --disable-pip-version-check "fmpy==0.3.32" pytest matplotlib scipy
 fi
+# The Python package biocosim (python/): numpy, pandas and tomli-w for it, pyarrow
+# and Dask for its sweeps, nbclient and ipykernel to execute the example notebook,
+# maturin to build it.
+if ! .venv/bin/python -c "import maturin, pandas, pyarrow, distributed, tomli_w, nbclient, ipykernel" >/dev/null 2>&1; then
+  echo "setup: installing Python packages into .venv: maturin pandas pyarrow dask[distributed] tomli-w nbclient ipykernel"
+  .venv/bin/python -m pip install -q --disable-pip-version-check maturin pandas pyarrow "dask[distributed]" tomli-w nbclient nbformat ipykernel
+fi
+# The biocosim wheel (abi3), with the cosim program inside (installed to .venv/bin),
+# rebuilt and reinstalled when its sources changed: cargo knows whether the
+# binaries are current; the wheel is reinstalled only when it differs from the
+# one installed.
+cargo build -q --release -p cosim
+mkdir -p python/wheel-data/scripts
+cmp -s target/release/cosim python/wheel-data/scripts/cosim || cp target/release/cosim python/wheel-data/scripts/cosim
+# SOURCE_DATE_EPOCH: the same sources give the same wheel (its files' times).
+export SOURCE_DATE_EPOCH=315532800
+.venv/bin/maturin build -q --release --manifest-path python/Cargo.toml -o target/wheels >/dev/null 2>&1 \
+  || .venv/bin/maturin build --release --manifest-path python/Cargo.toml -o target/wheels
+wheel=$(ls -t target/wheels/biocosim-*.whl | head -1)
+stamp=.venv/biocosim.wheel.sha256
+sum=$(sha256sum "$wheel" | cut -d' ' -f1)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$sum" ] || ! .venv/bin/python -c "import biocosim" >/dev/null 2>&1; then
+  echo "setup: installing the biocosim wheel $(basename "$wheel") into .venv"
+  .venv/bin/python -m pip install -q --disable-pip-version-check --force-reinstall --no-deps "$wheel"
+  echo "$sum" > "$stamp"
+fi

@@ -367,6 +367,80 @@ fn a_sweep_loses_only_the_run_whose_fmu_crashes() {
     ok_row(lines[4]);
 }
 
+/// `cosim sweep --runs`: a shard runs only its runs (the others say "not run");
+/// a second sweep into the same folder keeps the runs that finished with the
+/// same inputs (their files untouched) and runs the rest, failed runs again;
+/// `--fresh` runs everything; the runs of a sweep of two jobs step sequentially.
+#[test]
+fn a_sweep_keeps_finished_runs_and_runs_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = minimal_fmu(dir.path());
+    let sweep = "[sweep]\n[sweep.list]\n\"a.label\" = [\"fine\", \"error\", \"other\"]\n";
+    let exp = write(dir.path(), "s.toml", &minimal_experiment(&fmu, sweep));
+    let exp = exp.to_str().unwrap();
+    let sweep_with = |extra: &[&str]| {
+        let mut args = vec!["sweep", exp, "--jobs", "2", "--out", "sweep"];
+        args.extend_from_slice(extra);
+        let out = run_cosim(dir.path(), &args);
+        let rows: Vec<Vec<String>> = csv::Reader::from_path(dir.path().join("sweep/summary.csv"))
+            .unwrap()
+            .records()
+            .map(|r| r.unwrap().iter().map(str::to_owned).collect())
+            .collect();
+        (out, rows)
+    };
+    let status = |rows: &[Vec<String>]| -> Vec<String> {
+        rows.iter().map(|r| r[r.len() - 3].clone()).collect()
+    };
+    let (out, rows) = sweep_with(&["--runs", "0-1"]);
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert_eq!(status(&rows), ["ok", "failed", "not run"]);
+    assert!(!dir.path().join("sweep/run-0002.log").exists());
+    let json = std::fs::read_to_string(dir.path().join("sweep/run-0000.json")).unwrap();
+    assert!(
+        json.contains("one after the other (parallel = \\\"never\\\")"),
+        "{json}"
+    );
+    let log0 = dir.path().join("sweep/run-0000.log");
+    let mtime = || std::fs::metadata(&log0).unwrap().modified().unwrap();
+    let before = mtime();
+
+    let (out, rows) = sweep_with(&[]);
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("1 runs finished earlier"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(status(&rows), ["ok", "failed", "ok"]);
+    assert_eq!(rows[0].last().unwrap(), "finished earlier (kept)");
+    assert!(
+        rows[1].last().unwrap().contains("exit code 1"),
+        "{:?}",
+        rows[1]
+    );
+    assert_eq!(mtime(), before, "a kept run is not run again");
+
+    // Another value for the same run is another run.
+    let (_, rows) = sweep_with(&["--set", "a.discard_at=50.0"]);
+    assert_eq!(rows[0].last().unwrap(), "");
+    let (_, rows) = sweep_with(&["--set", "a.discard_at=50.0", "--fresh"]);
+    assert!(
+        rows.iter()
+            .all(|r| r.last().unwrap() != "finished earlier (kept)")
+    );
+
+    let bad = run_cosim(dir.path(), &["sweep", exp, "--runs", "5-9"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("runs 0 to 2"), "{}", stderr(&bad));
+    let bad = run_cosim(dir.path(), &["sweep", exp, "--runs", "3-1"]);
+    assert!(
+        stderr(&bad).contains("LAST is before FIRST"),
+        "{}",
+        stderr(&bad)
+    );
+}
+
 #[test]
 fn capability_flags_are_honoured() {
     let dir = tempfile::tempdir().unwrap();

@@ -79,3 +79,4 @@ pub use cosim_fmi::{description, fmu};
 pub use experiment::Experiment;
 pub use session::{Reals, Session, Variable};
 pub use setup::{Error, Replay, SessionOptions, Setup, default_cache_dir, tracing_sink};
+pub use telemetry::write_atomically;

@@ -170,6 +170,12 @@ impl Session {
 
     /// The value of a variable, now.
     pub fn get_value(&mut self, v: Variable) -> Result<Value, Error> {
+        if self.state == State::Instantiated {
+            // FMI 2.0 allows fmi2Get* from initialization mode on.
+            return Err(Error::Setup(
+                "get: the session is not initialized yet, and an FMU gives values only from its initialization on; call initialize() first (the experiment's start values are in its file and the sets so far)".into(),
+            ));
+        }
         let slave = self.system.slave(v.instance);
         Ok(match v.base_type {
             BaseType::Real => {
@@ -187,7 +193,12 @@ impl Session {
                 slave.get_boolean(&[v.vr], &mut x)?;
                 Value::Boolean(x[0])
             }
-            BaseType::String => unreachable!("Session::variable refuses String variables"),
+            BaseType::String => {
+                let mut x = [String::new()];
+                slave.get_string(&[v.vr], &mut x)?;
+                let [text] = x;
+                Value::String(text)
+            }
         })
     }
 
@@ -209,6 +220,7 @@ impl Session {
             (BaseType::Real, Value::Integer(i)) => Value::Real(f64::from(i)),
             (BaseType::Integer, Value::Integer(i)) => Value::Integer(i),
             (BaseType::Boolean, Value::Boolean(b)) => Value::Boolean(b),
+            (BaseType::String, Value::String(text)) => Value::String(text),
             (want, given) => {
                 return Err(Error::Setup(format!(
                     "the variable is {}, but {} was given",

@@ -302,11 +302,6 @@ impl Shared {
                 did_you_mean(var, md.variables.iter().map(|v| v.name.as_str()))
             ))
         })?;
-        if matches!(v.kind, VariableKind::String { .. }) {
-            return Err(fail(format!(
-                "\"{name}\" is a String variable; a session reads and sets Real, Integer and Boolean variables"
-            )));
-        }
         Ok(Variable {
             instance: i,
             vr: v.value_reference,

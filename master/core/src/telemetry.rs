@@ -276,7 +276,7 @@ fn column_percentiles<'a>(
 
 /// Writes `path` through `path.tmp` and a rename, so that a file that exists under
 /// its name is complete; the folder is created if missing.
-pub(crate) fn write_atomically(
+pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> std::io::Result<()> {

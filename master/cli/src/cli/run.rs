@@ -145,6 +145,11 @@ pub struct Args {
     /// the instance, the call and t (exit 6 or 5), the results so far kept.
     #[arg(long)]
     pub isolate: bool,
+    /// Step the instances one after the other on this thread (a jacobi run's
+    /// parallel = "never"; the other algorithms always do; the values are the
+    /// same): what a sweep asks of runs that already run side by side.
+    #[arg(long)]
+    pub sequential: bool,
 }
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
@@ -336,47 +341,6 @@ fn bare_experiment(fmu: &Path, cache: &Path, quiet: bool) -> Result<(Experiment,
     Ok((exp, de.step_size.is_none()))
 }
 
-/// `--input FILE`: a table source per column of its header after the time, to the
-/// input the column names (prefixed with `instance` in a bare run).
-fn inputs_from_file(
-    exp: &mut Experiment,
-    file: &Path,
-    instance: Option<&str>,
-) -> Result<(), Error> {
-    let fail = |m: String| Error::Setup(format!("--input {}: {m}", file.display()));
-    let absolute = std::path::absolute(file).map_err(|e| fail(e.to_string()))?;
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .comment(Some(b'#'))
-        .from_path(&absolute)
-        .map_err(|e| fail(e.to_string()))?;
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| fail(e.to_string()))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    if header.len() < 2 {
-        return Err(fail(
-            "the header names no input: time first, then one column per input".into(),
-        ));
-    }
-    for column in &header[1..] {
-        let to = match instance {
-            Some(i) => format!("{i}.{column}"),
-            None => column.clone(),
-        };
-        exp.sources.push(experiment::SourceSpec {
-            to,
-            signal: experiment::SignalSpec::Table {
-                file: absolute.to_string_lossy().into_owned(),
-                column: column.clone(),
-            },
-        });
-    }
-    Ok(())
-}
-
 /// `--start-time`, `--stop-time`, `--step` and `--output-interval`.
 fn times_from_args(exp: &mut Experiment, args: &Args) -> Result<(), Error> {
     if let Some(t) = args.start_time {
@@ -427,6 +391,9 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     if args.step_timeout.is_some() {
         exp.step_timeout = args.step_timeout;
     }
+    if args.sequential && exp.algorithm == experiment::AlgorithmName::Jacobi {
+        exp.algorithm_options.parallel = Some(cosim_core::algorithm::Parallel::Never);
+    }
     if args.isolate {
         for spec in exp.instances.values_mut() {
             if spec.fmu.file().is_some() {
@@ -435,7 +402,8 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         }
     }
     if let Some(file) = &args.input {
-        inputs_from_file(&mut exp, file, bare.then_some(BARE))?;
+        exp.input_table(file, bare.then_some(BARE))
+            .map_err(|m| Error::Setup(format!("--input: {m}")))?;
     }
     for spec in &args.set {
         if bare
@@ -593,10 +561,5 @@ pub fn provenance_path(results: &Path) -> PathBuf {
 
 /// Writes a file through a temporary name, so a reader never sees half of it.
 pub fn write_atomically(path: &Path, data: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, data)?;
-    std::fs::rename(&tmp, path)
+    cosim_core::write_atomically(path, |w| w.write_all(data))
 }

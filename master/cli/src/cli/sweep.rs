@@ -32,6 +32,96 @@ pub struct Args {
     /// of wall time: it is reported as failed, timed out, and the sweep goes on.
     #[arg(long, value_name = "SECONDS")]
     pub run_timeout: Option<f64>,
+    /// Only runs FIRST to LAST (both included, 0-based, as in summary.csv's run
+    /// column): a shard of the sweep, for several machines or sessions.
+    #[arg(long, value_name = "FIRST-LAST", value_parser = parse_runs)]
+    pub runs: Option<(usize, usize)>,
+    /// Run every run again, also those that finished earlier in --out (by
+    /// default a run whose summary there says ok, with the same overrides, the
+    /// same experiment file and the same FMU files, is kept and not run again).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Run the runs on the Dask cluster whose scheduler is at ADDRESS (e.g.
+    /// tcp://10.0.0.1:8786), each a task running its `cosim run` on a worker,
+    /// through the Python package biocosim (see --python); each run's results
+    /// also go to the Parquet dataset <out>/results.parquet.
+    #[arg(long, value_name = "ADDRESS")]
+    pub dask: Option<String>,
+    /// The Python with biocosim and Dask installed, for --dask (default:
+    /// $COSIM_PYTHON, else python3).
+    #[arg(long, value_name = "PROGRAM")]
+    pub python: Option<PathBuf>,
+}
+
+/// `--runs FIRST-LAST`.
+fn parse_runs(text: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("\"{text}\": expected FIRST-LAST, e.g. 0-9 (both included)");
+    let (a, b) = text.split_once('-').ok_or_else(bad)?;
+    let (a, b): (usize, usize) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if b < a {
+        return Err(format!("\"{text}\": LAST is before FIRST"));
+    }
+    Ok((a, b))
+}
+
+/// The `--set` texts of one run: the sweep's own, then the run's values.
+fn run_sets(args: &Args, run: &Run) -> Vec<String> {
+    let mut sets = args.set.clone();
+    sets.extend(run.overrides.iter().map(|(n, v)| override_spec(n, v)));
+    sets
+}
+
+/// A run that finished earlier in the output with the same inputs: its summary
+/// (`base`.json) says ok, with the overrides `sets` and the experiment and FMU
+/// files (their SHA-256) of `provenance`, and its results file is there.
+fn finished_earlier(
+    base: &Path,
+    sets: &[String],
+    provenance: &cosim_core::provenance::Provenance,
+    metrics: &[String],
+) -> Option<RunResult> {
+    let text = std::fs::read_to_string(base.with_extension("json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let p = &v["provenance"];
+    let same_experiment = provenance
+        .experiment
+        .as_ref()
+        .is_some_and(|e| p["experiment"]["sha256"].as_str() == Some(e.sha256.as_str()));
+    let same_fmus = provenance.fmus.iter().all(|f| {
+        p["fmus"].as_array().is_some_and(|list| {
+            list.iter().any(|g| {
+                g["instance"].as_str() == Some(f.instance.as_str())
+                    && g["sha256"].as_str() == f.sha256.as_deref()
+            })
+        })
+    });
+    let same_sets = p["overrides"] == serde_json::json!(sets);
+    if v["ok"] != serde_json::Value::Bool(true)
+        || !same_experiment
+        || !same_fmus
+        || !same_sets
+        || !base.with_extension("csv").is_file()
+    {
+        return None;
+    }
+    let values = cosim_core::report::read_metrics(&text).ok()?;
+    Some(RunResult {
+        ok: true,
+        message: "finished earlier (kept)".into(),
+        metrics: metrics
+            .iter()
+            .map(|m| {
+                values
+                    .iter()
+                    .find(|(n, _)| n == m)
+                    .map_or(f64::NAN, |(_, x)| *x)
+            })
+            .collect(),
+        wall: Duration::from_secs_f64(v["wall_s"].as_f64().unwrap_or(0.0).max(0.0)),
+    })
 }
 
 /// What one run produced.
@@ -122,21 +212,60 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     };
     let exe = std::env::current_exe()
         .map_err(|e| Error::Setup(format!("cannot find the cosim executable: {e}")))?;
+    let selected = |i: usize| args.runs.is_none_or(|(a, b)| (a..=b).contains(&i));
+    if let Some((a, b)) = args.runs
+        && a >= sweep.runs.len()
+    {
+        return Err(Error::Setup(format!(
+            "--runs {a}-{b}: the sweep has runs 0 to {}",
+            sweep.runs.len().saturating_sub(1)
+        )));
+    }
+    // Runs that finished earlier with the same inputs are kept (also outside
+    // the shard, so that the summary of the last shard holds every run).
+    let mut results: Vec<Option<RunResult>> = vec![None; sweep.runs.len()];
+    if !args.fresh {
+        for (i, run) in sweep.runs.iter().enumerate() {
+            let base = out.join(format!("run-{:04}", run.index));
+            results[i] = finished_earlier(&base, &run_sets(args, run), &provenance, &sweep.metrics);
+        }
+    }
+    let pending: Vec<usize> = (0..sweep.runs.len())
+        .filter(|&i| selected(i) && results[i].is_none())
+        .collect();
+    let kept = results.iter().filter(|r| r.is_some()).count();
+    if kept > 0 {
+        eprintln!(
+            "cosim sweep: {kept} runs finished earlier in {} with the same inputs are kept (--fresh runs them again)",
+            out.display()
+        );
+    }
+    if let Some(address) = &args.dask {
+        return dask_sweep(
+            args,
+            address,
+            &exe,
+            cache,
+            log_level,
+            &out,
+            &sweep,
+            &provenance,
+        );
+    }
 
-    let bar = indicatif::ProgressBar::new(sweep.runs.len() as u64);
+    let bar = indicatif::ProgressBar::new(pending.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})  {msg}",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let mut results: Vec<Option<RunResult>> = vec![None; sweep.runs.len()];
     let mut running: Vec<(usize, Child, Instant)> = Vec::new();
     let mut next = 0;
     let mut failed = 0;
-    while next < sweep.runs.len() || !running.is_empty() {
-        while running.len() < jobs && next < sweep.runs.len() {
-            let run = &sweep.runs[next];
+    while next < pending.len() || !running.is_empty() {
+        while running.len() < jobs && next < pending.len() {
+            let run = &sweep.runs[pending[next]];
             let base = out.join(format!("run-{:04}", run.index));
             let log = std::fs::File::create(base.with_extension("log"))
                 .map_err(|e| Error::Setup(format!("{}: {e}", base.display())))?;
@@ -147,11 +276,12 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                 .arg(log_level)
                 .arg("run")
                 .arg(&args.experiment);
-            for s in &args.set {
+            for s in run_sets(args, run) {
                 cmd.arg("--set").arg(s);
             }
-            for (name, value) in &run.overrides {
-                cmd.arg("--set").arg(override_spec(name, value));
+            if jobs > 1 {
+                // The runs share the CPUs already: no worker threads within a run.
+                cmd.arg("--sequential");
             }
             for (name, definition) in &sweep.extra_metrics {
                 cmd.arg("--metric").arg(format!("{name}={definition}"));
@@ -165,7 +295,7 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
             let child = cmd
                 .spawn()
                 .map_err(|e| Error::Setup(format!("starting a worker ({}): {e}", exe.display())))?;
-            running.push((next, child, Instant::now()));
+            running.push((pending[next], child, Instant::now()));
             next += 1;
         }
         let mut k = 0;
@@ -242,7 +372,17 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     let text = summary_csv(&sweep.runs, &sweep.metrics, &results);
     super::run::write_atomically(&summary, &text)
         .map_err(|e| Error::Setup(format!("{}: {e}", summary.display())))?;
-    Ok((summary, failed, sweep.runs.len()))
+    let _ = failed;
+    let done = results.iter().flatten().count();
+    let failed = results.iter().flatten().filter(|r| !r.ok).count();
+    if done < sweep.runs.len() {
+        eprintln!(
+            "cosim sweep: {} of the {} runs are not run (outside --runs) and say so in the summary",
+            sweep.runs.len() - done,
+            sweep.runs.len()
+        );
+    }
+    Ok((summary, failed, done))
 }
 
 /// Reads one finished run's files: status from the exit code and log, metrics from
@@ -352,4 +492,139 @@ fn summary_csv(runs: &[Run], metrics: &[String], results: &[Option<RunResult>]) 
         let _ = w.write_record(&row);
     }
     w.into_inner().unwrap_or_default()
+}
+
+/// `--dask ADDRESS`: the planned runs as a JSON plan for `python -m biocosim
+/// dask-sweep`, which runs each as a Dask task (a `cosim run` of this program on
+/// a worker) and writes summary.csv; its exit code says whether all succeeded.
+#[allow(clippy::too_many_arguments)]
+fn dask_sweep(
+    args: &Args,
+    address: &str,
+    exe: &Path,
+    cache: &Path,
+    log_level: &str,
+    out: &Path,
+    sweep: &sweep_plan::Sweep,
+    provenance: &cosim_core::provenance::Provenance,
+) -> Result<(PathBuf, usize, usize), Error> {
+    let absolute = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let override_names: Vec<&str> = sweep
+        .runs
+        .first()
+        .map(|r| r.overrides.iter().map(|(n, _)| n.as_str()).collect())
+        .unwrap_or_default();
+    let runs: Vec<serde_json::Value> = sweep
+        .runs
+        .iter()
+        .enumerate()
+        // Every run of the shard: biocosim keeps those finished earlier itself
+        // (it needs their Parquet partition too).
+        .filter(|(i, _)| args.runs.is_none_or(|(a, b)| (a..=b).contains(i)))
+        .map(|(_, run)| {
+            let overrides: serde_json::Map<String, serde_json::Value> = run
+                .overrides
+                .iter()
+                .map(|(n, v)| {
+                    let text = match v {
+                        Value::String(x) => x.clone(),
+                        v => v.to_string(),
+                    };
+                    (n.clone(), serde_json::Value::String(text))
+                })
+                .collect();
+            serde_json::json!({
+                "index": run.index,
+                "replicate": run.replicate,
+                "sets": run_sets(args, run),
+                "overrides": overrides,
+            })
+        })
+        .collect();
+    let plan = serde_json::json!({
+        "experiment": absolute(&args.experiment),
+        "out": absolute(out),
+        "cosim": exe,
+        "cache": absolute(cache),
+        "log_level": log_level,
+        "run_timeout": args.run_timeout,
+        "scheduler": address,
+        "metrics": sweep.extra_metrics.iter().map(|(n, d)| format!("{n}={d}")).collect::<Vec<_>>(),
+        "metric_names": sweep.metrics,
+        "override_names": override_names,
+        "fresh": args.fresh,
+        "runs": runs,
+        "token": format!("{:x}", std::process::id()),
+    });
+    let plan_file = out.join("dask-plan.json");
+    super::run::write_atomically(
+        &plan_file,
+        serde_json::to_string_pretty(&plan)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| Error::Setup(format!("{}: {e}", plan_file.display())))?;
+    let sidecar = out.join("summary.provenance.json");
+    let mut json = provenance.to_json();
+    json["runs"] = serde_json::json!(sweep.runs.len());
+    json["dask"] = serde_json::json!(address);
+    super::run::write_atomically(
+        &sidecar,
+        serde_json::to_string_pretty(&json)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| Error::Setup(format!("{}: {e}", sidecar.display())))?;
+    let python = args
+        .python
+        .clone()
+        .or_else(|| std::env::var_os("COSIM_PYTHON").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("python3"));
+    let status = Command::new(&python)
+        .args(["-m", "biocosim", "dask-sweep"])
+        .arg(&plan_file)
+        .arg("--scheduler")
+        .arg(address)
+        .stdin(Stdio::null())
+        .status()
+        .map_err(|e| {
+            Error::Setup(format!(
+                "--dask: cannot start {} ({e}); give the Python that has biocosim and Dask with --python (scripts/setup.sh installs them into .venv: --python .venv/bin/python)",
+                python.display()
+            ))
+        })?;
+    match status.code() {
+        Some(0) | Some(3) => {}
+        Some(1) => {
+            return Err(Error::Setup(format!(
+                "--dask: {} -m biocosim dask-sweep failed (above: is biocosim with Dask installed in it? is the scheduler at {address} up?)",
+                python.display()
+            )));
+        }
+        code => {
+            return Err(Error::Setup(format!(
+                "--dask: {} -m biocosim dask-sweep ended with {code:?} (above)",
+                python.display()
+            )));
+        }
+    }
+    let summary = out.join("summary.csv");
+    let mut reader = csv::Reader::from_path(&summary)
+        .map_err(|e| Error::Setup(format!("{}: {e}", summary.display())))?;
+    let status_column = reader
+        .headers()
+        .ok()
+        .and_then(|h| h.iter().position(|c| c == "status"));
+    let (mut done, mut failed) = (0, 0);
+    for row in reader.records().flatten() {
+        let status = status_column.and_then(|k| row.get(k)).unwrap_or("");
+        if status == "not run" || status.is_empty() {
+            continue;
+        }
+        done += 1;
+        if status != "ok" {
+            failed += 1;
+        }
+    }
+    Ok((summary, failed, done))
 }

@@ -692,6 +692,45 @@ impl Experiment {
     pub fn dir(&self) -> &Path {
         &self.dir
     }
+    /// Drives inputs from a CSV table in fmpy's layout (time first, then one
+    /// column per input by name): a table source per column, to the input the
+    /// column names (`<instance>.<input>`, or, with `instance`, the column's name
+    /// within it, as for an FMU run alone). Continuous Reals are interpolated
+    /// linearly, other inputs held.
+    pub fn input_table(&mut self, file: &Path, instance: Option<&str>) -> Result<(), String> {
+        let fail = |m: String| format!("input table {}: {m}", file.display());
+        let absolute = std::path::absolute(file).map_err(|e| fail(e.to_string()))?;
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .comment(Some(b'#'))
+            .from_path(&absolute)
+            .map_err(|e| fail(e.to_string()))?;
+        let header: Vec<String> = reader
+            .headers()
+            .map_err(|e| fail(e.to_string()))?
+            .iter()
+            .map(str::to_owned)
+            .collect();
+        if header.len() < 2 {
+            return Err(fail(
+                "the header names no input: time first, then one column per input".into(),
+            ));
+        }
+        for column in &header[1..] {
+            let to = match instance {
+                Some(i) => format!("{i}.{column}"),
+                None => column.clone(),
+            };
+            self.sources.push(SourceSpec {
+                to,
+                signal: SignalSpec::Table {
+                    file: absolute.to_string_lossy().into_owned(),
+                    column: column.clone(),
+                },
+            });
+        }
+        Ok(())
+    }
 
     /// Sets a value before the run: `"<instance>.<variable>"` gets a start value
     /// (replacing the experiment's), `start`, `stop` and `step` set the times.

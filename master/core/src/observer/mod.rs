@@ -69,6 +69,15 @@ impl StringTable {
     pub fn get(&self, code: f64) -> Option<String> {
         self.with(code, |v| v.map(str::to_owned))
     }
+
+    /// Every value so far, by index.
+    pub fn values(&self) -> Vec<String> {
+        self.0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .values
+            .clone()
+    }
 }
 
 impl PartialEq for StringTable {
