@@ -169,6 +169,8 @@ class Session:
 
     def set(self, name: str, value: Any) -> None:
         """A start value before initialization; an input or tunable parameter after."""
+        if isinstance(value, np.generic):
+            value = value.item()  # a NumPy scalar as the Python value it holds
         self._run.set(name, value)
 
     __getitem__ = get

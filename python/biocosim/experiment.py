@@ -10,10 +10,12 @@ it reads a file, so its checks and messages are the file's.
 from __future__ import annotations
 
 import copy
+import numbers
 import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+import numpy as np
 import tomli_w
 
 
@@ -170,11 +172,14 @@ def source_text(experiment: "Experiment | str | os.PathLike") -> tuple[str, Path
 
 
 def set_text(name: str, value: Any) -> str:
-    """A ``--set NAME=VALUE`` text: Strings quoted (so "42" stays a String)."""
-    if isinstance(value, bool):
+    """A ``--set NAME=VALUE`` text: Strings quoted (so "42" stays a String).
+    NumPy scalars count as the Python numbers they are (``np.linspace`` grids)."""
+    if isinstance(value, (bool, np.bool_)):
         v = "true" if value else "false"
-    elif isinstance(value, (int, float)):
-        v = repr(value)
+    elif isinstance(value, numbers.Integral):
+        v = str(int(value))
+    elif isinstance(value, numbers.Real):
+        v = repr(float(value))
     elif isinstance(value, str):
         v = tomli_w.dumps({"v": value}).split("=", 1)[1].strip()
     else:

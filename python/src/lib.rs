@@ -103,6 +103,9 @@ struct Run {
     /// Set on Ctrl-C during `run`: the session's stop flag (the run ends as
     /// interrupted).
     stop: Arc<AtomicBool>,
+    /// A call was given up (Ctrl-C twice while it did not return): its thread is
+    /// left to itself.
+    abandoned: AtomicBool,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -116,6 +119,11 @@ impl Run {
         on_signal: &AtomicBool,
         f: impl FnOnce(&mut Worker) -> R + Send + 'static,
     ) -> PyResult<R> {
+        if self.abandoned.load(Ordering::SeqCst) {
+            return Err(CosimError::new_err(
+                "the session was given up in a call that did not return (Ctrl-C twice); make a new one",
+            ));
+        }
         let Some(jobs) = &self.jobs else {
             return Err(CosimError::new_err("the session is closed; make a new one"));
         };
@@ -147,9 +155,13 @@ impl Run {
                     };
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if signal.is_none()
-                        && let Err(e) = py.check_signals()
-                    {
+                    if let Err(e) = py.check_signals() {
+                        if signal.is_some() {
+                            // A second Ctrl-C: a call that does not stop (an FMU
+                            // hung in it, a long load) is given up.
+                            self.abandoned.store(true, Ordering::SeqCst);
+                            return Err(e);
+                        }
                         on_signal.store(true, Ordering::SeqCst);
                         signal = Some(e);
                     }
@@ -410,6 +422,7 @@ impl Run {
                 jobs: Some(jobs),
                 interrupt,
                 stop,
+                abandoned: AtomicBool::new(false),
                 thread: Some(thread),
             }),
             Ok(Err(e)) => {
@@ -526,6 +539,10 @@ impl Run {
     /// Frees the instances (a hardware adapter says bye) and ends the thread.
     fn close(&mut self, py: Python<'_>) -> PyResult<()> {
         self.jobs = None;
+        if self.abandoned.load(Ordering::SeqCst) {
+            self.thread = None; // hung in a call: not waited for
+            return Ok(());
+        }
         if let Some(thread) = self.thread.take() {
             py.detach(|| thread.join())
                 .map_err(|_| CosimError::new_err("the session's thread panicked while closing"))?;
@@ -537,8 +554,13 @@ impl Run {
 impl Drop for Run {
     fn drop(&mut self) {
         self.jobs = None;
+        if self.abandoned.load(Ordering::SeqCst) {
+            return; // hung in a call: not waited for
+        }
         if let Some(thread) = self.thread.take() {
-            let _ = thread.join();
+            // Freeing the instances may take a while (an adapter's bye, the
+            // companions' end): other Python threads go on meanwhile.
+            Python::attach(|py| py.detach(|| thread.join())).ok();
         }
     }
 }
@@ -588,19 +610,27 @@ fn inspect<'py>(py: Python<'py>, fmu: PathBuf, cache: PathBuf) -> PyResult<Bound
     Ok(list)
 }
 
-/// Checks an experiment with each run's sets (`runs[k]`: `--set` texts) against
-/// its FMUs' descriptions, as a sweep does before any run starts.
+/// Checks an experiment with each run's sets (`runs[k]`: `--set` texts) and the
+/// sweep's own metrics against its FMUs' descriptions, as a sweep does before any
+/// run starts. Returns the identity of its inputs (the provenance as JSON: the
+/// experiment file, the files it extends, the FMUs, the input tables, each with
+/// its SHA-256; what a run finished earlier must match to be kept) and the names
+/// of the String columns among the recorded ones.
 #[pyfunction]
-#[pyo3(signature = (text, file, runs, cache))]
+#[pyo3(signature = (text, file, runs, cache, metrics=vec![]))]
 fn check(
     py: Python<'_>,
     text: String,
     file: PathBuf,
     runs: Vec<Vec<String>>,
     cache: PathBuf,
-) -> PyResult<()> {
-    let checked = py.detach(move || -> Result<(), Error> {
-        let exp = cosim_file::from_toml(&text, &file)?.experiment;
+    metrics: Vec<(String, String)>,
+) -> PyResult<(String, Vec<String>)> {
+    let checked = py.detach(move || -> Result<(String, Vec<String>), Error> {
+        let mut exp = cosim_file::from_toml(&text, &file)?.experiment;
+        for (name, definition) in metrics {
+            exp.metrics.insert(name, definition);
+        }
         let options = SessionOptions {
             cache_dir: cache,
             ..SessionOptions::default()
@@ -620,7 +650,15 @@ fn check(
             e.resolve(&descriptions)
                 .map_err(|err| Error::Setup(format!("run {k} ({}): {err}", sets.join(" "))))?;
         }
-        Ok(())
+        let identity = cosim_core::provenance::Provenance::of(&setup, &[]).to_json();
+        let strings = setup
+            .resolved()
+            .recorded
+            .iter()
+            .filter(|r| r.variable.base_type == cosim_core::description::BaseType::String)
+            .map(|r| r.name.clone())
+            .collect();
+        Ok((identity.to_string(), strings))
     });
     checked.map_err(|e| InvalidInput::new_err(e.to_string()))
 }

@@ -157,6 +157,10 @@ def test_a_recorded_hardware_run_replays_from_python(tmp_path):
     replayed = biocosim.run(exp, replay={"hw": recording})
     assert_identical(replayed, live)
     assert replayed.attrs["summary"]["replay"][0]["inputs_identical"] is True
+    # cosim run --replay of the same recording gives the same numbers.
+    saved = exp.save(tmp_path / "exp.toml")
+    _, cli = cosim_run(tmp_path, saved, "--replay", f"hw={recording}")
+    assert_identical(replayed, cli)
 
 
 def test_errors_carry_the_masters_message(tmp_path):
@@ -200,45 +204,77 @@ def test_inspect_lists_the_variables(tmp_path):
 
 
 def test_the_gil_is_released_while_the_master_runs():
-    # While a run goes on in a thread, this thread runs Python code: with the GIL
-    # held through the run it could not run at all until the run ended.
-    ran_while_alive = 0
-    t = threading.Thread(target=biocosim.run, args=(EXPERIMENTS / "jump.toml",), kwargs={"stop": 0.2})
+    # While the master runs in a thread (the native call itself, nothing of
+    # Python around it), this thread runs Python code: with the GIL held through
+    # the call it could not run at all until the call returned.
+    session = biocosim.Session(EXPERIMENTS / "jump.toml", stop=2.0)
+    session.step()
+    in_call = threading.Event()
+    done = threading.Event()
+
+    def run():
+        in_call.set()
+        session._run.run()
+        done.set()
+
+    t = threading.Thread(target=run)
     t.start()
-    while t.is_alive():
-        ran_while_alive += 1
+    in_call.wait()
+    ran_during_call = 0
+    while not done.is_set():
+        ran_during_call += 1
         time.sleep(0.001)
     t.join()
-    assert ran_while_alive >= 10
+    session.close()
+    assert ran_during_call >= 10
+
+
+def read_line(p, timeout=120):
+    """A line of a child's output, failing (not hanging) if none comes."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(p.stdout, selectors.EVENT_READ)
+    if not sel.select(timeout):
+        p.kill()
+        pytest.fail(f"no output from the child within {timeout} s")
+    return p.stdout.readline()
 
 
 def test_ctrl_c_stops_a_run_cleanly_and_keeps_its_rows(tmp_path):
-    # A run that cannot end on its own within the test: the jump for 10^4 s.
+    # Runs that cannot end on their own within the test: the jump for 10^4 s.
+    # "go" is printed once the session has stepped: the master is then running.
     script = tmp_path / "long.py"
     script.write_text(textwrap.dedent(f"""
-        import sys, biocosim
-        print("go", flush=True)
-        try:
-            biocosim.run({str(EXPERIMENTS / 'jump.toml')!r}, stop=1e4)
-        except KeyboardInterrupt as e:
-            print("interrupted", len(e.results), flush=True)
-            with biocosim.Session({str(EXPERIMENTS / 'jump.toml')!r}, stop=1e4) as s:
-                print("step_until", flush=True)
-                try:
-                    s.step_until(1e4)
-                except KeyboardInterrupt:
-                    s.step()  # the session is still usable
-                    print("usable", s.time > 0, flush=True)
+        import biocosim
+        exp = {str(EXPERIMENTS / 'jump.toml')!r}
+        with biocosim.Session(exp, stop=1e4) as s:
+            s.step()
+            print("go", flush=True)
+            try:
+                s.run()
+            except KeyboardInterrupt as e:
+                print("interrupted", len(e.results), flush=True)
+        with biocosim.Session(exp, stop=1e4) as s:
+            s.step()
+            print("step_until", flush=True)
+            try:
+                s.step_until(1e4)
+            except KeyboardInterrupt:
+                s.step()  # the session is still usable
+                print("usable", s.time > 0, flush=True)
     """))
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "go"
-    # "go" comes just before the call: a moment later the master is stepping.
-    time.sleep(1.0)
-    p.send_signal(signal.SIGINT)
-    line = p.stdout.readline().split()
-    assert line[0] == "interrupted" and int(line[1]) > 0
-    assert p.stdout.readline().strip() == "step_until"
-    time.sleep(1.0)
-    p.send_signal(signal.SIGINT)
-    assert p.stdout.readline().split() == ["usable", "True"]
-    assert p.wait(timeout=60) == 0
+    try:
+        assert read_line(p).strip() == "go"
+        p.send_signal(signal.SIGINT)
+        line = read_line(p).split()
+        assert line[0] == "interrupted" and int(line[1]) > 1, line
+        assert read_line(p).strip() == "step_until"
+        p.send_signal(signal.SIGINT)
+        assert read_line(p).split() == ["usable", "True"]
+        assert p.wait(timeout=60) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()

@@ -69,7 +69,7 @@ def test_a_sweep_on_two_dask_workers_gives_each_runs_numbers(cluster, tmp_path):
         for c in reference.columns:
             assert np.array_equal(part[c].to_numpy(), reference[c].to_numpy()), c
     # The summary is also on disk, as CSV and Parquet.
-    on_disk = pd.read_csv(out / "summary.csv", index_col="run")
+    on_disk = pd.read_csv(out / "summary.csv", index_col="run", engine="pyarrow")
     assert list(on_disk["status"]) == ["ok"] * 3
     assert pd.read_parquet(out / "summary.parquet").shape[0] == 3
 
@@ -78,8 +78,11 @@ def test_a_sweep_goes_on_where_it_stopped_and_shards(cluster, tmp_path):
     _, client = cluster
     out = tmp_path / "sweep"
     first = biocosim.sweep(JUMP, SUBSTRATES, out=out, runs="0-1", jobs=2, progress=False)
-    assert list(first.index) == [0, 1]
+    # A row for every run; the one outside the shard says it was not run.
+    assert list(first["status"]) == ["ok", "ok", "not run"]
     assert not (out / "run-0002.log").exists()
+    with pytest.raises(ValueError, match="runs 0 to 2"):
+        biocosim.sweep(JUMP, SUBSTRATES, out=out, runs="5-9", progress=False)
     logs = {i: (out / f"run-{i:04d}.log").stat().st_mtime_ns for i in (0, 1)}
     # The rest on Dask: runs 0 and 1 are kept, not run again.
     full = biocosim.sweep(JUMP, SUBSTRATES, client=client, out=out, progress=False)
@@ -99,8 +102,12 @@ def crash_sweep_fixture(tmp_path):
     exp = tmp_path / "minimal.toml"
     exp.write_text(f'stop = 0.01\nstep = 0.001\n[instances.m]\nfmu = "{fmu}"\n'
                    '[[sources]]\nto = "m.u"\nsignal = { kind = "constant", value = 1.0 }\n'
+                   '[record]\nvariables = ["m.y", "m.echo"]\n'
                    '[metrics]\ny_end = "final(m.y)"\n')
-    return exp, [{"m.label": ""}, {"m.label": "segfault"}, {"m.label": ""}]
+    # The String output echo repeats the input note: text, and text that looks
+    # like a number, in one dataset.
+    return exp, [{"m.label": "", "m.note": "hello"}, {"m.label": "segfault", "m.note": "x"},
+                 {"m.label": "", "m.note": "42"}]
 
 
 @pytest.mark.parametrize("where", ["dask", "local"])
@@ -113,42 +120,51 @@ def test_a_crashing_fmu_loses_only_its_run(cluster, tmp_path, where):
     assert "exit code 6" in summary.loc[1, "message"] and "'m'" in summary.loc[1, "message"]
     # y integrates u = 1 over 0.01 s: the closed form.
     assert summary.loc[0, "y_end"] == pytest.approx(0.01, rel=1e-12)
-    # The crashed run's partition holds what its results file held at the crash
-    # (whole rows only; the few rows of 3 ms may not have been flushed yet).
-    part = pd.read_parquet(tmp_path / "out" / "results.parquet" / "run=0001")
-    assert list(part.columns) == ["time", "m.y", "m.w", "m.steps"] and len(part) <= 4
+    # The whole dataset reads, with one schema: numbers as float64, the String
+    # as text (also "42"); the crashed run's partition holds what its results
+    # file held at the crash (whole rows; the few rows of 3 ms may not be flushed).
+    data = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert str(data["m.y"].dtype) == "float64"
+    by_run = {int(r): d for r, d in data.groupby("run", observed=True)}
+    assert set(by_run[0]["m.echo"]) == {"hello"} and set(by_run[2]["m.echo"]) == {"42"}
+    assert len(by_run.get(1, [])) <= 4
+    assert len(by_run[0]) == len(by_run[2]) == 11
 
 
 def test_a_killed_worker_loses_no_run(tmp_path):
-    # Its own cluster: one of its workers is killed.
+    # Its own cluster: one of its workers is killed while a run is in its hands.
+    # The runs are jumps of 2 s (a second or more of work each), so a run seen
+    # on the worker has not ended when the kill comes.
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       host="127.0.0.1") as cluster, Client(cluster) as client:
-        overrides = [dict(SUBSTRATES[i % 3], **{"jumper.tip_height0": SUBSTRATES[i % 3]["jumper.tip_height0"] + 1e-6 * i})
-                     for i in range(10)]
+        overrides = [dict(SUBSTRATES[i % 3], **{"stop": 2.0, "jumper.tip_height0":
+                                                 SUBSTRATES[i % 3]["jumper.tip_height0"] + 1e-6 * i})
+                     for i in range(6)]
         import threading
 
         result = {}
         t = threading.Thread(target=lambda: result.update(summary=biocosim.sweep(
             JUMP, overrides, client=client, out=tmp_path / "out", progress=False)))
         t.start()
-        # Wait until a worker has a run in hand, then kill that worker's process.
-        victim = None
+        victim, held = None, ()
         while victim is None and t.is_alive():
-            processing = client.processing()
-            busy = [w for w, tasks in processing.items() if tasks]
+            busy = [(w, tasks) for w, tasks in client.processing().items() if tasks]
             if busy:
-                victim = busy[0]
+                victim, held = busy[0]
             time.sleep(0.01)
         assert victim is not None, "the sweep ended before any worker was seen busy"
         pid = client.run(os.getpid, workers=[victim])[victim]
         os.kill(pid, signal.SIGKILL)
-        t.join(timeout=600)
+        t.join(timeout=900)
         summary = result["summary"]
-    # Every run is in the summary; Dask ran the killed worker's runs again.
-    assert list(summary.index) == list(range(10))
+    # Every run is in the summary, ok; the runs the killed worker held were run
+    # again, by another worker.
+    assert list(summary.index) == list(range(6))
     assert (summary["status"] == "ok").all(), summary["message"].tolist()
+    rerun = [int(k.rsplit("-", 1)[1]) for k in held]
+    assert rerun and all(summary.loc[i, "worker"] != victim for i in rerun), (victim, held, summary["worker"])
     dataset = pd.read_parquet(tmp_path / "out" / "results.parquet")
-    assert sorted(dataset["run"].astype(int).unique()) == list(range(10))
+    assert sorted(dataset["run"].astype(int).unique()) == list(range(6))
     # No half-written partition is left beside the parts.
     assert not list((tmp_path / "out" / "results.parquet").rglob("*.tmp"))
 
@@ -162,13 +178,13 @@ def test_cosim_sweep_dask_runs_the_files_sweep_on_a_scheduler(cluster, tmp_path)
     r = subprocess.run([biocosim.cosim_program(), "sweep", str(exp), "--dask", c.scheduler_address,
                         "--python", os.sys.executable, "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    summary = pd.read_csv(out / "summary.csv", index_col="run")
+    summary = pd.read_csv(out / "summary.csv", index_col="run", engine="pyarrow")
     assert list(summary["status"]) == ["ok", "ok"]
     # The same columns as a local `cosim sweep`, then the host and the worker.
     local = subprocess.run([biocosim.cosim_program(), "sweep", str(exp), "--out", str(tmp_path / "local"),
                             "--fresh"], capture_output=True, text=True)
     assert local.returncode == 0, local.stderr
-    reference = pd.read_csv(tmp_path / "local" / "summary.csv", index_col="run")
+    reference = pd.read_csv(tmp_path / "local" / "summary.csv", index_col="run", engine="pyarrow")
     assert list(summary.columns) == list(reference.columns) + ["host", "worker"]
     for name in ["jump_height_m", "peak_ground_force_N", "work_total_J"]:
         assert list(summary[name]) == list(reference[name])

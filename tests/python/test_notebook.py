@@ -21,7 +21,7 @@ def test_the_example_notebook_runs_and_reports_cosims_numbers(tmp_path, monkeypa
     nb = nbformat.read(ROOT / "examples" / "jump_on_every_substrate.ipynb", as_version=4)
     NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "examples")}}).execute()
     assert (tmp_path / "notebook-jump-substrates.png").stat().st_size > 10_000
-    summary = pd.read_csv(tmp_path / "notebook-jump-summary.csv", index_col="run")
+    summary = pd.read_csv(tmp_path / "notebook-jump-summary.csv", index_col="run", engine="pyarrow")
     assert list(summary["substrate"]) == ["rubber", "cardboard", "foam", "turf", "sponge"]
     assert (summary["status"] == "ok").all()
     # Foam's height is that of `cosim run` with its overrides.

@@ -41,6 +41,10 @@ pub struct RunSummary {
     pub output_waits: u64,
     /// Everything else: exchanging values, the algorithm's own work, get/set calls.
     pub overhead: Duration,
+    /// The doSteps were timed in one step of this many on average (1: every step)
+    /// and their times scaled up; above 1, `output` is not timed on its own and
+    /// is part of `overhead` ([`TIMING_EVERY`]).
+    pub timing_every: u64,
     /// A paced (real-time) run's deadlines, lateness and step times.
     pub pacing: Option<PacingSummary>,
     /// With telemetry: p50, p99, p99.9 and max of each instance's per-step `doStep`
@@ -83,18 +87,31 @@ impl RunSummary {
                 d.as_secs_f64() * 1e6 / (*n).max(1) as f64
             );
         }
-        s += &format!(
-            "  {:<24} {:>17.3} ms  {:5.1} %\n",
-            "output writing",
-            self.output.as_secs_f64() * 1e3,
-            pct(self.output)
-        );
-        s += &format!(
-            "  {:<24} {:>17.3} ms  {:5.1} %\n",
-            "master overhead",
-            self.overhead.as_secs_f64() * 1e3,
-            pct(self.overhead)
-        );
+        if self.timing_every > 1 {
+            s += &format!(
+                "  {:<24} {:>17.3} ms  {:5.1} %\n",
+                "output and overhead",
+                self.overhead.as_secs_f64() * 1e3,
+                pct(self.overhead)
+            );
+            s += &format!(
+                "  (doStep times measured on 1 step in {} at random and scaled up; output and the master's own work not split)\n",
+                self.timing_every
+            );
+        } else {
+            s += &format!(
+                "  {:<24} {:>17.3} ms  {:5.1} %\n",
+                "output writing",
+                self.output.as_secs_f64() * 1e3,
+                pct(self.output)
+            );
+            s += &format!(
+                "  {:<24} {:>17.3} ms  {:5.1} %\n",
+                "master overhead",
+                self.overhead.as_secs_f64() * 1e3,
+                pct(self.overhead)
+            );
+        }
         if self.output_waits > 0 {
             s += &format!(
                 "  the loop waited {} times for the results writer thread (a whole ring behind)\n",
@@ -183,6 +200,11 @@ pub struct Progress {
     metrics: Vec<(String, Accumulator)>,
     /// Whether anybody observes (asked once: the observers do not change in a run).
     observed: bool,
+    /// Time one step in this many ([`TIMING_EVERY`] offline, else 1)...
+    timing_every: u64,
+    /// ...drawn by [`draw_timed`] from this state; whether this step is timed.
+    timing_draw: u64,
+    timed_now: bool,
     steps: u64,
     /// The tick reached.
     reached: i64,
@@ -197,6 +219,43 @@ pub struct Progress {
     ended_by: Option<(String, f64)>,
 }
 
+/// An offline run (free running, no telemetry) times the doSteps of one step in
+/// this many on average (a clock read is 25-50 ns on a VM, about as long as a
+/// small FMU's doStep), and the summary scales the times measured up to all steps;
+/// the output is not timed on its own (its time is in the overhead, the rest of
+/// the wall time). The steps timed are drawn at random (a fixed-seed generator, so a run
+/// times the same steps each time): every 16th would alias with what recurs at a
+/// fixed period, such as the results writer's write of every 64 KiB, and bias
+/// the estimate. A paced run, or one with telemetry, times every step.
+pub const TIMING_EVERY: u64 = 16;
+
+/// What timing an empty interval measures on this machine (the least of a few
+/// hundred tries): a timed interval is that much longer than what it times (the
+/// clock read and its barrier), which matters for intervals of 100 ns. The
+/// sampled times of an offline run are corrected by it.
+pub fn clock_cost() -> Duration {
+    static COST: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
+    *COST.get_or_init(|| {
+        (0..256)
+            .map(|_| {
+                let t = Instant::now();
+                t.elapsed()
+            })
+            .min()
+            .unwrap_or_default()
+    })
+}
+
+/// Whether the next step is timed: a linear congruential generator's top bits
+/// (one multiply-add a step; 1 in [`TIMING_EVERY`]).
+#[inline(always)]
+fn draw_timed(state: &mut u64) -> bool {
+    *state = state
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    (*state >> 60) == 0
+}
+
 /// Reads the recorded variables and gives the row to the observers and the metrics.
 #[inline(always)]
 fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(), RunError> {
@@ -206,9 +265,18 @@ fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(
             m.add(time, &progress.row);
         }
     }
-    // Timing costs two clock reads (tens of ns): skip it when nobody observes.
+    // Timing costs two clock reads (tens of ns): skip it when nobody observes,
+    // and in the steps not timed.
     if !progress.observed {
         return Ok(());
+    }
+    if progress.timing_every > 1 {
+        // Offline: output and the master's own work are one residual (timing a
+        // row's output would cost more than half of what it times).
+        return parts
+            .observers
+            .observe(time, &progress.row)
+            .map_err(Into::into);
     }
     let t = Instant::now();
     let row = &progress.row;
@@ -240,6 +308,13 @@ impl Progress {
                 .map(|m| (m.name.clone(), Accumulator::new(m)))
                 .collect(),
             observed: !parts.observers.is_empty(),
+            timing_every: if parts.telemetry.is_some() || parts.pacer.paces() {
+                1
+            } else {
+                TIMING_EVERY
+            },
+            timing_draw: 0x853c_49e6_748f_ea9b,
+            timed_now: true,
             steps: 0,
             reached: 0,
             end: parts.grid.steps as i64 * parts.grid.step_ticks,
@@ -329,6 +404,10 @@ impl Progress {
             )));
         }
         let began = parts.telemetry.is_some().then(|| parts.pacer.now());
+        if self.timing_every > 1 {
+            self.timed_now = draw_timed(&mut self.timing_draw);
+            parts.system.time_steps(self.timed_now);
+        }
         if let Err(e) = parts.algorithm.step(parts.system, grid, from, to) {
             if let RunError::Terminated { instance, time } = e {
                 // The model is over (FMI 2.0: fmi2Terminated after fmi2Discard): a
@@ -400,15 +479,17 @@ impl Progress {
             .system
             .total_step_time()
             .saturating_sub(self.base_step_time);
+        let output = self.output;
         RunSummary {
             algorithm: parts.algorithm.name(),
             steps: self.steps,
             final_time: parts.grid.at_ticks(self.reached),
             wall,
             per_instance,
-            output: self.output,
+            output,
             output_waits: parts.observers.waits(),
-            overhead: wall.saturating_sub(in_steps).saturating_sub(self.output),
+            overhead: wall.saturating_sub(in_steps).saturating_sub(output),
+            timing_every: self.timing_every,
             pacing: parts.pacer.summary().map(|mut p| {
                 p.max_missed = self.max_missed;
                 p

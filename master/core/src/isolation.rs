@@ -764,6 +764,25 @@ impl Slave for IsolatedSlave {
     }
 }
 
+/// Asks the kernel to end this process (SIGKILL) when the thread that started it
+/// ends (Linux's PR_SET_PDEATHSIG). `expected`: the parent's process id as the
+/// parent gave it; false when this process's parent is another already (the
+/// parent died before the request: this is an orphan, and should end).
+pub fn die_with_parent(expected: Option<&str>) -> bool {
+    // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number; it only asks the
+    // kernel to send it when the parent ends.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+    }
+    // SAFETY: getppid takes no arguments and cannot fail.
+    let parent = unsafe { libc::getppid() };
+    expected.is_none_or(|pid| pid.trim().parse::<libc::pid_t>().ok() == Some(parent))
+}
+
+/// The environment variable that makes a `cosim` process end with its parent:
+/// the parent's process id ([`die_with_parent`]); sweeps set it for their runs.
+pub const DIE_WITH_PARENT_ENV: &str = "COSIM_DIE_WITH_PARENT";
+
 /// `cosim fmu-worker <fmu folder> <cache folder> <instance> <logging 0|1>`: the
 /// worker process. Instantiates the FMU, says so, then answers requests on
 /// standard input until it closes; frees the instance and returns the exit code.
@@ -776,18 +795,8 @@ pub fn worker_main(args: &[String]) -> i32 {
         );
         return 2;
     };
-    // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number; it only asks the
-    // kernel to end this process when the master does (an FMU hung in a call
-    // would otherwise outlive it).
-    unsafe {
-        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-    }
-    // The master may have died before that: then this is an orphan already.
-    // SAFETY: getppid takes no arguments and cannot fail.
-    let parent = unsafe { libc::getppid() };
-    if let Ok(master) = std::env::var(MASTER_PID_ENV)
-        && master.parse::<libc::pid_t>().ok() != Some(parent)
-    {
+    // An FMU hung in a call would otherwise outlive the master.
+    if !die_with_parent(std::env::var(MASTER_PID_ENV).ok().as_deref()) {
         return 1;
     }
     // SAFETY: dup and dup2 on the standard descriptors, which are open: the

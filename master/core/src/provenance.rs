@@ -39,6 +39,8 @@ pub struct Provenance {
     pub commit: String,
     /// None for an experiment built in code (or an FMU run alone).
     pub experiment: Option<FileIdentity>,
+    /// The files the experiment file extends, nearest first.
+    pub extends: Vec<FileIdentity>,
     /// `--set` overrides, as given.
     pub overrides: Vec<String>,
     /// The program's command line (times, input files, isolation and replays given
@@ -84,6 +86,16 @@ impl Provenance {
             file: resolved.file.display().to_string(),
             sha256,
         });
+        let extends = resolved
+            .extends
+            .iter()
+            .filter_map(|f| {
+                Some(FileIdentity {
+                    file: f.display().to_string(),
+                    sha256: sha256_file(f)?,
+                })
+            })
+            .collect();
         let fmus = resolved
             .instances
             .iter()
@@ -112,6 +124,7 @@ impl Provenance {
             cosim_version: env!("CARGO_PKG_VERSION"),
             commit: "unknown".into(),
             experiment,
+            extends,
             overrides: overrides.to_vec(),
             command: std::env::args().collect(),
             fmus,

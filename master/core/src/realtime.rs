@@ -263,6 +263,10 @@ pub trait Pacer {
     fn after_step(&mut self, n: u64);
     /// What it measured, if it paced.
     fn summary(&mut self) -> Option<PacingSummary>;
+    /// Whether it holds steps to a clock (then the loop times every step).
+    fn paces(&self) -> bool {
+        true
+    }
     /// The time the pacer paces against (the wall clock but in tests): the loop
     /// times its telemetry with it.
     fn now(&self) -> std::time::Instant {
@@ -283,6 +287,9 @@ impl Pacer for FreeRunning {
         })
     }
     fn after_step(&mut self, _: u64) {}
+    fn paces(&self) -> bool {
+        false
+    }
     fn summary(&mut self) -> Option<PacingSummary> {
         None
     }

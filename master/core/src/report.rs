@@ -17,10 +17,14 @@ pub struct SummaryJson<'a> {
     pub steps: u64,
     pub final_time: f64,
     pub wall_s: f64,
-    pub output_s: f64,
+    /// The time writing results (null in an offline run, where it is part of
+    /// `overhead_s`: `timing_every` > 1).
+    pub output_s: Option<f64>,
     /// Rows the loop waited to hand to the results writer thread.
     pub output_waits: u64,
     pub overhead_s: f64,
+    /// The doSteps were timed on 1 step in this many and scaled up (1: every step).
+    pub timing_every: u64,
     pub instances: Vec<InstanceJson<'a>>,
     /// In the experiment's order (a JSON object keeps it).
     pub metrics: serde_json::Map<String, serde_json::Value>,
@@ -188,9 +192,10 @@ pub fn summary_json(
         steps: s.steps,
         final_time: s.final_time,
         wall_s: s.wall.as_secs_f64(),
-        output_s: s.output.as_secs_f64(),
+        output_s: (s.timing_every == 1).then(|| s.output.as_secs_f64()),
         output_waits: s.output_waits,
         overhead_s: s.overhead.as_secs_f64(),
+        timing_every: s.timing_every,
         instances: s
             .per_instance
             .iter()

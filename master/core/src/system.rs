@@ -146,6 +146,10 @@ pub struct System {
     /// Time spent inside each slave's `do_step`.
     step_time: Vec<Duration>,
     step_calls: Vec<u64>,
+    /// Of `step_calls`, those timed (`step_time` is their sum).
+    timed_calls: Vec<u64>,
+    /// Whether the next doSteps are timed ([`System::time_steps`]).
+    timed: bool,
     /// Each slave's communication step in experiment steps (multi-rate; 1: every step).
     step_multiple: Vec<u64>,
     /// Slaves that have stepped past the current time: their outputs, connected and
@@ -244,6 +248,8 @@ impl System {
             string_probes,
             step_time: vec![Duration::ZERO; n],
             step_calls: vec![0; n],
+            timed_calls: vec![0; n],
+            timed: true,
             step_multiple: vec![1; n],
             pending: vec![false; n],
             liveness: std::sync::Arc::default(),
@@ -486,13 +492,30 @@ impl System {
     /// Steps slave `i`, timing the call; a discard or failure is an error naming
     /// the instance, the function and the time.
     pub fn step_slave(&mut self, i: usize, t: f64, h: f64) -> SlaveResult<StepOutcome> {
+        if !self.timed {
+            self.liveness.enter(i, t);
+            let r = self.slaves[i].do_step(t, h);
+            self.liveness.leave();
+            self.step_calls[i] += 1;
+            return r;
+        }
         let start = Instant::now();
         self.liveness.enter(i, t);
         let r = self.slaves[i].do_step(t, h);
         self.liveness.leave();
-        self.step_time[i] += start.elapsed();
+        self.step_time[i] += start
+            .elapsed()
+            .saturating_sub(crate::execution::clock_cost());
         self.step_calls[i] += 1;
+        self.timed_calls[i] += 1;
         r
+    }
+
+    /// Whether the doSteps from now on are timed (each timed call costs two clock
+    /// reads, tens of ns: an offline run times one step in
+    /// [`crate::execution::TIMING_EVERY`], [`System::step_times`] scales up).
+    pub fn time_steps(&mut self, on: bool) {
+        self.timed = on;
     }
 
     /// Steps every slave in index order (Jacobi without threads), as calling
@@ -508,16 +531,34 @@ impl System {
         h: f64,
     ) -> SlaveResult<Option<(usize, StepOutcome)>> {
         let mut first_incomplete = None;
+        if !self.timed {
+            let live = &self.liveness;
+            for (i, (s, calls)) in self.slaves.iter_mut().zip(&mut self.step_calls).enumerate() {
+                live.enter(i, t);
+                let r = s.do_step(t, h);
+                live.leave();
+                *calls += 1;
+                let outcome = r?;
+                if outcome != StepOutcome::Complete && first_incomplete.is_none() {
+                    first_incomplete = Some((i, outcome));
+                }
+            }
+            return Ok(first_incomplete);
+        }
         let mut last = Instant::now();
-        let timing = self.step_time.iter_mut().zip(self.step_calls.iter_mut());
+        let timing = self
+            .step_time
+            .iter_mut()
+            .zip(self.step_calls.iter_mut().zip(self.timed_calls.iter_mut()));
         let live = &self.liveness;
-        for (i, (s, (time, calls))) in self.slaves.iter_mut().zip(timing).enumerate() {
+        for (i, (s, (time, (calls, timed)))) in self.slaves.iter_mut().zip(timing).enumerate() {
             live.enter(i, t);
             let r = s.do_step(t, h);
             live.leave();
             let now = Instant::now();
             *time += now.duration_since(last);
             *calls += 1;
+            *timed += 1;
             last = now;
             let outcome = r?;
             if outcome != StepOutcome::Complete && first_incomplete.is_none() {
@@ -538,9 +579,14 @@ impl System {
         h: f64,
     ) -> SlaveResult<Option<(usize, StepOutcome)>> {
         let mut first_incomplete = None;
-        let (times, calls) = (&mut self.step_time, &mut self.step_calls);
+        let (times, calls, timed) = (
+            &mut self.step_time,
+            &mut self.step_calls,
+            &mut self.timed_calls,
+        );
         self.liveness.enter(Liveness::SEVERAL, t);
         let live = &self.liveness;
+        // The workers time every call (on their own threads).
         let r = workers.step_all(
             &mut self.slaves,
             t,
@@ -548,6 +594,7 @@ impl System {
             |i, d| {
                 times[i] += d;
                 calls[i] += 1;
+                timed[i] += 1;
             },
             |i, r| {
                 let outcome = r?;
@@ -640,16 +687,28 @@ impl System {
     }
 
     /// Time spent in each slave's `do_step` so far, and the number of calls.
+    /// Per slave: its name, the time inside its doSteps (of the calls timed,
+    /// scaled to all its calls when only some were: [`System::time_steps`]) and
+    /// its number of calls.
     pub fn step_times(&self) -> impl Iterator<Item = (&str, Duration, u64)> {
         self.slaves
             .iter()
             .zip(&self.step_time)
-            .zip(&self.step_calls)
-            .map(|((s, d), n)| (s.name(), *d, *n))
+            .zip(self.step_calls.iter().zip(&self.timed_calls))
+            .map(|((s, d), (&n, &timed))| (s.name(), scaled(*d, n, timed), n))
     }
 
     pub fn total_step_time(&self) -> Duration {
-        self.step_time.iter().sum()
+        self.step_times().map(|(_, d, _)| d).sum()
+    }
+}
+
+/// `d`, measured over `timed` of `all` calls, as an estimate for all of them.
+fn scaled(d: Duration, all: u64, timed: u64) -> Duration {
+    match timed {
+        0 => Duration::ZERO,
+        t if t == all => d,
+        t => d.mul_f64(all as f64 / t as f64),
     }
 }
 

@@ -227,7 +227,8 @@ pub fn from_toml(text: &str, file: &Path) -> Result<ExperimentFile, ExperimentEr
             Some(s.sweep)
         }
     };
-    let experiment = experiment.from_file(&file);
+    let extends = chain.parts[1..].iter().map(|p| p.file.clone()).collect();
+    let experiment = experiment.from_file(&file).extending(extends);
     experiment.check_instance_names()?;
     Ok(ExperimentFile { experiment, sweep })
 }

@@ -53,6 +53,43 @@ pub struct Args {
     pub python: Option<PathBuf>,
 }
 
+/// Progress when standard error is not a terminal (CI, cluster logs), where the
+/// progress bar draws nothing: one line per tenth of the runs, with an ETA.
+struct ProgressLines {
+    total: usize,
+    done: usize,
+    every: usize,
+    started: Instant,
+    quiet: bool,
+}
+
+impl ProgressLines {
+    fn new(total: usize) -> ProgressLines {
+        use std::io::IsTerminal;
+        ProgressLines {
+            total,
+            done: 0,
+            every: (total / 10).max(1),
+            started: Instant::now(),
+            quiet: std::io::stderr().is_terminal(),
+        }
+    }
+
+    /// One more run ended (`failed` so far).
+    fn done(&mut self, failed: usize) {
+        self.done += 1;
+        if self.quiet || !(self.done % self.every == 0 || self.done == self.total) {
+            return;
+        }
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let eta = elapsed / self.done as f64 * (self.total - self.done) as f64;
+        eprintln!(
+            "cosim sweep: {}/{} runs, {failed} failed, {elapsed:.0} s (eta {eta:.0} s)",
+            self.done, self.total
+        );
+    }
+}
+
 /// `--runs FIRST-LAST`.
 fn parse_runs(text: &str) -> Result<(usize, usize), String> {
     let bad = || format!("\"{text}\": expected FIRST-LAST, e.g. 0-9 (both included)");
@@ -75,39 +112,49 @@ fn run_sets(args: &Args, run: &Run) -> Vec<String> {
 }
 
 /// A run that finished earlier in the output with the same inputs: its summary
-/// (`base`.json) says ok, with the overrides `sets` and the experiment and FMU
-/// files (their SHA-256) of `provenance`, and its results file is there.
+/// (`base`.json) says ok, with the overrides `sets`, and the files its provenance
+/// names (the experiment, the files it extends, the FMUs, the input tables) are
+/// those of `provenance`, this sweep's, with the same SHA-256; its results file
+/// is there.
 fn finished_earlier(
     base: &Path,
     sets: &[String],
-    provenance: &cosim_core::provenance::Provenance,
+    provenance: &serde_json::Value,
     metrics: &[String],
 ) -> Option<RunResult> {
     let text = std::fs::read_to_string(base.with_extension("json")).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     let p = &v["provenance"];
-    let same_experiment = provenance
-        .experiment
-        .as_ref()
-        .is_some_and(|e| p["experiment"]["sha256"].as_str() == Some(e.sha256.as_str()));
-    let same_fmus = provenance.fmus.iter().all(|f| {
-        p["fmus"].as_array().is_some_and(|list| {
-            list.iter().any(|g| {
-                g["instance"].as_str() == Some(f.instance.as_str())
-                    && g["sha256"].as_str() == f.sha256.as_deref()
-            })
-        })
-    });
-    let same_sets = p["overrides"] == serde_json::json!(sets);
+    let same = |key: &str, fields: &[&str]| {
+        let pick = |x: &serde_json::Value| -> Vec<Vec<serde_json::Value>> {
+            x[key]
+                .as_array()
+                .map(|list| {
+                    list.iter()
+                        .map(|e| fields.iter().map(|f| e[*f].clone()).collect())
+                        .collect()
+                })
+                .unwrap_or_default()
+        };
+        pick(p) == pick(provenance)
+    };
+    let same_experiment = provenance["experiment"]["sha256"].is_string()
+        && p["experiment"]["sha256"] == provenance["experiment"]["sha256"];
     if v["ok"] != serde_json::Value::Bool(true)
         || !same_experiment
-        || !same_fmus
-        || !same_sets
+        || !same("extends", &["file", "sha256"])
+        || !same("fmus", &["instance", "sha256"])
+        || !same("inputs", &["file", "sha256"])
+        || p["overrides"] != serde_json::json!(sets)
         || !base.with_extension("csv").is_file()
     {
         return None;
     }
     let values = cosim_core::report::read_metrics(&text).ok()?;
+    // A run from before a metric was added lacks it: run it again.
+    if !metrics.iter().all(|m| values.iter().any(|(n, _)| n == m)) {
+        return None;
+    }
     Some(RunResult {
         ok: true,
         message: "finished earlier (kept)".into(),
@@ -223,23 +270,17 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     }
     // Runs that finished earlier with the same inputs are kept (also outside
     // the shard, so that the summary of the last shard holds every run).
+    let identity = provenance.to_json();
     let mut results: Vec<Option<RunResult>> = vec![None; sweep.runs.len()];
     if !args.fresh {
         for (i, run) in sweep.runs.iter().enumerate() {
             let base = out.join(format!("run-{:04}", run.index));
-            results[i] = finished_earlier(&base, &run_sets(args, run), &provenance, &sweep.metrics);
+            results[i] = finished_earlier(&base, &run_sets(args, run), &identity, &sweep.metrics);
         }
     }
     let pending: Vec<usize> = (0..sweep.runs.len())
         .filter(|&i| selected(i) && results[i].is_none())
         .collect();
-    let kept = results.iter().filter(|r| r.is_some()).count();
-    if kept > 0 {
-        eprintln!(
-            "cosim sweep: {kept} runs finished earlier in {} with the same inputs are kept (--fresh runs them again)",
-            out.display()
-        );
-    }
     if let Some(address) = &args.dask {
         return dask_sweep(
             args,
@@ -253,6 +294,14 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         );
     }
 
+    let kept = results.iter().filter(|r| r.is_some()).count();
+    if kept > 0 {
+        eprintln!(
+            "cosim sweep: {kept} runs finished earlier in {} with the same inputs are kept (--fresh runs them again)",
+            out.display()
+        );
+    }
+    let mut lines = ProgressLines::new(pending.len());
     let bar = indicatif::ProgressBar::new(pending.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -267,6 +316,9 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
         while running.len() < jobs && next < pending.len() {
             let run = &sweep.runs[pending[next]];
             let base = out.join(format!("run-{:04}", run.index));
+            // An earlier summary of this run is not this run's: a run that ends
+            // without writing one must not look finished.
+            let _ = std::fs::remove_file(base.with_extension("json"));
             let log = std::fs::File::create(base.with_extension("log"))
                 .map_err(|e| Error::Setup(format!("{}: {e}", base.display())))?;
             let mut cmd = Command::new(&exe);
@@ -287,6 +339,11 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                 cmd.arg("--metric").arg(format!("{name}={definition}"));
             }
             cmd.arg("--output").arg(base.with_extension("csv"));
+            // A run ends with the sweep (killed, or stopped by Ctrl-C twice).
+            cmd.env(
+                cosim_core::isolation::DIE_WITH_PARENT_ENV,
+                std::process::id().to_string(),
+            );
             cmd.arg("--summary-json").arg(base.with_extension("json"));
             cmd.arg("--quiet")
                 .stdin(Stdio::null())
@@ -327,6 +384,7 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                     wall: started.elapsed(),
                 });
                 bar.inc(1);
+                lines.done(failed);
                 continue;
             }
             match running[k].1.try_wait() {
@@ -340,6 +398,7 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                     }
                     results[i] = Some(r);
                     bar.inc(1);
+                    lines.done(failed);
                 }
                 Ok(None) => k += 1,
                 Err(e) => {
@@ -352,12 +411,23 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
                         wall: started.elapsed(),
                     });
                     bar.inc(1);
+                    lines.done(failed);
                 }
             }
         }
         std::thread::sleep(Duration::from_millis(2));
     }
     bar.finish();
+    if !args.fresh {
+        // Runs another shard finished into this folder meanwhile.
+        for (i, run) in sweep.runs.iter().enumerate() {
+            if results[i].is_none() {
+                let base = out.join(format!("run-{:04}", run.index));
+                results[i] =
+                    finished_earlier(&base, &run_sets(args, run), &identity, &sweep.metrics);
+            }
+        }
+    }
     let sidecar = out.join("summary.provenance.json");
     let mut json = provenance.to_json();
     json["runs"] = serde_json::json!(sweep.runs.len());
@@ -518,10 +588,10 @@ fn dask_sweep(
         .runs
         .iter()
         .enumerate()
-        // Every run of the shard: biocosim keeps those finished earlier itself
-        // (it needs their Parquet partition too).
-        .filter(|(i, _)| args.runs.is_none_or(|(a, b)| (a..=b).contains(i)))
-        .map(|(_, run)| {
+        // Every run (the summary has a row for each), those of the shard marked:
+        // biocosim keeps the runs finished earlier itself (it needs their
+        // Parquet partition too).
+        .map(|(i, run)| {
             let overrides: serde_json::Map<String, serde_json::Value> = run
                 .overrides
                 .iter()
@@ -538,6 +608,7 @@ fn dask_sweep(
                 "replicate": run.replicate,
                 "sets": run_sets(args, run),
                 "overrides": overrides,
+                "in_shard": args.runs.is_none_or(|(a, b)| (a..=b).contains(&i)),
             })
         })
         .collect();
@@ -554,7 +625,15 @@ fn dask_sweep(
         "override_names": override_names,
         "fresh": args.fresh,
         "runs": runs,
-        "token": format!("{:x}", std::process::id()),
+        // Dask's task keys: unique to this sweep (two sweeps on one scheduler
+        // must not share results).
+        "token": format!(
+            "{:x}-{:x}",
+            std::process::id(),
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos())
+        ),
     });
     let plan_file = out.join("dask-plan.json");
     super::run::write_atomically(

@@ -85,6 +85,9 @@ pub struct Experiment {
     /// Relative paths (FMUs, tables, output) start here.
     #[serde(skip)]
     pub(crate) dir: PathBuf,
+    /// The files `file` extends (`extends = ...`), nearest first.
+    #[serde(skip)]
+    pub(crate) extends: Vec<PathBuf>,
     /// `(instance, variable, origin)` of every parameter value set from elsewhere
     /// than the experiment itself (`--set`, a sweep), for messages.
     #[serde(skip)]
@@ -573,8 +576,21 @@ impl Experiment {
             step_timeout: None,
             file: PathBuf::from("experiment"),
             dir: PathBuf::from("."),
+            extends: Vec::new(),
             origins: Vec::new(),
         }
+    }
+
+    /// Names the files this experiment's file extends, nearest first (their
+    /// SHA-256 go into the provenance of its results, beside the file's own).
+    pub fn extending(mut self, files: Vec<PathBuf>) -> Experiment {
+        self.extends = files;
+        self
+    }
+
+    /// The files this experiment's file extends, nearest first.
+    pub fn extends(&self) -> &[PathBuf] {
+        &self.extends
     }
 
     /// What messages call the experiment and where its relative paths start: the

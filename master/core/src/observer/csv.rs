@@ -19,7 +19,6 @@ pub struct CsvWriter {
     held: Vec<u8>,
     /// ...which reach the file at each flush (or when they pass [`BATCH`]).
     file: Option<File>,
-    number: Vec<u8>,
     /// fmpy's header: every name quoted, without units and without this prefix.
     fmpy_header: Option<String>,
     /// Per column, the values of a String one (its rows hold indices into them).
@@ -44,7 +43,25 @@ const BATCH: usize = 1 << 16;
 /// `format_number_matches_rust_debug` checks millions of values, ties among them.
 pub fn format_number(x: f64, out: &mut Vec<u8>) {
     out.clear();
+    write_number(x, out);
+}
+
+/// [`format_number`], appended to `out`. Zeros and whole numbers below 1e9 (a
+/// counter, an Integer or Boolean output, an input at rest: many of a results
+/// file's values) are written by the itoa crate with `.0`, as `{:?}` writes them.
+pub fn write_number(x: f64, out: &mut Vec<u8>) {
     let a = x.abs();
+    if a < 1e9 && x.fract() == 0.0 {
+        if x == 0.0 && x.is_sign_negative() {
+            out.extend_from_slice(b"-0.0");
+            return;
+        }
+        // Exact: |x| < 1e9 is a whole number.
+        let mut digits = itoa::Buffer::new();
+        out.extend_from_slice(digits.format(x as i64).as_bytes());
+        out.extend_from_slice(b".0");
+        return;
+    }
     if !x.is_finite() || a >= 1e9 || tie_possible(x) {
         // Writing to a Vec cannot fail.
         let _ = write!(out, "{x:?}");
@@ -172,7 +189,6 @@ impl CsvWriter {
             path: path.to_owned(),
             held: Vec::with_capacity(2 * BATCH),
             file: Some(file),
-            number: Vec::with_capacity(32),
             fmpy_header: None,
             strings: Vec::new(),
         })
@@ -259,8 +275,7 @@ impl Observer for CsvWriter {
                 });
                 continue;
             }
-            format_number(x, &mut self.number);
-            self.held.extend_from_slice(&self.number);
+            write_number(x, &mut self.held);
         }
         self.held.push(b'\n');
         self.write_held(BATCH)
@@ -332,11 +347,14 @@ impl Results {
 
 #[cfg(test)]
 mod tests {
-    use super::format_number;
+    use super::{format_number, write_number};
 
     fn check(x: f64) {
         let mut out = Vec::new();
         format_number(x, &mut out);
+        let mut appended = b"a,".to_vec();
+        write_number(x, &mut appended);
+        assert_eq!(&appended[2..], &out[..], "{x:e}");
         assert_eq!(
             std::str::from_utf8(&out).unwrap(),
             format!("{x:?}"),
@@ -374,6 +392,21 @@ mod tests {
             1.5e-10,
         ] {
             check(x);
+        }
+        // Whole numbers (the itoa path) and their neighbours.
+        for i in -100_000i64..100_000 {
+            check(i as f64);
+            check(i as f64 * 9_973.0);
+        }
+        for x in [
+            999_999_999.0,
+            -999_999_999.0,
+            1e9 - 0.5,
+            4503599627370496.0,
+            1e300,
+        ] {
+            check(x);
+            check(f64::from_bits(x.to_bits() + 1));
         }
         // Exact ties (10 + 2^-16 is 10.0000152587890625: {:?} rounds up), and short
         // binary fractions at every scale, where ties occur.

@@ -12,7 +12,7 @@ mod csv;
 mod memory;
 mod writer;
 
-pub use csv::{CsvRows, CsvWriter, Results, format_number};
+pub use csv::{CsvRows, CsvWriter, Results, format_number, write_number};
 pub use memory::{MemoryRecorder, SharedRecorder};
 pub use writer::WriterThread;
 

@@ -177,7 +177,19 @@ pub struct SimpleType {
     pub unit: Option<String>,
     pub min: Option<f64>,
     pub max: Option<f64>,
+    /// An `<Enumeration>`'s `<Item name value>`s, in file order (empty otherwise).
+    pub items: Vec<(String, i32)>,
     pub location: Location,
+}
+
+impl ModelDescription {
+    /// The items of the Enumeration type `declared_type` (empty if it has none).
+    pub fn enumeration_items(&self, declared_type: &str) -> &[(String, i32)] {
+        self.type_definitions
+            .iter()
+            .find(|t| t.name == declared_type)
+            .map_or(&[], |t| t.items.as_slice())
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -714,12 +714,22 @@ impl Builder<'_> {
             ),
             BaseType::Boolean | BaseType::String => (None, None, None),
         };
+        let mut items = Vec::new();
+        if typed.name == "Enumeration" {
+            for item in typed.children_named("Item") {
+                let name = self.required(item, "name", None)?.to_owned();
+                self.required(item, "value", None)?;
+                let value = self.int(item, "value", None)?.unwrap_or_default();
+                items.push((name, value));
+            }
+        }
         Ok(SimpleType {
             name,
             base_type,
             unit,
             min,
             max,
+            items,
             location: self.location(element),
         })
     }

@@ -37,6 +37,8 @@ pub struct ResolvedExperiment {
     pub name: Option<String>,
     /// The experiment file (absolute).
     pub file: PathBuf,
+    /// The files it extends, nearest first.
+    pub extends: Vec<PathBuf>,
     /// Start time (s).
     pub start: f64,
     /// Stop time (s).
@@ -267,8 +269,30 @@ fn causality_name(c: Causality) -> &'static str {
     }
 }
 
-/// `value` as a start value of `v`, or why not.
-fn convert_value(value: &Value, v: &ScalarVariable) -> Result<Value, String> {
+/// `value` as a start value of `v` (of `md`), or why not. An Enumeration takes
+/// an item's name (a String) as well as its value.
+fn convert_value(
+    value: &Value,
+    v: &ScalarVariable,
+    md: &ModelDescription,
+) -> Result<Value, String> {
+    if let (VariableKind::Enumeration { declared_type, .. }, Value::String(name)) = (&v.kind, value)
+    {
+        let items = md.enumeration_items(declared_type);
+        return match items.iter().find(|(n, _)| n == name) {
+            Some((_, k)) => convert_value(&Value::Integer(*k), v, md),
+            None => Err(format!(
+                "\"{name}\" is not an item of the Enumeration {declared_type} of \"{}\"{} (its items: {})",
+                v.name,
+                did_you_mean(name, items.iter().map(|(n, _)| n.as_str())),
+                items
+                    .iter()
+                    .map(|(n, k)| format!("{n} = {k}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        };
+    }
     let expects = |what: &str, hint: &str| {
         format!(
             "\"{}\" expects {what}, but {} is given{hint}",
@@ -441,7 +465,8 @@ impl<'a> Resolver<'a> {
                 "{context}: \"{full}\" cannot be given a start value: {why}"
             )));
         }
-        convert_value(value, v).map_err(|why| self.err(format!("{context}: {why}")))
+        convert_value(value, v, self.descriptions[instance])
+            .map_err(|why| self.err(format!("{context}: {why}")))
     }
 
     /// `; the nearest output is "x"` hint among variables of one causality.
@@ -481,6 +506,7 @@ impl<'a> Resolver<'a> {
         Ok(ResolvedExperiment {
             name: exp.name.clone(),
             file: exp.file.clone(),
+            extends: exp.extends.clone(),
             start: exp.start,
             stop: exp.stop,
             step: exp.step,
@@ -495,5 +521,67 @@ impl<'a> Resolver<'a> {
             metrics,
             realtime,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::InstanceSpec;
+
+    const XML: &str = r#"<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}">
+  <CoSimulation modelIdentifier="m"/>
+  <TypeDefinitions>
+    <SimpleType name="Mode"><Enumeration><Item name="off" value="1"/><Item name="on" value="2"/><Item name="auto" value="5"/></Enumeration></SimpleType>
+  </TypeDefinitions>
+  <ModelVariables>
+    <ScalarVariable name="mode" valueReference="0" causality="parameter" variability="fixed"><Enumeration declaredType="Mode" start="1"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="1" causality="parameter" variability="fixed"><Integer start="3"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>"#;
+
+    fn resolve_with(
+        params: &[(&str, Value)],
+    ) -> Result<ResolvedExperiment, crate::experiment::ExperimentError> {
+        let md = cosim_fmi::description::parse(XML, std::path::Path::new("m.xml")).unwrap();
+        let mut spec = InstanceSpec::fmu("m.fmu");
+        for (name, value) in params {
+            spec.parameters.insert(name.to_string(), value.clone());
+        }
+        let exp = Experiment::new(0.0, 1.0, 0.1).instance("a", spec);
+        let descriptions: BTreeMap<String, &ModelDescription> = [("a".to_string(), &md)].into();
+        exp.resolve(&descriptions)
+    }
+
+    /// An Enumeration's start value by an item's name is the item's value; a name
+    /// that is no item is refused, naming the items and the nearest.
+    #[test]
+    fn an_enumeration_takes_an_items_name() {
+        let r = resolve_with(&[("mode", Value::String("auto".into()))]).unwrap();
+        let sv = &r.instances[0].start_values;
+        let mode = sv.iter().find(|v| v.name == "mode").unwrap();
+        assert_eq!(mode.value, Value::Integer(5));
+        let r = resolve_with(&[("mode", Value::Integer(2))]).unwrap();
+        let mode = r.instances[0]
+            .start_values
+            .iter()
+            .find(|v| v.name == "mode");
+        assert_eq!(mode.unwrap().value, Value::Integer(2));
+        let err = resolve_with(&[("mode", Value::String("onn".into()))])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("\"onn\" is not an item of the Enumeration Mode")
+                && err.contains("did you mean \"on\"")
+                && err.contains("off = 1, on = 2, auto = 5"),
+            "{err}"
+        );
+        // A String for an Integer is still refused.
+        let err = resolve_with(&[("n", Value::String("on".into()))])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("an Integer"), "{err}");
     }
 }
