@@ -192,7 +192,7 @@ pub fn summary_json(
         steps: s.steps,
         final_time: s.final_time,
         wall_s: s.wall.as_secs_f64(),
-        output_s: (s.timing_every == 1).then(|| s.output.as_secs_f64()),
+        output_s: (s.timing_every == 1).then_some(s.output.as_secs_f64()),
         output_waits: s.output_waits,
         overhead_s: s.overhead.as_secs_f64(),
         timing_every: s.timing_every,

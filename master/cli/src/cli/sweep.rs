@@ -78,7 +78,7 @@ impl ProgressLines {
     /// One more run ended (`failed` so far).
     fn done(&mut self, failed: usize) {
         self.done += 1;
-        if self.quiet || !(self.done % self.every == 0 || self.done == self.total) {
+        if self.quiet || !(self.done.is_multiple_of(self.every) || self.done == self.total) {
             return;
         }
         let elapsed = self.started.elapsed().as_secs_f64();
