@@ -52,19 +52,30 @@ fi
 # The biocosim wheel (abi3), with the cosim program inside (installed to .venv/bin),
 # rebuilt and reinstalled when its sources changed: cargo knows whether the
 # binaries are current; the wheel is reinstalled only when it differs from the
-# one installed.
-cargo build -q --release -p cosim
+# one installed. BIOCOSIM_PROFILE=dev (what scripts/test.sh asks) builds it from
+# the debug build that the tests build anyway (the master's crates are optimised
+# in it too), instead of a release build of its own.
+profile=${BIOCOSIM_PROFILE:-release}
+if [ "$profile" = dev ]; then
+  cargo build -q -p cosim
+  cosim_bin=target/debug/cosim
+  maturin_profile=()
+else
+  cargo build -q --release -p cosim
+  cosim_bin=target/release/cosim
+  maturin_profile=(--release)
+fi
 mkdir -p python/wheel-data/scripts
-cmp -s target/release/cosim python/wheel-data/scripts/cosim || cp target/release/cosim python/wheel-data/scripts/cosim
+cmp -s "$cosim_bin" python/wheel-data/scripts/cosim || cp "$cosim_bin" python/wheel-data/scripts/cosim
 # SOURCE_DATE_EPOCH: the same sources give the same wheel (its files' times).
 export SOURCE_DATE_EPOCH=315532800
-.venv/bin/maturin build -q --release --manifest-path python/Cargo.toml -o target/wheels >/dev/null 2>&1 \
-  || .venv/bin/maturin build --release --manifest-path python/Cargo.toml -o target/wheels
+.venv/bin/maturin build -q "${maturin_profile[@]}" --manifest-path python/Cargo.toml -o target/wheels >/dev/null 2>&1 \
+  || .venv/bin/maturin build "${maturin_profile[@]}" --manifest-path python/Cargo.toml -o target/wheels
 wheel=$(ls -t target/wheels/biocosim-*.whl | head -1)
 stamp=.venv/biocosim.wheel.sha256
 sum=$(sha256sum "$wheel" | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$sum" ] || ! .venv/bin/python -c "import biocosim" >/dev/null 2>&1; then
-  echo "setup: installing the biocosim wheel $(basename "$wheel") into .venv"
+  echo "setup: installing the biocosim wheel $(basename "$wheel") ($profile) into .venv"
   .venv/bin/python -m pip install -q --disable-pip-version-check --force-reinstall --no-deps "$wheel"
   echo "$sum" > "$stamp"
 fi

@@ -5,7 +5,8 @@
 # tests; the exit status is non-zero if anything failed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+# The Python package from the debug build the tests make anyway (setup.sh).
+BIOCOSIM_PROFILE=dev bash scripts/setup.sh
 cargo build --workspace --all-targets
 cargo run -q -p fmu-package
 status=0
