@@ -47,6 +47,13 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import pandas as pd
 
+try:  # at import, so that a worker warmed up by importing this module has it
+    import pyarrow  # noqa: F401
+    import pyarrow.csv  # noqa: F401
+    import pyarrow.parquet  # noqa: F401
+except ImportError:  # the Parquet results need it: pip install pyarrow
+    pass
+
 from .experiment import Experiment, set_text
 
 # The results' Parquet dataset, in the sweep's folder.

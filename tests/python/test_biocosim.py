@@ -243,36 +243,43 @@ def read_line(p, timeout=120):
 
 def test_ctrl_c_stops_a_run_cleanly_and_keeps_its_rows(tmp_path):
     # Runs that cannot end on their own within the test: the jump for 10^4 s.
-    # "go" is printed once the session has stepped: the master is then running.
+    # Each part prints its line inside the try, just before the call into the
+    # master, and the signal comes a moment after the line: in the call. (Should
+    # it come before, Python raises it there and the except still runs; then the
+    # time the part reports shows whether the master had stepped.)
     script = tmp_path / "long.py"
     script.write_text(textwrap.dedent(f"""
         import biocosim
         exp = {str(EXPERIMENTS / 'jump.toml')!r}
         with biocosim.Session(exp, stop=1e4) as s:
             s.step()
-            print("go", flush=True)
             try:
+                print("go", flush=True)
                 s.run()
             except KeyboardInterrupt as e:
-                print("interrupted", len(e.results), flush=True)
+                print("interrupted", len(getattr(e, "results", [])), flush=True)
         with biocosim.Session(exp, stop=1e4) as s:
             s.step()
-            print("step_until", flush=True)
             try:
+                print("step_until", flush=True)
                 s.step_until(1e4)
             except KeyboardInterrupt:
+                t = s.time
                 s.step()  # the session is still usable
-                print("usable", s.time > 0, flush=True)
+                print("usable", t > 0.001, s.time > t, flush=True)
     """))
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     try:
         assert read_line(p).strip() == "go"
+        time.sleep(0.5)
         p.send_signal(signal.SIGINT)
         line = read_line(p).split()
-        assert line[0] == "interrupted" and int(line[1]) > 1, line
+        # The rows recorded up to the interrupt (the first step's and more).
+        assert line[0] == "interrupted" and int(line[1]) > 2, line
         assert read_line(p).strip() == "step_until"
+        time.sleep(0.5)
         p.send_signal(signal.SIGINT)
-        assert read_line(p).split() == ["usable", "True"]
+        assert read_line(p).split() == ["usable", "True", "True"]
         assert p.wait(timeout=60) == 0
     finally:
         if p.poll() is None:
