@@ -266,7 +266,7 @@ fn record(parts: &mut Parts<'_>, progress: &mut Progress, time: f64) -> Result<(
         }
     }
     // Timing costs two clock reads (tens of ns): skip it when nobody observes,
-    // and in the steps not timed.
+    // and in an offline run.
     if !progress.observed {
         return Ok(());
     }

@@ -556,7 +556,9 @@ impl System {
             let r = s.do_step(t, h);
             live.leave();
             let now = Instant::now();
-            *time += now.duration_since(last);
+            *time += now
+                .duration_since(last)
+                .saturating_sub(crate::execution::clock_cost());
             *calls += 1;
             *timed += 1;
             last = now;
