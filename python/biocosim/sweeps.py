@@ -221,11 +221,14 @@ def _identities(prov: Mapping[str, Any], key: str, fields: tuple[str, ...]) -> l
 
 
 def same_inputs(prov: Mapping[str, Any], identity: Mapping[str, Any]) -> bool:
-    """Whether a run's provenance names the files of ``identity`` (this sweep's:
-    the experiment, the files it extends, the FMUs, the input tables) with the
-    same SHA-256."""
+    """Whether a run's provenance names the program (commit, version) and the files
+    of ``identity`` (this sweep's: the experiment, the files it extends, the FMUs,
+    the input tables) with the same SHA-256."""
     sha = (identity.get("experiment") or {}).get("sha256")
-    return (sha is not None and (prov.get("experiment") or {}).get("sha256") == sha
+    # The program too: another master may give other numbers.
+    same_program = (prov.get("commit"), prov.get("cosim_version")) == (identity.get("commit"),
+                                                                      identity.get("cosim_version"))
+    return (same_program and sha is not None and (prov.get("experiment") or {}).get("sha256") == sha
             and _identities(prov, "extends", ("file", "sha256")) == _identities(identity, "extends", ("file", "sha256"))
             and _identities(prov, "fmus", ("instance", "sha256")) == _identities(identity, "fmus", ("instance", "sha256"))
             and _identities(prov, "inputs", ("file", "sha256")) == _identities(identity, "inputs", ("file", "sha256")))

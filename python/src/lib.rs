@@ -650,7 +650,9 @@ fn check(
             e.resolve(&descriptions)
                 .map_err(|err| Error::Setup(format!("run {k} ({}): {err}", sets.join(" "))))?;
         }
-        let identity = cosim_core::provenance::Provenance::of(&setup, &[]).to_json();
+        let identity = cosim_core::provenance::Provenance::of(&setup, &[])
+            .with_commit(COMMIT)
+            .to_json();
         let strings = setup
             .resolved()
             .recorded
