@@ -141,8 +141,8 @@ fn finished_earlier(
     let same_experiment = provenance["experiment"]["sha256"].is_string()
         && p["experiment"]["sha256"] == provenance["experiment"]["sha256"];
     // The program too: another master may give other numbers.
-    let same_program = p["commit"] == provenance["commit"]
-        && p["cosim_version"] == provenance["cosim_version"];
+    let same_program =
+        p["commit"] == provenance["commit"] && p["cosim_version"] == provenance["cosim_version"];
     if v["ok"] != serde_json::Value::Bool(true)
         || !same_program
         || !same_experiment
