@@ -87,30 +87,22 @@ impl RunSummary {
                 d.as_secs_f64() * 1e6 / (*n).max(1) as f64
             );
         }
+        let line = |what: &str, d: Duration| {
+            format!(
+                "  {what:<24} {:>17.3} ms  {:5.1} %\n",
+                d.as_secs_f64() * 1e3,
+                pct(d)
+            )
+        };
         if self.timing_every > 1 {
-            s += &format!(
-                "  {:<24} {:>17.3} ms  {:5.1} %\n",
-                "output and overhead",
-                self.overhead.as_secs_f64() * 1e3,
-                pct(self.overhead)
-            );
+            s += &line("output and overhead", self.overhead);
             s += &format!(
                 "  (doStep times measured on 1 step in {} at random and scaled up; output and the master's own work not split)\n",
                 self.timing_every
             );
         } else {
-            s += &format!(
-                "  {:<24} {:>17.3} ms  {:5.1} %\n",
-                "output writing",
-                self.output.as_secs_f64() * 1e3,
-                pct(self.output)
-            );
-            s += &format!(
-                "  {:<24} {:>17.3} ms  {:5.1} %\n",
-                "master overhead",
-                self.overhead.as_secs_f64() * 1e3,
-                pct(self.overhead)
-            );
+            s += &line("output writing", self.output);
+            s += &line("master overhead", self.overhead);
         }
         if self.output_waits > 0 {
             s += &format!(
@@ -295,6 +287,8 @@ impl Progress {
         decimation: u64,
         metrics: &[Metric],
     ) -> (Progress, Result<(), RunError>) {
+        // Measured once, here, not within a step of the loop.
+        clock_cost();
         let start = Instant::now();
         let mut progress = Progress {
             decimation: decimation.max(1),

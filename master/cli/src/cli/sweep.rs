@@ -162,15 +162,7 @@ fn finished_earlier(
     Some(RunResult {
         ok: true,
         message: "finished earlier (kept)".into(),
-        metrics: metrics
-            .iter()
-            .map(|m| {
-                values
-                    .iter()
-                    .find(|(n, _)| n == m)
-                    .map_or(f64::NAN, |(_, x)| *x)
-            })
-            .collect(),
+        metrics: pick(&values, metrics),
         wall: Duration::from_secs_f64(v["wall_s"].as_f64().unwrap_or(0.0).max(0.0)),
     })
 }
@@ -459,6 +451,19 @@ fn execute(args: &Args, cache: &Path, log_level: &str) -> Result<(PathBuf, usize
     Ok((summary, failed, done))
 }
 
+/// The values of `metrics` among a run's `(name, value)`s, NaN where missing.
+fn pick(values: &[(String, f64)], metrics: &[String]) -> Vec<f64> {
+    metrics
+        .iter()
+        .map(|m| {
+            values
+                .iter()
+                .find(|(n, _)| n == m)
+                .map_or(f64::NAN, |(_, v)| *v)
+        })
+        .collect()
+}
+
 /// Reads one finished run's files: status from the exit code and log, metrics from
 /// its summary.
 fn collect(
@@ -513,15 +518,7 @@ fn collect(
         Ok(values) => RunResult {
             ok: true,
             message: note,
-            metrics: metrics
-                .iter()
-                .map(|m| {
-                    values
-                        .iter()
-                        .find(|(n, _)| n == m)
-                        .map_or(f64::NAN, |(_, v)| *v)
-                })
-                .collect(),
+            metrics: pick(&values, metrics),
             wall,
         },
         Err(e) => failed(format!("reading {}: {e}", json.display())),
