@@ -18,6 +18,9 @@ cargo build --workspace --all-targets
 stage "build"
 cargo run -q -p fmu-package
 stage "packaging (linux64 with zig, win64)"
+# The tests take the FMUs as just packaged instead of packaging again in each test
+# binary (fmu_package::PACKAGED_ENV).
+export FMU_PACKAGE_DONE=1
 status=0
 cargo test --workspace --no-fail-fast || status=$?
 stage "Rust tests"

@@ -35,15 +35,13 @@ def _binaries(suffix):
                     yield fmu.stem, name, z.read(name)
 
 
-def test_every_fmu_has_both_platforms_or_says_why():
+def test_every_fmu_has_both_platforms():
     assert FMUS, f"no .fmu files in {FMU_DIR}; run `cargo run -p fmu-package` first"
     for fmu in FMUS:
         with zipfile.ZipFile(fmu) as z:
             names = set(z.namelist())
         assert f"binaries/linux64/{fmu.stem}.so" in names
-        # The hardware adapters link the master's Unix-only library (their Cargo.toml).
-        if not fmu.stem.endswith("_adapter"):
-            assert f"binaries/win64/{fmu.stem}.dll" in names, fmu.name
+        assert f"binaries/win64/{fmu.stem}.dll" in names, fmu.name
 
 
 @pytest.mark.parametrize("model,name,data", list(_binaries(".so")), ids=lambda x: str(x)[:40])

@@ -6,8 +6,10 @@
 //! DefaultExperiment step in both, from the same start values, and both print
 //! every Real output after every step with 17 digits; the two must agree (to
 //! 1e-7 of each output's range: see [`disagreement`]) and every FMI call must
-//! return fmi2OK. Needs what scripts/setup.sh
-//! installs: gcc-mingw-w64-x86-64 and wine64.
+//! return fmi2OK. The hardware adapters run their rig in process (offline), and
+//! the robot adapter also over UDP against the (Linux) robot emulator on
+//! loopback. Needs what scripts/setup.sh installs: gcc-mingw-w64-x86-64 and
+//! wine64.
 
 mod common;
 
@@ -38,6 +40,14 @@ fn sets(model: &str) -> &'static [(&'static str, &'static str)] {
         "antagonist" => &[("u_flexor", "0.5")],
         "aquarium" => &[("torque", "0.002")],
         "frog" => &[("activation", "0.5"), ("rate", "2")],
+        // The adapters with their rig emulated in process (no robot on a network):
+        // the foot pressed into the rubber, the aquarium's foot driven.
+        "robot_adapter" => &[
+            ("offline", "1"),
+            ("target.z", "-0.062"),
+            ("target.pitch", "1.5707963"),
+        ],
+        "aquarium_adapter" => &[("offline", "1"), ("torque", "0.002")],
         _ => &[],
     }
 }
@@ -103,88 +113,200 @@ fn every_win64_binary_runs_under_wine_as_its_linux_binary_does() {
     );
     let prefix = tmp.join("wineprefix");
     let (mut checked, mut bitwise) = (Vec::new(), Vec::new());
+    let mut networked = false;
     for fmu in packaged() {
         let id = fmu.file_stem().unwrap().to_string_lossy().into_owned();
         let unpacked = tmp.join(&id);
         common::unpack_into(fmu, &unpacked);
         let dll = unpacked.join(format!("binaries/win64/{id}.dll"));
-        if !dll.exists() {
-            // The hardware adapters: their Cargo.toml says why (win64 = false).
-            assert!(
-                id.ends_with("_adapter"),
-                "{id}.fmu has no binaries/win64/{id}.dll"
-            );
-            continue;
-        }
+        assert!(dll.exists(), "{id}.fmu has no binaries/win64/{id}.dll");
         let xml = std::fs::read_to_string(unpacked.join("modelDescription.xml")).unwrap();
         let md = parse(&xml, Path::new("modelDescription.xml")).unwrap();
-        let vr = |name: &str| {
-            md.variables
-                .iter()
-                .find(|v| v.name == name)
-                .unwrap_or_else(|| panic!("{id} has no variable {name}"))
-                .value_reference
-        };
         let start: Vec<String> = sets(&id)
             .iter()
-            .map(|(name, value)| format!("r:{}={value}", vr(name)))
+            .map(|(name, value)| {
+                let v = md
+                    .variables
+                    .iter()
+                    .find(|v| v.name == *name)
+                    .unwrap_or_else(|| panic!("{id} has no variable {name}"));
+                let kind = match v.kind {
+                    VariableKind::Real { .. } => 'r',
+                    VariableKind::Boolean { .. } => 'b',
+                    _ => 'i',
+                };
+                format!("{kind}:{}={value}", v.value_reference)
+            })
             .collect();
-        let outputs: Vec<String> = md
+        let compared: Vec<&str> = md
             .variables
             .iter()
             .filter(|v| v.causality == Causality::Output)
             .filter(|v| matches!(v.kind, VariableKind::Real { .. }))
-            .map(|v| v.value_reference.to_string())
+            // The adapters' wall-clock measurements (the round trip, the robot's
+            // clock) differ from run to run on any one platform.
+            .filter(|v| !matches!(v.name.as_str(), "link.round_trip" | "link.robot_time"))
+            .map(|v| v.name.as_str())
+            .collect();
+        let outputs: Vec<String> = compared
+            .iter()
+            .map(|name| vr(&md, name).to_string())
             .collect();
         let step = md
             .default_experiment
             .as_ref()
             .and_then(|d| d.step_size)
             .expect("a DefaultExperiment stepSize");
-        let args = |lib: PathBuf, windows: bool| {
+        let args = |lib: PathBuf, windows: bool, start: &str| {
             vec![
                 lib.display().to_string(),
                 md.guid.clone(),
                 resource_uri(&unpacked.join("resources"), windows),
-                start.join(","),
+                start.to_string(),
                 outputs.join(","),
                 "50".to_string(),
                 format!("{step:?}"),
             ]
         };
-        let linux = run(
-            Command::new(&native).args(args(
-                unpacked.join(format!("binaries/linux64/{id}.so")),
-                false,
-            )),
-            &format!("{id} on Linux"),
-        );
-        let windows = run(
-            Command::new(WINE)
-                .arg(&exe)
-                .args(args(dll, true))
-                .env("WINEPREFIX", &prefix)
-                .env("WINEDEBUG", "-all")
-                .env("WINEDLLOVERRIDES", "mscoree,mshtml="),
-            &format!("{id} under wine"),
-        );
-        assert_eq!(
-            linux.lines().filter(|l| l.starts_with("t=")).count(),
-            50,
-            "{id}: {linux}"
-        );
-        if let Some(diff) = disagreement(&linux, &windows) {
-            panic!(
-                "{id}: the win64 binary's outputs differ from the linux64 binary's: {diff}\n--- linux\n{linux}\n--- wine\n{windows}"
-            );
-        }
+        let linux_with = |start: &str| {
+            run(
+                Command::new(&native).args(args(
+                    unpacked.join(format!("binaries/linux64/{id}.so")),
+                    false,
+                    start,
+                )),
+                &format!("{id} on Linux"),
+            )
+        };
+        let windows_with = |start: &str| {
+            run(
+                Command::new(WINE)
+                    .arg(&exe)
+                    .args(args(dll.clone(), true, start))
+                    .env("WINEPREFIX", &prefix)
+                    .env("WINEDEBUG", "-all")
+                    .env("WINEDLLOVERRIDES", "mscoree,mshtml="),
+                &format!("{id} under wine"),
+            )
+        };
+        let start = start.join(",");
+        let (linux, windows) = (linux_with(&start), windows_with(&start));
+        compare(&id, &linux, &windows);
         if linux == windows {
             bitwise.push(id.clone());
+        }
+        if id == "robot_adapter" {
+            // Over the network too: the DLL's UDP (Winsock under wine) against a
+            // robot emulator on loopback, lock-step, as the .so does, each with
+            // an emulator of its own. A reply may take up to 1 s (a loaded
+            // machine, wine), so that none is lost: a lost one would change the
+            // physics (its channels hold their last values).
+            let offline = format!("b:{}=", vr(&md, "offline"));
+            let network = |port: u16| {
+                let mut sets = vec![
+                    format!("{offline}0"),
+                    format!("i:{}={port}", vr(&md, "robot.port")),
+                    format!("r:{}=1.0", vr(&md, "reply_timeout")),
+                ];
+                sets.extend(
+                    start
+                        .split(',')
+                        .filter(|s| !s.starts_with(&offline))
+                        .map(String::from),
+                );
+                sets.join(",")
+            };
+            let (robot, port) = robot_emulator();
+            let linux = linux_with(&network(port));
+            drop(robot);
+            let (robot, port) = robot_emulator();
+            let windows = windows_with(&network(port));
+            drop(robot);
+            compare("robot_adapter over UDP", &linux, &windows);
+            // Every reply came on time, and the robot's foot felt the rubber.
+            let last = linux.lines().rfind(|l| l.starts_with("t=")).unwrap();
+            let value = |name: &str| -> f64 {
+                let column = compared.iter().position(|n| *n == name).unwrap();
+                last.split(' ').nth(1 + column).unwrap().parse().unwrap()
+            };
+            assert_eq!(value("link.success_rate"), 1.0, "{last}");
+            assert!(value("wrench.fz").abs() > 0.1, "{last}");
+            networked = true;
         }
         checked.push(id);
     }
     eprintln!("win64 = linux64 for {checked:?}; bit for bit for {bitwise:?}");
-    assert!(checked.len() >= 7, "only {checked:?} have win64 binaries");
+    assert!(checked.len() >= 9, "only {checked:?} have win64 binaries");
+    assert!(networked, "the robot adapter ran over UDP");
+}
+
+/// The value reference of a variable by name.
+fn vr(md: &cosim_fmi::description::ModelDescription, name: &str) -> u32 {
+    md.variables
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .value_reference
+}
+
+/// Both drivers did 50 steps with every call fmi2OK, and agree (see [`disagreement`]).
+fn compare(what: &str, linux: &str, windows: &str) {
+    assert_eq!(
+        linux.lines().filter(|l| l.starts_with("t=")).count(),
+        50,
+        "{what}: {linux}"
+    );
+    if let Some(diff) = disagreement(linux, windows) {
+        panic!(
+            "{what}: the win64 binary's outputs differ from the linux64 binary's: {diff}\n--- linux\n{linux}\n--- wine\n{windows}"
+        );
+    }
+}
+
+/// The robot emulator (the Linux program, lock-step, the manipulator rig from the
+/// packaged FMUs) on a free loopback port; killed when dropped.
+struct Robot(std::process::Child);
+
+impl Drop for Robot {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn robot_emulator() -> (Robot, u16) {
+    use std::io::BufRead;
+    let exe = std::env::current_exe().unwrap();
+    let program = exe
+        .parent()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .join("robot-emulator");
+    assert!(
+        program.is_file(),
+        "{} is not built: `cargo build -p robot-emulator`",
+        program.display()
+    );
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut child = Command::new(&program)
+        .arg("--fmus")
+        .arg(workspace_root().join("target/fmus"))
+        .args(["--bind", &format!("127.0.0.1:{port}"), "--watchdog", "30"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stderr.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let robot = Robot(child);
+    assert!(line.contains(&format!("on 127.0.0.1:{port}")), "{line}");
+    (robot, port)
 }
 
 /// Where two drivers' outputs disagree by more than 1e-7 of the output's largest

@@ -741,6 +741,46 @@ pub fn package(
     Ok(dest)
 }
 
+/// The environment variable that says every FMU was just packaged (scripts/test.sh
+/// sets it after its packaging stage): then [`packaged_or_package_all`] takes the
+/// `.fmu` files as they are instead of running the 16 cargo builds again in every
+/// test binary (about 12 s each even when nothing changed: most of it zig's and
+/// cargo's start-up).
+pub const PACKAGED_ENV: &str = "FMU_PACKAGE_DONE";
+
+/// The packaged `.fmu` of every FMU crate, as [`package_all`] would return them:
+/// without building or packaging when [`PACKAGED_ENV`] is `1` (then a missing file
+/// is an error that says so), otherwise by [`package_all`] with a build.
+pub fn packaged_or_package_all(
+    dir: &Path,
+    toolchain: Toolchain,
+) -> Result<Vec<PathBuf>, PackageError> {
+    if std::env::var(PACKAGED_ENV).as_deref() != Ok("1") {
+        return package_all(dir, true, toolchain);
+    }
+    let ws = Workspace::discover(dir)?;
+    if ws.fmus.is_empty() {
+        return Err(PackageError::NoFmus);
+    }
+    ws.fmus
+        .iter()
+        .map(|f| {
+            let path = ws.fmu_dir().join(format!("{}.fmu", f.model_identifier));
+            if path.is_file() {
+                Ok(path)
+            } else {
+                Err(PackageError::File {
+                    path,
+                    message: format!(
+                        "not packaged, though {PACKAGED_ENV}=1 says every FMU was: \
+                         run `cargo run -p fmu-package`, or unset {PACKAGED_ENV}"
+                    ),
+                })
+            }
+        })
+        .collect()
+}
+
 /// Builds (unless `build` is false) and packages every FMU crate.
 pub fn package_all(
     dir: &Path,

@@ -35,7 +35,7 @@ fn root() -> PathBuf {
 fn packaged() {
     static ONCE: OnceLock<()> = OnceLock::new();
     ONCE.get_or_init(|| {
-        fmu_package::package_all(&root(), true, fmu_package::Toolchain::Portable)
+        fmu_package::packaged_or_package_all(&root(), fmu_package::Toolchain::Portable)
             .unwrap_or_else(|e| panic!("{e}"));
     });
 }

@@ -42,7 +42,7 @@
 //!   [`telemetry`]: per-step timing of a real-time run;
 //! * [`recording`]: record and replay of hardware instances;
 //! * [`companion`]: programs a run needs beside its FMUs;
-//! * [`isolation`]: an FMU instance in a worker process of its own;
+//! * `isolation`: an FMU instance in a worker process of its own (Unix only);
 //! * [`provenance`]: where a result came from (version, commit, files' SHA-256);
 //! * [`compare`]: a result against a reference (the cross-check's band rule).
 //!
@@ -58,6 +58,7 @@ pub mod companion;
 pub mod compare;
 pub mod execution;
 pub mod experiment;
+#[cfg(unix)]
 pub mod isolation;
 pub mod mock;
 pub mod model;

@@ -78,6 +78,16 @@ pub fn shown(path: &Path) -> String {
     out.display().to_string()
 }
 
+/// This machine's name (empty if it cannot be read).
+fn host_name() -> String {
+    #[cfg(unix)]
+    return nix::unistd::gethostname()
+        .map(|h| h.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    #[cfg(not(unix))]
+    return std::env::var("COMPUTERNAME").unwrap_or_default();
+}
+
 /// The SHA-256 of a file, in hex; none if it is not a readable file.
 pub fn sha256_file(path: &Path) -> Option<String> {
     let mut file = std::fs::File::open(path).ok()?;
@@ -153,9 +163,7 @@ impl Provenance {
             command: std::env::args().collect(),
             fmus,
             inputs,
-            host: nix::unistd::gethostname()
-                .map(|h| h.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            host: host_name(),
             started: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
         }
     }

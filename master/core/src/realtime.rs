@@ -413,8 +413,12 @@ pub struct Paced {
 /// a child pinned with it to the same CPU.
 #[derive(Debug)]
 pub struct OsScheduling {
+    // Read where there is something to restore (Unix).
+    #[cfg_attr(not(unix), allow(dead_code))]
     thread: std::thread::ThreadId,
+    #[cfg(unix)]
     affinity: Option<nix::sched::CpuSet>,
+    #[cfg(unix)]
     class: Option<ThreadClass>,
     /// SCHED_FIFO was granted (also when what the thread had could not be read).
     fifo: bool,
@@ -450,12 +454,14 @@ pub fn throttle_safe_busy_wait(busy_wait: Duration, period: Duration, fifo: bool
 /// given back "priority 0" came back at the lowest priority there is, and every
 /// process it started afterwards (the robot emulator, a companion) with it, which
 /// a busy machine then starves.
+#[cfg(unix)]
 #[derive(Debug, Clone, Copy)]
 struct ThreadClass {
     policy: std::ffi::c_int,
     priority: std::ffi::c_int,
 }
 
+#[cfg(unix)]
 impl ThreadClass {
     /// The calling thread's.
     fn current() -> std::io::Result<ThreadClass> {
@@ -489,6 +495,7 @@ impl ThreadClass {
     }
 }
 
+#[cfg(unix)]
 impl Drop for OsScheduling {
     fn drop(&mut self) {
         if std::thread::current().id() != self.thread {
@@ -520,6 +527,7 @@ pub enum Cpu {
 /// what was granted, and returns what to restore (when dropped). Neither is
 /// required: a system that refuses (no privilege, a container) gets one warning and
 /// the run carries on.
+#[cfg(unix)]
 pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsScheduling) {
     use thread_priority::ThreadPriority;
     use thread_priority::unix::{
@@ -573,6 +581,22 @@ pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsSched
         parts.join(", ")
     };
     (said, restore)
+}
+
+/// Elsewhere (the hardware adapters' Windows binaries): neither pinning nor a
+/// real-time class, with one warning if either was asked for.
+#[cfg(not(unix))]
+pub fn os_scheduling(pin: Option<Cpu>, realtime_class: bool) -> (String, OsScheduling) {
+    if pin.is_some() || realtime_class {
+        tracing::warn!(
+            "real time: pinning and a real-time class are for Linux; carrying on without"
+        );
+    }
+    let restore = OsScheduling {
+        thread: std::thread::current().id(),
+        fifo: false,
+    };
+    ("no pinning, normal scheduling".into(), restore)
 }
 
 impl Paced {

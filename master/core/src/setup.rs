@@ -267,7 +267,9 @@ pub(crate) struct Shared {
     companions: Vec<experiment::CompanionSpec>,
     dir: PathBuf,
     replays: Vec<(String, Arc<Recording>)>,
-    /// `step_timeout`: isolated instances are stopped when a call takes longer.
+    /// `step_timeout`: isolated instances are stopped when a call takes longer
+    /// (isolation being Unix's, not read elsewhere).
+    #[cfg_attr(not(unix), allow(dead_code))]
     step_timeout: Option<std::time::Duration>,
 }
 
@@ -622,6 +624,15 @@ fn slaves(shared: &Shared) -> Result<Slaves, Error> {
             .as_ref()
             .is_some_and(|c| c.can_get_and_set_fmu_state);
         let slave: Box<dyn Slave> = match source {
+            #[cfg(not(unix))]
+            Source::Fmu(_) if inst.isolated => {
+                return Err(Error::Setup(format!(
+                    "instance '{}': isolation = \"process\" (a worker process per FMU) runs on \
+                     Linux only; leave it out to run the instance in process",
+                    inst.name
+                )));
+            }
+            #[cfg(unix)]
             Source::Fmu(fmu) if inst.isolated => {
                 let program = crate::isolation::worker_program()
                     .map_err(|m| Error::Setup(format!("instance '{}': {m}", inst.name)))?;

@@ -33,6 +33,9 @@ fn packaged_musculotendon() -> Option<PathBuf> {
     let path = target.join("fmus/musculotendon.fmu");
     if path.is_file() {
         Some(path)
+    } else if std::env::var("FMU_PACKAGE_DONE").as_deref() == Ok("1") {
+        // scripts/test.sh has packaged every FMU: a missing one is a failure there.
+        panic!("{} is missing though FMU_PACKAGE_DONE=1", path.display());
     } else {
         eprintln!(
             "skipped: {} does not exist; build it with `cargo run -p fmu-package`",

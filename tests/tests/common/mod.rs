@@ -13,11 +13,12 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// Builds and packages every FMU of ours once per test binary.
+/// Builds and packages every FMU of ours once per test binary (or takes them as
+/// scripts/test.sh has just packaged them: `fmu_package::PACKAGED_ENV`).
 pub fn packaged() -> &'static [PathBuf] {
     static FMUS: OnceLock<Vec<PathBuf>> = OnceLock::new();
     FMUS.get_or_init(|| {
-        fmu_package::package_all(&workspace_root(), true, fmu_package::Toolchain::Portable)
+        fmu_package::packaged_or_package_all(&workspace_root(), fmu_package::Toolchain::Portable)
             .unwrap_or_else(|e| panic!("{e}"))
     })
 }

@@ -527,18 +527,15 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
                     }
                 }
             }
-            eprintln!(
-                "results: {}",
-                std::fs::canonicalize(&output)
-                    .unwrap_or(output.clone())
-                    .display()
-            );
+            // Absolute, without the `..` of paths relative to the experiment file.
+            let shown = cosim_core::provenance::shown;
+            eprintln!("results: {}", shown(&output));
             if let Ok(files) = &files {
                 for (what, path) in files {
-                    eprintln!("{what}: {}", path.display());
+                    eprintln!("{what}: {}", shown(path));
                 }
             }
-            eprintln!("provenance: {}", provenance_file.display());
+            eprintln!("provenance: {}", shown(&provenance_file));
         }
         if let Some(path) = &args.summary_json {
             let written = files.as_ref().map(Vec::as_slice).unwrap_or(&[]);
