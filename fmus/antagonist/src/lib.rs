@@ -665,6 +665,9 @@ impl Model for Antagonist {
         );
         let lambdas = [f.lambda.into(), e.lambda.into()];
         t.feedthrough(&[v.stiffness.into(), v.damping_ratio.into()], &lambdas);
+        // At initialization no perturbation has begun: no deflection to measure a
+        // stiffness over, whatever the torque.
+        t.initial_feedthrough(&[v.perturbation.stiffness.into()], &[]);
         v
     }
 

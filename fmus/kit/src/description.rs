@@ -216,7 +216,22 @@ fn render(info: &ModelInfo, table: &VariableTable, guid: &str, fmu_state: bool) 
             (index(v), deps.join(" "))
         })
         .collect();
-    let initial_unknowns: Vec<usize> = table
+    // In initialization mode the knowns are the parameters with initial="exact" and
+    // the inputs: an output depends on the inputs the table declares for
+    // initialization (its direct feedthrough unless the model says otherwise;
+    // tests/python/test_dependencies_fmpy.py perturbs them in initialization mode)
+    // and, as far as the table can tell, on every parameter (none of which can
+    // close a loop: they are set before initialization). A calculated parameter
+    // depends on the parameters.
+    let parameters: Vec<usize> = table
+        .variables()
+        .iter()
+        .filter(|v| {
+            v.causality == Causality::Parameter && matches!(v.initial, None | Some(Initial::Exact))
+        })
+        .map(index)
+        .collect();
+    let initial_unknowns: Vec<(usize, String)> = table
         .variables()
         .iter()
         .filter(|v| {
@@ -224,7 +239,14 @@ fn render(info: &ModelInfo, table: &VariableTable, guid: &str, fmu_state: bool) 
                 && matches!(v.initial, Some(Initial::Approx | Initial::Calculated)))
                 || v.causality == Causality::CalculatedParameter
         })
-        .map(index)
+        .map(|v| {
+            let inputs = v.initial_depends_on.as_ref().unwrap_or(&v.depends_on);
+            let mut deps: Vec<usize> = inputs.iter().map(|d| *d as usize + 1).collect();
+            deps.extend(&parameters);
+            deps.sort_unstable();
+            let deps: Vec<String> = deps.iter().map(usize::to_string).collect();
+            (index(v), deps.join(" "))
+        })
         .collect();
     let _ = writeln!(w, "  <ModelStructure>");
     if !outputs.is_empty() {
@@ -236,8 +258,8 @@ fn render(info: &ModelInfo, table: &VariableTable, guid: &str, fmu_state: bool) 
     }
     if !initial_unknowns.is_empty() {
         let _ = writeln!(w, "    <InitialUnknowns>");
-        for i in &initial_unknowns {
-            let _ = writeln!(w, r#"      <Unknown index="{i}"/>"#);
+        for (i, deps) in &initial_unknowns {
+            let _ = writeln!(w, r#"      <Unknown index="{i}" dependencies="{deps}"/>"#);
         }
         let _ = writeln!(w, "    </InitialUnknowns>");
     }
@@ -352,9 +374,42 @@ mod tests {
         assert!(x.contains(r#"<Real unit="N/m" min="0.0" start="2.0"/>"#));
         assert!(x.contains(r#"<Integer min="1" max="9" start="3"/>"#));
         assert!(x.contains("<Outputs>\n      <Unknown index=\"3\" dependencies=\"\"/>"));
-        assert!(x.contains("<InitialUnknowns>\n      <Unknown index=\"3\"/>"));
+        // At initialization: the parameters k and n (indices 1 and 4), not u.
+        assert!(x.contains("<InitialUnknowns>\n      <Unknown index=\"3\" dependencies=\"1 4\"/>"));
         assert!(x.contains(&format!(r#"guid="{}""#, d.guid)));
         assert!(x.contains(r#"stepSize="0.001""#));
+    }
+
+    #[test]
+    fn initial_unknowns_depend_on_their_direct_inputs_and_the_parameters() {
+        let mut t = TableBuilder::new();
+        t.parameter_real("k", 2.0, "N/m", "stiffness");
+        let u = t.input_real("u", 0.0, "N", "force").handle();
+        let v = t.input_real("v", 0.0, "N", "another force").handle();
+        let y = t.output_real("y", "m", "position").handle();
+        let z = t.output_real("z", "m", "another position").handle();
+        t.feedthrough(&[y.into(), z.into()], &[u.into()]);
+        t.initial_feedthrough(&[z.into()], &[v.into()]);
+        let x = generate(&INFO, &t.finish().unwrap(), true).xml;
+        // Between communication points y and z on u; at initialization y on u and
+        // the parameter k, z on v (as declared for it) and k.
+        let initial = x.split("<InitialUnknowns>").nth(1).unwrap();
+        assert!(
+            x.contains(r#"<Unknown index="4" dependencies="2"/>"#),
+            "{x}"
+        );
+        assert!(
+            x.contains(r#"<Unknown index="5" dependencies="2"/>"#),
+            "{x}"
+        );
+        assert!(
+            initial.contains(r#"<Unknown index="4" dependencies="1 2"/>"#),
+            "{x}"
+        );
+        assert!(
+            initial.contains(r#"<Unknown index="5" dependencies="1 3"/>"#),
+            "{x}"
+        );
     }
 
     #[test]

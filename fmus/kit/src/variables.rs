@@ -97,6 +97,11 @@ pub struct Variable {
     /// (a change of one of them moves the output without a doStep), sorted. Empty:
     /// the output moves only in doStep. [`TableBuilder::feedthrough`] declares them.
     pub depends_on: Vec<u32>,
+    /// For an output: the inputs it depends on in initialization mode, where they
+    /// differ from [`Self::depends_on`] (the model's initialization computes it
+    /// another way: an arm started at rest at its target, a memory still empty);
+    /// `None`: the same. [`TableBuilder::initial_feedthrough`] declares them.
+    pub initial_depends_on: Option<Vec<u32>>,
     /// For an Integer declared as an [`Enumeration`]: its type.
     pub enumeration: Option<Enumeration>,
 }
@@ -219,8 +224,9 @@ impl std::error::Error for TableError {}
 pub struct TableBuilder {
     vars: Vec<Variable>,
     counts: [u32; 4],
-    /// Declared by [`TableBuilder::feedthrough`], applied by [`TableBuilder::finish`].
-    feedthrough: Vec<(VarRef, Vec<VarRef>)>,
+    /// Declared by [`TableBuilder::feedthrough`] (false) and
+    /// [`TableBuilder::initial_feedthrough`] (true), applied by [`TableBuilder::finish`].
+    feedthrough: Vec<(VarRef, Vec<VarRef>, bool)>,
 }
 
 /// A declaration being refined (bounds, variability); finish it with `.handle()`.
@@ -329,6 +335,7 @@ impl TableBuilder {
             min: None,
             max: None,
             depends_on: Vec::new(),
+            initial_depends_on: None,
             enumeration: None,
         });
         Decl {
@@ -508,13 +515,23 @@ impl TableBuilder {
     /// non-output or non-input.
     pub fn feedthrough(&mut self, outputs: &[VarRef], inputs: &[VarRef]) {
         for o in outputs {
-            self.feedthrough.push((*o, inputs.to_vec()));
+            self.feedthrough.push((*o, inputs.to_vec(), false));
+        }
+    }
+
+    /// Declares the inputs each of `outputs` depends on in initialization mode
+    /// (`<InitialUnknowns>`), for an output whose initialization differs from its
+    /// [`Self::feedthrough`], which is otherwise taken: `&[]` says it depends on
+    /// none there. Calls add up; the same checks as [`Self::feedthrough`].
+    pub fn initial_feedthrough(&mut self, outputs: &[VarRef], inputs: &[VarRef]) {
+        for o in outputs {
+            self.feedthrough.push((*o, inputs.to_vec(), true));
         }
     }
 
     /// Checks the table against the standard's rules and freezes it.
     pub fn finish(mut self) -> Result<VariableTable, TableError> {
-        for (output, inputs) in std::mem::take(&mut self.feedthrough) {
+        for (output, inputs, initial) in std::mem::take(&mut self.feedthrough) {
             let name = |r: VarRef| {
                 self.vars
                     .get(r.0 as usize)
@@ -547,9 +564,14 @@ impl TableBuilder {
                 }
             }
             let o = &mut self.vars[output.0 as usize];
-            o.depends_on.extend(inputs.iter().map(|i| i.0));
-            o.depends_on.sort_unstable();
-            o.depends_on.dedup();
+            let deps = if initial {
+                o.initial_depends_on.get_or_insert_with(Vec::new)
+            } else {
+                &mut o.depends_on
+            };
+            deps.extend(inputs.iter().map(|i| i.0));
+            deps.sort_unstable();
+            deps.dedup();
         }
         let mut by_name = HashMap::new();
         let mut enumerations = std::collections::BTreeMap::new();

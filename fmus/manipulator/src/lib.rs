@@ -772,6 +772,29 @@ impl Model for Manipulator {
         t.feedthrough(&[v.workspace_clamped.into()], &pose);
         t.feedthrough(&[v.position_error.into()], &[pose[0], pose[1]]);
         t.feedthrough(&[v.angle_error.into()], &[pose[2]]);
+        // At initialization the arm starts at rest where the target pose puts it
+        // (inverse kinematics, then its sag under gravity): its joints, their
+        // torques, the foot and what the rig measures follow the whole pose; the
+        // foot's pitch is the target's (the wrist takes what the other joints
+        // leave), so its angle error starts at 0 whatever the pose.
+        let mut at_start: Vec<fmu_kit::VarRef> = v
+            .joints
+            .iter()
+            .flat_map(|j| [j.angle, j.torque, j.motor_torque, j.measured_angle])
+            .map(Into::into)
+            .collect();
+        let [m_x, m_z, m_pitch] = v.measured.handles();
+        at_start.extend::<[fmu_kit::VarRef; 6]>([
+            v.ee.a.into(),
+            v.ee.b.into(),
+            v.position_error.into(),
+            m_x.into(),
+            m_z.into(),
+            m_pitch.into(),
+        ]);
+        t.initial_feedthrough(&at_start, &pose);
+        t.initial_feedthrough(&[v.ee.c.into()], &[pose[2]]);
+        t.initial_feedthrough(&[v.angle_error.into()], &[]);
         v
     }
 

@@ -386,6 +386,20 @@ impl Model for Substrate {
             &[v.z.into(), v.pitch.into()],
         );
         t.feedthrough(&[v.elastic_energy.into()], &pose);
+        // At initialization the plastic memory is empty, so x does not act yet; the
+        // initial press sets the residual depth (from the pose), and the elastic
+        // energy is taken from the force there, rate factor included.
+        let twist = [v.vx.into(), v.vz.into(), v.pitch_rate.into()];
+        let (at_z, at_pitch) = (v.z.into(), v.pitch.into());
+        t.initial_feedthrough(
+            &[v.fx.into(), v.my.into(), v.tangential_state.into()],
+            &[at_z, at_pitch, twist[0], twist[1], twist[2]],
+        );
+        t.initial_feedthrough(
+            &[v.fz.into(), v.elastic_energy.into()],
+            &[at_z, at_pitch, twist[1], twist[2]],
+        );
+        t.initial_feedthrough(&[v.residual_depth.into()], &[at_z, at_pitch]);
         v
     }
 
