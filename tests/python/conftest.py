@@ -26,6 +26,19 @@ def build_minimal_fmu(folder, name="minimal", cflags=()):
     return fmu
 
 
+def reader_folder(folder):
+    """`folder` laid out like the repository, as a reader's clone is: a copy of
+    experiments/, results/ empty, target/ and .venv/ the repository's own (so
+    commands run there write nothing into the repository)."""
+    folder = Path(folder)
+    shutil.copytree(ROOT / "experiments", folder / "experiments",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.csv.partial"))
+    (folder / "results").mkdir()
+    for name in ("target", ".venv"):
+        (folder / name).symlink_to(ROOT / name)
+    return folder
+
+
 def cosim_binary():
     for profile in ("debug", "release"):
         exe = ROOT / "target" / profile / "cosim"

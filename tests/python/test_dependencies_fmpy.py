@@ -103,8 +103,9 @@ def _typed(slave, v):
     return getattr(slave, "get" + kind), getattr(slave, "set" + kind)
 
 
-def _observe(path, md, state):
-    """{output name: set of input names that moved it} in one state."""
+def _observe(path, md, state, initialization=False):
+    """{output name: set of input names that moved it} in one state: after its
+    steps, or (`initialization`) in initialization mode after its start values."""
     folder = extract(path)
     slave = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="deps")
@@ -120,17 +121,18 @@ def _observe(path, md, state):
                 _typed(slave, v)[1]([v.valueReference], [x])
 
         put(state["set"])
-        slave.exitInitializationMode()
-        h = float(md.defaultExperiment.stepSize)
-        t = 0.0
-        for _ in range(state["steps"]):
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-            t += h
-        if "then" in state:
-            put(state["then"])
-            for _ in range(state["more"]):
+        if not initialization:
+            slave.exitInitializationMode()
+            h = float(md.defaultExperiment.stepSize)
+            t = 0.0
+            for _ in range(state["steps"]):
                 slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                 t += h
+            if "then" in state:
+                put(state["then"])
+                for _ in range(state["more"]):
+                    slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                    t += h
         outputs = [v for v in md.modelVariables if v.causality == "output"]
 
         def read():
@@ -154,84 +156,53 @@ def _observe(path, md, state):
             for o, a, b in zip(outputs, base, after):
                 if a != b:
                     moved.setdefault(o.name, set()).add(u.name)
-        slave.terminate()
+        if not initialization:
+            slave.terminate()
         return moved
     finally:
         slave.freeInstance()
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _compare(model, path, md, declared, initialization, not_shown):
+    """The inputs that moved each output over the model's states against those
+    `declared` ({output: names}; parameters in it are left aside): none missed,
+    none declared that no state showed unless `not_shown` says why."""
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    observed = {}
+    for state in STATES[model]:
+        for name, moved in _observe(str(path), md, state, initialization).items():
+            observed.setdefault(name, set()).update(moved)
+    where = "at initialization" if initialization else "within a step"
+    missed = {o: sorted(i - declared[o]) for o, i in observed.items() if i - declared[o]}
+    assert not missed, f"{model}: outputs that move {where} with inputs they do not declare: {missed}"
+    unseen = {
+        o: sorted((d & inputs) - observed.get(o, set()))
+        for o, d in declared.items()
+        if (d & inputs) - observed.get(o, set()) and (model, o) not in not_shown
+    }
+    assert not unseen, f"{model}: declared dependencies {where} that no state showed: {unseen}"
+
+
+def _model(model):
+    path = FMU_DIR / f"{model}.fmu"
+    assert path.exists(), f"{path} is missing; run `cargo run -p fmu-package` first"
+    return path, read_model_description(str(path))
 
 
 @pytest.mark.parametrize("model", sorted(STATES))
 def test_declared_dependencies_are_the_ones_that_act(model):
-    path = FMU_DIR / f"{model}.fmu"
-    assert path.exists(), f"{path} is missing; run `cargo run -p fmu-package` first"
-    md = read_model_description(str(path))
+    path, md = _model(model)
     declared = {}
     for u in md.outputs:
         assert u.dependencies is not None, f"{u.variable.name} declares no dependencies"
         declared[u.variable.name] = {d.name for d in u.dependencies}
-    observed = {}
-    for state in STATES[model]:
-        for name, inputs in _observe(str(path), md, state).items():
-            observed.setdefault(name, set()).update(inputs)
-    missed = {o: sorted(i - declared[o]) for o, i in observed.items() if i - declared[o]}
-    assert not missed, f"{model}: outputs that move with inputs they do not declare: {missed}"
-    unseen = {
-        o: sorted(d - observed.get(o, set()))
-        for o, d in declared.items()
-        if d - observed.get(o, set()) and (model, o) not in NOT_SHOWN
-    }
-    assert not unseen, f"{model}: declared dependencies that no state showed: {unseen}"
-
-
-def _observe_initialization(path, md, state):
-    """{output name: set of input and parameter names that moved it} in
-    initialization mode, after the state's start values."""
-    folder = extract(path)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="deps")
-    try:
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        by_name = {v.name: v for v in md.modelVariables}
-        for name, x in state["set"].items():
-            v = by_name[name]
-            _typed(slave, v)[1]([v.valueReference], [x])
-        outputs = [v for v in md.modelVariables if v.causality == "output"]
-
-        def read():
-            return [_typed(slave, v)[0]([v.valueReference])[0] for v in outputs]
-
-        base = read()
-        moved = {}
-        for u in (v for v in md.modelVariables if v.causality == "input"):
-            get, set_ = _typed(slave, u)
-            x = get([u.valueReference])[0]
-            if u.type == "Real":
-                y = x + max(abs(x) * 1e-3, 1e-4)
-            elif u.type == "Boolean":
-                y = not x
-            else:
-                y = x + 1
-            set_([u.valueReference], [y])
-            after = read()
-            set_([u.valueReference], [x])
-            assert read() == base, f"{u.name}: the outputs did not come back with it"
-            for o, a, b in zip(outputs, base, after):
-                if a != b:
-                    moved.setdefault(o.name, set()).add(u.name)
-        return moved
-    finally:
-        slave.freeInstance()
-        shutil.rmtree(folder, ignore_errors=True)
+    _compare(model, path, md, declared, False, NOT_SHOWN)
 
 
 @pytest.mark.parametrize("model", sorted(STATES))
 def test_initial_unknowns_declare_the_inputs_that_act_and_the_parameters(model):
-    path = FMU_DIR / f"{model}.fmu"
-    assert path.exists(), f"{path} is missing; run `cargo run -p fmu-package` first"
-    md = read_model_description(str(path))
+    path, md = _model(model)
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     declared = {}
     for u in md.initialUnknowns:
@@ -243,15 +214,4 @@ def test_initial_unknowns_declare_the_inputs_that_act_and_the_parameters(model):
     for o, d in declared.items():
         assert parameters <= d, f"{model}: {o} leaves out the parameters {sorted(parameters - d)}"
         assert d <= parameters | inputs, f"{model}: {o} depends on unknowns {sorted(d - parameters - inputs)}"
-    observed = {}
-    for state in STATES[model]:
-        for name, knowns in _observe_initialization(str(path), md, state).items():
-            observed.setdefault(name, set()).update(knowns)
-    missed = {o: sorted(k - declared[o]) for o, k in observed.items() if k - declared[o]}
-    assert not missed, f"{model}: initial unknowns that move with knowns they do not declare: {missed}"
-    unseen = {
-        o: sorted((d & inputs) - observed.get(o, set()))
-        for o, d in declared.items()
-        if (d & inputs) - observed.get(o, set()) and (model, o) not in INIT_NOT_SHOWN
-    }
-    assert not unseen, f"{model}: declared input dependencies at initialization that no state showed: {unseen}"
+    _compare(model, path, md, declared, True, INIT_NOT_SHOWN)

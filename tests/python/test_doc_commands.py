@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from fmpy.util import write_csv
 
-from conftest import ROOT, cosim_binary
+from conftest import ROOT, cosim_binary, reader_folder
 
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 COMMAND = re.compile(r"^(\./target/release/cosim|target/release/|cosim |cargo |bash scripts/)")
@@ -137,10 +137,7 @@ def the_master_synopsis():
 def reader(tmp_path):
     """A folder laid out like the repository (experiments/ copied, results/ empty),
     with a one-model tree in the FMI cross-check's layout for `cross-check`."""
-    shutil.copytree(ROOT / "experiments", tmp_path / "experiments",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.csv.partial"))
-    (tmp_path / "results").mkdir()
-    (tmp_path / "target").symlink_to(ROOT / "target")
+    reader_folder(tmp_path)
     fmu = ROOT / "target" / "fmus" / "substrate.fmu"
     model = tmp_path / "fmi-cross-check/fmus/2.0/cs/linux64/biocosim/1.0/substrate"
     model.mkdir(parents=True)

@@ -11,12 +11,13 @@ before the tests (checked below).
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from conftest import reader_folder
 
 ROOT = Path(__file__).resolve().parents[2]
 DONE_BY_TEST_SH = {"bash scripts/setup.sh", "cargo run --release -p fmu-package"}
@@ -29,12 +30,7 @@ def blocks(path, language):
 
 @pytest.fixture
 def reader(tmp_path):
-    shutil.copytree(ROOT / "experiments", tmp_path / "experiments",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.csv.partial"))
-    (tmp_path / "results").mkdir()
-    for name in ("target", ".venv"):
-        (tmp_path / name).symlink_to(ROOT / name)
-    return tmp_path
+    return reader_folder(tmp_path)
 
 
 def run_sh(folder, script):

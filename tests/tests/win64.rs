@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{packaged, workspace_root};
+use cosim_core::companion::Companion;
+use cosim_core::experiment::CompanionSpec;
 use cosim_fmi::description::{Causality, VariableKind, parse};
 
 const MINGW: &str = "x86_64-w64-mingw32-gcc";
@@ -264,18 +266,9 @@ fn compare(what: &str, linux: &str, windows: &str) {
 }
 
 /// The robot emulator (the Linux program, lock-step, the manipulator rig from the
-/// packaged FMUs) on a free loopback port; killed when dropped.
-struct Robot(std::process::Child);
-
-impl Drop for Robot {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn robot_emulator() -> (Robot, u16) {
-    use std::io::BufRead;
+/// packaged FMUs) on a free loopback port, started as an experiment's
+/// `[[companions]]` is (ready once it says where it listens); stopped when dropped.
+fn robot_emulator() -> (Companion, u16) {
     let exe = std::env::current_exe().unwrap();
     let program = exe
         .parent()
@@ -283,29 +276,23 @@ fn robot_emulator() -> (Robot, u16) {
         .parent()
         .unwrap()
         .join("robot-emulator");
-    assert!(
-        program.is_file(),
-        "{} is not built: `cargo build -p robot-emulator`",
-        program.display()
-    );
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap()
         .port();
-    let mut child = Command::new(&program)
-        .arg("--fmus")
-        .arg(workspace_root().join("target/fmus"))
-        .args(["--bind", &format!("127.0.0.1:{port}"), "--watchdog", "30"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufReader::new(child.stderr.as_mut().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let robot = Robot(child);
-    assert!(line.contains(&format!("on 127.0.0.1:{port}")), "{line}");
+    let at = format!("127.0.0.1:{port}");
+    let fmus = workspace_root().join("target/fmus");
+    let spec = CompanionSpec {
+        command: [program.to_str().unwrap(), "--fmus", fmus.to_str().unwrap()]
+            .into_iter()
+            .chain(["--bind", &at, "--watchdog", "30"])
+            .map(String::from)
+            .collect(),
+        ready: Some(format!("on {at}")),
+        timeout: 30.0,
+    };
+    let robot = Companion::start(&spec, &workspace_root()).unwrap_or_else(|e| panic!("{e}"));
     (robot, port)
 }
 

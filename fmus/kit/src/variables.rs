@@ -556,10 +556,17 @@ impl TableBuilder {
                 if self.vars.get(i.0 as usize).map(|v| v.causality) != Some(Causality::Input) {
                     return Err(TableError {
                         variable: o.name.clone(),
-                        problem: format!(
-                            "feedthrough from {}, which is not an input: only inputs are known between communication points",
-                            name(*i)
-                        ),
+                        problem: if initial {
+                            format!(
+                                "initial feedthrough from {}, which is not an input: list inputs only (every parameter is listed for every initial unknown already)",
+                                name(*i)
+                            )
+                        } else {
+                            format!(
+                                "feedthrough from {}, which is not an input: only inputs are known between communication points",
+                                name(*i)
+                            )
+                        },
                     });
                 }
             }
@@ -854,6 +861,38 @@ mod tests {
         t.feedthrough(&[y.into()], &[q.into()]);
         let e = t.finish().unwrap_err();
         assert!(e.problem.contains("q, which is not an input"), "{e}");
+    }
+
+    #[test]
+    fn initial_feedthrough_is_kept_apart_and_checked() {
+        let mut t = TableBuilder::new();
+        let u = t.input_real("u", 0.0, "m", "").handle();
+        let w = t.input_real("w", 0.0, "m", "").handle();
+        let y = t.output_real("y", "N", "").handle();
+        let z = t.output_real("z", "N", "").handle();
+        let n = t.output_real("n", "N", "").handle();
+        t.feedthrough(&[y.into(), z.into(), n.into()], &[u.into()]);
+        t.initial_feedthrough(&[y.into()], &[w.into(), u.into()]);
+        t.initial_feedthrough(&[n.into()], &[]);
+        let table = t.finish().unwrap();
+        let at = |h: Real| table.get(h.value_reference()).unwrap();
+        assert_eq!(at(y).depends_on, [0]);
+        assert_eq!(at(y).initial_depends_on.as_deref(), Some(&[0, 1][..]));
+        // Not declared for initialization: its feedthrough holds there too.
+        assert_eq!(at(z).initial_depends_on, None);
+        // Declared to depend on none there.
+        assert_eq!(at(n).initial_depends_on.as_deref(), Some(&[][..]));
+
+        let mut t = TableBuilder::new();
+        let y = t.output_real("y", "N", "").handle();
+        let q = t.parameter_real("q", 1.0, "1", "").handle();
+        t.initial_feedthrough(&[y.into()], &[q.into()]);
+        let e = t.finish().unwrap_err();
+        assert_eq!(e.variable, "y");
+        assert_eq!(
+            e.problem,
+            "initial feedthrough from q, which is not an input: list inputs only (every parameter is listed for every initial unknown already)"
+        );
     }
 
     #[test]

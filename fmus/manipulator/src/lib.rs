@@ -777,21 +777,14 @@ impl Model for Manipulator {
         // torques, the foot and what the rig measures follow the whole pose; the
         // foot's pitch is the target's (the wrist takes what the other joints
         // leave), so its angle error starts at 0 whatever the pose.
-        let mut at_start: Vec<fmu_kit::VarRef> = v
+        let at_start: Vec<fmu_kit::VarRef> = v
             .joints
             .iter()
             .flat_map(|j| [j.angle, j.torque, j.motor_torque, j.measured_angle])
+            .chain([v.ee.a, v.ee.b, v.position_error])
+            .chain(v.measured.handles())
             .map(Into::into)
             .collect();
-        let [m_x, m_z, m_pitch] = v.measured.handles();
-        at_start.extend::<[fmu_kit::VarRef; 6]>([
-            v.ee.a.into(),
-            v.ee.b.into(),
-            v.position_error.into(),
-            m_x.into(),
-            m_z.into(),
-            m_pitch.into(),
-        ]);
         t.initial_feedthrough(&at_start, &pose);
         t.initial_feedthrough(&[v.ee.c.into()], &[pose[2]]);
         t.initial_feedthrough(&[v.angle_error.into()], &[]);

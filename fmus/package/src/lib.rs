@@ -758,7 +758,12 @@ pub fn packaged_or_package_all(
     if std::env::var(PACKAGED_ENV).as_deref() != Ok("1") {
         return package_all(dir, true, toolchain);
     }
-    let ws = Workspace::discover(dir)?;
+    packaged_files(&Workspace::discover(dir)?)
+}
+
+/// The `.fmu` of every FMU crate of `ws` as they are in its target folder; a
+/// missing one is an error naming it.
+fn packaged_files(ws: &Workspace) -> Result<Vec<PathBuf>, PackageError> {
     if ws.fmus.is_empty() {
         return Err(PackageError::NoFmus);
     }
@@ -838,6 +843,30 @@ mod tests {
         std::os::unix::fs::symlink(res.join("a.csv"), res.join("link.csv")).unwrap();
         let err = files_below(&res, "resources/").unwrap_err().to_string();
         assert!(err.contains("link.csv") && err.contains("links"), "{err}");
+    }
+
+    #[test]
+    fn taking_the_fmus_as_packaged_names_a_missing_one_and_what_to_do() {
+        let mut ws = Workspace::discover(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        ws.target_dir = dir.path().to_path_buf();
+        fs::create_dir_all(ws.fmu_dir()).unwrap();
+        for f in &ws.fmus {
+            if f.model_identifier != "substrate" {
+                fs::write(ws.fmu_dir().join(format!("{}.fmu", f.model_identifier)), "").unwrap();
+            }
+        }
+        let err = packaged_files(&ws).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("{}", ws.fmu_dir().join("substrate.fmu").display())),
+            "{err}"
+        );
+        assert!(
+            err.contains("FMU_PACKAGE_DONE=1 says every FMU was: run `cargo run -p fmu-package`, or unset FMU_PACKAGE_DONE"),
+            "{err}"
+        );
+        fs::write(ws.fmu_dir().join("substrate.fmu"), "").unwrap();
+        assert_eq!(packaged_files(&ws).unwrap().len(), ws.fmus.len());
     }
 
     #[test]
