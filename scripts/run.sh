@@ -12,16 +12,22 @@
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
-#     centre of mass, muscle work, energies and the substrate's energy;
+#     centre of mass, muscle work, energies and the substrate's energy; and the same
+#     for the paper's protocol (experiments/jump_paper.toml: rate-free substrates
+#     under the tip law; results/jump_paper-sweep/, jump_paper-*);
 #  2. runs reverse haptics in simulation (the manipulator FMU between the jumper and
 #     the substrate) at 1 ms, 50 us and slowed down 20x, the same sweep, and the
-#     comparison with the ideal robot (results/rh-comparison.md, rh-com.png);
+#     comparison with the ideal robot (results/rh-comparison.md, rh-com.png); and
+#     the paper's protocol through the robot (rh_paper.toml);
 #  3. the probe of every substrate (results/probe-curves.png, probe-summary.md);
-#  4. the swim protocol with the frog and aquarium FMUs for four feet and the
-#     partial muscle models (results/swim-summary.md, swim-*.png);
+#  4. the swim protocol with the frog and aquarium FMUs for four feet, the partial
+#     muscle models and the damped foot (results/swim-summary.md with the paper's
+#     Table 2, results/swim-table2.json, swim-*.png);
 #  5. the antagonist hinge's studies (results/antagonist-summary.md, antagonist-*.png);
 #  6. runs the EMG-driven musculotendon FMU over a gait-like stride
 #     (experiments/musculotendon_gait.toml) and its sweep;
+#  7. sets the four papers' headline results beside ours (results/papers.md, with
+#     the jumper's stick figures and the muscles' force-velocity figure);
 # writing results, run summaries and plots under results/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -83,6 +89,9 @@ $cosim run experiments/jump.toml
 $cosim sweep experiments/jump.toml --out results/jump-sweep
 # Per-substrate means of the 5 trials (table) and the four figures.
 .venv/bin/python experiments/jump_report.py results/jump-sweep --out results/jump
+# The paper's protocol (rate-free substrates under the tip law), the same report.
+$cosim sweep experiments/jump_paper.toml --out results/jump_paper-sweep
+.venv/bin/python experiments/jump_report.py results/jump_paper-sweep --out results/jump_paper
 
 stage "the jump protocol"
 
@@ -90,7 +99,7 @@ stage "the jump protocol"
 # -> jumper, at the rig's 1 ms, its 50 us target, and slowed down 20x as the rig ran;
 # side by side with the ideal robot.
 $cosim run experiments/rh_1ms.toml
-for setup in rh_1ms rh_50us rh_slowdown20; do
+for setup in rh_1ms rh_50us rh_slowdown20 rh_paper; do
   $cosim sweep experiments/$setup.toml --out results/$setup-sweep
 done
 (cd experiments && ../.venv/bin/python rh_report.py --out ../results/rh \
@@ -115,7 +124,11 @@ stage "the probe"
 $cosim run experiments/swim.toml
 $cosim sweep experiments/swim.toml --out results/swim-sweep
 $cosim sweep experiments/swim_partial.toml --out results/swim-partial
-.venv/bin/python experiments/swim_report.py results/swim-sweep --partial results/swim-partial --out results/swim
+# The paper's Table 2 against a foot with rotary damping (the servo's friction).
+$cosim run experiments/swim_damped.toml -q
+$cosim sweep experiments/swim_damped.toml --out results/swim-damped
+.venv/bin/python experiments/swim_report.py results/swim-sweep --partial results/swim-partial \
+  --damped results/swim-damped --out results/swim
 
 stage "swimming"
 
@@ -133,4 +146,9 @@ $cosim run experiments/musculotendon_gait.toml
 $cosim sweep experiments/musculotendon_gait.toml --out results/musculotendon_gait-sweep
 cat results/musculotendon_gait-sweep/summary.csv
 stage "the gait"
+
+# The four papers' headline results beside ours (results/papers.md, papers-*.png).
+.venv/bin/python experiments/papers_report.py --results results --out results/papers
+
+stage "the papers report"
 echo "run.sh: done in $((SECONDS - started)) s; results/ holds $(du -sh results | cut -f1)" >&2

@@ -84,7 +84,9 @@ def jump_in_python():
                 "ground.contact.fz", "ground.contact.fx", "jumper.knee.angle",
                 "jumper.*_extensor.work", "jumper.muscle_work", "jumper.energy.*",
                 "jumper.jump.*", "jumper.*_extensor.takeoff_work",
-                "ground.contact.dissipated_energy", "ground.contact.elastic_energy", "ground.contact.work"])
+                "ground.contact.dissipated_energy", "ground.contact.elastic_energy", "ground.contact.work",
+                "jumper.body.height", "jumper.*.angle", "jumper.tip.x", "jumper.tip.pitch",
+                "jumper.*_extensor.force", "jumper.*_extensor.shortening_velocity", "jumper.*_extensor.power"])
     exp.metric("height", "final(jumper.jump.height)")
     return exp
 

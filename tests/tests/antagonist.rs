@@ -1,5 +1,5 @@
 //! The antagonist hinge's studies as shipped (experiments/antagonist_*.toml), run
-//! through the cosim CLI on the packaged FMU: the facts the issue asks them to show,
+//! through the cosim CLI on the packaged FMU: the facts the studies must show,
 //! with the numbers measured when they were written (fmus/antagonist/README.md).
 
 mod common;
@@ -176,6 +176,11 @@ fn optimise_run(dir: &Path, sets: &[&str]) -> HashMap<String, f64> {
     [
         "settle_time_s",
         "settled",
+        "reached",
+        "reach_time_s",
+        "longest_stop_s",
+        "rested",
+        "rest_time_s",
         "effort_s",
         "final_error_rad",
         "left_range",
@@ -203,9 +208,13 @@ fn optimise_run(dir: &Path, sets: &[&str]) -> HashMap<String, f64> {
 
 #[test]
 fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
+    // The protocol before the paper's amplitudes: a1 = 0.6, a2 = 0.4, whose held
+    // co-activation parks the joint at 44.4 deg.
     packaged();
     let dir = tempfile::tempdir().unwrap();
     let best = [
+        "hinge.pulse.a1=0.6",
+        "hinge.pulse.a2=0.4",
         "hinge.pulse.d1=2.0",
         "hinge.pulse.t2=0.06",
         "hinge.pulse.d2=2.0",
@@ -215,6 +224,9 @@ fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
     assert!((m["settle_time_s"] - 0.681).abs() < 1e-9, "{m:?}");
     assert!((m["effort_s"] - 1.960).abs() < 1e-3, "{m:?}");
     assert!(m["final_error_rad"].abs() < 1.0 * DEG);
+    // Settled from 0.681 s to the end: the paper's criterion too, from the same instant.
+    assert_eq!(m["reached"], 1.0, "{m:?}");
+    assert_eq!(m["reach_time_s"], m["settle_time_s"], "{m:?}");
     let mut nv = best.to_vec();
     nv.push("hinge.viscosity=false");
     let m = optimise_run(dir.path(), &nv);
@@ -224,10 +236,53 @@ fn the_fastest_strategy_holds_the_co_activation_and_needs_viscosity_to_stop() {
     let m = optimise_run(
         dir.path(),
         &[
+            "hinge.pulse.a1=0.6",
+            "hinge.pulse.a2=0.4",
             "hinge.pulse.d1=0.03",
             "hinge.pulse.t2=0.1",
             "hinge.pulse.d2=0.025",
         ],
     );
     assert_eq!(m["settled"], 0.0, "{m:?}");
+}
+
+#[test]
+fn at_the_papers_amplitudes_one_timed_pattern_stops_the_viscous_joint() {
+    // a1 = a2 = 0.2 (the file's): the one grid point that reaches and stops at 45 deg
+    // (measured): both muscles on from 0.125 to 0.35 s, the viscous co-contraction
+    // brakes the joint, which is left creeping at 1.77 deg/s (under the rate
+    // tolerance) from 41.2 deg into the band at 1.533 s and stays there to the end.
+    // A turning point is no stop. The times are regression values (measured); what
+    // is checked independently is the criterion itself (reach.rs's closed-form tests,
+    // and tests/python/test_antagonist_fmpy.py's reading of the trajectory apart from
+    // the FMU), and here that the latched time and the longest stop agree.
+    packaged();
+    let dir = tempfile::tempdir().unwrap();
+    let stop = [
+        "hinge.pulse.d1=0.35",
+        "hinge.pulse.t2=0.125",
+        "hinge.pulse.d2=0.2",
+    ];
+    let m = optimise_run(dir.path(), &stop);
+    assert_eq!((m["reached"], m["settled"]), (1.0, 1.0), "{m:?}");
+    assert!((m["reach_time_s"] - 1.533).abs() < 1e-9, "{m:?}");
+    assert!((m["longest_stop_s"] - (2.0 - 1.533)).abs() < 1e-9, "{m:?}");
+    // Without viscosity the co-contraction does not brake it.
+    let mut nv = stop.to_vec();
+    nv.push("hinge.viscosity=false");
+    let m = optimise_run(dir.path(), &nv);
+    assert_eq!((m["reached"], m["settled"]), (0.0, 0.0), "{m:?}");
+    // A reversal: the joint turns at 46 deg at 0.262 s under the full antagonist,
+    // at rest for an instant (rested) but never stopped (reached).
+    let m = optimise_run(
+        dir.path(),
+        &[
+            "hinge.pulse.d1=0.15",
+            "hinge.pulse.t2=0.15",
+            "hinge.pulse.d2=0.125",
+        ],
+    );
+    assert_eq!((m["rested"], m["reached"]), (1.0, 0.0), "{m:?}");
+    assert!((m["rest_time_s"] - 0.262).abs() < 1e-3, "{m:?}");
+    assert!(m["longest_stop_s"] < 0.005, "{m:?}");
 }

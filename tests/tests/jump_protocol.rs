@@ -1,15 +1,15 @@
 //! The jump protocol's start heights (docs/rigs-and-protocols.md): the foot tip "barely touching",
 //! defined as the first height at which the contact force exceeds 0.1 N, with the
 //! jumper in its start pose; the trials vary the start height around it. The
-//! heights in `experiments/jump.toml` are numbers in a file, so this test recomputes
-//! them from the substrate's contact law and the jumper's geometry and fails when
-//! they disagree (after a change of either, rerun it with `--nocapture` and copy the
-//! printed list).
+//! heights in `experiments/jump.toml` (the edge law) and `experiments/jump_paper.toml`
+//! (the tip law) are numbers in files, so this test recomputes them from the
+//! substrate's contact law and the jumper's geometry and fails when they disagree
+//! (after a change of either, rerun it with `--nocapture` and copy the printed list).
 
 use std::path::Path;
 
 use cosim_core::experiment::Value;
-use substrate::contact::{Config, ContactModel, Pose, Twist};
+use substrate::contact::{Config, ContactModel, NormalLaw, Pose, Twist};
 use substrate::presets::Preset;
 
 /// The contact force that counts as touching (N).
@@ -27,21 +27,25 @@ fn start_pitch() -> f64 {
 }
 
 /// Static vertical force on the foot with its tip at height `z`.
-fn static_force(preset: Preset, z: f64, pitch: f64) -> f64 {
+fn static_force(preset: Preset, law: NormalLaw, z: f64, pitch: f64) -> f64 {
     let pose = Pose { x: 0.0, z, pitch };
-    let model = ContactModel::new(Config::with_preset(preset), pose, Twist::default());
+    let config = Config {
+        law,
+        ..Config::with_preset(preset)
+    };
+    let model = ContactModel::new(config, pose, Twist::default());
     model.evaluate(pose, Twist::default()).static_fz
 }
 
 /// The highest tip height at which the force exceeds [`TOUCH_FORCE`] (bisection to
 /// 1 nm; the force falls monotonically with height).
-fn touch_height(preset: Preset, pitch: f64) -> f64 {
+fn touch_height(preset: Preset, law: NormalLaw, pitch: f64) -> f64 {
     let (mut low, mut high) = (-0.05, 0.02);
-    assert!(static_force(preset, low, pitch) > TOUCH_FORCE);
-    assert_eq!(static_force(preset, high, pitch), 0.0);
+    assert!(static_force(preset, law, low, pitch) > TOUCH_FORCE);
+    assert_eq!(static_force(preset, law, high, pitch), 0.0);
     while high - low > 1e-9 {
         let mid = 0.5 * (low + high);
-        if static_force(preset, mid, pitch) > TOUCH_FORCE {
+        if static_force(preset, law, mid, pitch) > TOUCH_FORCE {
             low = mid;
         } else {
             high = mid;
@@ -52,10 +56,36 @@ fn touch_height(preset: Preset, pitch: f64) -> f64 {
 
 #[test]
 fn the_jump_trials_start_around_barely_touching() {
+    trials_start_around_barely_touching("jump.toml", NormalLaw::Edge);
+    trials_start_around_barely_touching("rh_1ms.toml", NormalLaw::Edge);
+}
+
+/// Under the tip law the tip disc carries the force: touching at
+/// `r (1 - cos(pitch)) - F^-1(0.1 N)`, `F^-1` on the table's first segment.
+#[test]
+fn the_paper_jump_trials_start_around_barely_touching() {
+    let touch = trials_start_around_barely_touching("jump_paper.toml", NormalLaw::Tip);
+    assert_eq!(
+        touch,
+        trials_start_around_barely_touching("rh_paper.toml", NormalLaw::Tip)
+    );
+    let first_contact = 0.010 * (1.0 - start_pitch().cos());
+    for (p, h) in Preset::ALL.iter().zip(touch) {
+        let (d1, f1) = p.points()[1];
+        let closed_form = first_contact - TOUCH_FORCE * d1 / f1;
+        assert!(
+            (h - closed_form).abs() < 2e-9,
+            "{}: {h} vs {closed_form}",
+            p.name()
+        );
+    }
+}
+
+fn trials_start_around_barely_touching(name: &str, law: NormalLaw) -> Vec<f64> {
     let pitch = start_pitch();
     let touch: Vec<f64> = Preset::ALL
         .iter()
-        .map(|&p| touch_height(p, pitch))
+        .map(|&p| touch_height(p, law, pitch))
         .collect();
     let (mut presets, mut heights) = (Vec::new(), Vec::new());
     for (p, &h) in Preset::ALL.iter().zip(&touch) {
@@ -86,9 +116,11 @@ fn the_jump_trials_start_around_barely_touching() {
     let soft_first = |a: Preset, b: Preset| touch[a as usize] < touch[b as usize];
     assert!(soft_first(Preset::Turf, Preset::Sponge) && soft_first(Preset::Sponge, Preset::Rubber));
 
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/jump.toml");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../experiments")
+        .join(name);
     let exp = cosim_file::load(&file).unwrap();
-    let sweep = exp.sweep.as_ref().expect("jump.toml has a [sweep]");
+    let sweep = exp.sweep.as_ref().expect("the jump has a [sweep]");
     let list = |key: &str| -> Vec<f64> {
         sweep
             .list
@@ -112,8 +144,9 @@ fn the_jump_trials_start_around_barely_touching() {
     for (k, (a, b)) in file_heights.iter().zip(&heights).enumerate() {
         assert!(
             (a - b).abs() < 1e-8,
-            "trial {k}: jump.toml has {a}, the contact law gives {b}"
+            "trial {k}: {name} has {a}, the contact law gives {b}"
         );
     }
     assert_eq!(file_heights.len(), heights.len());
+    touch
 }

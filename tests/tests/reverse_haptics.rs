@@ -128,7 +128,9 @@ fn the_probe_reproduces_the_substrate_table() {
 }
 
 /// Jump height and peak force of one run of an experiment file (rubber, its touch height).
-fn jump(dir: &std::path::Path, file: &str) -> (f64, f64, f64) {
+/// Jump height, peak ground force, take-offs and (through a robot) the RMS tracking
+/// error in contact of one run of `file`.
+fn jump(dir: &std::path::Path, file: &str) -> (f64, f64, f64, Option<f64>) {
     let exp = workspace_root().join("experiments").join(file);
     let json = dir.join(format!("{file}.json"));
     let csv = dir.join(format!("{file}.csv"));
@@ -163,23 +165,40 @@ fn jump(dir: &std::path::Path, file: &str) -> (f64, f64, f64) {
         metric("jump_height_m"),
         metric("peak_ground_force_N"),
         metric("takeoffs"),
+        summary
+            .contains("\"rms_tracking_error_m\":")
+            .then(|| metric("rms_tracking_error_m")),
     )
 }
 
 /// The jump on rubber through the simulated robot: it takes off in every set-up, and
 /// the faster the exchange relative to the rig, the closer it comes to the ideal
-/// robot (measured jump heights: ideal 0.165 m; 1 ms exchange +20 %, 50 us +10 %,
-/// slowed down 20x +6 %; what remains at 20x is the robot's compliance and the
+/// robot (measured jump heights: ideal 0.164 m; 1 ms exchange +12 %, 50 us +10 %,
+/// slowed down 20x +2 %; what remains at 20x is the robot's compliance and the
 /// sensor). Not on every material: slowed down, a rate-dependent one (the sponge) is
-/// pressed 20x slower and loses its damping (README).
+/// pressed 20x slower and loses its damping (README). The slowed-down set-up's stiff
+/// servo tracks the foot within the paper's 0.2 mm (RMS in contact); the real-time
+/// ones, with the manipulator's default servo, by millimetres.
 #[test]
 fn the_jump_through_the_robot_approaches_the_ideal_one_as_the_exchange_gets_faster() {
     packaged();
     let dir = tempfile::tempdir().unwrap();
-    let (ideal, ideal_peak, _) = jump(dir.path(), "jump.toml");
+    let (ideal, ideal_peak, _, _) = jump(dir.path(), "jump.toml");
     let mut errors = Vec::new();
     for file in ["rh_1ms.toml", "rh_50us.toml", "rh_slowdown20.toml"] {
-        let (height, peak, takeoffs) = jump(dir.path(), file);
+        let (height, peak, takeoffs, rms) = jump(dir.path(), file);
+        let rms = rms.expect("the robot's tracking metrics");
+        if file == "rh_slowdown20.toml" {
+            assert!(
+                rms < 0.2e-3,
+                "{file}: RMS tracking {rms} m, the paper's robot 0.2 mm"
+            );
+        } else {
+            assert!(
+                rms > 1e-3,
+                "{file}: RMS tracking {rms} m with the default servo"
+            );
+        }
         let error = (height - ideal).abs() / ideal;
         eprintln!(
             "{file}: jump height {height:.4} m ({:+.1} % of the ideal {ideal:.4} m), peak force {peak:.2} N (ideal {ideal_peak:.2} N)",

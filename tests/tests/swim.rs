@@ -1,7 +1,8 @@
 //! The swim (docs/rigs-and-protocols.md) through the cosim CLI on the packaged frog and aquarium
 //! FMUs: the body swims forward, the energy balances across the 0.1 ms exchange (with
-//! and without the stop), the thrust turns into drag once the foot can no longer
-//! outrun the flow, and the feet rank as the hydrodynamic load says.
+//! and without the stop, with the foot's rotary damping), the thrust turns into drag
+//! once the foot can no longer outrun the flow, and the feet rank as the hydrodynamic
+//! load says.
 
 mod common;
 
@@ -13,7 +14,16 @@ fn columns(path: &std::path::Path) -> impl Fn(&str) -> Vec<f64> + use<> {
 }
 
 fn swim(dir: &std::path::Path, name: &str, sets: &[&str]) -> impl Fn(&str) -> Vec<f64> + use<> {
-    let exp = workspace_root().join("experiments/swim.toml");
+    swim_file(dir, "swim.toml", name, sets)
+}
+
+fn swim_file(
+    dir: &std::path::Path,
+    file: &str,
+    name: &str,
+    sets: &[&str],
+) -> impl Fn(&str) -> Vec<f64> + use<> {
+    let exp = workspace_root().join("experiments").join(file);
     let csv = dir.join(format!("{name}.csv"));
     let mut args = vec![
         "run",
@@ -98,8 +108,73 @@ fn the_natural_foot_swims_forward_and_the_energy_balances() {
 }
 
 #[test]
+fn a_damped_foot_loads_the_muscle_slows_the_body_and_the_energy_balances() {
+    // experiments/swim_damped.toml: the natural foot with the rotary damping 3e-4 N m
+    // s/rad. Measured: muscle impulse 0.0935 N s (undamped 0.0400), peak shortening
+    // 4.77 Lo/s (8.40), 10.9 J/kg (6.26), peak speed 0.183 m/s (0.373); the foot never
+    // reaches the stop and the damping dissipates 95 % of the muscle's work.
+    // Those four numbers are regression values (measured, no closed form exists for
+    // them); the independent checks are the energy balance below and the speed
+    // bound, and the closed forms of fmus/aquarium/tests/fmu.rs.
+    packaged();
+    let dir = tempfile::tempdir().unwrap();
+    let col = swim_file(dir.path(), "swim_damped.toml", "damped", &[]);
+    let (impulse, shortening, work_kg, peak) = (
+        last(&col("frog.swim.muscle_impulse")),
+        last(&col("frog.swim.peak_shortening_velocity")),
+        last(&col("frog.swim.net_work_per_kg")),
+        last(&col("frog.swim.peak_velocity")),
+    );
+    eprintln!(
+        "damped 3e-4: impulse {impulse:.4} N s, {shortening:.2} Lo/s, {work_kg:.2} J/kg, peak {peak:.3} m/s"
+    );
+    assert!((impulse - 0.0935).abs() < 0.002, "impulse {impulse}");
+    assert!((shortening - 4.77).abs() < 0.05, "shortening {shortening}");
+    assert!((work_kg - 10.93).abs() < 0.2, "work {work_kg}");
+    assert!((peak - 0.183).abs() < 0.003, "peak speed {peak}");
+    assert!(
+        col("water.energy.stop_work").iter().all(|&x| x == 0.0),
+        "the damped foot never reaches the stop"
+    );
+    // Muscle work = dKE + water work + the damping's work, within 1 % across the
+    // exchange; inside the aquarium to RK4's error.
+    let w_muscle = last(&col("frog.muscle.work"));
+    let (ke, w_water, w_damp) = (
+        last(&col("water.energy.kinetic")),
+        last(&col("water.energy.water_work")),
+        last(&col("water.energy.damping_work")),
+    );
+    let rel = (w_muscle - (ke + w_water + w_damp)).abs() / w_muscle;
+    eprintln!(
+        "muscle {w_muscle:.6} J = KE {ke:.2e} + water {w_water:.6} + damping {w_damp:.6} J ({:.3} %)",
+        100.0 * rel
+    );
+    assert!(rel < 0.01, "{rel}");
+    assert!(
+        (0.9..1.0).contains(&(w_damp / w_muscle)),
+        "{}",
+        w_damp / w_muscle
+    );
+    assert!(last(&col("water.energy.residual")).abs() < 1e-8 * w_muscle);
+    // The body equation's bound: the peak speed is at most the largest running thrust
+    // impulse over m (1 + Ca), the drag only takes away.
+    let m_eff = last(&col("frog.body.mass")) * (1.0 + last(&col("frog.body.Ca")));
+    let j_max = col("frog.body.thrust_impulse")
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let v_max = col("frog.body_velocity")
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        v_max <= j_max / m_eff && v_max > 0.95 * j_max / m_eff,
+        "peak {v_max} m/s vs the bound {} m/s",
+        j_max / m_eff
+    );
+}
+
+#[test]
 fn with_the_stop_out_of_reach_muscle_work_is_kinetic_energy_plus_water_work() {
-    // The balance as the issue states it, no stop term: the stop moved to 100 rad, the
+    // The balance as the protocol states it, no stop term: the stop moved to 100 rad, the
     // foot sweeps on past 180 deg until the water stops it (FL1 ends the force near
     // 180 deg). Muscle work = dKE (added mass included) + work done on the water by
     // the hydrodynamic moment, within 1 % (measured 0.41 % natural, 0.26 % AR 4.9: the

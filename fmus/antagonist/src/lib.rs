@@ -30,7 +30,7 @@ use limits::Stops;
 use muscle::{ActiveForceLength, Bilinear, PassiveElastic, Thelen2003};
 use muscles::{Curves, Muscle, SIDES};
 use perturbation::PerturbationRecord;
-use reach::{ReachCriteria, ReachRecord};
+use reach::{ReachCriteria, ReachRecord, Sample};
 
 /// `control_mode` values.
 pub const MODE_DIRECT: i32 = ControlMode::Direct as i32;
@@ -110,6 +110,10 @@ pub struct ReachVars {
     /// Joint range of the score: a run that ever has |angle| > reach.range fails
     #[parameter(start = ReachCriteria::default().range, unit = "rad", min = 0.0)]
     pub range: Real,
+    /// How long the joint must stay in band and slower than reach.rate_tolerance to
+    /// count as stopped for reach.reached (0: an instant, turning points included)
+    #[parameter(start = ReachCriteria::default().dwell, unit = "s", min = 0.0)]
+    pub dwell: Real,
     /// |angle - reach.target| <= reach.tolerance
     #[output]
     pub in_band: Boolean,
@@ -124,6 +128,28 @@ pub struct ReachVars {
     /// while settled, else reach.penalty: the fitness (final value)
     #[output(unit = "s")]
     pub settle_time: Real,
+    /// The joint has reached the target and stopped there at some point so far, before
+    /// it ever exceeded reach.range (latched): in band and slower than
+    /// reach.rate_tolerance without a break for reach.dwell
+    #[output]
+    pub reached: Boolean,
+    /// Start of the first stop of reach.reached, else reach.penalty
+    #[output(unit = "s")]
+    pub reach_time: Real,
+    /// Longest stretch so far in band and slower than reach.rate_tolerance without a
+    /// break (first to last communication point of it)
+    #[output(unit = "s")]
+    pub longest_stop: Real,
+    /// The joint has been in band and at rest, if only for an instant, before it ever
+    /// exceeded reach.range (latched; reach.rest_time is the instant)
+    #[output]
+    pub rested: Boolean,
+    /// First instant in band and at rest, if only for an instant: slower than
+    /// reach.rate_tolerance at a communication point, or in band at two consecutive
+    /// ones between which the rate changed sign (a turning point, at the zero of the
+    /// rate interpolated linearly); else reach.penalty
+    #[output(unit = "s")]
+    pub rest_time: Real,
     /// angle - reach.target
     #[output(unit = "rad")]
     pub error: Real,
@@ -505,6 +531,7 @@ impl Antagonist {
             rate_tolerance: s[r.rate_tolerance],
             penalty: s[r.penalty],
             range: s[r.range],
+            dwell: s[r.dwell],
         }
     }
 
@@ -513,6 +540,9 @@ impl Antagonist {
         ReachRecord {
             settled_since: (s[r.settled] == 1).then(|| s[r.settled_since]),
             left_range: s[r.left_range],
+            reached_at: s[r.reached].then(|| s[r.reach_time]),
+            rest_at: s[r.rested].then(|| s[r.rest_time]),
+            longest_stop: s[r.longest_stop],
         }
     }
 
@@ -578,15 +608,21 @@ impl Antagonist {
         s[v.perturbation.stiffness] = p.measured_stiffness(input.torque, x.q);
     }
 
-    fn write_reach(&self, s: &mut Store, time: f64, x: &State) {
+    /// The reaching analysis at `now`, `before` the previous communication point.
+    fn write_reach(&self, s: &mut Store, now: Sample, before: Option<Sample>) {
         let r = self.v.reach;
         let mut rec = self.reach_record(s);
-        let status = rec.observe(&self.reach_criteria(s), time, x.q, x.qd);
+        let status = rec.observe(&self.reach_criteria(s), now, before);
         s[r.in_band] = status.in_band;
         s[r.left_range] = rec.left_range;
         s[r.settled_since] = rec.settled_since.unwrap_or(0.0);
         s[r.settled] = status.settled as i32;
         s[r.settle_time] = status.settle_time;
+        s[r.reached] = status.reached;
+        s[r.reach_time] = status.reach_time;
+        s[r.longest_stop] = rec.longest_stop;
+        s[r.rest_time] = status.rest_time;
+        s[r.rested] = rec.rest_at.is_some();
     }
 
     fn write_perturbation(&self, s: &mut Store, p: &PerturbationRecord) {
@@ -687,11 +723,19 @@ impl Model for Antagonist {
         s[v.initial_mechanical] = h.energies(&x).mechanical();
         s[v.reach.in_band] = false;
         s[v.reach.left_range] = false;
+        s[v.reach.reached] = false;
+        s[v.reach.longest_stop] = 0.0;
+        s[v.reach.rested] = false;
         self.write_perturbation(s, &PerturbationRecord::default());
         s[v.perturbation.rest_angle] = x.q;
         let input = self.inputs(s);
         self.write(s, &h, &x, &input, c.start_time);
-        self.write_reach(s, c.start_time, &x);
+        let now = Sample {
+            time: c.start_time,
+            q: x.q,
+            qd: x.qd,
+        };
+        self.write_reach(s, now, None);
         Ok(())
     }
 
@@ -718,7 +762,12 @@ impl Model for Antagonist {
         p.observe_angle(next.q, s[self.v.perturbation.band]);
         self.write_perturbation(s, &p);
         self.write(s, &h, &next, &input, time + step);
-        self.write_reach(s, time + step, &next);
+        let sample = |time: f64, x: &State| Sample {
+            time,
+            q: x.q,
+            qd: x.qd,
+        };
+        self.write_reach(s, sample(time + step, &next), Some(sample(time, &x)));
         Ok(StepOutcome::Complete)
     }
 }

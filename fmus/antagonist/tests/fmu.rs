@@ -42,6 +42,15 @@ fn integer(h: &mut Harness<Antagonist>, v: fmu_kit::Integer) -> i32 {
     h.get_integer(v)
 }
 
+fn boolean(h: &mut Harness<Antagonist>, v: fmu_kit::Boolean) -> bool {
+    let mut out = [0];
+    assert_eq!(
+        h.instance.get_boolean(&[v.value_reference()], &mut out),
+        Status::Ok
+    );
+    out[0] != 0
+}
+
 #[test]
 fn a_small_torque_step_measures_the_analytic_stiffness() {
     let (mut h, v) = fmu(0, true, &[("u_flexor", 0.3), ("u_extensor", 0.3)]);
@@ -96,6 +105,60 @@ fn holding_the_co_activation_reaches_and_stops_at_45_degrees() {
     }
     assert_eq!(integer(&mut h, v.reach.settled), 0);
     assert_eq!(h.get(v.reach.settle_time), 10.0);
+}
+
+#[test]
+fn the_papers_criterion_counts_a_stop_not_a_turning_point() {
+    // a1 = a2 = 0.2 (the paper's), as the optimisation runs them (0.25 ms RK4).
+    let pattern = |d1: f64, t2: f64, d2: f64| {
+        [
+            ("pulse.a1", 0.2),
+            ("pulse.a2", 0.2),
+            ("pulse.d1", d1),
+            ("pulse.t2", t2),
+            ("pulse.d2", d2),
+            ("internal_step", 2.5e-4),
+        ]
+    };
+    let run = |viscosity: bool, p: &[(&str, f64)]| {
+        let (mut h, v) = fmu(MODE_PULSES, viscosity, p);
+        for _ in 0..2000 {
+            h.step(1e-3);
+        }
+        (h, v)
+    };
+    // Viscous co-contraction from 0.125 to 0.35 s brakes the joint at 41.2 deg, from
+    // where it creeps into the band at 1.77 deg/s: stopped from 1.533 s to the end.
+    let (mut h, v) = run(true, &pattern(0.35, 0.125, 0.2));
+    assert!(boolean(&mut h, v.reach.reached));
+    assert_eq!(integer(&mut h, v.reach.settled), 1);
+    let t = h.get(v.reach.reach_time);
+    assert!((t - 1.533).abs() < 1e-9, "{t}");
+    assert_eq!(h.get(v.reach.settle_time), t);
+    assert!((h.get(v.reach.longest_stop) - (2.0 - t)).abs() < 1e-9);
+    // At rest in band first at the brake's turning point, at 43.1 deg at 0.296 s,
+    // which is no stop (the joint comes back down to 41.2 deg).
+    let rest = h.get(v.reach.rest_time);
+    assert!((rest - 0.296).abs() < 1e-3, "{rest}");
+    // Without viscosity the same pulses leave it moving.
+    let (mut h, v) = run(false, &pattern(0.35, 0.125, 0.2));
+    assert!(!boolean(&mut h, v.reach.reached));
+    assert_eq!(h.get(v.reach.reach_time), 10.0);
+    assert_eq!(integer(&mut h, v.reach.settled), 0);
+    // The antagonist reverses the joint at 46 deg at 0.262 s: at rest for an
+    // instant, between two communication points, but not stopped.
+    let (mut h, v) = run(true, &pattern(0.15, 0.15, 0.125));
+    assert!(boolean(&mut h, v.reach.rested));
+    let t = h.get(v.reach.rest_time);
+    assert!((t - 0.262).abs() < 1e-3, "{t}");
+    assert!(!boolean(&mut h, v.reach.reached));
+    assert!(h.get(v.reach.longest_stop) < 0.005);
+    // With dwell = 0 the instant counts.
+    let mut p = pattern(0.15, 0.15, 0.125).to_vec();
+    p.push(("reach.dwell", 0.0));
+    let (mut h, v) = run(true, &p);
+    assert!(boolean(&mut h, v.reach.reached));
+    assert_eq!(h.get(v.reach.reach_time), t);
 }
 
 /// Every Real, Integer and Boolean variable, as bits.

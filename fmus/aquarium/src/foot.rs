@@ -1,9 +1,10 @@
 //! The foot's rotation about the ankle: plate inertia plus added inertia, driven by
 //! the torque from the muscle (or motor), loaded by the quasi-steady hydrodynamic
-//! moment, and stopped at a maximum angle (fmus/aquarium/README.md).
+//! moment and a rotary viscous damping (the rig's foot servo: friction, torque
+//! calibration), and stopped at a maximum angle (fmus/aquarium/README.md).
 //!
 //! ```text
-//! (I_plate + I_added) dw/dt = torque - M_qs(theta, w, Vb) + torque_stop(theta, w)
+//! (I_plate + I_added) dw/dt = torque - M_qs(theta, w, Vb) - b w + torque_stop(theta, w)
 //! ```
 //!
 //! The added mass acts on the rotation only (its reaction `rho pi c^2/4 r dw/dt` per
@@ -13,7 +14,8 @@
 //!
 //! The stop is one-sided: beyond `max_angle` a spring with a parallel damper pushes
 //! back (never pulls). Four work integrals ride along with the state, so the energy
-//! balance `W_torque + W_stop = dKE + W_water` holds to the integrator's accuracy.
+//! balance `W_torque + W_stop = dKE + W_water + W_damping` holds to the integrator's
+//! accuracy.
 
 use crate::blade::BladeElements;
 
@@ -65,27 +67,38 @@ pub struct State {
     pub water_work: f64,
     /// Work of the stop on the foot (J, not positive once the stop releases).
     pub stop_work: f64,
+    /// Work dissipated by the rotary damping, `integral b w^2 dt` (J, never negative).
+    pub damping_work: f64,
 }
 
 impl State {
-    fn to_array(self) -> [f64; 5] {
+    fn to_array(self) -> [f64; 6] {
         [
             self.theta,
             self.rate,
             self.torque_work,
             self.water_work,
             self.stop_work,
+            self.damping_work,
         ]
     }
 
-    fn from_array(a: [f64; 5]) -> State {
-        let [theta, rate, torque_work, water_work, stop_work] = a;
+    fn from_array(a: [f64; 6]) -> State {
+        let [
+            theta,
+            rate,
+            torque_work,
+            water_work,
+            stop_work,
+            damping_work,
+        ] = a;
         State {
             theta,
             rate,
             torque_work,
             water_work,
             stop_work,
+            damping_work,
         }
     }
 }
@@ -116,6 +129,8 @@ pub struct Loads {
     pub quasi_steady_force: f64,
     /// Torque of the stop (N m).
     pub stop_torque: f64,
+    /// Torque of the rotary damping on the foot, `-b w` (N m).
+    pub damping_torque: f64,
 }
 
 /// The foot in the water.
@@ -124,6 +139,10 @@ pub struct Foot {
     pub blades: BladeElements,
     /// Moment of inertia of the plate about the ankle (kg m^2). Default 1e-6.
     pub plate_inertia: f64,
+    /// Rotary viscous damping `b` of the foot about the ankle (N m s/rad): the torque
+    /// `-b w` of the rig's foot servo (its friction, or a torque calibration that
+    /// reads high). Default 0 (none).
+    pub damping: f64,
     pub stop: Stop,
 }
 
@@ -143,7 +162,9 @@ impl Foot {
             .blades
             .quasi_steady(x.theta, x.rate, drive.body_velocity);
         let stop_torque = self.stop.torque(x.theta, x.rate);
-        let acceleration = (drive.torque - qs.moment + stop_torque) / self.inertia();
+        let damping_torque = -self.damping * x.rate;
+        let acceleration =
+            (drive.torque - qs.moment + damping_torque + stop_torque) / self.inertia();
         let added = self.blades.added;
         Loads {
             acceleration,
@@ -152,6 +173,7 @@ impl Foot {
             quasi_steady_moment: qs.moment,
             quasi_steady_force: qs.force,
             stop_torque,
+            damping_torque,
         }
     }
 
@@ -163,11 +185,12 @@ impl Foot {
             torque_work: drive.torque * x.rate,
             water_work: l.quasi_steady_moment * x.rate,
             stop_work: l.stop_torque * x.rate,
+            damping_work: -l.damping_torque * x.rate,
         }
     }
 
     /// The right-hand side as the integrator takes it.
-    fn rhs(&self, y: &[f64; 5], drive: &Drive) -> [f64; 5] {
+    fn rhs(&self, y: &[f64; 6], drive: &Drive) -> [f64; 6] {
         self.derivative(&State::from_array(*y), drive).to_array()
     }
 
@@ -194,6 +217,7 @@ mod tests {
         Foot {
             blades: BladeElements::new(Preset::Natural.planform(), Water::default()),
             plate_inertia: 1e-6,
+            damping: 0.0,
             stop: Stop::default(),
         }
     }
@@ -205,6 +229,47 @@ mod tests {
         assert!((s.torque(s.max_angle + 0.01, 0.0) + 0.01).abs() < 1e-15);
         assert!(s.torque(s.max_angle + 0.01, 10.0) < -0.04);
         assert_eq!(s.torque(s.max_angle + 0.01, -10.0), 0.0);
+    }
+
+    #[test]
+    fn the_damping_is_a_torque_against_the_rate_and_its_power_is_dissipated() {
+        // Out of the water (density 0: no hydrodynamic moment, no added inertia), the
+        // stop out of reach: I dw/dt = torque - b w, and the damping's work grows at
+        // b w^2, the power the torque puts in beyond dKE/dt.
+        let f = Foot {
+            blades: BladeElements::new(
+                Preset::Natural.planform(),
+                Water {
+                    density: 0.0,
+                    normal_coefficient: 1.2,
+                },
+            ),
+            plate_inertia: 1e-6,
+            damping: 3e-4,
+            stop: Stop {
+                max_angle: 1e6,
+                ..Stop::default()
+            },
+        };
+        assert_eq!(f.inertia(), 1e-6);
+        let x = State {
+            theta: 1.0,
+            rate: 20.0,
+            ..State::default()
+        };
+        let d = Drive {
+            torque: 0.01,
+            body_velocity: 0.3,
+        };
+        let l = f.loads(&x, &d);
+        assert_eq!(l.quasi_steady_moment, 0.0);
+        assert!((l.damping_torque + 3e-4 * 20.0).abs() < 1e-18);
+        // (0.01 - 0.006) / 1e-6
+        assert!((l.acceleration - 4000.0).abs() < 1e-9);
+        let dx = f.derivative(&x, &d);
+        assert!((dx.damping_work - 3e-4 * 400.0).abs() < 1e-15);
+        let dke = f.inertia() * x.rate * dx.rate;
+        assert!((dx.torque_work - dke - dx.damping_work).abs() < 1e-15);
     }
 
     #[test]

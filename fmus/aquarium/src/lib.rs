@@ -1,8 +1,8 @@
 //! Virtual aquarium FMU (fmus/aquarium/README.md): the frog-swimming rig's water. The foot is
 //! a flat plate rotating about the ankle axis, with a planform from four presets
 //! (equal area 6 cm^2, AR 0.74, 1.4, 2.9, 4.9) or a table; quasi-steady blade
-//! elements with added mass, plate inertia and a rotation stop. Torque and body
-//! velocity in; foot angle, rate, normal force and moment out.
+//! elements with added mass, plate inertia, a rotary damping and a rotation stop.
+//! Torque and body velocity in; foot angle, rate, normal force and moment out.
 //!
 //! The equations are in this crate's README.md (packaged as the FMU's
 //! documentation). The physics is plain Rust in [`planform`], [`blade`] and
@@ -76,6 +76,10 @@ pub struct Vars {
     /// Moment of inertia of the plate about the ankle (without added mass)
     #[parameter(name = "foot.inertia", start = 1e-6, unit = "kg.m2", min = 1e-12)]
     pub plate_inertia: Real,
+    /// Rotary viscous damping of the foot about the ankle: a torque -b rate on the foot (the
+    /// rig's foot servo: its friction, or a torque calibration reading high); 0 = none
+    #[parameter(name = "foot.damping", start = 0.0, unit = "N.m.s/rad", min = 0.0)]
+    pub damping: Real,
     /// Foot angle at the start (45 deg: pointing anterior-medially)
     #[parameter(name = "foot.initial_angle", start = 45.0 * DEG, unit = "rad")]
     pub initial_angle: Real,
@@ -171,8 +175,12 @@ pub struct Vars {
     /// Cumulative work of the rotation stop on the foot
     #[output(name = "energy.stop_work", unit = "J")]
     pub stop_work: Real,
-    /// torque_work + stop_work - water_work - (kinetic - kinetic at the start): 0 up to the
-    /// integrator's error
+    /// Cumulative work dissipated by the foot's rotary damping, integral of foot.damping
+    /// rate^2 dt (not negative)
+    #[output(name = "energy.damping_work", unit = "J")]
+    pub damping_work: Real,
+    /// torque_work + stop_work - water_work - damping_work - (kinetic - kinetic at the
+    /// start): 0 up to the integrator's error
     #[output(name = "energy.residual", unit = "J")]
     pub energy_residual: Real,
     /// Distance L_foot of the toe from the ankle axis
@@ -195,6 +203,7 @@ struct FootParameters {
     preset: i32,
     table: String,
     plate_inertia: f64,
+    damping: f64,
     stop: Stop,
     water: Water,
 }
@@ -214,6 +223,7 @@ impl Aquarium {
             preset: s[v.preset],
             table: s.string(v.table).to_owned(),
             plate_inertia: s[v.plate_inertia],
+            damping: s[v.damping],
             stop: Stop {
                 max_angle: s[v.max_angle],
                 stiffness: s[v.stop_stiffness],
@@ -240,6 +250,7 @@ impl Aquarium {
             let foot = Foot {
                 blades: BladeElements::new(planform, p.water),
                 plate_inertia: p.plate_inertia,
+                damping: p.damping,
                 stop: p.stop,
             };
             self.cache = Some((p, foot));
@@ -255,6 +266,7 @@ impl Aquarium {
             torque_work: s[v.torque_work],
             water_work: s[v.water_work],
             stop_work: s[v.stop_work],
+            damping_work: s[v.damping_work],
         }
     }
 
@@ -275,6 +287,7 @@ impl Aquarium {
         s[v.torque_work] = x.torque_work;
         s[v.water_work] = x.water_work;
         s[v.stop_work] = x.stop_work;
+        s[v.damping_work] = x.damping_work;
         s[v.normal_force] = l.normal_force;
         s[v.moment] = l.moment;
         s[v.acceleration] = l.acceleration;
@@ -289,7 +302,8 @@ impl Aquarium {
         s[v.kinetic_energy] = ke;
         // The start's kinetic energy follows from a fixed parameter: no hidden state.
         let ke0 = foot.kinetic_energy(s[v.initial_rate]);
-        s[v.energy_residual] = x.torque_work + x.stop_work - x.water_work - (ke - ke0);
+        s[v.energy_residual] =
+            x.torque_work + x.stop_work - x.water_work - x.damping_work - (ke - ke0);
         s[v.length] = length;
         s[v.area] = foot.blades.planform.area();
         s[v.aspect_ratio] = foot.blades.planform.aspect_ratio();
@@ -304,7 +318,7 @@ impl Model for Aquarium {
     const INFO: ModelInfo = ModelInfo {
         model_identifier: "aquarium",
         model_name: "Virtual aquarium",
-        description: "A frog foot as a flat plate rotating about the ankle in water: planform presets or a table, quasi-steady blade elements with added mass, plate inertia, rotation stop; torque and body velocity in, angle, rate, normal force and moment out",
+        description: "A frog foot as a flat plate rotating about the ankle in water: planform presets or a table, quasi-steady blade elements with added mass, plate inertia, rotary damping, rotation stop; torque and body velocity in, angle, rate, normal force and moment out",
         author: "bio-robotics co-simulation toolkit",
         version: env!("CARGO_PKG_VERSION"),
         default_experiment: DefaultExperiment {

@@ -1,6 +1,6 @@
 //! The aquarium FMU through the kit's instance: the rotating-plate closed form, zero
-//! drive, the thrust/drag sign, the energy balance of a muscle-driven swim, tables,
-//! FMU-state round trips.
+//! drive, the thrust/drag sign, the energy balance of a muscle-driven swim, the foot's
+//! rotary damping (closed forms and energy), tables, FMU-state round trips.
 
 use aquarium::planform::{PRESET_AREA, Preset};
 use aquarium::{Aquarium, Vars};
@@ -136,6 +136,175 @@ fn a_constant_torque_in_still_water_gives_the_closed_form_terminal_rate() {
             p.name()
         );
     }
+}
+
+#[test]
+fn a_damped_foot_out_of_the_water_spins_up_as_the_closed_form() {
+    // Water switched off (density 0 and Cn 0: no hydrodynamic moment, no added
+    // inertia), the stop out of reach, a constant torque T on the plate's inertia I
+    // with the rotary damping b: I dw/dt = T - b w from rest, so
+    //   w(t)     = T/b (1 - exp(-t/tau)),                   tau = I/b
+    //   theta(t) = theta0 + T/b (t - tau (1 - exp(-t/tau)))
+    //   W_b(t)   = integral b w^2 dt
+    //            = T^2/b (t - 2 tau (1 - exp(-t/tau)) + tau/2 (1 - exp(-2t/tau)))
+    // and the torque's work is T (theta - theta0).
+    let (i, torque) = (1e-6, 0.01);
+    for b in [1e-4, 3e-4, 1e-3] {
+        let (mut h, v) = fmu(
+            1,
+            &[
+                ("water.density", 0.0),
+                ("water.Cn", 0.0),
+                ("stop.max_angle", 1e6),
+                ("foot.inertia", i),
+                ("foot.damping", b),
+            ],
+        );
+        assert_eq!(h.get(v.added_inertia), 0.0);
+        h.set(v.torque, torque);
+        let (tau, theta0, dt) = (i / b, 45.0 * DEG, 1e-4);
+        let (mut worst, mut worst_residual): (f64, f64) = (0.0, 0.0);
+        for k in 1..=1000 {
+            h.step(dt);
+            let t = k as f64 * dt;
+            let e = (-t / tau).exp();
+            let w = torque / b * (1.0 - e);
+            let theta = theta0 + torque / b * (t - tau * (1.0 - e));
+            let w_b = torque * torque / b * (t - 2.0 * tau * (1.0 - e) + 0.5 * tau * (1.0 - e * e));
+            // Each error against its quantity's scale at the terminal rate T/b: the
+            // rate itself, the angle and the work turned through by time t.
+            let (rate_scale, work_scale) = (torque / b, torque * torque / b * t);
+            let errs = [
+                (h.get(v.rate) - w).abs() / rate_scale,
+                (h.get(v.theta) - theta).abs() / (rate_scale * t),
+                (h.get(v.damping_work) - w_b).abs() / work_scale,
+                (h.get(v.torque_work) - torque * (theta - theta0)).abs() / work_scale,
+            ];
+            for (what, err) in ["rate", "theta", "damping work", "torque work"]
+                .iter()
+                .zip(errs)
+            {
+                assert!(err < 1e-9, "b {b}, t {t}: {what} off by {err:e}");
+                worst = worst.max(err);
+            }
+            assert_eq!(h.get(v.moment), 0.0, "no water");
+            let residual = h.get(v.energy_residual) / work_scale;
+            assert!(residual.abs() < 1e-9, "b {b}, t {t}: residual {residual:e}");
+            worst_residual = worst_residual.max(residual.abs());
+        }
+        // At 0.1 s (10-100 time constants) the rate is at T/b: the damping carries the
+        // whole torque.
+        assert!((h.get(v.rate) - torque / b).abs() < 1e-4 * torque / b);
+        eprintln!(
+            "b {b:e}: tau {:.2} ms, w(0.1 s) {:.3} rad/s (T/b {:.3}), worst relative error {worst:.1e}, energy residual {worst_residual:.1e} of T^2 t/b",
+            1e3 * tau,
+            h.get(v.rate),
+            torque / b
+        );
+    }
+}
+
+#[test]
+fn a_damped_foot_in_still_water_settles_where_damping_and_water_carry_the_torque() {
+    // Constant torque, no flow, no stop in reach, damping b: the terminal rate solves
+    // T = b w + k w^2 with k = 0.5 rho Cn S3, so w = (sqrt(b^2 + 4 k T) - b)/(2 k),
+    // and the water's normal force is then 0.5 rho Cn w^2 S2.
+    let (rho, cn, torque, b) = (1000.0, 1.2, 0.01, 3e-4);
+    for p in Preset::ALL {
+        let (s2, s3) = (
+            trapezoid_moment(p.aspect_ratio(), 2),
+            trapezoid_moment(p.aspect_ratio(), 3),
+        );
+        let (mut h, v) = fmu(p as i32, &[("stop.max_angle", 1e6), ("foot.damping", b)]);
+        h.set(v.torque, torque);
+        for _ in 0..600 {
+            h.step(1e-3);
+        }
+        let k = 0.5 * rho * cn * s3;
+        let w_closed = ((b * b + 4.0 * k * torque).sqrt() - b) / (2.0 * k);
+        let w = h.get(v.rate);
+        assert!(
+            (w - w_closed).abs() < 1e-8 * w_closed,
+            "{}: rate {w} vs {w_closed}",
+            p.name()
+        );
+        let f_closed = 0.5 * rho * cn * w_closed * w_closed * s2;
+        let f = h.get(v.normal_force);
+        assert!(
+            (f - f_closed).abs() < 1e-8 * f_closed,
+            "{}: F {f} vs {f_closed}",
+            p.name()
+        );
+        // The water carries what the damping leaves of the torque.
+        assert!((h.get(v.moment) - (torque - b * w_closed)).abs() < 1e-9 * torque);
+        eprintln!(
+            "{}: damped w = {w:.3} rad/s (undamped {:.3}), F_normal = {f:.5} N",
+            p.name(),
+            (torque / k).sqrt()
+        );
+    }
+}
+
+#[test]
+fn energy_balance_of_a_damped_muscle_driven_swim() {
+    // The swim of energy_balance_of_a_muscle_driven_swim with the foot damped at
+    // 2e-4 - 4e-4 N m s/rad (the foot then never reaches the stop) and at 5e-5 (the
+    // short foot still does): torque work + stop work = dKE + water work + the
+    // damping's dissipated work, to RK4's error inside the aquarium (measured 1e-14
+    // of the work without the stop, 6e-6 with it), and the muscle's own account
+    // matches within 1 % across the exchange (measured 0.02-0.10 %).
+    let mut stopped = 0;
+    for (preset, vb, b) in [
+        (1, 0.0, 3e-4),
+        (1, 0.3, 2e-4),
+        (3, 0.3, 4e-4),
+        (0, 0.0, 4e-4),
+        (0, 0.0, 5e-5),
+    ] {
+        let (mut h, v, muscle_work) = muscle_driven_swim_with(preset, vb, &[("foot.damping", b)]);
+        let (w_in, w_water, w_stop, w_damp, ke) = (
+            h.get(v.torque_work),
+            h.get(v.water_work),
+            h.get(v.stop_work),
+            h.get(v.damping_work),
+            h.get(v.kinetic_energy),
+        );
+        let residual = w_in + w_stop - ke - w_water - w_damp;
+        assert!(
+            residual.abs() < 5e-5 * w_in,
+            "preset {preset} b {b}: {w_in} {w_stop} {ke} {w_water} {w_damp}"
+        );
+        assert!((h.get(v.energy_residual) - residual).abs() < 1e-15);
+        // The damping takes a large share: it is what loads the muscle.
+        assert!(
+            w_damp > 0.2 * w_in && w_damp < w_in,
+            "preset {preset} b {b}: damping {w_damp} of {w_in} J"
+        );
+        let rel = (muscle_work - (ke + w_water + w_damp - w_stop)).abs() / muscle_work;
+        assert!(rel < 0.01, "preset {preset} vb {vb} b {b}: {rel}");
+        if w_stop < 0.0 {
+            stopped += 1;
+        } else {
+            assert_eq!(w_stop, 0.0);
+        }
+        eprintln!(
+            "damped {b:e}, preset {preset}, Vb {vb}: muscle {muscle_work:.6} J = water {w_water:.6} + damping {w_damp:.6} + KE {ke:.2e} - stop {w_stop:.2e} J ({:.2} %), residual {:.1e} of the work",
+            100.0 * rel,
+            residual / w_in
+        );
+    }
+    assert_eq!(stopped, 1, "the stop acts in the lightly damped swim only");
+}
+
+#[test]
+fn zero_damping_is_the_undamped_foot_bit_for_bit() {
+    // The default (0) leaves today's foot unchanged: an explicit 0 gives the same
+    // run to the bit, and the damping's work stays exactly 0.
+    let (mut a, va, _) = muscle_driven_swim(1, 0.3);
+    let (mut b, vb, _) = muscle_driven_swim_with(1, 0.3, &[("foot.damping", 0.0)]);
+    assert_eq!(snapshot(&mut a), snapshot(&mut b));
+    assert_eq!(a.get(va.damping_work), 0.0);
+    assert_eq!(b.get(vb.damping_work), 0.0);
 }
 
 #[test]
@@ -332,7 +501,7 @@ fn energy_balance_of_a_muscle_driven_swim() {
             rel < 0.01,
             "preset {preset}, vb {vb}: muscle {muscle_work} J vs torque {w_in} J"
         );
-        // The balance the issue asks for: muscle work = dKE (added mass included) + water
+        // The balance the protocol asks for: muscle work = dKE (added mass included) + water
         // work - stop work, within the same 1 %.
         let rel = (muscle_work - (ke + w_water - w_stop)).abs() / muscle_work;
         assert!(rel < 0.01, "preset {preset} vb {vb}: {rel}");
@@ -345,7 +514,7 @@ fn energy_balance_of_a_muscle_driven_swim() {
 
 #[test]
 fn energy_balance_of_a_swim_that_never_reaches_the_stop() {
-    // The balance as the issue states it, with no stop term: the stop moved out of
+    // The balance as the protocol states it, with no stop term: the stop moved out of
     // reach (1e6 rad), so the foot sweeps past 180 deg (the muscle's FL1 ends the
     // force near there) and the water alone brakes it. Muscle work = dKE of the foot
     // with its added mass + work done on the water by the hydrodynamic moment, within

@@ -1,4 +1,4 @@
-//! Swim analysis (fmus/frog/README.md, issue 6): the summary of a swim over the period of
+//! Swim analysis (fmus/frog/README.md): the summary of a swim over the period of
 //! active muscle force, computed inside the FMU from what it sees and integrates.
 //!
 //! A communication step is *active* when the muscle force `F` held over it exceeds

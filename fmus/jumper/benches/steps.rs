@@ -45,7 +45,7 @@ const REPEATS: usize = 9;
 /// Time of the representative state (s), mid push-off (take-off is at 0.148 s).
 const T_SNAP: f64 = 0.09;
 
-/// Aim (from the issue): RK4 model steps per second at 10 us.
+/// Aim (the target): RK4 model steps per second at 10 us.
 const AIM_STEPS_PER_SECOND: f64 = 1.5e6;
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -38,6 +38,39 @@ pub struct Body {
     pub segment_length: [f64; 3],
     /// Radius of every segment capsule (m). Default 0.010 m.
     pub segment_radius: f64,
+    /// Where a segment capsule's hemispherical caps lie: beyond the joints (MuJoCo's
+    /// `fromto` capsule, the default) or inside them.
+    pub capsules: Capsules,
+}
+
+/// How a segment of length `L` (joint to joint) and radius `r` is made a capsule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(i32)]
+pub enum Capsules {
+    /// As MuJoCo builds a `fromto` capsule: the cylinder runs joint to joint and the
+    /// hemispheres lie beyond the joints, so the mass spreads over `L + 2r` tip to tip.
+    /// The jumper's published MuJoCo model is built so.
+    #[default]
+    BeyondJoints = 0,
+    /// The capsule spans `L` tip to tip (its caps inside the joints); needs `L >= 2r`.
+    WithinJoints = 1,
+}
+
+impl Capsules {
+    /// The `capsules` parameter's value `v`, if it names one.
+    pub fn from_value(v: i32) -> Option<Capsules> {
+        [Capsules::BeyondJoints, Capsules::WithinJoints]
+            .into_iter()
+            .find(|c| *c as i32 == v)
+    }
+
+    /// Tip-to-tip length of the capsule of a segment `length` long, joint to joint.
+    pub fn overall_length(self, length: f64, r: f64) -> f64 {
+        match self {
+            Capsules::BeyondJoints => length + 2.0 * r,
+            Capsules::WithinJoints => length,
+        }
+    }
 }
 
 impl Default for Body {
@@ -47,6 +80,7 @@ impl Default for Body {
             segment_mass: [0.080, 0.040, 0.020],
             segment_length: [0.060, 0.060, 0.040],
             segment_radius: 0.010,
+            capsules: Capsules::BeyondJoints,
         }
     }
 }
@@ -309,12 +343,10 @@ impl Body {
 
     /// Centroidal inertias of thigh, shank, foot (kg.m2), from their capsules.
     pub fn segment_inertia(&self) -> [f64; 3] {
+        let r = self.segment_radius;
         [0, 1, 2].map(|i| {
-            capsule_inertia(
-                self.segment_mass[i],
-                self.segment_length[i],
-                self.segment_radius,
-            )
+            let length = self.capsules.overall_length(self.segment_length[i], r);
+            capsule_inertia(self.segment_mass[i], length, r)
         })
     }
 
@@ -585,19 +617,62 @@ mod tests {
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
 
+    /// The inertia of a capsule (cylinder of length `h`, hemispheres of radius `r` on its
+    /// ends) about a perpendicular axis through its centre, summed over thin discs along
+    /// its axis (`dm (rho^2/4 + s^2)`), independent of [`capsule_inertia`]'s formula.
+    fn sliced_inertia(m: f64, h: f64, r: f64) -> f64 {
+        let n = 200_000;
+        let half = 0.5 * h + r;
+        let ds = 2.0 * half / n as f64;
+        let (mut volume, mut second) = (0.0, 0.0);
+        for k in 0..n {
+            let s = -half + (k as f64 + 0.5) * ds;
+            let beyond = (s.abs() - 0.5 * h).max(0.0);
+            let rho2 = r * r - beyond * beyond;
+            let dv = std::f64::consts::PI * rho2 * ds;
+            volume += dv;
+            second += dv * (rho2 / 4.0 + s * s);
+        }
+        m * second / volume
+    }
+
     #[test]
     fn capsule_inertia_numbers() {
         let b = Body::default();
-        let i = b.segment_inertia();
-        // Thigh: cylinder 40 mm (0.060 kg) + two hemispheres (0.010 kg each).
-        assert!((i[0] - 2.13e-5).abs() < 1e-9, "{i:?}");
+        let r = b.segment_radius;
         // A sphere (length 2r) is 2/5 m r^2; a long capsule tends to a rod m L^2/12.
         assert!((capsule_inertia(1.0, 2.0, 1.0) - 0.4).abs() < 1e-12);
         let rod = capsule_inertia(1.0, 1000.0, 1e-3);
         assert!((rod / (1000.0f64.powi(2) / 12.0) - 1.0).abs() < 1e-5);
+        // MuJoCo's fromto capsules (the default): the cylinder runs joint to joint.
+        let i = b.segment_inertia();
+        for (k, &inertia) in i.iter().enumerate() {
+            let sliced = sliced_inertia(b.segment_mass[k], b.segment_length[k], r);
+            assert!(
+                (inertia / sliced - 1.0).abs() < 1e-8,
+                "{k}: {inertia} vs {sliced}"
+            );
+        }
         // The numbers the README quotes.
-        assert!((i[1] - 1.065e-5).abs() < 1e-9, "{i:?}");
-        assert!((i[2] - 2.42e-6).abs() < 1e-9, "{i:?}");
+        for (k, quoted) in [3.82e-5, 1.911e-5, 5.325e-6].into_iter().enumerate() {
+            assert!((i[k] / quoted - 1.0).abs() < 1e-3, "{i:?}");
+        }
+        // Caps inside the joints: the cylinder is L - 2r long.
+        let inside = Body {
+            capsules: Capsules::WithinJoints,
+            ..b
+        };
+        let i = inside.segment_inertia();
+        for (k, &inertia) in i.iter().enumerate() {
+            let sliced = sliced_inertia(b.segment_mass[k], b.segment_length[k] - 2.0 * r, r);
+            assert!(
+                (inertia / sliced - 1.0).abs() < 1e-8,
+                "{k}: {inertia} vs {sliced}"
+            );
+        }
+        for (k, quoted) in [2.13e-5, 1.065e-5, 2.42e-6].into_iter().enumerate() {
+            assert!((i[k] / quoted - 1.0).abs() < 1e-3, "{i:?}");
+        }
     }
 
     #[test]
@@ -632,6 +707,7 @@ mod tests {
                 segment_mass: [m1, m2, m3],
                 segment_length: [l1, l2, l3],
                 segment_radius: 0.01,
+                capsules: Capsules::BeyondJoints,
             })
     }
 

@@ -13,7 +13,7 @@ pub mod jump;
 pub mod limits;
 pub mod muscles;
 
-use body::{Body, Wrench};
+use body::{Body, Capsules, Wrench};
 use dynamics::{Inputs, Jumper as Physics, State};
 use fmu_kit::{
     Boolean, Context, DefaultExperiment, EnumItem, Enumeration, Integer, Model, ModelError,
@@ -146,6 +146,24 @@ pub struct JumpVars {
 
 const SEGMENTS: [&str; 3] = ["thigh", "shank", "foot"];
 
+/// The values of `capsules`, by name (an FMI Enumeration).
+pub static CAPSULES: Enumeration = Enumeration {
+    name: "Jumper.Capsules",
+    description: "Where a segment capsule's hemispherical caps lie",
+    items: &[
+        EnumItem {
+            name: "beyond_joints",
+            value: Capsules::BeyondJoints as i32,
+            description: "MuJoCo's fromto capsule: cylinder joint to joint, caps beyond (L + 2r tip to tip)",
+        },
+        EnumItem {
+            name: "within_joints",
+            value: Capsules::WithinJoints as i32,
+            description: "The capsule spans the segment tip to tip, caps inside the joints",
+        },
+    ],
+};
+
 /// The values of `solver`, by name (an FMI Enumeration).
 pub static SOLVERS: Enumeration = Enumeration {
     name: "Jumper.Solver",
@@ -191,6 +209,9 @@ pub struct Vars {
     /// Radius of every segment capsule (inertia only)
     #[parameter(start = Body::default().segment_radius, unit = "m", min = 0.0)]
     pub segment_radius: Real,
+    /// Segment capsules: 0 caps beyond the joints (MuJoCo's fromto), 1 caps inside them
+    #[parameter(start = Body::default().capsules as i32, enumeration = CAPSULES)]
+    pub capsules: Integer,
     /// Gravitational acceleration, along -z
     #[parameter(start = Physics::default().gravity, unit = "m/s2", min = 0.0)]
     pub gravity: Real,
@@ -378,6 +399,8 @@ impl Jumper {
                 segment_mass: v.segment_mass.map(|h| s[h]),
                 segment_length: v.segment_length.map(|h| s[h]),
                 segment_radius: s[v.segment_radius],
+                // The kit refuses a value that is no item of CAPSULES.
+                capsules: Capsules::from_value(s[v.capsules]).unwrap_or_default(),
             },
             muscles: v.joints.map(|j| Extensor {
                 fmax: s[j.fmax],
@@ -407,11 +430,12 @@ impl Jumper {
     fn check(&self, s: &Store) -> Result<(), ModelError> {
         let v = &self.v;
         let r = s[v.segment_radius];
+        let capsules = Capsules::from_value(s[v.capsules]);
         for (i, name) in SEGMENTS.iter().enumerate() {
             let l = s[v.segment_length[i]];
-            if l < 2.0 * r {
+            if capsules == Some(Capsules::WithinJoints) && l < 2.0 * r {
                 return Err(ModelError::new(format!(
-                    "{name}.length {l} m is shorter than two segment_radius ({r} m): the capsule of a segment spans its length; lengthen the segment or reduce segment_radius"
+                    "{name}.length {l} m is shorter than two segment_radius ({r} m): with capsules = within_joints the capsule of a segment spans its length; lengthen the segment, reduce segment_radius or put the caps beyond the joints (capsules = beyond_joints)"
                 )));
             }
         }

@@ -289,23 +289,37 @@ fn fmu_state_round_trip(solver: i32) {
 
 #[test]
 fn a_segment_shorter_than_its_capsule_is_refused_with_the_names() {
-    let mut h = Harness::<Jumper>::new("jumper");
-    let v = h.vars();
-    assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
-    assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
-    assert_eq!(
-        h.instance
-            .set_real(&[v.segment_length[2].value_reference()], &[0.015]),
-        Status::Ok
-    );
-    assert_eq!(h.instance.exit_initialization_mode(), Status::Error);
-    assert!(
-        h.problems()
-            .iter()
-            .any(|p| p.contains("foot.length") && p.contains("segment_radius")),
-        "{:?}",
-        h.problems()
-    );
+    // With the caps beyond the joints (the default) a 15 mm foot is a capsule of
+    // 35 mm tip to tip and is accepted; with the caps inside the joints it is
+    // shorter than its two caps.
+    for (capsules, accepted) in [(0, true), (1, false)] {
+        let mut h = Harness::<Jumper>::new("jumper");
+        let v = h.vars();
+        assert_eq!(h.instance.setup_experiment(None, 0.0, None), Status::Ok);
+        assert_eq!(h.instance.enter_initialization_mode(), Status::Ok);
+        assert_eq!(
+            h.instance
+                .set_real(&[v.segment_length[2].value_reference()], &[0.015]),
+            Status::Ok
+        );
+        assert_eq!(
+            h.instance
+                .set_integer(&[v.capsules.value_reference()], &[capsules]),
+            Status::Ok
+        );
+        let status = h.instance.exit_initialization_mode();
+        if accepted {
+            assert_eq!(status, Status::Ok, "{:?}", h.problems());
+            continue;
+        }
+        assert_eq!(status, Status::Error);
+        assert_eq!(
+            h.problems(),
+            [
+                "fmi2ExitInitializationMode: initialization failed: foot.length 0.015 m is shorter than two segment_radius (0.01 m): with capsules = within_joints the capsule of a segment spans its length; lengthen the segment, reduce segment_radius or put the caps beyond the joints (capsules = beyond_joints)"
+            ],
+        );
+    }
 }
 
 /// The jump protocol (docs/rigs-and-protocols.md) on a stand-in ground (a stiff spring-damper

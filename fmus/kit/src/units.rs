@@ -48,6 +48,7 @@ pub fn base_unit(name: &str) -> Option<BaseUnit> {
         "N.s" => unit(1, 1, -1, 0),
         "N/m" => unit(1, 0, -2, 0),
         "N.s/m" => unit(1, 0, -1, 0),
+        "N.m.s/rad" => unit(1, 2, -1, -1),
         "J" => unit(1, 2, -2, 0),
         "J/kg" => unit(0, 2, -2, 0),
         "W" => unit(1, 2, -3, 0),
@@ -85,6 +86,9 @@ mod tests {
         let n = base_unit("N").unwrap();
         let nm = base_unit("N.m").unwrap();
         assert_eq!((nm.kg, nm.m, nm.s), (n.kg, n.m + 1, n.s));
+        // N.m.s/rad (a rotary damping) = N.m * s / rad
+        let b = base_unit("N.m.s/rad").unwrap();
+        assert_eq!((b.kg, b.m, b.s, b.rad), (nm.kg, nm.m, nm.s + 1, nm.rad - 1));
         let w = base_unit("W").unwrap();
         let j = base_unit("J").unwrap();
         assert_eq!((w.kg, w.m, w.s), (j.kg, j.m, j.s - 1));

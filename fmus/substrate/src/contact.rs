@@ -164,6 +164,8 @@ impl PlasticMemory {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
     pub foot: Foot,
+    /// How the loading curve becomes the foot's normal load.
+    pub law: NormalLaw,
     /// Height of the undisturbed surface (m).
     pub surface_z: f64,
     pub material: Material,
@@ -173,6 +175,38 @@ pub struct Config {
     /// Extent and resolution of the plastic memory (used when the material is plastic).
     pub grid: Grid,
 }
+
+/// How the table of a flat edge becomes the load on a foot that meets the ground at
+/// any angle. Both reproduce the table for a flat edge pressed straight down (the
+/// probe protocol).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(i32)]
+pub enum NormalLaw {
+    /// The table spread along the penetrating part of the axis: `F(d(s))/L` per unit
+    /// length. A foot tip meeting the ground at an angle gets a small share of the table
+    /// (a 1 mm deep tip of a foot tilted 36 deg on rubber: 0.3 N against 20 N).
+    #[default]
+    Edge = 0,
+    /// Indentation at one point: the whole table force of the capsule's deepest
+    /// depth, acting at the deepest end disc's lowest point (the tip, for a foot
+    /// pressed toe down; the middle of the edge when the foot lies flat).
+    Tip = 1,
+}
+
+impl NormalLaw {
+    /// The `normal_law` parameter's value `v`, if it names one.
+    pub fn from_value(v: i32) -> Option<NormalLaw> {
+        [NormalLaw::Edge, NormalLaw::Tip]
+            .into_iter()
+            .find(|l| *l as i32 == v)
+    }
+}
+
+/// Tip and heel within this depth of each other (m) make a flat foot for the tip law:
+/// its point load then acts mid-edge. 1 nm is far above the rounding of a flat pose
+/// (the cosine of a float pi/2 over a 40 mm edge: 2e-18 m) and far below any tilt a
+/// rig resolves (25 nrad over 40 mm; one wrist encoder count is 1.5 mrad).
+const FLAT_DEPTH: f64 = 1e-9;
 
 /// Where the stick spring is attached: the foot's axis station `s` (body-fixed) and
 /// the surface point `x` it was stuck to, in rolled coordinates (see
@@ -398,57 +432,53 @@ impl ContactModel {
         let (mut fz, mut fz_static, mut my, mut x_sum, mut energy) = (0.0, 0.0, 0.0, 0.0, 0.0);
         // Remembered depth of the node's cell, cached: nodes come in order of s.
         let mut cached: Option<(usize, f64)> = None;
-        let cuts = self.cuts(&f, sa, sb);
-        let total = sb - sa;
-        for piece in cuts.windows(2) {
-            let (a, b) = (piece[0], piece[1]);
-            let n = ((self.config.panels as f64 * (b - a) / total).ceil() as usize).max(1);
-            let h = (b - a) / n as f64;
-            for k in 0..n {
-                let mid = a + (k as f64 + 0.5) * h;
-                for s in [mid - 0.5 * h * GAUSS, mid + 0.5 * h * GAUSS] {
-                    let w = 0.5 * h;
-                    let d = f.depth(s);
-                    if d <= 0.0 {
-                        continue;
+        match self.config.law {
+            NormalLaw::Edge => {
+                let cuts = self.cuts(&f, sa, sb);
+                let total = sb - sa;
+                for piece in cuts.windows(2) {
+                    let (a, b) = (piece[0], piece[1]);
+                    let n = ((self.config.panels as f64 * (b - a) / total).ceil() as usize).max(1);
+                    let h = (b - a) / n as f64;
+                    for k in 0..n {
+                        let mid = a + (k as f64 + 0.5) * h;
+                        for s in [mid - 0.5 * h * GAUSS, mid + 0.5 * h * GAUSS] {
+                            let w = 0.5 * h;
+                            let d = f.depth(s);
+                            if d <= 0.0 {
+                                continue;
+                            }
+                            let dmax = self.pressed_to(
+                                &f,
+                                s,
+                                (sa, sb),
+                                &mut cached,
+                                &mut out.outside_grid,
+                            );
+                            let density = material.force(d, dmax) / l;
+                            let rate = (1.0 + c * f.depth_rate(s)).max(0.0);
+                            let q = w * density * rate;
+                            let (rx, _) = f.lever(s);
+                            fz += q;
+                            fz_static += w * density;
+                            my -= rx * q;
+                            x_sum += f.contact_x(s) * q;
+                            energy += w * material.stored_energy(d, dmax) / l;
+                        }
                     }
-                    let x = f.contact_x(s);
-                    let dmax = match &self.history.plastic {
-                        None => d,
-                        Some(mem) => match mem.grid.cell_of(x) {
-                            None => {
-                                out.outside_grid = true;
-                                d
-                            }
-                            Some(cell) => {
-                                let now = match cached {
-                                    Some((c0, v)) if c0 == cell => v,
-                                    _ => {
-                                        let x0 = mem.grid.x0(cell);
-                                        let v = f
-                                            .max_depth_between(x0, x0 + mem.grid.cell, sa, sb)
-                                            .unwrap_or(d);
-                                        cached = Some((cell, v));
-                                        v
-                                    }
-                                }
-                                .max(d);
-                                // Stations sharing a cell keep their depth offsets
-                                // from the cell's deepest one.
-                                d + (mem.max_depth[cell] - now).max(0.0)
-                            }
-                        },
-                    };
-                    let density = material.force(d, dmax) / l;
-                    let rate = (1.0 + c * f.depth_rate(s)).max(0.0);
-                    let q = w * density * rate;
-                    let (rx, _) = f.lever(s);
-                    fz += q;
-                    fz_static += w * density;
-                    my -= rx * q;
-                    x_sum += x * q;
-                    energy += w * material.stored_energy(d, dmax) / l;
                 }
+            }
+            NormalLaw::Tip => {
+                let s = self.load_station(&f, sa, sb);
+                let d = f.depth(s);
+                let dmax = self.pressed_to(&f, s, (sa, sb), &mut cached, &mut out.outside_grid);
+                let force = material.force(d, dmax);
+                let q = force * (1.0 + c * f.depth_rate(s)).max(0.0);
+                fz = q;
+                fz_static = force;
+                my = -f.lever(s).0 * q;
+                x_sum = f.contact_x(s) * q;
+                energy = material.stored_energy(d, dmax);
             }
         }
         out.static_fz = fz_static;
@@ -457,10 +487,10 @@ impl ContactModel {
         }
         if fz_static > 0.0 {
             let t = self.config.tangential;
-            let mid = 0.5 * (sa + sb);
+            let start = self.load_station(&f, sa, sb);
             let anchor = self.history.anchor.unwrap_or(Anchor {
-                station: mid,
-                x: f.rolled_x(mid),
+                station: start,
+                x: f.rolled_x(start),
             });
             let station = anchor.station.clamp(0.0, l);
             let u = f.rolled_x(station) - anchor.x;
@@ -485,6 +515,63 @@ impl ContactModel {
         out.wrench.my = my;
         out.elastic_energy = energy;
         out
+    }
+
+    /// The axis station where the normal load is taken to act when contact starts
+    /// (the stick spring's anchor): the middle of the penetrating interval for the edge
+    /// law (the tip for a tip landing, the middle for a flat one); for the tip law the
+    /// point it loads, the deepest end disc, or mid-edge for a flat foot.
+    fn load_station(&self, f: &Frame, sa: f64, sb: f64) -> f64 {
+        match self.config.law {
+            NormalLaw::Edge => 0.5 * (sa + sb),
+            NormalLaw::Tip => {
+                let (tip, heel) = (f.d0, f.depth(f.l));
+                if (tip - heel).abs() <= FLAT_DEPTH {
+                    0.5 * (sa + sb)
+                } else if tip > heel {
+                    0.0
+                } else {
+                    f.l
+                }
+            }
+        }
+    }
+
+    /// The deepest local depth station `s` (penetrating, in the interval `sa..sb`)
+    /// was pressed to: its own depth for an elastic material or outside the memory
+    /// grid (which sets `outside`), else its offset from its cell's deepest station
+    /// added to the cell's memory. `cached` keeps the last cell's current deepest
+    /// depth for stations visited in order.
+    fn pressed_to(
+        &self,
+        f: &Frame,
+        s: f64,
+        (sa, sb): (f64, f64),
+        cached: &mut Option<(usize, f64)>,
+        outside: &mut bool,
+    ) -> f64 {
+        let d = f.depth(s);
+        let Some(mem) = &self.history.plastic else {
+            return d;
+        };
+        let Some(cell) = mem.grid.cell_of(f.contact_x(s)) else {
+            *outside = true;
+            return d;
+        };
+        let now = match *cached {
+            Some((c0, v)) if c0 == cell => v,
+            _ => {
+                let x0 = mem.grid.x0(cell);
+                let v = f
+                    .max_depth_between(x0, x0 + mem.grid.cell, sa, sb)
+                    .unwrap_or(d);
+                *cached = Some((cell, v));
+                v
+            }
+        }
+        .max(d);
+        // Stations sharing a cell keep their depth offsets from the cell's deepest one.
+        d + (mem.max_depth[cell] - now).max(0.0)
     }
 
     /// Stations where the integrand's polynomial piece changes: the ends, where
@@ -545,10 +632,10 @@ impl ContactModel {
         let trial = self.evaluate(pose, twist);
         match trial.interval {
             Some((sa, sb)) if trial.static_fz > 0.0 => {
-                let mid = 0.5 * (sa + sb);
+                let start = self.load_station(&f, sa, sb);
                 let anchor = self.history.anchor.get_or_insert(Anchor {
-                    station: mid,
-                    x: f.rolled_x(mid),
+                    station: start,
+                    x: f.rolled_x(start),
                 });
                 if trial.tangential_state == TangentialState::Slip {
                     // The anchor slides until the spring alone holds the friction force.
@@ -594,6 +681,7 @@ mod tests {
                     length: 0.04,
                     radius: 0.01,
                 },
+                law: NormalLaw::Edge,
                 surface_z: 0.0,
                 material: preset.material(),
                 tangential: Tangential {

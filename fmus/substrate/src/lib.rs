@@ -14,8 +14,8 @@ pub mod presets;
 use std::path::{Path, PathBuf};
 
 use contact::{
-    Anchor, Config, Contact, ContactModel, Foot, Grid, History, Material, PlasticMemory, Pose,
-    Tangential, Twist, Wrench,
+    Anchor, Config, Contact, ContactModel, Foot, Grid, History, Material, NormalLaw, PlasticMemory,
+    Pose, Tangential, Twist, Wrench,
 };
 use curve::LoadingCurve;
 use fmu_kit::{
@@ -71,6 +71,24 @@ pub static PRESETS: Enumeration = Enumeration {
     ],
 };
 
+/// The values of `normal_law`, by name (an FMI Enumeration).
+pub static NORMAL_LAWS: Enumeration = Enumeration {
+    name: "Substrate.NormalLaw",
+    description: "How the loading curve of a flat edge becomes the foot's normal load",
+    items: &[
+        EnumItem {
+            name: "edge",
+            value: NormalLaw::Edge as i32,
+            description: "The curve spread along the penetrating part of the foot's axis, F(d(s))/L per length",
+        },
+        EnumItem {
+            name: "tip",
+            value: NormalLaw::Tip as i32,
+            description: "Point indentation: the curve's force at the deepest depth, at the deepest end of the foot",
+        },
+    ],
+};
+
 /// Every variable of the model, in value-reference order.
 #[derive(Debug, Clone, Copy, Variables)]
 pub struct Vars {
@@ -81,6 +99,10 @@ pub struct Vars {
     /// relative to the FMU's resources folder; empty: the preset's table
     #[parameter(start = "")]
     pub table_file: StringVar,
+    /// Normal law: 0 edge (the table spread along the penetrating part of the axis), 1
+    /// tip (point indentation: the table's force at the deepest depth, at the deepest end)
+    #[parameter(start = NormalLaw::Edge as i32, enumeration = NORMAL_LAWS)]
+    pub normal_law: Integer,
     /// c in the rate factor 1 + c d(depth)/dt; -1: the preset's value
     #[parameter(start = -1.0, unit = "s/m", min = -1.0)]
     pub rate_coefficient: Real,
@@ -307,6 +329,8 @@ impl Substrate {
                 length: s[v.foot_length],
                 radius: s[v.foot_radius],
             },
+            // The kit refuses a value that is no item of NORMAL_LAWS.
+            law: NormalLaw::from_value(s[v.normal_law]).unwrap_or_default(),
             surface_z: s[v.surface_z],
             material: Material {
                 curve,
@@ -471,6 +495,7 @@ impl Model for Substrate {
         };
         w.bool(true);
         let c = &p.config;
+        w.i32(c.law as i32);
         w.f64(c.foot.length);
         w.f64(c.foot.radius);
         w.f64(c.surface_z);
@@ -524,6 +549,12 @@ impl Model for Substrate {
             self.physics = None;
             return Ok(());
         }
+        let law = r.i32()?;
+        let law = NormalLaw::from_value(law).ok_or_else(|| {
+            StateError(format!(
+                "serialized substrate state is corrupt: normal law {law} is no item of Substrate.NormalLaw"
+            ))
+        })?;
         let foot = Foot {
             length: r.f64()?,
             radius: r.f64()?,
@@ -598,6 +629,7 @@ impl Model for Substrate {
         self.warned = warned;
         self.physics = Some(ContactModel {
             config: Config {
+                law,
                 foot,
                 surface_z,
                 material,

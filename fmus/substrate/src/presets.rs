@@ -2,7 +2,7 @@
 //! mm -> N to SI), and the rate coefficient, friction coefficient and plastic
 //! residual fraction chosen for each (illustrative, like the points).
 
-use crate::contact::{Config, Foot, Grid, Material, Tangential};
+use crate::contact::{Config, Foot, Grid, Material, NormalLaw, Tangential};
 use crate::curve::LoadingCurve;
 
 /// A preset material, numbered as the `preset` parameter.
@@ -123,6 +123,7 @@ impl Config {
                 length: 0.040,
                 radius: 0.010,
             },
+            law: NormalLaw::Edge,
             surface_z: 0.0,
             material: preset.material(),
             tangential: Tangential {

@@ -11,6 +11,9 @@ const RUBBER: i32 = 0;
 const CARDBOARD: i32 = 1;
 const FOAM: i32 = 2;
 const SPONGE: i32 = 4;
+/// The normal laws.
+const EDGE: i32 = 0;
+const TIP: i32 = 1;
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
@@ -320,9 +323,11 @@ fn a_foot_pushing_off_slides_at_the_friction_limit() {
 /// elastic preset, plus the plastic area `rho G` for foam.
 #[test]
 fn a_slow_cycle_dissipates_only_the_rate_term_unless_plastic() {
-    for (preset, dmax) in [(RUBBER, 1.5e-3), (SPONGE, 25e-3), (FOAM, 2e-3)] {
+    let cases = [(RUBBER, 1.5e-3), (SPONGE, 25e-3), (FOAM, 2e-3)];
+    for (law, (preset, dmax)) in [EDGE, TIP].into_iter().flat_map(|l| cases.map(|c| (l, c))) {
         let (name, table, c, _, rho) = presets().into_iter().nth(preset as usize).unwrap();
-        let mut fmu = Fmu::new(&Setup::preset(preset));
+        let name = format!("{name} (normal law {law})");
+        let mut fmu = Fmu::new(&Setup::preset(preset).int("normal_law", law));
         let (v, h): (f64, f64) = (0.5e-3, 1e-3);
         let n = ((dmax + 0.1e-3) / (v * h)).round() as usize;
         let mut peak_elastic: f64 = 0.0;
@@ -401,7 +406,14 @@ fn work_balances_stored_and_dissipated_energy() {
 /// first did) dissipated 1.5e-3 J here, with the foot slipping.
 #[test]
 fn a_sticking_foot_that_rocks_dissipates_nothing() {
+    for law in [EDGE, TIP] {
+        rock(law);
+    }
+}
+
+fn rock(law: i32) {
     let setup = Setup::preset(RUBBER)
+        .int("normal_law", law)
         .with("rate_coefficient", 0.0)
         .with("tangential_damping", 0.0)
         .with("friction_coefficient", 10.0);
@@ -410,9 +422,14 @@ fn a_sticking_foot_that_rocks_dissipates_nothing() {
     let omega = 2.0 * std::f64::consts::PI / period;
     let (mut worst, mut peak, mut peak_u) = (0.0f64, 0.0f64, 0.0f64);
     let mut first = None;
-    // The anchor's station: the middle of the first penetrating interval.
+    // The anchor's station: the middle of the first penetrating interval (edge law),
+    // the tip disc (tip law: where its point load acts).
     let (p0, d0) = (0.6f64, 1e-3);
-    let s_a = 0.5 * d0 / p0.cos();
+    let s_a = if law == EDGE {
+        0.5 * d0 / p0.cos()
+    } else {
+        0.0
+    };
     let pose = |t: f64| {
         let pitch = p0 + 0.2 * (omega * t).sin();
         let s2 = (2.0 * omega * t).sin();
@@ -445,7 +462,7 @@ fn a_sticking_foot_that_rocks_dissipates_nothing() {
         peak_u = peak_u.max(fmu.get(fmu.v.tangential_displacement).abs());
     }
     eprintln!(
-        "rolling foot: |dissipated| <= {worst:.2e} J, peak stored {peak:.3e} J, peak spring extension {peak_u:.2e} m"
+        "rolling foot (normal law {law}): |dissipated| <= {worst:.2e} J, peak stored {peak:.3e} J, peak spring extension {peak_u:.2e} m"
     );
     assert!(peak > 1e-4, "{peak}");
     assert!(
@@ -456,4 +473,154 @@ fn a_sticking_foot_that_rocks_dissipates_nothing() {
         worst < 5e-5 * peak,
         "{worst} J dissipated by a conservative contact"
     );
+}
+
+/// The tip law (normal_law = tip): the table's force at the capsule's deepest depth,
+/// acting at the deepest end disc's lowest point. A foot pressed toe down at pitch
+/// `p` with its tip disc `d` deep gets `Fz = F(d) (1 + c dd/dt)`, with the depth rate of
+/// that point `dd/dt = -vz + r sin(p) pitch_rate`, and, the point lying `r sin(p)` behind
+/// the tip, `My = r sin(p) Fz`; heel down it acts at the heel disc, `(r + L) sin(p)`
+/// behind the tip. Stored energy: the curve's integral `G(d)`.
+#[test]
+fn the_tip_law_puts_the_whole_table_force_at_the_deepest_point() {
+    for (index, (name, table, c, _, rho)) in presets().into_iter().enumerate() {
+        if rho > 0.0 {
+            continue; // plastic: below
+        }
+        let mut fmu = Fmu::new(&Setup::preset(index as i32).int("normal_law", TIP));
+        for pitch in [0.0, 0.3, 36.4f64.to_radians(), -0.8] {
+            for d in [0.05e-3, 0.5e-3, 1e-3, 3e-3, 6.5e-3, 12e-3, 25e-3] {
+                let z = R - R * pitch.cos() - d;
+                let (vz, w) = (-0.05, 0.4);
+                fmu.pose(0.0, z, pitch, 0.0, vz, w);
+                let rate = 1.0 + c * (-vz + R * pitch.sin() * w);
+                let expected = table.force(d) * rate;
+                let fz = fmu.get(fmu.v.fz);
+                assert!(
+                    rel(fz, expected) < 1e-12,
+                    "{name} {pitch} {d}: {fz} vs {expected}"
+                );
+                // The stick spring is not stretched yet; its damper (10 N s/m) sees
+                // the x velocity of the foot's surface at the loaded point, which the
+                // pitch rate moves: vx - w r (cos p - 1). It acts there, r (cos p - 1)
+                // above the tip.
+                let lever_z = R * (pitch.cos() - 1.0);
+                let fx_expected = -10.0 * (0.0 - w * lever_z);
+                let fx = fmu.get(fmu.v.fx);
+                assert!(
+                    (fx - fx_expected).abs() < 1e-12,
+                    "{name}: fx {fx} vs {fx_expected}"
+                );
+                let my = fmu.get(fmu.v.my);
+                let my_expected = R * pitch.sin() * fz + fx * lever_z;
+                assert!(
+                    (my - my_expected).abs() < 1e-12 * fz,
+                    "{name} {pitch} {d}: My {my} vs {my_expected}"
+                );
+                assert!((fmu.get(fmu.v.depth) - d).abs() < 1e-15);
+                let g = fmu.get(fmu.v.elastic_energy);
+                assert!(rel(g, table.integral(d)) < 1e-12, "{name}: {g}");
+            }
+        }
+        // Heel down (pitch beyond 90 deg): the heel disc carries the load.
+        let (pitch, d) = (2.0f64, 1e-3);
+        let z = R - (R + L) * pitch.cos() - d;
+        fmu.pose(0.0, z, pitch, 0.0, 0.0, 0.0);
+        let fz = fmu.get(fmu.v.fz);
+        assert!(rel(fz, table.force(d)) < 1e-12, "{name}: heel {fz}");
+        let my = fmu.get(fmu.v.my);
+        assert!(
+            (my - (R + L) * pitch.sin() * fz).abs() < 1e-12 * fz,
+            "{name}: {my}"
+        );
+    }
+}
+
+/// A foot tilted toe down: the edge law spreads the table along the penetrating part
+/// (`F(d(s))/L` with `d(s) = d - s cos p`, so `Fz = (G(d) - G(d - L cos p)) / (L cos p)`
+/// for the part inside `[0, L]`), the tip law gives the table force: for rubber at 1 mm
+/// and 36.4 deg (the jumper's start), 0.31 N against 20 N.
+#[test]
+fn a_tilted_tip_gets_the_table_force_only_under_the_tip_law() {
+    let (_, table, ..) = presets().into_iter().next().unwrap();
+    let (pitch, d) = (36.4f64.to_radians(), 1e-3);
+    let z = R - R * pitch.cos() - d;
+    let mut forces = [0.0; 2];
+    for law in [EDGE, TIP] {
+        let mut fmu = Fmu::new(&Setup::preset(RUBBER).int("normal_law", law));
+        fmu.pose(0.0, z, pitch, 0.0, 0.0, 0.0);
+        forces[law as usize] = fmu.get(fmu.v.fz);
+    }
+    let spread = table.integral(d) / (L * pitch.cos());
+    assert!(rel(forces[0], spread) < 1e-12, "{forces:?} vs {spread}");
+    assert!(rel(forces[1], 20.0) < 1e-12, "{forces:?}");
+    assert!((forces[0] - 0.3106).abs() < 1e-4, "{forces:?}");
+}
+
+/// Plastic foam under the tip law: a vertical foot loaded to `dmax` and withdrawn
+/// follows the unloading curve `F(dmax (d - rho dmax) / (dmax - rho dmax))` at its tip
+/// and reaches zero force at the residual depth `rho dmax`; pressed again it retraces
+/// that curve up to `dmax`, then the loading curve.
+#[test]
+fn the_tip_law_unloads_plastic_foam_along_the_unloading_curve() {
+    let (_, table, _, _, rho) = presets().into_iter().nth(FOAM as usize).unwrap();
+    let mut fmu = Fmu::new(
+        &Setup::preset(FOAM)
+            .int("normal_law", TIP)
+            .with("rate_coefficient", 0.0),
+    );
+    let dmax = 2e-3;
+    let depths: Vec<f64> = (0..=40)
+        .map(|i| dmax * i as f64 / 40.0)
+        .chain((0..=40).rev().map(|i| dmax * i as f64 / 40.0))
+        .chain((0..=48).map(|i| dmax * 1.2 * i as f64 / 48.0))
+        .collect();
+    let mut loaded = false;
+    for d in depths {
+        fmu.pose(0.0, -d, 0.0, 0.0, 0.0, 0.0);
+        fmu.step(1e-3);
+        loaded |= d >= dmax;
+        let expected = if !loaded || d >= dmax {
+            table.force(d)
+        } else if d <= rho * dmax {
+            0.0
+        } else {
+            table.force(dmax * (d - rho * dmax) / (dmax - rho * dmax))
+        };
+        let fz = fmu.get(fmu.v.fz);
+        assert!(
+            (fz - expected).abs() <= 1e-9 * expected.max(1.0),
+            "depth {d}: {fz} vs {expected}"
+        );
+    }
+    assert!(rel(fmu.get(fmu.v.residual_depth), rho * 2.4e-3) < 1e-9);
+}
+
+/// The tip law's flat foot: tip and heel within 1 nm load mid-edge (the probe's
+/// uniform-load moment `F (r + L/2)`); tilted by 1 urad either way (40 nm over the
+/// edge) the whole table force goes to the lower end, `r` (tip) or `r + L` (heel)
+/// behind the tip, with the same force.
+#[test]
+fn the_tip_law_loads_a_flat_foot_mid_edge_and_a_tilted_one_at_its_lower_end() {
+    let (_, table, ..) = presets().into_iter().next().unwrap();
+    let mut fmu = Fmu::new(&Setup::preset(RUBBER).int("normal_law", TIP));
+    let d = 1e-3;
+    for (tilt, lever) in [(0.0, R + L / 2.0), (-1e-6, R), (1e-6, R + L)] {
+        let pitch = FRAC_PI_2 + tilt;
+        // The deeper end disc d deep: the tip's lowest point, or the heel's.
+        let z = if tilt <= 0.0 {
+            R - R * pitch.cos() - d
+        } else {
+            R - (R + L) * pitch.cos() - d
+        };
+        fmu.pose(0.0, z, pitch, 0.0, 0.0, 0.0);
+        let fz = fmu.get(fmu.v.fz);
+        assert!(rel(fz, table.force(d)) < 1e-9, "tilt {tilt}: {fz}");
+        let my = fmu.get(fmu.v.my);
+        assert!(
+            (my - lever * pitch.sin() * fz).abs() < 1e-9 * fz,
+            "tilt {tilt}: My {my} vs {}",
+            lever * pitch.sin() * fz
+        );
+    }
 }

@@ -22,10 +22,13 @@ use std::f64::consts::FRAC_PI_2;
 const SPEED: f64 = 0.5e-3;
 const STEP: f64 = 1e-3;
 
-/// Presses the edge from 0.1 mm above the surface to `to_depth`; returns the
-/// (geometric depth, fz, my, fx, tangential state) after each step.
-fn probe(preset: i32, pitch: f64, to_depth: f64) -> Vec<(f64, f64, f64, f64, i32)> {
-    let mut fmu = Fmu::new(&Setup::preset(preset));
+/// The normal laws: 0 edge, 1 tip. Both must reproduce the tables.
+const LAWS: [i32; 2] = [0, 1];
+
+/// Presses the edge from 0.1 mm above the surface to `to_depth` under normal law
+/// `law`; returns the (geometric depth, fz, my, fx, tangential state) after each step.
+fn probe(preset: i32, pitch: f64, to_depth: f64, law: i32) -> Vec<(f64, f64, f64, f64, i32)> {
+    let mut fmu = Fmu::new(&Setup::preset(preset).int("normal_law", law));
     let start = -0.1e-3;
     let n = ((to_depth - start) / (SPEED * STEP)).ceil() as usize;
     let mut out = Vec::with_capacity(n);
@@ -51,9 +54,18 @@ fn at(samples: &[(f64, f64, f64, f64, i32)], d: f64) -> f64 {
 
 #[test]
 fn the_probe_curve_reproduces_every_preset_table() {
-    for (index, (name, table, c, _, _)) in presets().into_iter().enumerate() {
+    for law in LAWS {
+        for (index, (name, table, c, _, _)) in presets().into_iter().enumerate() {
+            probe_reproduces(law, index as i32, name, &table, c);
+        }
+    }
+}
+
+fn probe_reproduces(law: i32, index: i32, name: &str, table: &common::Table, c: f64) {
+    let name = format!("{name} (normal law {law})");
+    {
         let last = table.0.last().unwrap().0;
-        let samples = probe(index as i32, FRAC_PI_2, last + 0.2e-3);
+        let samples = probe(index, FRAC_PI_2, last + 0.2e-3, law);
         let rate = 1.0 + c * SPEED;
 
         // Probe zero: the first sample above 0.1 N, interpolated on the first segment.
@@ -106,9 +118,15 @@ fn the_probe_curve_reproduces_every_preset_table() {
 
 #[test]
 fn the_probe_is_mirror_symmetric_in_pitch() {
-    let plus = probe(1, FRAC_PI_2, 7.5e-3);
-    let minus = probe(1, -FRAC_PI_2, 7.5e-3);
-    for (p, m) in plus.iter().zip(&minus) {
+    for law in LAWS {
+        let plus = probe(1, FRAC_PI_2, 7.5e-3, law);
+        let minus = probe(1, -FRAC_PI_2, 7.5e-3, law);
+        mirror(&plus, &minus);
+    }
+}
+
+fn mirror(plus: &[(f64, f64, f64, f64, i32)], minus: &[(f64, f64, f64, f64, i32)]) {
+    for (p, m) in plus.iter().zip(minus) {
         assert!((p.1 - m.1).abs() <= 1e-12 * p.1.max(1.0), "{p:?} {m:?}");
         assert!(
             (p.2 + m.2).abs() <= 1e-12 * p.2.abs().max(1.0),

@@ -6,12 +6,13 @@ mod common;
 
 use common::{Fmu, Setup};
 use proptest::prelude::*;
-use substrate::contact::{Config, ContactModel, Foot, Grid, Pose, Tangential, Twist};
+use substrate::contact::{Config, ContactModel, Foot, Grid, NormalLaw, Pose, Tangential, Twist};
 use substrate::presets::Preset;
 
-fn config(preset: usize, radius: f64, length: f64, panels: usize) -> Config {
+fn config(preset: usize, radius: f64, length: f64, panels: usize, law: NormalLaw) -> Config {
     Config {
         foot: Foot { length, radius },
+        law,
         surface_z: 0.0,
         material: Preset::ALL[preset].material(),
         tangential: Tangential {
@@ -50,9 +51,11 @@ proptest! {
         radius in 0.0..0.02f64,
         length in 0.005..0.06f64,
         panels in 1..80usize,
+        tip_law in any::<bool>(),
         history in proptest::collection::vec(motion(), 1..25),
     ) {
-        let cfg = config(preset, radius, length, panels);
+        let law = if tip_law { NormalLaw::Tip } else { NormalLaw::Edge };
+        let cfg = config(preset, radius, length, panels, law);
         let mu = cfg.material.friction_coefficient;
         let mut m = ContactModel::new(cfg, history[0].0, history[0].1);
         for &(pose, twist) in &history {
@@ -79,9 +82,10 @@ proptest! {
     #[test]
     fn fmu_outputs_obey_the_laws(
         preset in 0..5i32,
+        law in 0..2i32,
         history in proptest::collection::vec(motion(), 1..8),
     ) {
-        let mut fmu = Fmu::new(&Setup::preset(preset));
+        let mut fmu = Fmu::new(&Setup::preset(preset).int("normal_law", law));
         let mu = Preset::ALL[preset as usize].friction_coefficient();
         for (pose, twist) in history {
             fmu.pose(pose.x, pose.z, pose.pitch, twist.vx, twist.vz, twist.pitch_rate);

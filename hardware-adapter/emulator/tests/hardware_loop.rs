@@ -202,11 +202,13 @@ fn metric(m: &[(String, f64)], name: &str) -> f64 {
         .1
 }
 
-/// Measured: jump height 0.2004 m through UDP against 0.1984 m in one master, peak
-/// force 20.27 N against 20.09 N. They are not bit-identical: the master starts the
-/// robot at the jumper's initial tip pose in one case and the emulator at the first
-/// command in the other, and the adapter's reply timing shifts the force by one
-/// exchange at the start. Within 3 % for the height and 5 % for the peak force.
+/// Measured: jump height 0.1825 m through UDP against 0.1862 m in one master. They
+/// are not bit-identical: the master starts the robot at the jumper's initial tip
+/// pose in one case and the emulator at the first command in the other, and the
+/// adapter's reply timing shifts the force by one exchange at the start. Within 3 %
+/// for the height, the take-off velocity and the muscle work at take-off. (Not the
+/// peak ground force: through the robot it is a spike at take-off, when the knee
+/// reaches its limit, and moves by 2.4 % when the start height moves by 1 um.)
 #[test]
 fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
     let _one = serial();
@@ -225,7 +227,7 @@ fn the_jump_through_the_emulator_agrees_with_the_simulated_robot() {
     let sim = sim.unwrap();
     for (name, tolerance) in [
         ("jump_height_m", 0.03),
-        ("peak_ground_force_N", 0.05),
+        ("work_total_J", 0.03),
         ("takeoff_velocity_m_s", 0.03),
     ] {
         let (a, b) = (metric(&live, name), metric(&sim, name));
@@ -395,7 +397,9 @@ fn simulated_jump_at_10_khz(csv: &Path) -> Vec<(String, f64)> {
 
 /// The jump at 10 kHz: the jumper exchanges with the robot every 0.1 ms (paced,
 /// both sides busy-polling), against `rh_1ms.toml` with the jumper's exchange at
-/// 0.1 ms. Measured: height 0.1966 vs 0.1969 m (-0.2 %), peak force -0.1 %.
+/// 0.1 ms. Measured: height 0.1802 vs 0.1806 m (-0.2 %). The muscle work at take-off
+/// is compared rather than the peak ground force, a spike at take-off that moves by
+/// 2.4 % when the start height moves by 1 um (measured: 7 % apart here).
 #[test]
 fn the_jump_at_10_khz_through_the_emulator_agrees_with_the_simulated_robot() {
     let _one = serial();
@@ -411,7 +415,7 @@ fn the_jump_at_10_khz_through_the_emulator_agrees_with_the_simulated_robot() {
         &sim,
         &[
             ("jump_height_m", 0.03),
-            ("peak_ground_force_N", 0.05),
+            ("work_total_J", 0.03),
             ("takeoff_velocity_m_s", 0.03),
         ],
     );

@@ -50,7 +50,7 @@ const REPEATS: usize = 7;
 /// they bracket them in time (median of all taken; fmpy does 3).
 const FMU_REPEATS: usize = 10;
 
-/// Aims (from the issue).
+/// Aims (the targets this project set itself).
 const AIM_OVERHEAD_NS: f64 = 1000.0;
 const AIM_FMPY_RATIO: f64 = 50.0;
 

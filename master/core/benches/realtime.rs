@@ -1,5 +1,5 @@
 //! Paced execution at 1 kHz (`cargo bench -p cosim --bench realtime`; `REALTIME_SECONDS`
-//! sets the length, default 60 s as the issue asks): a two-slave mock system
+//! sets the length, default 60 s, the target's length): a two-slave mock system
 //! stepped against absolute deadlines with the default 200 us busy-wait; the deadlines
 //! missed (tolerance 100 us) and the lateness percentiles. Baseline in the same
 //! run: a bare loop of `thread::sleep` to the same absolute deadlines without
