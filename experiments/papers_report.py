@@ -45,7 +45,9 @@ LIMIT = 0.10
 
 def range_difference(value, low, high):
     """Relative distance of `value` from the range [low, high]: 0 inside, else signed
-    against the nearer end."""
+    against the nearer end; NaN (nothing to compare: no trial took off) stays NaN."""
+    if math.isnan(value):
+        return math.nan
     if value < low:
         return (value - low) / abs(low)
     if value > high:
@@ -81,16 +83,18 @@ class Report:
 
     def reason(self, section, key, difference):
         """The reason for a difference over LIMIT (recorded as missing when there is none)."""
-        if difference is None or abs(difference) <= LIMIT:
+        if difference is None or (not math.isnan(difference) and abs(difference) <= LIMIT):
             return ""
         text = self.papers[section].get("reasons", {}).get(key)
         if text is None:
-            self.missing.append(f"[{section}.reasons] \"{key}\" (a difference of {difference:+.0%})")
+            self.missing.append(f"[{section}.reasons] \"{key}\" ({percent(difference)})")
             return "(no reason given)"
         return text
 
 
 def percent(d):
+    if math.isnan(d):
+        return "no trial took off"
     return "in range" if d == 0 else f"{d:+.0%}"
 
 
@@ -315,9 +319,25 @@ def antagonist_section(report, results):
                               f"{viscous['paper'] / viscous['patterns']:.1%} of ours do)")
     else:
         report.add(f"* Why so few: {why}.")
-    report.add("* Co-activation and perturbation (the paper's other findings): results/antagonist-summary.md "
-               "(stiffness linear in co-activation at a fixed equilibrium; viscous muscles return without "
-               "oscillating).", "")
+    # The paper's other two findings, from the stiffness and perturbation sweeps.
+    stiff = [r for r in read_summary(results / "antagonist-stiffness") if r["status"] == "ok"
+             and r["hinge.u_flexor"] == r["hinge.u_extensor"]]
+    co = np.array([float(r["hinge.u_flexor"]) for r in stiff])
+    k = np.array([float(r["stiffness_measured_Nm_rad"]) for r in stiff])
+    rest = max(abs(float(r["rest_angle_rad"])) for r in stiff)
+    slope = float(np.polyfit(co, k, 1)[0])
+    linear = float(np.max(np.abs(k - slope * co)) / np.max(k))
+    report.add(f"* Co-activation stiffens the joint without moving its equilibrium: over co-activations "
+               f"{co.min():g}-{co.max():g} the rest angle stays at mid-range (largest offset {np.degrees(rest):.1e} deg) "
+               f"and the stiffness is {slope:.3g} N m/rad per unit co-activation (off a line through 0 by at most "
+               f"{linear * 100:.2g} % of the largest).")
+    pert = [r for r in read_summary(results / "antagonist-perturbation") if r["status"] == "ok"]
+    for viscous, name in (("true", "viscous"), ("false", "non-viscous")):
+        runs = sorted((float(r["hinge.u_flexor"]), int(float(r["crossings"])))
+                      for r in pert if r["hinge.viscosity"] == viscous)
+        report.add(f"* Perturbation, {name} muscles: crossings of the rest angle per co-activation "
+                   + ", ".join(f"{a:g}: {c}" for a, c in runs) + ".")
+    report.add("")
 
 
 def musculotendon_section(report, results):

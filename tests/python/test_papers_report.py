@@ -65,7 +65,12 @@ def test_a_difference_without_a_reason_is_named():
     assert report.reason("jump", "peak_ground_force.jump", -0.3) == papers["jump"]["reasons"]["peak_ground_force.jump"]
     assert report.missing == []
     assert report.reason("jump", "peak_ground_force.nowhere", 0.25) == "(no reason given)"
-    assert report.missing == ['[jump.reasons] "peak_ground_force.nowhere" (a difference of +25%)']
+    assert report.missing == ['[jump.reasons] "peak_ground_force.nowhere" (+25%)']
+    # A substrate where no trial took off has nothing to compare: it needs a reason too.
+    assert papers_report.range_difference(math.nan, 18.0, 27.0) != papers_report.range_difference(math.nan, 18.0, 27.0)
+    assert report.reason("jump", "peak_ground_force.none", math.nan) == "(no reason given)"
+    assert report.missing[-1] == '[jump.reasons] "peak_ground_force.none" (no trial took off)'
+
 
 
 def test_the_swim_report_takes_the_published_values_from_papers_toml():

@@ -25,7 +25,7 @@ use fmu_kit::{
 use kinematics::{Arm, Attachment, FrameMap, JointRanges, LINKS, Pose, Solution, Wrench, wrap};
 use nalgebra::Vector3;
 use rig::{Rig, RigState};
-use sensors::{Adc, BesselLowPass, Encoder, FilterDesign, VelocityFilter};
+use sensors::{Adc, Attached, BesselLowPass, Compensation, Encoder, FilterDesign, VelocityFilter};
 use std::f64::consts::PI;
 
 /// The joints, in order.
@@ -280,6 +280,29 @@ pub static PLANT_INERTIAS: Enumeration = Enumeration {
     ],
 };
 
+/// The values of `ft.compensation`, by name (an FMI Enumeration).
+pub static COMPENSATIONS: Enumeration = Enumeration {
+    name: "Manipulator.Compensation",
+    description: "What the rig removes of the foot attachment's own load on the F/T transducer",
+    items: &[
+        EnumItem {
+            name: "none",
+            value: Compensation::None as i32,
+            description: "The reading as the transducer gives it (zeroing removed the weight in the start pose)",
+        },
+        EnumItem {
+            name: "gravity",
+            value: Compensation::Gravity as i32,
+            description: "The weight, turned with the EE's encoder angle",
+        },
+        EnumItem {
+            name: "gravity_and_inertia",
+            value: Compensation::GravityAndInertia as i32,
+            description: "The weight and m a, I alpha from the encoder velocity and the commanded acceleration",
+        },
+    ],
+};
+
 /// The values of `ft.filter_design`, by name (an FMI Enumeration).
 pub static FILTER_DESIGNS: Enumeration = Enumeration {
     name: "Manipulator.FilterDesign",
@@ -389,6 +412,24 @@ pub struct Vars {
     /// 9.3 % overshoot at fs/4)
     #[parameter(name = "ft.filter_design", start = 0, enumeration = FILTER_DESIGNS)]
     pub ft_filter_design: Integer,
+    /// Mass of the foot attachment beyond the F/T transducer (part of ee.mass), whose
+    /// weight and inertia the transducer reads besides the contact (0: none)
+    #[parameter(name = "ft.attachment_mass", start = 0.0, unit = "kg", min = 0.0)]
+    pub ft_attachment_mass: Real,
+    /// The attachment's centre of mass along the EE axis from the wrist axis
+    #[parameter(name = "ft.attachment_cx", start = 0.040, unit = "m")]
+    pub ft_attachment_cx: Real,
+    /// The attachment's centre of mass a quarter turn from the EE axis
+    #[parameter(name = "ft.attachment_cz", start = 0.0, unit = "m")]
+    pub ft_attachment_cz: Real,
+    /// The attachment's Iyy about its own centre of mass
+    #[parameter(name = "ft.attachment_inertia", start = 0.0, unit = "kg.m2", min = 0.0)]
+    pub ft_attachment_inertia: Real,
+    /// What the rig removes of the attachment's own load before the filter: 0 none, 1 its
+    /// weight (encoder angle), 2 its weight and inertia (encoder velocity, commanded
+    /// acceleration)
+    #[parameter(name = "ft.compensation", start = 0, enumeration = COMPENSATIONS)]
+    pub ft_compensation: Integer,
     /// In contact (for the tracking statistics) while the filtered sensed force magnitude
     /// exceeds this
     #[parameter(
@@ -594,6 +635,23 @@ impl Manipulator {
                 "ft.filter_design {design_code} is not a design: 0 step-invariant (the default), 1 bilinear pre-warped at the corner"
             ))
         })?;
+        let attached = Attached {
+            mass: s[v.ft_attachment_mass],
+            cx: s[v.ft_attachment_cx],
+            cz: s[v.ft_attachment_cz],
+            inertia: s[v.ft_attachment_inertia],
+        };
+        let (ee_mass, ee_inertia) = (s[v.ee_mass], s[v.ee_inertia]);
+        let about_wrist = attached.inertia
+            + attached.mass * (attached.cx * attached.cx + attached.cz * attached.cz);
+        if attached.mass > ee_mass || about_wrist > ee_inertia * (1.0 + 1e-12) {
+            return Err(e(format!(
+                "the foot attachment (ft.attachment_mass {} kg, {about_wrist:.3e} kg.m2 about the wrist axis) is part of the end-effector and cannot outweigh it (ee.mass {ee_mass} kg, ee.inertia {ee_inertia:.3e} kg.m2): lower the attachment or raise ee.mass/ee.inertia",
+                attached.mass
+            )));
+        }
+        // The kit refuses a value that is no item of COMPENSATIONS.
+        let compensation = Compensation::from_code(s[v.ft_compensation]).unwrap_or_default();
         for (name, jv) in ["shoulder", "elbow", "wrist"].iter().zip(j.iter()) {
             let (kp, kd, ki) = (s[jv.kp], s[jv.kd], s[jv.ki]);
             // Routh: s^3 + kd s^2 + kp s + ki is stable only for ki < kp kd.
@@ -648,6 +706,8 @@ impl Manipulator {
                 fz: s[v.ft_bias.b],
                 my: s[v.ft_bias.c],
             },
+            ft_attached: attached,
+            ft_compensation: compensation,
             ft_filter: BesselLowPass::new(design, corner, rate),
             control_period: period,
             internal_step,

@@ -11,10 +11,11 @@
 use nalgebra::Vector3;
 
 use crate::control::{Command, Controller};
-use crate::dynamics::{JointState, Plant};
+use crate::dynamics::{JointState, Plant, PlantInertia};
 use crate::kinematics::{FrameMap, JointRanges, Pose, Solution, Wrench, wrap};
 use crate::sensors::{
-    Adc, BesselLowPass, Encoder, VelocityFilter, wrench_from_sensor, wrench_to_sensor,
+    Adc, Attached, BesselLowPass, Compensation, Encoder, VelocityFilter, wrench_from_sensor,
+    wrench_to_sensor,
 };
 use fmu_kit::{StateError, StateReader, StateWriter};
 
@@ -31,6 +32,10 @@ pub struct Rig {
     pub adc: [Adc; 3],
     /// What the unloaded transducer reads (sensor frame): removed by zeroing.
     pub ft_bias: Wrench,
+    /// The foot attachment beyond the transducer, whose weight and inertia it reads
+    /// too, and what the rig removes of them before the filter.
+    pub ft_attached: Attached,
+    pub ft_compensation: Compensation,
     pub ft_filter: BesselLowPass,
     /// Control period `T` (s).
     pub control_period: f64,
@@ -98,8 +103,12 @@ pub struct RigState {
     /// Integral of the joints' position error (rad s), for the optional `Ki`; it
     /// stops integrating while a motor is at its limit (no wind-up).
     pub error_integral: Vector3<f64>,
-    /// Zeroing offset: the unloaded transducer's ADC reading, per axis.
+    /// Zeroing offset: the unloaded transducer's ADC reading, per axis (the
+    /// attachment's weight in the start pose included).
     pub ft_offset: [f64; 3],
+    /// The compensation's model of the attachment's load at zeroing (sensor frame):
+    /// the compensation removes its load now minus this.
+    pub ft_reference: [f64; 3],
     /// Last sample, zeroed (sensor frame), and the filter's states and outputs.
     pub ft_raw: [f64; 3],
     pub ft_filter: [[f64; 4]; 3],
@@ -134,11 +143,77 @@ impl Rig {
     }
 
     /// The zeroed ADC sample of the transducer carrying `contact` (robot frame, at the
-    /// interface point) with the arm at `q`.
-    fn ft_sample(&self, q: &Vector3<f64>, contact: &Wrench, offset: &[f64; 3]) -> [f64; 3] {
-        let w = wrench_array(&wrench_to_sensor(&self.plant.dynamics.arm, q, contact));
+    /// interface point) and the attachment with the plant at `x` accelerating at `qdd`.
+    fn ft_sample(
+        &self,
+        x: &JointState,
+        qdd: &Vector3<f64>,
+        contact: &Wrench,
+        offset: &[f64; 3],
+    ) -> [f64; 3] {
+        let arm = &self.plant.dynamics.arm;
+        let w = wrench_array(&wrench_to_sensor(arm, &x.q, contact));
         let b = wrench_array(&self.ft_bias);
-        std::array::from_fn(|i| self.adc[i].read(w[i] + b[i]) - offset[i])
+        let own = wrench_array(&self.attached_load(x, qdd));
+        std::array::from_fn(|i| self.adc[i].read(w[i] + b[i] + own[i]) - offset[i])
+    }
+
+    /// The attachment's own load on the transducer with the plant at `x` accelerating
+    /// at `qdd` (sensor frame).
+    fn attached_load(&self, x: &JointState, qdd: &Vector3<f64>) -> Wrench {
+        let d = &self.plant.dynamics;
+        self.ft_attached.load(&d.arm, &x.q, &x.qd, qdd, d.gravity)
+    }
+
+    /// What the compensation predicts of the attachment's load from the rig's own
+    /// knowledge (sensor frame): the controller's model at the encoder pose; for the
+    /// inertia, the velocity estimate and the acceleration the model gives for the
+    /// motor torques and the last sensed wrench `sensed` (interface point, robot
+    /// frame). Not the commanded acceleration: the servo commands one made of
+    /// quantised encoder errors (at the wrist, 1.5 mrad a count), and in contact the
+    /// arm does not follow it, so `m a_commanded` is the dither and the contact's
+    /// reaction, not the attachment's load.
+    fn predicted_load(
+        &self,
+        encoder: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        command: &Command,
+        sensed: &Wrench,
+    ) -> [f64; 3] {
+        let m = &self.controller.model;
+        let zero = Vector3::zeros();
+        let w = match self.ft_compensation {
+            Compensation::None => Wrench::default(),
+            Compensation::Gravity => self
+                .ft_attached
+                .load(&m.arm, encoder, &zero, &zero, m.gravity),
+            Compensation::GravityAndInertia => {
+                let model = Plant {
+                    dynamics: *m,
+                    gear: self.controller.gear,
+                    inertia: PlantInertia::Simplified,
+                };
+                let x = JointState {
+                    q: *encoder,
+                    qd: *velocity,
+                };
+                let qdd = model.acceleration(&x, &command.motor_torque, sensed);
+                self.ft_attached
+                    .load(&m.arm, encoder, velocity, &qdd, m.gravity)
+            }
+        };
+        wrench_array(&w)
+    }
+
+    /// The zeroed sample less the compensation: what the filter gets.
+    fn compensated(&self, s: &RigState) -> [f64; 3] {
+        let sensed = wrench_from_sensor(
+            &self.controller.model.arm,
+            &s.encoder,
+            &array_wrench(&s.ft_filtered),
+        );
+        let p = self.predicted_load(&s.encoder, &s.velocity, &s.command, &sensed);
+        std::array::from_fn(|i| s.ft_raw[i] - (p[i] - s.ft_reference[i]))
     }
 
     /// The arm at rest at `q` at time `start`, the sensor zeroed unloaded (as the rig
@@ -146,19 +221,36 @@ impl Rig {
     /// filter settled there, and tick 0 run against the target `q` at rest; tick 0's
     /// tracking sample is against `wanted` (interface frame).
     pub fn start(&self, q: &Vector3<f64>, wanted: &Pose, contact: &Wrench, start: f64) -> RigState {
-        let offset = std::array::from_fn(|i| self.adc[i].read(wrench_array(&self.ft_bias)[i]));
+        let rest = JointState {
+            q: *q,
+            qd: Vector3::zeros(),
+        };
+        let zero = Vector3::zeros();
+        // Zeroed unloaded: the bias and the attachment's weight in this pose.
+        let unloaded = wrench_array(&self.attached_load(&rest, &zero));
+        let bias = wrench_array(&self.ft_bias);
+        let offset = std::array::from_fn(|i| self.adc[i].read(bias[i] + unloaded[i]));
         let contact = self.frame.wrench_to_robot(contact);
-        let raw = self.ft_sample(q, &contact, &offset);
+        let raw = self.ft_sample(&rest, &zero, &contact, &offset);
         let encoder = self.read_encoders(q);
         let velocity = Vector3::zeros();
         let command =
             self.controller
                 .command(&encoder, &velocity, q, &Vector3::zeros(), &Vector3::zeros());
+        // The compensation's reference: its model of the weight it was zeroed with.
+        let model = &self.controller.model;
+        let reference = match self.ft_compensation {
+            Compensation::None => [0.0; 3],
+            _ => wrench_array(&self.ft_attached.load(
+                &model.arm,
+                &encoder,
+                &zero,
+                &zero,
+                model.gravity,
+            )),
+        };
         let mut s = RigState {
-            plant: JointState {
-                q: *q,
-                qd: Vector3::zeros(),
-            },
+            plant: rest,
             start_time: start,
             next_tick: 1,
             saturation_ticks: command.saturated as u64,
@@ -167,11 +259,16 @@ impl Rig {
             velocity,
             error_integral: Vector3::zeros(),
             ft_offset: offset,
+            ft_reference: reference,
             ft_raw: raw,
-            ft_filter: std::array::from_fn(|i| self.ft_filter.steady(raw[i])),
+            ft_filter: [[0.0; 4]; 3],
             ft_filtered: raw,
             tracking: Tracking::default(),
         };
+        // The filter settled on the start's compensated reading.
+        let settled = self.compensated(&s);
+        s.ft_filter = std::array::from_fn(|i| self.ft_filter.steady(settled[i]));
+        s.ft_filtered = settled;
         self.track(&mut s, wanted);
         s
     }
@@ -226,9 +323,17 @@ impl Rig {
         if s.command.saturated {
             s.saturation_ticks = s.saturation_ticks.saturating_add(1);
         }
-        s.ft_raw = self.ft_sample(&s.plant.q, contact, &s.ft_offset);
-        for i in 0..3 {
-            s.ft_filtered[i] = self.ft_filter.step(&mut s.ft_filter[i], s.ft_raw[i]);
+        // The plant's acceleration under the new torques: what the attachment feels.
+        let qdd = if self.ft_attached == Attached::default() {
+            Vector3::zeros()
+        } else {
+            self.plant
+                .acceleration(&s.plant, &s.command.motor_torque, contact)
+        };
+        s.ft_raw = self.ft_sample(&s.plant, &qdd, contact, &s.ft_offset);
+        let input = self.compensated(s);
+        for (i, x) in input.into_iter().enumerate() {
+            s.ft_filtered[i] = self.ft_filter.step(&mut s.ft_filter[i], x);
         }
         self.track(s, wanted);
     }
@@ -329,6 +434,7 @@ impl RigState {
         write_vector(w, &self.velocity);
         write_vector(w, &self.error_integral);
         w.f64_slice(&self.ft_offset);
+        w.f64_slice(&self.ft_reference);
         w.f64_slice(&self.ft_raw);
         for f in &self.ft_filter {
             w.f64_slice(f);
@@ -362,6 +468,8 @@ impl RigState {
         let error_integral = read_vector(r)?;
         let mut ft_offset = [0.0; 3];
         r.f64_slice_into(&mut ft_offset)?;
+        let mut ft_reference = [0.0; 3];
+        r.f64_slice_into(&mut ft_reference)?;
         let mut ft_raw = [0.0; 3];
         r.f64_slice_into(&mut ft_raw)?;
         let mut ft_filter = [[0.0; 4]; 3];
@@ -384,6 +492,7 @@ impl RigState {
             velocity,
             error_integral,
             ft_offset,
+            ft_reference,
             ft_raw,
             ft_filter,
             ft_filtered,

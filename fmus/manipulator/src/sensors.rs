@@ -88,6 +88,87 @@ pub fn wrench_to_sensor(arm: &Arm, q: &Vector3<f64>, w: &Wrench) -> Wrench {
     }
 }
 
+/// The part of the end-effector beyond the transducer's measuring plane: the foot
+/// attachment (part of the EE's mass and inertia, which the plant carries whole).
+/// Its own weight and inertia load the transducer besides the contact.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Attached {
+    /// kg; 0 (the default): the transducer reads the contact alone.
+    pub mass: f64,
+    /// Centre of mass in the sensor frame (m): along the EE axis from the wrist axis,
+    /// and a quarter turn from it.
+    pub cx: f64,
+    pub cz: f64,
+    /// Iyy about its own centre of mass (kg m2).
+    pub inertia: f64,
+}
+
+impl Attached {
+    /// What the attachment's own weight and inertia put on the transducer (sensor
+    /// frame, moment about the wrist axis, the conventions of [`wrench_to_sensor`])
+    /// with the arm at `q`, `qd`, `qdd`, in gravity `g` along -z: the force
+    /// `m (g - a)` with `a` the acceleration of its centre of mass `c = wrist +
+    /// R(rot) (cx, cz)`, and the moment `(r x f)_y + I rot''` (`r = c - wrist`; a
+    /// positive `rot''` turns about -y, so the transducer holds `-I rot''` about +y on
+    /// the attachment and feels the opposite).
+    pub fn load(
+        &self,
+        arm: &Arm,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+        qdd: &Vector3<f64>,
+        g: f64,
+    ) -> Wrench {
+        if self.mass == 0.0 && self.inertia == 0.0 {
+            return Wrench::default();
+        }
+        let (l0, l1) = (arm.links[0].length, arm.links[1].length);
+        let (s0, c0, s1, c1) = (q[0].sin(), q[0].cos(), q[1].sin(), q[1].cos());
+        // The wrist axis (Arm::wrist) differentiated twice.
+        let wx = l0 * (c0 * qdd[0] - s0 * qd[0] * qd[0]) - l1 * (s1 * qdd[1] + c1 * qd[1] * qd[1]);
+        let wz = -l0 * (s0 * qdd[0] + c0 * qd[0] * qd[0]) + l1 * (c1 * qdd[1] - s1 * qd[1] * qd[1]);
+        let (rot, w, alpha) = (q[1] + q[2], qd[1] + qd[2], qdd[1] + qdd[2]);
+        let (s, c) = rot.sin_cos();
+        let (rx, rz) = (self.cx * c - self.cz * s, self.cx * s + self.cz * c);
+        let ax = wx - alpha * rz - w * w * rx;
+        let az = wz + alpha * rx - w * w * rz;
+        let (fx, fz) = (-self.mass * ax, -self.mass * (g + az));
+        Wrench {
+            fx: c * fx + s * fz,
+            fz: -s * fx + c * fz,
+            my: rz * fx - rx * fz + self.inertia * alpha,
+        }
+    }
+}
+
+/// What the rig removes from the transducer's zeroed reading before its filter: the
+/// attachment's own load as the rig's model of it predicts from what the rig knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(i32)]
+pub enum Compensation {
+    /// Nothing: the reading as the transducer gives it (zeroing removed the weight
+    /// in the start pose only).
+    #[default]
+    None = 0,
+    /// The weight, turned with the EE's encoder angle.
+    Gravity = 1,
+    /// The weight and the inertia: the load at the encoder pose, the filtered encoder
+    /// velocity and the controller's commanded acceleration.
+    GravityAndInertia = 2,
+}
+
+impl Compensation {
+    pub fn from_code(code: i32) -> Option<Self> {
+        [
+            Compensation::None,
+            Compensation::Gravity,
+            Compensation::GravityAndInertia,
+        ]
+        .into_iter()
+        .find(|c| *c as i32 == code)
+    }
+}
+
 /// The inverse of [`wrench_to_sensor`]: the wrench at the interface point, robot frame.
 pub fn wrench_from_sensor(arm: &Arm, q: &Vector3<f64>, w: &Wrench) -> Wrench {
     let rot = q[1] + q[2];
@@ -362,6 +443,78 @@ mod tests {
         assert_eq!(a.read(1000.0), 2047.0 * a.lsb());
         assert_eq!(a.read(-1000.0), -50.0);
         assert!((a.read(1.0) - 1.0).abs() <= a.lsb() / 2.0);
+    }
+
+    /// The attachment's load: at rest with the EE axis along +x, the weight `m g` down
+    /// at `cx` (closed form); along a trajectory `q(t) = q0 + qd t + qdd t^2/2`, the force
+    /// `m (g - a)` with `a` from central differences of its centre of mass's position
+    /// (written here from the geometry, not from `load`'s formula), the moment that
+    /// force's about the wrist plus `I rot''`, all in the sensor frame.
+    #[test]
+    fn the_attachment_loads_the_transducer_with_its_weight_and_inertia() {
+        let arm = Arm::default();
+        let a = Attached {
+            mass: 0.003,
+            cx: 0.04,
+            cz: 0.005,
+            inertia: 4e-7,
+        };
+        let g = 9.81;
+        let zero = Vector3::zeros();
+        let flat = Attached { cz: 0.0, ..a };
+        let w = flat.load(&arm, &zero, &zero, &zero, g);
+        assert!(
+            w.fx.abs() < 1e-18 && (w.fz + 0.003 * g).abs() < 1e-15,
+            "{w:?}"
+        );
+        assert!((w.my - 0.003 * g * 0.04).abs() < 1e-15, "{w:?}");
+
+        let (q0, qd, qdd) = (
+            Vector3::new(0.2, -0.3, -0.9),
+            Vector3::new(1.5, -2.0, 6.0),
+            Vector3::new(-40.0, 25.0, 300.0),
+        );
+        let q = |t: f64| q0 + qd * t + qdd * (0.5 * t * t);
+        let centre = |t: f64| {
+            let q = q(t);
+            let (wx, wz) = arm.wrist(&q);
+            let rot = q[1] + q[2];
+            // cx along the EE axis (cos, sin), cz along (-sin, cos).
+            (
+                wx + a.cx * rot.cos() - a.cz * rot.sin(),
+                wz + a.cx * rot.sin() + a.cz * rot.cos(),
+            )
+        };
+        let h = 1e-4;
+        let (p0, pm, pp) = (centre(0.0), centre(-h), centre(h));
+        let acc = (
+            (pp.0 - 2.0 * p0.0 + pm.0) / (h * h),
+            (pp.1 - 2.0 * p0.1 + pm.1) / (h * h),
+        );
+        let (fx, fz) = (-a.mass * acc.0, -a.mass * (g + acc.1));
+        let rot = q0[1] + q0[2];
+        let (rx, rz) = (p0.0 - arm.wrist(&q0).0, p0.1 - arm.wrist(&q0).1);
+        let expected = Wrench {
+            fx: rot.cos() * fx + rot.sin() * fz,
+            fz: -rot.sin() * fx + rot.cos() * fz,
+            my: rz * fx - rx * fz + a.inertia * (qdd[1] + qdd[2]),
+        };
+        let got = a.load(&arm, &q0, &qd, &qdd, g);
+        for (x, y) in [
+            (got.fx, expected.fx),
+            (got.fz, expected.fz),
+            (got.my, expected.my),
+        ] {
+            assert!(
+                (x - y).abs() < 1e-6 * (1.0 + y.abs()),
+                "{got:?} vs {expected:?}"
+            );
+        }
+        // No attachment, no load.
+        assert_eq!(
+            Attached::default().load(&arm, &q0, &qd, &qdd, g),
+            Wrench::default()
+        );
     }
 
     #[test]

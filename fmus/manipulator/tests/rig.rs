@@ -471,3 +471,153 @@ fn a_heavier_plant_droops_as_the_pd_law_predicts() {
         );
     }
 }
+
+/// A rig whose transducer carries a foot of `mass` (its centre 40 mm along the EE axis,
+/// `m L^2/12` with L = 40 mm about it) under the slowed-down experiment's stiff servo
+/// (400 Hz wrist), the attachment's load removed as `compensation` says.
+fn rig_with_foot(mass: f64, compensation: i32) -> Rig {
+    Manipulator::rig_with(|v, s| {
+        s[v.ft_attachment_mass] = mass;
+        s[v.ft_attachment_cx] = 0.04;
+        s[v.ft_attachment_inertia] = mass * 0.04 * 0.04 / 12.0;
+        s[v.ft_compensation] = compensation;
+        let w = 2.0 * std::f64::consts::PI * 400.0;
+        s[v.joints[2].kp] = w * w;
+        s[v.joints[2].kd] = 2.0 * w;
+    })
+    .unwrap()
+}
+
+/// The transducer reads the foot's weight (a 20 g foot here, so that the weight is
+/// some ten ADC steps): zeroed with the EE axis at `r0`, then
+/// held at `r1`, the zeroed reading's mean over 1 s of the hold (the servo's dither
+/// averages out) is the weight's change in the sensor frame, `m g (sin r0 - sin r1,
+/// cos r0 - cos r1)` for (fx, fz) and `m g cx (cos r1 - cos r0)` about the wrist,
+/// within an ADC step (the difference of two rounded readings of a constant, on a
+/// channel the dither hardly moves); with gravity compensation the filtered reading's
+/// mean is 0 within one.
+#[test]
+fn the_transducer_reads_the_foots_weight_and_the_rig_removes_it() {
+    let (m, g, cx) = (0.020, 9.81, 0.04);
+    for compensation in [0, 1] {
+        let rig = rig_with_foot(m, compensation);
+        let start = rig.target(&Pose::new(0.0, 0.0, 0.0), &Pose::default());
+        let mut s = rig.start(&start.q, &pose_of(&rig, &start.q), &Wrench::default(), 0.0);
+        let mut turned = start.q;
+        turned[2] += 0.5;
+        let (r0, r1) = (start.q[1] + start.q[2], turned[1] + turned[2]);
+        let target = hold(turned);
+        let mut t = 0.0;
+        // Let the turn settle, then average over 0.2 s.
+        run(
+            &rig,
+            &mut s,
+            &mut t,
+            0.1,
+            &target,
+            &Wrench::default(),
+            |_, _| {},
+        );
+        let (mut raw, mut filtered, mut n) = ([0.0; 3], [0.0; 3], 0.0);
+        run(
+            &rig,
+            &mut s,
+            &mut t,
+            1.0,
+            &target,
+            &Wrench::default(),
+            |_, s| {
+                for i in 0..3 {
+                    raw[i] += s.ft_raw[i];
+                    filtered[i] += s.ft_filtered[i];
+                }
+                n += 1.0;
+            },
+        );
+        let (raw, filtered) = (raw.map(|x| x / n), filtered.map(|x| x / n));
+        let weight = [
+            m * g * (r0.sin() - r1.sin()),
+            m * g * (r0.cos() - r1.cos()),
+            m * g * cx * (r1.cos() - r0.cos()),
+        ];
+        let lsb = [0, 1, 2].map(|i| rig.adc[i].lsb());
+        println!(
+            "compensation {compensation}: mean raw {raw:?}, filtered {filtered:?}, weight {weight:?}, lsb {lsb:?}"
+        );
+        for i in 0..3 {
+            assert!(
+                (raw[i] - weight[i]).abs() < lsb[i],
+                "axis {i}: {raw:?} vs {weight:?}"
+            );
+            let expected = if compensation == 0 { weight[i] } else { 0.0 };
+            assert!(
+                (filtered[i] - expected).abs() < lsb[i],
+                "axis {i}: {filtered:?}"
+            );
+        }
+    }
+}
+
+/// In the air, held still, with the paper's 3 g foot: the stiff wrist servo dithers at its encoder's resolution
+/// (1.5 mrad a count) and the transducer reads the foot's inertia in that dither; the
+/// rig's model of the foot (`gravity_and_inertia`: the acceleration its dynamics give
+/// for the motor torques) removes most of it, down to the level of a rig without a
+/// foot, where gravity compensation alone leaves it.
+#[test]
+fn the_rig_removes_the_foots_inertia_in_the_servos_dither() {
+    let rms_of = |rig: &Rig| {
+        let q = rig.target(&Pose::new(0.01, -0.01, 0.2), &Pose::default()).q;
+        let mut s = rig.start(&q, &pose_of(rig, &q), &Wrench::default(), 0.0);
+        let mut t = 0.0;
+        let (mut sum, mut n) = (0.0, 0.0);
+        run(
+            rig,
+            &mut s,
+            &mut t,
+            0.3,
+            &hold(q),
+            &Wrench::default(),
+            |t, s| {
+                if t > 0.05 {
+                    sum += s.ft_filtered[0].powi(2) + s.ft_filtered[1].powi(2);
+                    n += 1.0;
+                }
+            },
+        );
+        (sum / n).sqrt()
+    };
+    let bare = rms_of(
+        &Manipulator::rig_with(|v, s| {
+            let w = 2.0 * std::f64::consts::PI * 400.0;
+            s[v.joints[2].kp] = w * w;
+            s[v.joints[2].kd] = 2.0 * w;
+        })
+        .unwrap(),
+    );
+    let [none, gravity, inertia] = [0, 1, 2].map(|c| rms_of(&rig_with_foot(0.003, c)));
+    println!(
+        "felt force RMS in the air: no foot {bare:.4} N, foot uncompensated {none:.4}, gravity {gravity:.4}, gravity and inertia {inertia:.4}"
+    );
+    assert!(
+        none > 3.0 * bare.max(1e-3),
+        "the dither shows: {none} vs {bare}"
+    );
+    assert!(
+        gravity > 0.5 * none,
+        "gravity alone leaves it: {gravity} vs {none}"
+    );
+    assert!(
+        inertia < 0.3 * none,
+        "the model removes it: {inertia} vs {none}"
+    );
+}
+
+/// The foot is part of the end-effector: one that outweighs it is refused, naming both.
+#[test]
+fn an_attachment_heavier_than_the_end_effector_is_refused() {
+    let e = Manipulator::rig_with(|v, s| s[v.ft_attachment_mass] = 0.05).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "the foot attachment (ft.attachment_mass 0.05 kg, 8.000e-5 kg.m2 about the wrist axis) is part of the end-effector and cannot outweigh it (ee.mass 0.04 kg, ee.inertia 5.000e-5 kg.m2): lower the attachment or raise ee.mass/ee.inertia"
+    );
+}
