@@ -32,10 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+import jump_report
 from cosim_results import group_runs, read_results, read_summary, replace_into
 
 HERE = Path(__file__).resolve().parent
-SUBSTRATES = ["rubber", "cardboard", "foam", "turf", "sponge"]
+SUBSTRATES = jump_report.SUBSTRATES
 MUSCLES = ["hip", "knee", "ankle"]
 # Leg segment lengths (m): thigh, shank, foot (fmus/jumper/README.md).
 LENGTHS = (0.060, 0.060, 0.040)
@@ -99,13 +100,10 @@ def percent(d):
 
 
 def per_substrate(summary, metric):
-    """Mean and SD of `metric` per substrate over the runs that took off."""
-    out = {}
-    for value, runs in group_runs(summary, "ground.preset").items():
-        xs = [float(r[metric]) for r in runs if r["status"] == "ok" and float(r.get("takeoffs") or 0) >= 1]
-        name = SUBSTRATES[int(float(value))]
-        out[name] = (float(np.mean(xs)), float(np.std(xs, ddof=1)) if len(xs) > 1 else 0.0) if xs else (math.nan, math.nan)
-    return out
+    """Mean and SD of `metric` per substrate over the runs that took off (NaN where
+    none did): jump_report's per-substrate table."""
+    rows = jump_report.table(group_runs(summary, jump_report.GROUP), [metric])
+    return {r["substrate"]: r[metric] for r in rows}
 
 
 def jump_section(report, results):
@@ -356,7 +354,7 @@ def musculotendon_section(report, results):
 
 def middle_trials(summary):
     """Per substrate, the run started at the touch height: the middle one of its trials."""
-    return {SUBSTRATES[int(float(v))]: runs[len(runs) // 2] for v, runs in group_runs(summary, "ground.preset").items()}
+    return {jump_report.label(v): runs[len(runs) // 2] for v, runs in group_runs(summary, jump_report.GROUP).items()}
 
 
 def stick_figure(results, summary, out):

@@ -165,54 +165,56 @@ impl Rig {
         self.ft_attached.load(&d.arm, &x.q, &x.qd, qdd, d.gravity)
     }
 
-    /// What the compensation predicts of the attachment's load from the rig's own
-    /// knowledge (sensor frame): the controller's model at the encoder pose; for the
-    /// inertia, the velocity estimate and the acceleration the model gives for the
-    /// motor torques and the last sensed wrench `sensed` (interface point, robot
-    /// frame). Not the commanded acceleration: the servo commands one made of
-    /// quantised encoder errors (at the wrist, 1.5 mrad a count), and in contact the
-    /// arm does not follow it, so `m a_commanded` is the dither and the contact's
-    /// reaction, not the attachment's load.
-    fn predicted_load(
-        &self,
-        encoder: &Vector3<f64>,
-        velocity: &Vector3<f64>,
-        command: &Command,
-        sensed: &Wrench,
-    ) -> [f64; 3] {
+    /// The attachment's weight as the compensation's model predicts it at the encoder
+    /// pose (sensor frame); nothing without a compensation.
+    fn predicted_weight(&self, encoder: &Vector3<f64>) -> [f64; 3] {
+        if self.ft_compensation == Compensation::None {
+            return [0.0; 3];
+        }
         let m = &self.controller.model;
         let zero = Vector3::zeros();
-        let w = match self.ft_compensation {
-            Compensation::None => Wrench::default(),
-            Compensation::Gravity => self
+        wrench_array(
+            &self
                 .ft_attached
                 .load(&m.arm, encoder, &zero, &zero, m.gravity),
+        )
+    }
+
+    /// The zeroed sample less the compensation: what the filter gets. The compensation
+    /// removes the attachment's load as the rig predicts it from its own knowledge
+    /// (the controller's model at the encoder pose), less the weight it was zeroed
+    /// with. For the inertia it takes the velocity estimate and the acceleration the
+    /// model gives for the motor torques and the last sensed wrench. Not the
+    /// commanded acceleration: the servo commands one made of quantised encoder
+    /// errors (at the wrist, 1.5 mrad a count), and in contact the arm does not follow
+    /// it, so `m a_commanded` is the dither and the contact's reaction, not the
+    /// attachment's load.
+    fn compensated(&self, s: &RigState) -> [f64; 3] {
+        let p = match self.ft_compensation {
+            Compensation::None => return s.ft_raw,
+            Compensation::Gravity => self.predicted_weight(&s.encoder),
             Compensation::GravityAndInertia => {
+                let m = &self.controller.model;
+                let sensed = wrench_from_sensor(&m.arm, &s.encoder, &array_wrench(&s.ft_filtered));
                 let model = Plant {
                     dynamics: *m,
                     gear: self.controller.gear,
                     inertia: PlantInertia::Simplified,
                 };
                 let x = JointState {
-                    q: *encoder,
-                    qd: *velocity,
+                    q: s.encoder,
+                    qd: s.velocity,
                 };
-                let qdd = model.acceleration(&x, &command.motor_torque, sensed);
-                self.ft_attached
-                    .load(&m.arm, encoder, velocity, &qdd, m.gravity)
+                let qdd = model.acceleration(&x, &s.command.motor_torque, &sensed);
+                wrench_array(&self.ft_attached.load(
+                    &m.arm,
+                    &s.encoder,
+                    &s.velocity,
+                    &qdd,
+                    m.gravity,
+                ))
             }
         };
-        wrench_array(&w)
-    }
-
-    /// The zeroed sample less the compensation: what the filter gets.
-    fn compensated(&self, s: &RigState) -> [f64; 3] {
-        let sensed = wrench_from_sensor(
-            &self.controller.model.arm,
-            &s.encoder,
-            &array_wrench(&s.ft_filtered),
-        );
-        let p = self.predicted_load(&s.encoder, &s.velocity, &s.command, &sensed);
         std::array::from_fn(|i| s.ft_raw[i] - (p[i] - s.ft_reference[i]))
     }
 
@@ -238,17 +240,7 @@ impl Rig {
             self.controller
                 .command(&encoder, &velocity, q, &Vector3::zeros(), &Vector3::zeros());
         // The compensation's reference: its model of the weight it was zeroed with.
-        let model = &self.controller.model;
-        let reference = match self.ft_compensation {
-            Compensation::None => [0.0; 3],
-            _ => wrench_array(&self.ft_attached.load(
-                &model.arm,
-                &encoder,
-                &zero,
-                &zero,
-                model.gravity,
-            )),
-        };
+        let reference = self.predicted_weight(&encoder);
         let mut s = RigState {
             plant: rest,
             start_time: start,
@@ -324,7 +316,8 @@ impl Rig {
             s.saturation_ticks = s.saturation_ticks.saturating_add(1);
         }
         // The plant's acceleration under the new torques: what the attachment feels.
-        let qdd = if self.ft_attached == Attached::default() {
+        // (Without an attachment the transducer reads the contact alone: no acceleration.)
+        let qdd = if self.ft_attached.is_none() {
             Vector3::zeros()
         } else {
             self.plant

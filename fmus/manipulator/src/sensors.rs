@@ -104,6 +104,11 @@ pub struct Attached {
 }
 
 impl Attached {
+    /// No attachment to read: neither mass nor inertia (wherever its centre would be).
+    pub fn is_none(&self) -> bool {
+        self.mass == 0.0 && self.inertia == 0.0
+    }
+
     /// What the attachment's own weight and inertia put on the transducer (sensor
     /// frame, moment about the wrist axis, the conventions of [`wrench_to_sensor`])
     /// with the arm at `q`, `qd`, `qdd`, in gravity `g` along -z: the force
@@ -119,7 +124,7 @@ impl Attached {
         qdd: &Vector3<f64>,
         g: f64,
     ) -> Wrench {
-        if self.mass == 0.0 && self.inertia == 0.0 {
+        if self.is_none() {
             return Wrench::default();
         }
         let (l0, l1) = (arm.links[0].length, arm.links[1].length);
