@@ -8,7 +8,10 @@
 #     (experiments/rh_emulator_loss.toml), the swim through the aquarium rig's
 #     adapter at 10 kHz (experiments/swim_emulator.toml), and writes
 #     results/hardware-summary.md (the link's counters, round trip, lateness, step
-#     and doStep percentiles, the real-time verdicts) and hardware-timing.png;
+#     and doStep percentiles, the real-time verdicts) and hardware-timing.png; and
+#     runs the hardware jump once more with its live view watched from headless
+#     Chromium (results/live-view-rh_emulator.png, .during.png: the page an
+#     operator sees, docs/live-view.md);
 #  1. runs the jump protocol with the jumper on a virtual rubber substrate
 #     (experiments/jump.toml, its summary printed) and its sweep over the five
 #     substrates x 5 trials, with the per-substrate summary table and plots of the
@@ -80,6 +83,17 @@ realtime_run experiments/rh_emulator_loss.toml -q --summary-json results/rh_emul
 realtime_run experiments/swim_emulator.toml -q --summary-json results/swim_emulator-summary.json
 .venv/bin/python experiments/hardware_report.py results/rh_emulator.csv results/rh_emulator_loss.csv \
   results/swim_emulator.csv --out results/hardware
+# The live view of the hardware run, as the operator sees it: the same jump through
+# the robot emulator, its page in headless Chromium from the first step (the run
+# waits for it), screenshots half-way and at the end. Its results go beside, so
+# the replay check above keeps its own.
+mkdir -p results/live
+code=0
+.venv/bin/python experiments/live_screenshot.py results/live-view-rh_emulator.png -- \
+  $cosim run experiments/rh_emulator.toml -q --live --live-wait 60 -o results/live/rh_emulator.csv || code=$?
+if [ "$code" -ne 0 ] && [ "$code" -ne 4 ]; then
+  exit "$code"
+fi
 
 stage "the hardware path"
 

@@ -32,6 +32,9 @@ command -v ip >/dev/null 2>&1 || missing+=(iproute2)
 [ -f /usr/lib/rustlib/src/rust/library/std/Cargo.toml ] || missing+=(rust-web-src)
 command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing+=(gcc-mingw-w64-x86-64)
 [ -x /usr/lib/wine/wine64 ] || missing+=(wine64)
+# Chromium for the live view's browser tests and the main job's screenshot of it
+# (driven by Playwright, which uses this browser: it cannot fetch its own here).
+[ -x /usr/bin/chromium ] || missing+=(chromium)
 if command -v python3 >/dev/null 2>&1 && [ ! -x .venv/bin/python ] && ! python3 -c "import ensurepip, venv" >/dev/null 2>&1; then
   missing+=(python3-venv)
 fi
@@ -61,6 +64,11 @@ fi
 if ! .venv/bin/python -c "import ziglang, elftools, pefile" >/dev/null 2>&1 || [ ! -x .venv/bin/cargo-zigbuild ]; then
   echo "setup: installing into .venv: ziglang cargo-zigbuild pyelftools pefile"
   .venv/bin/python -m pip install -q --disable-pip-version-check "ziglang==0.17.1" "cargo-zigbuild==0.24.1" pyelftools pefile
+fi
+# Playwright drives Debian's chromium (above) for the live view's tests.
+if ! .venv/bin/python -c "import playwright.sync_api" >/dev/null 2>&1; then
+  echo "setup: installing Python packages into .venv: playwright"
+  .venv/bin/python -m pip install -q --disable-pip-version-check playwright
 fi
 # The Python package biocosim (python/): numpy, pandas and tomli-w for it, pyarrow
 # and Dask for its sweeps, nbclient and ipykernel to execute the example notebook,

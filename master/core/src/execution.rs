@@ -391,6 +391,7 @@ impl Progress {
             });
         }
         let due = parts.pacer.before_step(n, from, grid)?;
+        parts.system.note_pacing(due.lateness, parts.pacer.missed());
         let to = due.to;
         if !(from < to && to <= end) {
             return Err(RunError::Setup(format!(

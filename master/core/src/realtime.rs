@@ -272,6 +272,10 @@ pub trait Pacer {
     fn now(&self) -> std::time::Instant {
         std::time::Instant::now()
     }
+    /// Deadlines missed so far (0 for a pacer that sets none).
+    fn missed(&self) -> u64 {
+        0
+    }
 }
 
 /// Offline: as fast as it goes, on the grid.
@@ -662,6 +666,10 @@ impl Paced {
 impl Pacer for Paced {
     fn now(&self) -> Instant {
         self.clock.now()
+    }
+
+    fn missed(&self) -> u64 {
+        Paced::missed(self)
     }
 
     fn start(&mut self, grid: &TimeGrid) {

@@ -267,6 +267,12 @@ impl System {
         self.liveness.step_done();
     }
 
+    /// The pacer's lateness and missed count for the step about to run (for
+    /// [`System::liveness`]).
+    pub fn note_pacing(&self, lateness: f64, missed: u64) {
+        self.liveness.note_pacing(lateness, missed);
+    }
+
     /// Gives slave `i` a communication step of `multiples[i]` experiment steps.
     pub fn set_step_multiples(&mut self, multiples: &[u64]) {
         assert_eq!(multiples.len(), self.len());
@@ -726,6 +732,10 @@ pub struct Liveness {
     time: std::sync::atomic::AtomicU64,
     /// The slave is in an initialization call, not in `do_step`.
     initializing: std::sync::atomic::AtomicBool,
+    /// The pacer's deadlines missed so far, and how late the newest step started
+    /// (ns): what a live view shows of a real-time run.
+    missed: std::sync::atomic::AtomicU64,
+    lateness_ns: std::sync::atomic::AtomicU64,
 }
 
 /// What [`Liveness::now`] sees.
@@ -776,6 +786,25 @@ impl Liveness {
     /// Communication steps completed.
     pub fn steps(&self) -> u64 {
         self.steps.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// The pacer's word on the step about to run: how late it starts (s) and the
+    /// deadlines missed so far. Two relaxed stores.
+    pub fn note_pacing(&self, lateness: f64, missed: u64) {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.lateness_ns
+            .store((lateness.max(0.0) * 1e9) as u64, Relaxed);
+        self.missed.store(missed, Relaxed);
+    }
+
+    /// Deadlines missed so far (0 for a run that is not paced).
+    pub fn missed(&self) -> u64 {
+        self.missed.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// How late the newest step started (s).
+    pub fn lateness(&self) -> f64 {
+        self.lateness_ns.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
     }
 
     /// What the run is doing now.

@@ -13,9 +13,11 @@
 pub(crate) mod crash;
 pub mod cross_check;
 pub mod inspect;
+pub mod live;
 pub mod run;
 pub mod sweep;
 pub mod validate;
+pub mod view;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -71,6 +73,8 @@ pub enum Command {
     /// Run a tree of FMUs in the FMI cross-check layout and compare each with its
     /// reference (exit 3 when any failed or was rejected).
     CrossCheck(cross_check::Args),
+    /// Show a finished run's results file in the live view's page (scrub, play).
+    View(view::Args),
 }
 
 const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
@@ -143,6 +147,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => a.quiet = quiet,
         Command::Inspect(_) => {}
         Command::CrossCheck(a) => a.quiet = quiet,
+        Command::View(a) => a.quiet = quiet,
     }
     // --fmi-log traces at info level under the target "fmi", whatever the level.
     let level = match &cli.command {
@@ -161,6 +166,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a, &cache),
         Command::Inspect(a) => inspect::run(a, &cache),
         Command::CrossCheck(a) => cross_check::run(a, &cache),
+        Command::View(a) => view::run(a, &cache),
     };
     ExitCode::from(code)
 }

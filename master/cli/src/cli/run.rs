@@ -154,6 +154,16 @@ pub struct Args {
     /// same): what a sweep asks of runs that already run side by side.
     #[arg(long)]
     pub sequential: bool,
+    /// Serve a live view of the run in the browser (docs/live-view.md) on
+    /// ADDR:PORT (default 127.0.0.1 and a free port; the address is printed). Any
+    /// address but loopback needs the random token printed in the URL. The view
+    /// records the variables its picture draws from besides [record]'s.
+    #[arg(long, value_name = "ADDR:PORT", num_args = 0..=1, default_missing_value = "127.0.0.1:0")]
+    pub live: Option<String>,
+    /// With --live: hold the start of the run until a page has connected, at most
+    /// this many seconds.
+    #[arg(long, value_name = "SECONDS", requires = "live")]
+    pub live_wait: Option<f64>,
 }
 
 pub fn run(args: &Args, cache: &Path) -> u8 {
@@ -452,7 +462,19 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
         companions: true,
         strict: args.strict,
     };
-    let setup = Setup::new(&exp, &options)?;
+    let mut setup = Setup::new(&exp, &options)?;
+    if let Some(addr) = &args.live {
+        super::live::check_address(addr)?;
+        if let Some(more) = super::live::record_for_picture(&mut exp, &setup) {
+            if !args.quiet {
+                eprintln!(
+                    "live view: also recording {} for its picture",
+                    more.join(", ")
+                );
+            }
+            setup = Setup::new(&exp, &options)?;
+        }
+    }
     let resolved = setup.resolved();
     if resolved.recorded.is_empty() && !args.quiet && !bare {
         eprintln!(
@@ -501,8 +523,21 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     } else {
         session.observe(Box::new(csv));
     }
+    let live = match &args.live {
+        Some(addr) => Some(super::live::LiveRun::start(
+            addr,
+            &setup,
+            &mut session,
+            args.live_wait,
+            args.quiet,
+        )?),
+        None => None,
+    };
     let result = session.run();
     drop(watchdog);
+    if let Some(live) = live {
+        live.end(result.as_ref().err());
+    }
     // Telemetry and hardware recordings, also of a failed run (its steps so far).
     let files = session.write_run_files(&output, result.is_ok());
     // Free the instances (a hardware adapter says bye), then let the companions end.

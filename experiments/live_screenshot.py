@@ -1,0 +1,76 @@
+"""Runs a `cosim run ... --live` command, watches its live view in headless
+Chromium (Debian's, driven by Playwright) and saves screenshots of the page: one
+when the run has reached a share of its time, one at its end.
+
+    .venv/bin/python experiments/live_screenshot.py results/live-view.png \
+        [--at 0.5] -- target/release/cosim run experiments/rh_emulator.toml --live --live-wait 60
+
+The page's picture and plots are what an operator sees while the run goes on.
+Exits with the command's exit code (or 1 if the page never saw the run)."""
+
+import argparse
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+from playwright.sync_api import sync_playwright
+
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("out", type=Path, help="the screenshot at the end (X.png; X.during.png the one during the run)")
+    ap.add_argument("--at", type=float, default=0.5, help="share of the run's time of the first screenshot")
+    ap.add_argument("--chromium", default="/usr/bin/chromium")
+    ap.add_argument("command", nargs=argparse.REMAINDER, help="-- cosim run ... --live")
+    args = ap.parse_args()
+    command = args.command[1:] if args.command[:1] == ["--"] else args.command
+    if not command:
+        ap.error("give the cosim command after --")
+    proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    url, seen = [None], threading.Event()
+
+    def read():
+        for line in proc.stderr:
+            sys.stderr.write(line)
+            if line.startswith("live view: http") and url[0] is None:
+                url[0] = line.split(": ", 1)[1].strip()
+                seen.set()
+        seen.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    seen.wait(300)
+    if url[0] is None:
+        print("live_screenshot: the command printed no live view address", file=sys.stderr)
+        proc.kill()
+        return 1
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    during = args.out.with_suffix(".during.png")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS, headless=True)
+        page = browser.new_page(viewport={"width": 1600, "height": 1000})
+        page.goto(url[0])
+        page.wait_for_function("() => window.cosimLive && window.cosimLive.meta", timeout=60_000)
+        meta = page.evaluate("() => window.cosimLive.meta")
+        at = meta["start"] + args.at * (meta["stop"] - meta["start"])
+        page.wait_for_function(
+            f"() => {{ const L = window.cosimLive; return (L.lastFrame && L.lastFrame.t >= {at!r})"
+            " || L.state === 'finished' || L.state === 'failed'; }", timeout=600_000, polling=20)
+        page.screenshot(path=str(during))
+        page.wait_for_function("() => ['finished', 'failed'].includes(window.cosimLive.state)",
+                               timeout=600_000)
+        page.wait_for_timeout(300)
+        page.screenshot(path=str(args.out))
+        frames = page.evaluate("() => window.cosimLive.frames")
+        browser.close()
+    code = proc.wait()
+    print(f"live view: {frames} updates received; screenshots {during} and {args.out}", file=sys.stderr)
+    return code if frames > 0 else (code or 1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

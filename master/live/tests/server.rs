@@ -1,0 +1,286 @@
+//! The live view's server over plain TCP: what it answers, what it refuses, and
+//! the event stream of a run (rows pushed through the run's observer).
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::time::Duration;
+
+use cosim_core::observer::{Column, Observer, Results};
+use cosim_live::{Feed, Instance, RunState, Server, Site, Times};
+
+fn request(addr: std::net::SocketAddr, head: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.write_all(head.as_bytes()).unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    let status = out
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = out.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_owned();
+    (status, body)
+}
+
+fn get(addr: std::net::SocketAddr, path: &str) -> (u16, String) {
+    request(
+        addr,
+        &format!(
+            "GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n",
+            addr.port()
+        ),
+    )
+}
+
+fn replay_site() -> Site {
+    let results = Results {
+        columns: vec![
+            Column::new("time", None),
+            Column::new("leg.tibialis_anterior.force", Some("N".into())),
+        ],
+        rows: vec![vec![0.0, 1.0], vec![0.5, 2.5], vec![1.0, f64::NAN]],
+    };
+    let leg = Instance {
+        name: "leg".into(),
+        model: "musculotendon".into(),
+        constants: [("tibialis_anterior.max_isometric_force".to_string(), 10.0)].into(),
+    };
+    Site::replay("test", results, &[leg]).unwrap()
+}
+
+#[test]
+fn a_replay_serves_the_page_its_meta_and_its_rows() {
+    let server = Server::start("127.0.0.1:0", replay_site()).unwrap();
+    let addr = server.addr();
+    assert_eq!(server.url(), format!("http://127.0.0.1:{}/", addr.port()));
+    let (code, html) = get(addr, "/");
+    assert_eq!(code, 200);
+    assert!(html.contains("<html") || html.contains("<!DOCTYPE") || html.contains("<!doctype"));
+    assert_eq!(get(addr, "/app.js").0, 200);
+    assert_eq!(get(addr, "/style.css").0, 200);
+    let (code, meta) = get(addr, "/meta");
+    assert_eq!(code, 200);
+    let meta: serde_json::Value = serde_json::from_str(&meta).unwrap();
+    assert_eq!(meta["mode"], "replay");
+    assert_eq!(meta["columns"][0]["name"], "leg.tibialis_anterior.force");
+    assert_eq!(meta["columns"][0]["unit"], "N");
+    assert_eq!(meta["views"][0]["name"], "muscles");
+    let (code, data) = get(addr, "/data");
+    assert_eq!(code, 200);
+    let data: serde_json::Value = serde_json::from_str(&data).unwrap();
+    assert_eq!(data["t"], serde_json::json!([0.0, 0.5, 1.0]));
+    assert_eq!(data["v"][1][0], 2.5);
+    assert!(data["v"][2][0].is_null(), "NaN travels as null");
+    // The bar's level is the force over the muscle's maximum.
+    assert_eq!(data["pic"][1][0][0]["type"], "bar");
+    assert_eq!(data["pic"][1][0][0]["level"], 0.25);
+    assert_eq!(get(addr, "/events").0, 404, "a replay has no stream");
+    assert_eq!(get(addr, "/nothing").0, 404);
+    server.stop();
+}
+
+#[test]
+fn the_page_only_watches_and_loopback_answers_only_to_loopback_names() {
+    let server = Server::start("127.0.0.1:0", replay_site()).unwrap();
+    let addr = server.addr();
+    let port = addr.port();
+    for method in ["POST", "PUT", "DELETE", "PATCH", "OPTIONS"] {
+        let (code, _) = request(
+            addr,
+            &format!(
+                "{method} /meta HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Length: 1\r\n\r\nx"
+            ),
+        );
+        assert_eq!(code, 405, "{method}");
+    }
+    let (code, body) = request(
+        addr,
+        &format!("GET /meta HTTP/1.1\r\nHost: evil.example:{port}\r\n\r\n"),
+    );
+    assert_eq!(code, 403, "{body}");
+    let (code, _) = request(addr, "GET /meta HTTP/1.1\r\n\r\n");
+    assert_eq!(code, 403, "no Host");
+    let (code, _) = request(
+        addr,
+        &format!("GET /meta HTTP/1.1\r\nHost: localhost:{port}\r\n\r\n"),
+    );
+    assert_eq!(code, 200);
+    let (code, _) = request(addr, "NOT HTTP AT ALL\r\n\r\n");
+    assert_eq!(code, 400);
+}
+
+#[test]
+fn any_address_but_loopback_needs_the_random_token() {
+    let a = Server::start("0.0.0.0:0", replay_site()).unwrap();
+    let b = Server::start("0.0.0.0:0", replay_site()).unwrap();
+    let url = a.url();
+    let token = url
+        .split_once("?token=")
+        .expect("a token in the URL")
+        .1
+        .to_owned();
+    assert_eq!(token.len(), 32);
+    assert!(token.chars().all(|c| c.is_ascii_hexdigit()));
+    assert_ne!(
+        Some(token.as_str()),
+        b.url().split_once("?token=").map(|t| t.1),
+        "tokens are random"
+    );
+    let local = std::net::SocketAddr::from(([127, 0, 0, 1], a.addr().port()));
+    let head = |path: &str| {
+        request(
+            local,
+            &format!(
+                "GET {path} HTTP/1.1\r\nHost: lab-pc.local:{}\r\n\r\n",
+                local.port()
+            ),
+        )
+        .0
+    };
+    assert_eq!(head("/meta"), 403);
+    assert_eq!(head("/data?token=00"), 403);
+    assert_eq!(head(&format!("/data?token={token}")), 200);
+    assert_eq!(head(&format!("/meta?x=1&token={token}")), 200);
+}
+
+/// Reads server-sent events: (event, data) pairs until the stream ends.
+fn events(stream: TcpStream, until_state: &str) -> Vec<(String, serde_json::Value)> {
+    let mut r = BufReader::new(stream);
+    let mut line = String::new();
+    // The response head.
+    loop {
+        line.clear();
+        r.read_line(&mut line).unwrap();
+        if line == "\r\n" {
+            break;
+        }
+    }
+    let (mut out, mut name) = (Vec::new(), String::new());
+    loop {
+        line.clear();
+        if r.read_line(&mut line).unwrap() == 0 {
+            return out;
+        }
+        let l = line.trim_end();
+        if let Some(n) = l.strip_prefix("event: ") {
+            name = n.to_owned();
+        } else if let Some(d) = l.strip_prefix("data: ") {
+            let v: serde_json::Value = serde_json::from_str(d).unwrap();
+            let done = name == "state" && v["state"] == until_state;
+            out.push((name.clone(), v));
+            if done {
+                return out;
+            }
+        }
+    }
+}
+
+#[test]
+fn a_live_stream_sends_the_newest_row_and_ends_with_the_runs_state() {
+    let feed = Feed::new();
+    let mut observer = feed.observer();
+    let columns = [
+        Column::new("robot.ee.x", Some("m".into())),
+        Column::new("robot.ee.z", Some("m".into())),
+        Column::new("robot.ee.pitch", Some("rad".into())),
+        Column::new("robot.link.connected", None),
+    ];
+    observer.start(&columns).unwrap();
+    let robot = Instance {
+        name: "robot".into(),
+        model: "robot_adapter".into(),
+        constants: Default::default(),
+    };
+    let times = Times {
+        start: 0.0,
+        stop: 1.0,
+        step: 0.001,
+        slowdown: Some(1.0),
+    };
+    let site = Site::live("t", &columns, &[robot], times, feed.clone());
+    let server = Server::start("127.0.0.1:0", site).unwrap();
+    let addr = server.addr();
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(
+        s,
+        "GET /events HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n",
+        addr.port()
+    )
+    .unwrap();
+    assert!(
+        feed.wait_for_page(Duration::from_secs(30)),
+        "the page is counted"
+    );
+    let reader = std::thread::spawn(move || events(s, "finished"));
+    feed.set_state(RunState::Running, "");
+    observer.observe(0.25, &[0.01, 0.02, 0.0, 1.0]).unwrap();
+    // The page's thread sends it within a tick; then a newer row replaces it.
+    std::thread::sleep(Duration::from_millis(100));
+    observer
+        .observe(0.5, &[0.03, f64::INFINITY, 0.1, 0.0])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    feed.set_state(RunState::Finished, "");
+    let got = reader.join().unwrap();
+    let frames: Vec<&serde_json::Value> = got
+        .iter()
+        .filter(|(n, _)| n == "frame")
+        .map(|(_, v)| v)
+        .collect();
+    let states: Vec<&str> = got
+        .iter()
+        .filter(|(n, _)| n == "state")
+        .map(|(_, v)| v["state"].as_str().unwrap())
+        .collect();
+    assert!(states.contains(&"running"), "{got:?}");
+    assert_eq!(states.last(), Some(&"finished"));
+    let last = frames.last().expect("frames");
+    assert_eq!(last["t"], 0.5);
+    assert_eq!(last["v"], serde_json::json!([0.03, null, 0.1, 0.0]));
+    assert_eq!(last["link"]["verdict"], "lost", "not connected");
+    assert!(
+        frames
+            .iter()
+            .any(|f| f["t"] == 0.25 && f["link"]["verdict"] == "ok")
+    );
+    // Each row once, in order.
+    let ts: Vec<f64> = frames.iter().map(|f| f["t"].as_f64().unwrap()).collect();
+    assert!(ts.windows(2).all(|w| w[0] < w[1]), "{ts:?}");
+    feed.wait_for_pages_to_leave(Duration::from_secs(10));
+    assert_eq!(feed.pages(), 0, "the page's thread ended with the run");
+}
+
+#[test]
+fn more_pages_than_the_limit_are_refused() {
+    let feed = Feed::new();
+    let times = Times {
+        start: 0.0,
+        stop: 1.0,
+        step: 0.1,
+        slowdown: None,
+    };
+    let site = Site::live("t", &[], &[], times, feed.clone());
+    let server = Server::start("127.0.0.1:0", site).unwrap();
+    let addr = server.addr();
+    let mut open = Vec::new();
+    for _ in 0..cosim_live::MAX_PAGES {
+        let mut s = TcpStream::connect(addr).unwrap();
+        write!(
+            s,
+            "GET /events HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n",
+            addr.port()
+        )
+        .unwrap();
+        let mut r = BufReader::new(s.try_clone().unwrap());
+        let mut status = String::new();
+        r.read_line(&mut status).unwrap();
+        assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+        open.push(s);
+    }
+    assert_eq!(get(addr, "/events").0, 503);
+    feed.set_state(RunState::Finished, "");
+    feed.wait_for_pages_to_leave(Duration::from_secs(10));
+    assert_eq!(feed.pages(), 0);
+}
