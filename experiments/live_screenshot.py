@@ -3,12 +3,13 @@ Chromium (Debian's, driven by Playwright) and saves screenshots of the page: one
 when the run has reached a share of its time, one at its end.
 
     .venv/bin/python experiments/live_screenshot.py results/live-view.png \
-        [--at 0.5] -- target/release/cosim run experiments/rh_emulator.toml --live --live-wait 60
+        [--at 0.5] [--nice 19] -- target/release/cosim run experiments/rh_emulator.toml --live --live-wait 60
 
 The page's picture and plots are what an operator sees while the run goes on.
 Exits with the command's exit code (or 1 if the page never saw the run)."""
 
 import argparse
+import os
 import subprocess
 import sys
 import threading
@@ -26,12 +27,32 @@ def main():
     ap.add_argument("out", type=Path, help="the screenshot at the end (X.png; X.during.png the one during the run)")
     ap.add_argument("--at", type=float, default=0.5, help="share of the run's time of the first screenshot")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
-    ap.add_argument("command", nargs=argparse.REMAINDER, help="-- cosim run ... --live")
-    args = ap.parse_args()
-    command = args.command[1:] if args.command[:1] == ["--"] else args.command
+    ap.add_argument("--no-browser", action="store_true",
+                    help="read the page's event stream without a browser (nothing drawn, no "
+                         "screenshot): what the server and the run cost without the drawing")
+    ap.add_argument("--nice", type=int, default=0,
+                    help="run the browser at this nice value (the run keeps its own): on a "
+                         "machine with few cores the page's drawing competes with the run")
+    ap.usage = "live_screenshot.py OUT.png [--at SHARE] [--chromium PATH] [--nice N] -- COMMAND..."
+    argv = sys.argv[1:]
+    if "--" not in argv:
+        ap.error("give the cosim command after --")
+    split = argv.index("--")
+    args = ap.parse_args(argv[:split])
+    command = argv[split + 1:]
     if not command:
         ap.error("give the cosim command after --")
     proc = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    try:
+        return watch(args, proc)
+    finally:
+        # A failed wait (a timeout, a crashed browser) leaves no run behind.
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def watch(args, proc):
     url, seen = [None], threading.Event()
 
     def read():
@@ -43,11 +64,15 @@ def main():
         seen.set()
 
     threading.Thread(target=read, daemon=True).start()
+    if args.nice:
+        os.nice(args.nice)  # this process and the browser it starts; the run started above
     seen.wait(300)
     if url[0] is None:
         print("live_screenshot: the command printed no live view address", file=sys.stderr)
         proc.kill()
         return 1
+    if args.no_browser:
+        return read_stream(url[0], proc)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     during = args.out.with_suffix(".during.png")
     with sync_playwright() as p:
@@ -69,6 +94,29 @@ def main():
         browser.close()
     code = proc.wait()
     print(f"live view: {frames} updates received; screenshots {during} and {args.out}", file=sys.stderr)
+    return code if frames > 0 else (code or 1)
+
+
+def read_stream(url, proc):
+    """The page's /events read as the page would, counted, not drawn."""
+    import urllib.request
+    base, _, query = url.partition("?")
+    frames, state = 0, None
+    with urllib.request.urlopen(base.rstrip("/") + "/events" + ("?" + query if query else ""),
+                                timeout=600) as r:
+        event = None
+        for raw in r:
+            line = raw.decode().rstrip("\n")
+            if line.startswith("event: "):
+                event = line[7:]
+            elif line.startswith("data: ") and event == "frame":
+                frames += 1
+            elif line.startswith("data: ") and event == "state":
+                state = line
+                if '"finished"' in line or '"failed"' in line:
+                    break
+    code = proc.wait()
+    print(f"live view: {frames} updates received (no browser); {state}", file=sys.stderr)
     return code if frames > 0 else (code or 1)
 
 

@@ -86,14 +86,18 @@ realtime_run experiments/swim_emulator.toml -q --summary-json results/swim_emula
 # The live view of the hardware run, as the operator sees it: the same jump through
 # the robot emulator, its page in headless Chromium from the first step (the run
 # waits for it), screenshots half-way and at the end. Its results go beside, so
-# the replay check above keeps its own.
+# the replay check above keeps its own. On these 2 CPUs the browser's drawing
+# competes with the run (docs/benchmarks.md, "The live view"): it runs at nice 19,
+# and a run it spoiled (a loss limit hit) is reported, not the end of the job.
 mkdir -p results/live
 code=0
-.venv/bin/python experiments/live_screenshot.py results/live-view-rh_emulator.png -- \
+.venv/bin/python experiments/live_screenshot.py results/live-view-rh_emulator.png --nice 19 -- \
   $cosim run experiments/rh_emulator.toml -q --live --live-wait 60 -o results/live/rh_emulator.csv || code=$?
-if [ "$code" -ne 0 ] && [ "$code" -ne 4 ]; then
-  exit "$code"
-fi
+case "$code" in
+  0) ;;
+  4) echo "run.sh: the live-view run did not keep real time (its verdict above); going on" >&2 ;;
+  *) echo "run.sh: the live-view run failed (exit $code; see above): no screenshot of it; going on" >&2 ;;
+esac
 
 stage "the hardware path"
 

@@ -6,7 +6,8 @@
 # for the FMUs' win64 binaries) and, in a virtual environment
 # at .venv/ (so a system Python that refuses pip installs is left alone), the
 # Python packages: fmpy for the interop tests (with scipy, which its cross-check
-# rule needs), pytest, matplotlib for plots.
+# rule needs), pytest, matplotlib for plots; Debian's chromium and Playwright (from
+# PyPI) to drive it, for the live view's tests and screenshots.
 # Scripts then use .venv/bin/python.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -68,7 +69,7 @@ fi
 # Playwright drives Debian's chromium (above) for the live view's tests.
 if ! .venv/bin/python -c "import playwright.sync_api" >/dev/null 2>&1; then
   echo "setup: installing Python packages into .venv: playwright"
-  .venv/bin/python -m pip install -q --disable-pip-version-check playwright
+  .venv/bin/python -m pip install -q --disable-pip-version-check "playwright==1.66.1"
 fi
 # The Python package biocosim (python/): numpy, pandas and tomli-w for it, pyarrow
 # and Dask for its sweeps, nbclient and ipykernel to execute the example notebook,

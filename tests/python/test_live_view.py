@@ -135,7 +135,8 @@ def live_run(tmp_path_factory):
                 const cells = {};
                 for (const tr of document.querySelectorAll('#values tr[data-name]'))
                     cells[tr.dataset.name] = tr.querySelector('.value').textContent;
-                return {frames: L.frames, walls: L.walls, last: L.lastFrame, state: L.state,
+                return {frames: L.frames, arrivals: L.arrivals, last: L.lastFrame, state: L.state,
+                        columns: L.meta.columns.map(c => c.name),
                         shownTime: document.querySelector('#values-time').textContent, cells}; }""")
             (ROOT / "results").mkdir(exist_ok=True)
             page.screenshot(path=str(ROOT / "results" / "live-view-test.png"))
@@ -152,11 +153,11 @@ def live_run(tmp_path_factory):
 def test_a_paced_runs_page_gets_at_least_20_updates_a_second(live_run):
     final = live_run["final"]
     assert final["state"] == "finished"
-    walls = final["walls"]
-    # The run takes 2 s of wall time: the server's own stamps of the frames the
-    # page received (50 a second sent).
-    assert len(walls) >= 20, len(walls)
-    rate = (len(walls) - 1) / (walls[-1] - walls[0])
+    arrivals = final["arrivals"]
+    # The run takes 2 s of wall time; the page's own clock (ms) at each frame's
+    # arrival (50 a second are sent).
+    assert len(arrivals) >= 20, len(arrivals)
+    rate = (len(arrivals) - 1) / ((arrivals[-1] - arrivals[0]) / 1000)
     assert rate >= 20, f"{rate:.1f} updates/s"
 
 
@@ -165,9 +166,14 @@ def test_the_values_shown_are_the_results_rows_of_their_time(live_run):
     meta_names = [n for n in names[1:]]
     snapshots = live_run["snapshots"]
     assert len({s["t"] for s in snapshots}) >= 10
+    # The recorded columns, then the loop's own two.
+    assert live_run["final"]["columns"] == meta_names + ["live.lateness", "live.missed"]
     for s in snapshots:
         assert s["t"] in by_time, s["t"]
-        check_values(s["v"], meta_names, by_time[s["t"]])
+        assert len(s["v"]) == len(meta_names) + 2
+        check_values(s["v"][: len(meta_names)], meta_names, by_time[s["t"]])
+        lateness, missed = s["v"][-2:]
+        assert lateness >= 0 and missed == int(missed) >= 0 and missed == s["missed"]
     final = live_run["final"]
     t = float(final["shownTime"])
     assert t == final["last"]["t"] == max(by_time), (t, max(by_time))
@@ -237,3 +243,12 @@ def test_the_page_only_watches_and_a_non_loopback_view_needs_its_token(live_run)
         assert status(f"/data?token={token}", "PUT", b"x")[0] == 405
     finally:
         cosim.stop()
+
+
+def test_a_bad_live_address_is_refused_before_anything_runs(tmp_path):
+    out = tmp_path / "jump.csv"
+    r = subprocess.run([str(cosim_binary()), "run", "experiments/jump.toml", "--live", "nowhere",
+                        "-o", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "--live nowhere: not an address to listen on; give HOST:PORT" in r.stderr, r.stderr
+    assert not out.exists(), "no results file for a run that did not start"

@@ -26,6 +26,7 @@
     state: null,
     received: [], // model times t of the first 100000 frames received
     walls: [], // their server wall stamps ("wall"), the same frames
+    arrivals: [], // performance.now() (ms) when each of those frames arrived in the page
     seek: null,
     renderMs: 0, // duration of the last render (status, values, picture, plots)
   };
@@ -1108,13 +1109,21 @@
   let pending = false;
   let dirtyFrame = false;
   let dirtyPlots = false;
+  // At most meta.draw_hz redraws a second (25, or fewer where the server says the
+  // run shares a small machine with this browser; `?draw=N` in the address
+  // overrides): the rows still arrive at 50/s and all go into the plots, but
+  // drawing is the page's main cost.
+  let MIN_RENDER_MS = 40;
+  let lastRender = -1e9;
 
   function schedule(frame) {
     if (frame) dirtyFrame = true;
     dirtyPlots = true;
     if (!pending) {
       pending = true;
-      requestAnimationFrame(renderNow);
+      const wait = lastRender + MIN_RENDER_MS - performance.now();
+      if (wait > 0) setTimeout(() => requestAnimationFrame(renderNow), wait);
+      else requestAnimationFrame(renderNow);
     }
   }
 
@@ -1122,6 +1131,7 @@
     pending = false;
     if (!meta) return;
     const t0 = performance.now();
+    lastRender = t0;
     const row = shownRow();
     if (dirtyFrame) {
       dirtyFrame = false;
@@ -1157,6 +1167,7 @@
     if (hook.received.length < RECEIVED_MAX) {
       hook.received.push(f.t);
       hook.walls.push(f.wall);
+      hook.arrivals.push(performance.now());
     }
     arrivals.push(performance.now());
     hist.push(f.t, f.v);
@@ -1378,6 +1389,8 @@
     if (!r.ok) throw new Error(`meta: HTTP ${r.status}`);
     meta = await r.json();
     hook.meta = meta;
+    const drawHz = Number(new URLSearchParams(Q).get("draw")) || Number(meta.draw_hz) || 25;
+    MIN_RENDER_MS = 1000 / Math.min(60, Math.max(1, drawHz));
     hook.mode = meta.mode;
     columns = Array.isArray(meta.columns) ? meta.columns.map((c) => ({ name: String(c.name), unit: c.unit ? String(c.unit) : "" })) : [];
     views = Array.isArray(meta.views) ? meta.views : [];

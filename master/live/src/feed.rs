@@ -39,15 +39,13 @@ impl RunState {
     }
 }
 
-/// The newest row: its model time, values, and when it arrived.
+/// The newest row: its model time and values.
 #[derive(Debug, Clone)]
 pub struct Row {
     /// Counts the rows observed (0: none yet).
     pub seq: u64,
     pub time: f64,
     pub values: Vec<f64>,
-    /// When the observer saw it.
-    pub wall: Option<Instant>,
 }
 
 #[derive(Debug)]
@@ -82,7 +80,6 @@ impl Default for Feed {
                     seq: 0,
                     time: 0.0,
                     values: Vec::new(),
-                    wall: None,
                 },
                 state: RunState::Waiting,
                 message: String::new(),
@@ -148,7 +145,6 @@ impl Feed {
         }
         out.seq = g.row.seq;
         out.time = g.row.time;
-        out.wall = g.row.wall;
         out.values.clear();
         out.values.extend_from_slice(&g.row.values);
         true
@@ -190,11 +186,33 @@ impl Feed {
 
     /// Waits until a page has connected, at most `timeout`; whether one did.
     pub fn wait_for_page(&self, timeout: std::time::Duration) -> bool {
-        let g = self.lock();
-        let (g, _) = self
-            .wake
-            .wait_timeout_while(g, timeout, |g| g.pages_ever == 0)
-            .unwrap_or_else(|p| p.into_inner());
+        self.wait_for_page_unless(timeout, &std::sync::atomic::AtomicBool::new(false))
+    }
+
+    /// [`Feed::wait_for_page`], ending early once `stop` is set (a signal).
+    pub fn wait_for_page_unless(
+        &self,
+        timeout: std::time::Duration,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> bool {
+        let deadline = Instant::now().checked_add(timeout);
+        let mut g = self.lock();
+        while g.pages_ever == 0 && !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let left = match deadline {
+                Some(d) => d.saturating_duration_since(Instant::now()),
+                None => std::time::Duration::from_secs(3600),
+            };
+            if left.is_zero() {
+                break;
+            }
+            // Woken by a page, or every 50 ms to look at `stop`.
+            let slice = left.min(std::time::Duration::from_millis(50));
+            g = self
+                .wake
+                .wait_timeout(g, slice)
+                .unwrap_or_else(|p| p.into_inner())
+                .0;
+        }
         g.pages_ever > 0
     }
 
@@ -222,13 +240,14 @@ impl Observer for LiveObserver {
         Ok(())
     }
 
+    /// A copy under a lock that the page threads take for as long as a copy
+    /// (on the writer thread in a real-time run; in an offline run, which has no
+    /// deadlines, on the loop's thread).
     fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
-        let now = Instant::now();
         let mut g = self.feed.lock();
         let row = &mut g.row;
         row.seq += 1;
         row.time = time;
-        row.wall = Some(now);
         if row.values.len() == values.len() {
             row.values.copy_from_slice(values);
         } else {
@@ -260,7 +279,6 @@ mod tests {
             seq: 0,
             time: 0.0,
             values: Vec::new(),
-            wall: None,
         };
         assert!(!feed.newest(0, &mut row), "no row yet");
         o.observe(0.0, &[1.0, 2.0]).unwrap();

@@ -21,6 +21,13 @@ use crate::{Site, Source};
 /// Pages served at once; more are answered 503.
 pub const MAX_PAGES: usize = 16;
 
+/// Connections open at once (pages included); more are closed at once, so a
+/// client that opens many and sends slowly ties up at most this many threads.
+pub const MAX_CONNECTIONS: usize = 32;
+
+/// The whole request head must arrive within this.
+const HEAD_TIMEOUT: Duration = Duration::from_secs(3);
+
 /// How often a page's thread sends the newest row: 50 updates/s.
 pub const UPDATE_PERIOD: Duration = Duration::from_millis(20);
 
@@ -51,9 +58,10 @@ impl Server {
         let shared = Arc::new(Shared {
             site,
             token: token.clone(),
-            port: local.port(),
+            local,
             stop: stop.clone(),
             data: std::sync::OnceLock::new(),
+            open: std::sync::atomic::AtomicUsize::new(0),
         });
         let accept = std::thread::Builder::new()
             .name("cosim-live".into())
@@ -112,23 +120,32 @@ fn random_token() -> std::io::Result<String> {
 struct Shared {
     site: Site,
     token: Option<String>,
-    port: u16,
+    local: SocketAddr,
     stop: Arc<AtomicBool>,
     /// A replay's `/data`, made at the first request.
     data: std::sync::OnceLock<String>,
+    /// Connections being served.
+    open: std::sync::atomic::AtomicUsize,
 }
 
 fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
     while !shared.stop.load(Ordering::Acquire) {
         match listener.accept() {
             Ok((stream, _)) => {
-                let shared = shared.clone();
+                if shared.open.fetch_add(1, Ordering::AcqRel) >= MAX_CONNECTIONS {
+                    shared.open.fetch_sub(1, Ordering::AcqRel);
+                    drop(stream); // closed: too many at once
+                    continue;
+                }
+                let worker = shared.clone();
                 let spawned = std::thread::Builder::new()
                     .name("cosim-live-page".into())
                     .spawn(move || {
-                        let _ = handle(stream, &shared);
+                        let _ = handle(stream, &worker);
+                        worker.open.fetch_sub(1, Ordering::AcqRel);
                     });
                 if let Err(e) = spawned {
+                    shared.open.fetch_sub(1, Ordering::AcqRel);
                     eprintln!("live view: cannot serve a request: {e}");
                 }
             }
@@ -155,8 +172,19 @@ struct Request {
 fn read_request(stream: &mut TcpStream) -> Result<Request, (u16, &'static str)> {
     let mut buf = Vec::with_capacity(1024);
     let mut chunk = [0u8; 1024];
+    let deadline = Instant::now() + HEAD_TIMEOUT;
     loop {
-        let n = stream.read(&mut chunk).map_err(|_| (400, "no request"))?;
+        // One deadline for the whole head, not one per read.
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err((408, "the request head did not arrive in time"));
+        }
+        stream
+            .set_read_timeout(Some(left))
+            .map_err(|_| (400, "no request"))?;
+        let n = stream
+            .read(&mut chunk)
+            .map_err(|_| (408, "no request in time"))?;
         if n == 0 {
             return Err((400, "the request ended early"));
         }
@@ -202,6 +230,7 @@ fn respond(
         403 => "Forbidden",
         404 => "Not Found",
         405 => "Method Not Allowed",
+        408 => "Request Timeout",
         431 => "Request Header Fields Too Large",
         503 => "Service Unavailable",
         _ => "Error",
@@ -219,7 +248,7 @@ fn respond(
 
 /// Every answer: never cached, nothing but this server's own script and style,
 /// never framed by another site.
-const SECURITY: &str = "Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\nReferrer-Policy: no-referrer\r\nContent-Security-Policy: default-src 'none'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; connect-src 'self'; img-src 'self' data:\r\n";
+const SECURITY: &str = "Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\nReferrer-Policy: no-referrer\r\nContent-Security-Policy: default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self'; img-src 'self' data:\r\n";
 
 fn text(stream: &mut TcpStream, status: u16, message: &str) -> std::io::Result<()> {
     respond(
@@ -240,13 +269,30 @@ fn query_param<'a>(query: &'a str, key: &str) -> Option<&'a str> {
         .map(|(_, v)| v)
 }
 
-/// Without a token (loopback), a page must name this server by a loopback host:
-/// a site that rebinds its own name to 127.0.0.1 gets no answer.
-fn loopback_host(host: Option<&str>, port: u16) -> bool {
+/// Without a token (loopback), a page must name this server by a loopback host
+/// (or the address it is bound to): a site that rebinds its own name to 127.0.0.1
+/// gets no answer.
+fn loopback_host(host: Option<&str>, local: SocketAddr) -> bool {
     let Some(host) = host else { return false };
-    ["127.0.0.1", "localhost", "[::1]"]
+    let bound = match local {
+        SocketAddr::V6(a) => format!("[{}]", a.ip()),
+        SocketAddr::V4(a) => a.ip().to_string(),
+    };
+    let port = local.port();
+    ["127.0.0.1", "localhost", "[::1]", bound.as_str()]
         .iter()
         .any(|h| host == format!("{h}:{port}") || host == *h)
+}
+
+/// Equal, in a time that does not tell how much of a guess was right.
+fn same_token(given: Option<&str>, token: &str) -> bool {
+    let Some(given) = given else { return false };
+    given.len() == token.len()
+        && given
+            .bytes()
+            .zip(token.bytes())
+            .fold(0u8, |acc, (a, b)| acc | (a ^ b))
+            == 0
 }
 
 fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
@@ -270,15 +316,21 @@ fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
             "Allow: GET, HEAD\r\n",
         );
     }
+    // The page and its script and style hold no data: served to anyone who may
+    // connect; what a run shows (/meta, /events, /data) needs the token.
+    let asset = matches!(
+        req.path.as_str(),
+        "/" | "/index.html" | "/app.js" | "/style.css" | "/favicon.ico"
+    );
     match &shared.token {
-        None if !loopback_host(req.host.as_deref(), shared.port) => {
+        None if !loopback_host(req.host.as_deref(), shared.local) => {
             return text(
                 &mut stream,
                 403,
                 "this live view answers only to a loopback host name (127.0.0.1, localhost)",
             );
         }
-        Some(t) if query_param(&req.query, "token") != Some(t.as_str()) => {
+        Some(t) if !asset && !same_token(query_param(&req.query, "token"), t) => {
             return text(
                 &mut stream,
                 403,
@@ -337,6 +389,9 @@ fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
             Source::Live(_) => text(&mut stream, 404, "a live run streams /events"),
         },
         "/events" => match &site.source {
+            Source::Live(_) if head_only => {
+                respond(&mut stream, 200, "text/event-stream", b"", true, "")
+            }
             Source::Live(feed) => {
                 if !feed.page_connected(MAX_PAGES) {
                     return text(
@@ -345,7 +400,7 @@ fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
                         &format!("{MAX_PAGES} pages are watching already"),
                     );
                 }
-                let result = stream_events(&mut stream, shared, feed, head_only);
+                let result = stream_events(&mut stream, shared, feed);
                 feed.page_left();
                 result
             }
@@ -371,7 +426,6 @@ fn stream_events(
     stream: &mut TcpStream,
     shared: &Shared,
     feed: &crate::Feed,
-    head_only: bool,
 ) -> std::io::Result<()> {
     stream.write_all(
         format!(
@@ -379,15 +433,11 @@ fn stream_events(
         )
         .as_bytes(),
     )?;
-    if head_only {
-        return stream.flush();
-    }
     stream.write_all(b"retry: 1000\n\n")?;
     let mut row = Row {
         seq: 0,
         time: 0.0,
         values: Vec::new(),
-        wall: None,
     };
     let mut state_seen = u64::MAX;
     // (wall, model time) over the last second: the real-time factor.
@@ -399,11 +449,12 @@ fn stream_events(
         }
         let (state, message, state_seq) = feed.state();
         if feed.newest(row.seq, &mut row) {
-            if let Some(w) = row.wall {
-                recent.push_back((w, row.time));
-                while recent.len() > 2 && w.duration_since(recent[0].0) > Duration::from_secs(1) {
-                    recent.pop_front();
-                }
+            // Stamped here, when this thread sees it (within a tick of its arrival):
+            // the run's observer reads no clock.
+            let w = Instant::now();
+            recent.push_back((w, row.time));
+            while recent.len() > 2 && w.duration_since(recent[0].0) > Duration::from_secs(1) {
+                recent.pop_front();
             }
             let rtf = match (recent.front(), recent.back()) {
                 (Some(a), Some(b)) if b.0.duration_since(a.0) >= Duration::from_millis(200) => {
@@ -412,9 +463,13 @@ fn stream_events(
                 _ => Value::Null,
             };
             let (steps, missed, late, wall) = feed.counters();
+            // The recorded values, then the loop's own two (live.lateness, live.missed).
+            let mut v: Vec<Value> = row.values.iter().map(|&v| finite(v)).collect();
+            v.push(finite(late));
+            v.push(json!(missed));
             let frame = json!({
                 "t": row.time,
-                "v": row.values.iter().map(|&v| finite(v)).collect::<Vec<_>>(),
+                "v": v,
                 "wall": wall,
                 "steps": steps,
                 "missed": missed,

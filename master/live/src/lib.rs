@@ -10,13 +10,19 @@ mod http;
 pub mod picture;
 
 pub use feed::{Feed, LiveObserver, Row, RunState};
-pub use http::{MAX_PAGES, Server, UPDATE_PERIOD};
+pub use http::{MAX_CONNECTIONS, MAX_PAGES, Server, UPDATE_PERIOD};
 pub use picture::{Instance, Picture};
 
 use std::sync::Arc;
 
 use cosim_core::observer::Column;
 use serde_json::{Value, json};
+
+/// The column after the recorded ones in a live frame: how late the newest step
+/// started (s).
+pub const LATENESS: &str = "live.lateness";
+/// And the deadlines missed so far.
+pub const MISSED: &str = "live.missed";
 
 /// Where the page's rows come from.
 #[derive(Debug)]
@@ -45,6 +51,14 @@ pub struct Times {
     pub slowdown: Option<f64>,
 }
 
+/// How often the page redraws: 25 times a second, 5 for a paced run on a machine
+/// of 2 CPUs or fewer, where a browser on the same machine takes the CPU time the
+/// run's loop and the robot need (docs/benchmarks.md, "The live view").
+fn draw_hz(paced: bool) -> u32 {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if paced && cpus <= 2 { 5 } else { 25 }
+}
+
 fn meta(
     mode: &str,
     title: &str,
@@ -64,6 +78,7 @@ fn meta(
         "paced": times.slowdown.is_some(),
         "slowdown": times.slowdown,
         "update_hz": (1.0 / UPDATE_PERIOD.as_secs_f64()).round(),
+        "draw_hz": draw_hz(times.slowdown.is_some()),
         "views": picture.views_json(),
     })
 }
@@ -79,9 +94,16 @@ impl Site {
     ) -> Site {
         let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
         let picture = Picture::new(instances, &names);
-        let defaults = picture::defaults(instances, &names);
+        let mut defaults = picture::defaults(instances, &names);
+        // The loop's own, after the recorded ones in every frame.
+        let mut shown = columns.to_vec();
+        shown.push(Column::new(LATENESS, Some("s".into())));
+        shown.push(Column::new(MISSED, None));
+        if picture.has_link() {
+            defaults.push(LATENESS.into());
+        }
         Site {
-            meta: meta("live", title, columns, &defaults, times, &picture),
+            meta: meta("live", title, &shown, &defaults, times, &picture),
             picture,
             source: Source::Live(feed),
         }

@@ -91,7 +91,6 @@ fn model_variables(model: &str) -> (&'static [&'static str], &'static [&'static 
         "jumper" => (
             &["hip.angle", "knee.angle", "ankle.angle", "body.height"],
             &[
-                "tip.x",
                 "tip.fx",
                 "tip.fz",
                 "hip_extensor.force",
@@ -406,9 +405,24 @@ impl Picture {
                         cols: cols.clone(),
                     });
                     let foot = manipulator::kinematics::Attachment::default().tip_length;
-                    grow(&mut world_bounds, -0.15, -0.03);
-                    grow(&mut world_bounds, 0.15, 0.2);
-                    Some((world_view(&mut p), Part::Adapter { foot }))
+                    // The arm as the rig's default geometry puts it.
+                    let d = manipulator::kinematics::FrameMap::default();
+                    let (bx, bz) = to_interface([d.x, d.z, d.angle], 0.0, 0.0);
+                    grow(&mut world_bounds, bx - 0.1, bz - 0.05);
+                    grow(&mut world_bounds, 0.15, 0.3);
+                    // The robot's substrate is on its side of the link, its surface
+                    // the interface frame's z = 0.
+                    let v = world_view(&mut p);
+                    p.parts.push(Drawn {
+                        instance: inst.name.clone(),
+                        view: v,
+                        part: Part::Surface {
+                            z: 0.0,
+                            label: format!("substrate ({})", inst.name),
+                        },
+                        cols: Cols(BTreeMap::new()),
+                    });
+                    Some((v, Part::Adapter { foot }))
                 }
                 "substrate" => {
                     let z = inst.constant("surface_z", 0.0);
@@ -512,6 +526,11 @@ impl Picture {
             }
         }
         p
+    }
+
+    /// Whether the experiment talks to hardware through an adapter.
+    pub fn has_link(&self) -> bool {
+        !self.links.is_empty()
     }
 
     pub fn views(&self) -> &[View] {
@@ -656,11 +675,9 @@ fn draw_part(d: &Drawn, v: &[f64], items: &mut Vec<Value>) {
             ) else {
                 return;
             };
-            let q = [q0, q1, q2];
-            // The hip's x from the tip's, back through the chain (0 if not recorded).
-            let at0 = jumper_points(*lengths, 0.0, zb, q);
-            let hip_x = get("tip.x").map_or(0.0, |x| x - at0[3].0);
-            let p = jumper_points(*lengths, hip_x, zb, q);
+            // The hip moves only up and down, at x = 0 (the chain's coordinates are
+            // the body height and three joint angles).
+            let p = jumper_points(*lengths, 0.0, zb, [q0, q1, q2]);
             let mut segments = line(&p, 2.0 * radius, "#4d4d4d");
             segments["role"] = json!("segments");
             items.push(segments);
@@ -724,6 +741,24 @@ fn draw_part(d: &Drawn, v: &[f64], items: &mut Vec<Value>) {
             else {
                 return;
             };
+            // The robot reports its foot's pose only: its arm drawn by the
+            // manipulator's own inverse kinematics, with the rig's default geometry.
+            {
+                use manipulator::kinematics::{Arm, FrameMap, JointRanges, LINKS, Pose};
+                let map = FrameMap::default();
+                let target = map.pose_to_robot(&Pose::new(x, z, pitch));
+                let arm = Arm::default();
+                let ik = arm.inverse(&target, &Pose::new(0.0, 0.0, 0.0), &JointRanges::default());
+                let p = manipulator_points(
+                    [LINKS[0].length, LINKS[1].length],
+                    arm.ee.tip_length,
+                    [map.x, map.z, map.angle],
+                    [ik.q[0], ik.q[1], ik.q[2]],
+                );
+                let mut links = line(&p[..3], 0.012, "#9fb7c9");
+                links["role"] = json!("arm");
+                items.push(links);
+            }
             // The foot from its heel (the wrist axis) to its tip, along `pitch`
             // (from -z towards +x).
             let (s, c) = pitch.sin_cos();
@@ -897,7 +932,28 @@ mod tests {
         assert_eq!(verdict(&[0.0, 0.0, 0.0, 1.0, 0.95, 1.0]), "degraded");
         assert_eq!(verdict(&[0.0, 0.0, 0.0, 1.0, 1.0, 1.0 + 8.0]), "lost");
         assert_eq!(verdict(&[0.0, 0.0, 0.0, 0.0, 1.0, 1.0]), "lost");
+        // The foot hanging straight down (pitch 0) 1 cm ahead of the interface
+        // origin: its tip there, its heel 6 cm above; the arm that the manipulator's
+        // inverse kinematics finds ends at that heel (its wrist axis).
         let items = p.draw(&[0.01, 0.0, 0.0, 1.0, 1.0, 1.0]);
-        assert_eq!(items[0].as_array().unwrap()[0]["type"], "line");
+        let items = items[0].as_array().unwrap();
+        assert_eq!(
+            items[0]["type"], "ground",
+            "the robot's substrate, under the rest"
+        );
+        let pts = |role: &str| -> Vec<f64> {
+            let item = items.iter().find(|i| i["role"] == role).unwrap();
+            serde_json::from_value(item["pts"].clone()).unwrap()
+        };
+        let foot = pts("foot");
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(foot[2], 0.01) && close(foot[3], 0.0), "{foot:?}");
+        assert!(close(foot[0], 0.01) && close(foot[1], 0.06), "{foot:?}");
+        let arm = pts("arm");
+        let n = arm.len();
+        assert!(
+            close(arm[n - 2], foot[0]) && close(arm[n - 1], foot[1]),
+            "{arm:?} {foot:?}"
+        );
     }
 }

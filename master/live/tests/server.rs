@@ -138,14 +138,17 @@ fn any_address_but_loopback_needs_the_random_token() {
         )
         .0
     };
+    assert_eq!(head("/"), 200, "the page itself holds no data");
+    assert_eq!(head("/app.js"), 200);
     assert_eq!(head("/meta"), 403);
     assert_eq!(head("/data?token=00"), 403);
     assert_eq!(head(&format!("/data?token={token}")), 200);
     assert_eq!(head(&format!("/meta?x=1&token={token}")), 200);
 }
 
-/// Reads server-sent events: (event, data) pairs until the stream ends.
-fn events(stream: TcpStream, until_state: &str) -> Vec<(String, serde_json::Value)> {
+/// Reads server-sent events into `tx` as (event, data) pairs until the stream
+/// ends.
+fn events(stream: TcpStream, tx: std::sync::mpsc::Sender<(String, serde_json::Value)>) {
     let mut r = BufReader::new(stream);
     let mut line = String::new();
     // The response head.
@@ -156,22 +159,38 @@ fn events(stream: TcpStream, until_state: &str) -> Vec<(String, serde_json::Valu
             break;
         }
     }
-    let (mut out, mut name) = (Vec::new(), String::new());
+    let mut name = String::new();
     loop {
         line.clear();
-        if r.read_line(&mut line).unwrap() == 0 {
-            return out;
+        if r.read_line(&mut line).unwrap_or(0) == 0 {
+            return;
         }
         let l = line.trim_end();
         if let Some(n) = l.strip_prefix("event: ") {
             name = n.to_owned();
         } else if let Some(d) = l.strip_prefix("data: ") {
             let v: serde_json::Value = serde_json::from_str(d).unwrap();
-            let done = name == "state" && v["state"] == until_state;
-            out.push((name.clone(), v));
-            if done {
-                return out;
+            if tx.send((name.clone(), v)).is_err() {
+                return;
             }
+        }
+    }
+}
+
+/// Events from `rx` until one that `done` accepts (which is returned last).
+fn until(
+    rx: &std::sync::mpsc::Receiver<(String, serde_json::Value)>,
+    done: impl Fn(&str, &serde_json::Value) -> bool,
+) -> Vec<(String, serde_json::Value)> {
+    let mut out = Vec::new();
+    loop {
+        let e = rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("the stream went quiet");
+        let stop = done(&e.0, &e.1);
+        out.push(e);
+        if stop {
+            return out;
         }
     }
 }
@@ -185,6 +204,7 @@ fn a_live_stream_sends_the_newest_row_and_ends_with_the_runs_state() {
         Column::new("robot.ee.z", Some("m".into())),
         Column::new("robot.ee.pitch", Some("rad".into())),
         Column::new("robot.link.connected", None),
+        Column::new("robot.link.success_rate", None),
     ];
     observer.start(&columns).unwrap();
     let robot = Instance {
@@ -202,53 +222,71 @@ fn a_live_stream_sends_the_newest_row_and_ends_with_the_runs_state() {
     let server = Server::start("127.0.0.1:0", site).unwrap();
     let addr = server.addr();
     let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
     write!(
         s,
         "GET /events HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n",
         addr.port()
     )
     .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || events(s, tx));
     assert!(
-        feed.wait_for_page(Duration::from_secs(30)),
+        feed.wait_for_page(Duration::from_secs(60)),
         "the page is counted"
     );
-    let reader = std::thread::spawn(move || events(s, "finished"));
+    until(&rx, |n, v| n == "state" && v["state"] == "waiting");
     feed.set_state(RunState::Running, "");
-    observer.observe(0.25, &[0.01, 0.02, 0.0, 1.0]).unwrap();
-    // The page's thread sends it within a tick; then a newer row replaces it.
-    std::thread::sleep(Duration::from_millis(100));
     observer
-        .observe(0.5, &[0.03, f64::INFINITY, 0.1, 0.0])
+        .observe(0.25, &[0.01, 0.02, 0.0, 1.0, 1.0])
         .unwrap();
-    std::thread::sleep(Duration::from_millis(100));
+    // Each row is sent once it is the newest: wait for it before the next.
+    let first = until(&rx, |n, v| n == "frame" && v["t"] == 0.25);
+    let frame = &first.last().unwrap().1;
+    // The recorded values, then the loop's lateness and missed deadlines (none
+    // here: no run attached).
+    assert_eq!(
+        frame["v"],
+        serde_json::json!([0.01, 0.02, 0.0, 1.0, 1.0, 0.0, 0])
+    );
+    assert_eq!(frame["link"]["verdict"], "ok");
+    observer
+        .observe(0.5, &[0.03, 0.0, 0.1, 0.0, f64::NAN])
+        .unwrap();
+    let second = until(&rx, |n, v| n == "frame" && v["t"] == 0.5);
+    let frame = &second.last().unwrap().1;
+    assert_eq!(
+        frame["v"],
+        serde_json::json!([0.03, 0.0, 0.1, 0.0, null, 0.0, 0]),
+        "not finite: null"
+    );
+    assert_eq!(frame["link"]["verdict"], "lost", "not connected");
+    assert!(
+        second.iter().all(|(n, v)| n != "frame" || v["t"] == 0.5),
+        "no row twice: {second:?}"
+    );
+    // The foot's pose as the robot reports it: its tip at the reported point.
+    let foot = frame["pic"][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|i| i["role"] == "foot")
+        .unwrap();
+    let pts: Vec<f64> = serde_json::from_value(foot["pts"].clone()).unwrap();
+    assert_eq!(&pts[2..], &[0.03, 0.0]);
     feed.set_state(RunState::Finished, "");
-    let got = reader.join().unwrap();
-    let frames: Vec<&serde_json::Value> = got
+    let end = until(&rx, |n, v| n == "state" && v["state"] == "finished");
+    assert!(end.iter().all(|(n, _)| n == "state"), "{end:?}");
+    // The states in order (a state and a row of one tick go row first).
+    let states: Vec<&str> = first
         .iter()
-        .filter(|(n, _)| n == "frame")
-        .map(|(_, v)| v)
-        .collect();
-    let states: Vec<&str> = got
-        .iter()
+        .chain(&second)
+        .chain(&end)
         .filter(|(n, _)| n == "state")
         .map(|(_, v)| v["state"].as_str().unwrap())
         .collect();
-    assert!(states.contains(&"running"), "{got:?}");
-    assert_eq!(states.last(), Some(&"finished"));
-    let last = frames.last().expect("frames");
-    assert_eq!(last["t"], 0.5);
-    assert_eq!(last["v"], serde_json::json!([0.03, null, 0.1, 0.0]));
-    assert_eq!(last["link"]["verdict"], "lost", "not connected");
-    assert!(
-        frames
-            .iter()
-            .any(|f| f["t"] == 0.25 && f["link"]["verdict"] == "ok")
-    );
-    // Each row once, in order.
-    let ts: Vec<f64> = frames.iter().map(|f| f["t"].as_f64().unwrap()).collect();
-    assert!(ts.windows(2).all(|w| w[0] < w[1]), "{ts:?}");
-    feed.wait_for_pages_to_leave(Duration::from_secs(10));
+    assert_eq!(states, ["running", "finished"], "after the waiting one");
+    feed.wait_for_pages_to_leave(Duration::from_secs(60));
     assert_eq!(feed.pages(), 0, "the page's thread ended with the run");
 }
 
@@ -283,4 +321,33 @@ fn more_pages_than_the_limit_are_refused() {
     feed.set_state(RunState::Finished, "");
     feed.wait_for_pages_to_leave(Duration::from_secs(10));
     assert_eq!(feed.pages(), 0);
+}
+
+#[test]
+fn a_client_that_sends_nothing_is_cut_off_and_connections_are_capped() {
+    let server = Server::start("127.0.0.1:0", replay_site()).unwrap();
+    let addr = server.addr();
+    // Connections that never send their request head fill every slot...
+    let idle: Vec<TcpStream> = (0..cosim_live::MAX_CONNECTIONS)
+        .map(|_| TcpStream::connect(addr).unwrap())
+        .collect();
+    std::thread::sleep(Duration::from_millis(200));
+    // ...so one more is closed at once, unanswered.
+    let mut extra = TcpStream::connect(addr).unwrap();
+    extra
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    let mut got = Vec::new();
+    let _ = extra.read_to_end(&mut got);
+    assert!(got.is_empty(), "{}", String::from_utf8_lossy(&got));
+    // The idle ones are answered 408 once the head's time is up, and closed.
+    for mut s in idle {
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        let mut out = String::new();
+        s.read_to_string(&mut out).unwrap();
+        assert!(out.starts_with("HTTP/1.1 408"), "{out}");
+    }
+    // Then the slots are free again.
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(get(addr, "/meta").0, 200);
 }

@@ -53,6 +53,7 @@ impl LiveRun {
         setup: &Setup,
         session: &mut Session,
         wait: Option<f64>,
+        stop: &std::sync::atomic::AtomicBool,
         quiet: bool,
     ) -> Result<LiveRun, Error> {
         let resolved = setup.resolved();
@@ -84,7 +85,7 @@ impl LiveRun {
                 eprintln!("live view: waiting up to {seconds} s for a page to connect");
             }
             let waited = Duration::try_from_secs_f64(seconds.max(0.0)).unwrap_or(Duration::MAX);
-            if !feed.wait_for_page(waited) && !quiet {
+            if !feed.wait_for_page_unless(waited, stop) && !quiet {
                 eprintln!("live view: no page connected; starting the run");
             }
         }

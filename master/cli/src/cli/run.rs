@@ -504,8 +504,20 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     .map_err(|e| Error::Setup(format!("{}: {e}", provenance_file.display())))?;
     // Programs the experiment needs beside its FMUs (a robot emulator) start here.
     let mut session = setup.session()?;
-    session.stop_when(stop);
+    session.stop_when(stop.clone());
     super::crash::report_crashes_of(&session);
+    // Before the watchdog: `--live-wait` is not a step that hangs (a signal ends it).
+    let live = match &args.live {
+        Some(addr) => Some(super::live::LiveRun::start(
+            addr,
+            &setup,
+            &mut session,
+            args.live_wait,
+            &stop,
+            args.quiet,
+        )?),
+        None => None,
+    };
     // Setup checked it. Isolated instances time out on their own (their worker is
     // stopped and the run ends as failed); the watchdog is for those in process.
     let timeout = exp.step_timeout.map(std::time::Duration::from_secs_f64);
@@ -523,16 +535,6 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     } else {
         session.observe(Box::new(csv));
     }
-    let live = match &args.live {
-        Some(addr) => Some(super::live::LiveRun::start(
-            addr,
-            &setup,
-            &mut session,
-            args.live_wait,
-            args.quiet,
-        )?),
-        None => None,
-    };
     let result = session.run();
     drop(watchdog);
     if let Some(live) = live {

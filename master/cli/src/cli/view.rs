@@ -115,7 +115,9 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
     };
     eprintln!("live view: {}", server.url());
     match args.serve_for {
-        Some(s) => std::thread::sleep(std::time::Duration::from_secs_f64(s.max(0.0))),
+        Some(s) => std::thread::sleep(
+            std::time::Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(std::time::Duration::MAX),
+        ),
         None => loop {
             std::thread::park();
         },
