@@ -537,14 +537,16 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     }
     let result = session.run();
     drop(watchdog);
-    if let Some(live) = live {
-        live.end(result.as_ref().err());
-    }
     // Telemetry and hardware recordings, also of a failed run (its steps so far).
     let files = session.write_run_files(&output, result.is_ok());
     // Free the instances (a hardware adapter says bye), then let the companions end.
     for e in session.close(std::time::Duration::from_secs(5)) {
         eprintln!("cosim run: {e}");
+    }
+    // The pages get the end after the robot got its bye (waiting for them first
+    // could let its watchdog stop it).
+    if let Some(live) = live {
+        live.end(result.as_ref().err());
     }
     let summary = match &result {
         Ok(s) => Some(s.clone()),
