@@ -130,7 +130,11 @@ def live_run(tmp_path_factory):
                     break
                 assert cosim.proc.poll() is None or s["state"] == "running", "\n".join(cosim.lines)
                 page.wait_for_timeout(50)
-            page.wait_for_timeout(200)
+            # The page shows the last row it got (it draws it on the end of the run).
+            page.wait_for_function(
+                "() => { const L = window.cosimLive; return L.lastFrame && "
+                "Number(document.querySelector('#values-time').textContent) === L.lastFrame.t; }",
+                timeout=60_000)
             final = page.evaluate("""() => { const L = window.cosimLive;
                 const cells = {};
                 for (const tr of document.querySelectorAll('#values tr[data-name]'))

@@ -1205,7 +1205,10 @@
       showState(s.state, s.message || "");
       if (s.state === "finished" || s.state === "failed") {
         es.close();
-        schedule(true);
+        // The last row at once, not after the draw rate's wait.
+        dirtyFrame = true;
+        dirtyPlots = true;
+        renderNow();
       }
     });
     es.addEventListener("error", () => {

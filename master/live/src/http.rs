@@ -141,8 +141,9 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
                 let spawned = std::thread::Builder::new()
                     .name("cosim-live-page".into())
                     .spawn(move || {
+                        // Given back however the thread ends (a panic included).
+                        let _slot = Slot(&worker.open);
                         let _ = handle(stream, &worker);
-                        worker.open.fetch_sub(1, Ordering::AcqRel);
                     });
                 if let Err(e) = spawned {
                     shared.open.fetch_sub(1, Ordering::AcqRel);
@@ -158,6 +159,24 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
                 std::thread::sleep(Duration::from_millis(100));
             }
         }
+    }
+}
+
+/// A connection's place in [`MAX_CONNECTIONS`], given back when dropped.
+struct Slot<'a>(&'a std::sync::atomic::AtomicUsize);
+
+impl Drop for Slot<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// A page counted by the feed, let go when dropped.
+struct Page<'a>(&'a crate::Feed);
+
+impl Drop for Page<'_> {
+    fn drop(&mut self) {
+        self.0.page_left();
     }
 }
 
@@ -248,7 +267,7 @@ fn respond(
 
 /// Every answer: never cached, nothing but this server's own script and style,
 /// never framed by another site.
-const SECURITY: &str = "Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\nReferrer-Policy: no-referrer\r\nContent-Security-Policy: default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self'; img-src 'self' data:\r\n";
+const SECURITY: &str = "Cache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nX-Frame-Options: DENY\r\nReferrer-Policy: no-referrer\r\nContent-Security-Policy: default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; img-src 'self' data:\r\n";
 
 fn text(stream: &mut TcpStream, status: u16, message: &str) -> std::io::Result<()> {
     respond(
@@ -327,7 +346,7 @@ fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
             return text(
                 &mut stream,
                 403,
-                "this live view answers only to a loopback host name (127.0.0.1, localhost)",
+                "this live view answers only to a loopback host name (127.0.0.1, localhost, [::1]) or the address it is bound to",
             );
         }
         Some(t) if !asset && !same_token(query_param(&req.query, "token"), t) => {
@@ -400,9 +419,8 @@ fn handle(mut stream: TcpStream, shared: &Shared) -> std::io::Result<()> {
                         &format!("{MAX_PAGES} pages are watching already"),
                     );
                 }
-                let result = stream_events(&mut stream, shared, feed);
-                feed.page_left();
-                result
+                let _page = Page(feed);
+                stream_events(&mut stream, shared, feed)
             }
             Source::Replay(_) => text(&mut stream, 404, "a replay has no events; see /data"),
         },

@@ -46,16 +46,8 @@ pub struct LiveRun {
 }
 
 impl LiveRun {
-    /// Starts the server on `addr` and adds the feed to the session's observers;
-    /// with `wait`, holds until a page has connected (at most that long).
-    pub fn start(
-        addr: &str,
-        setup: &Setup,
-        session: &mut Session,
-        wait: Option<f64>,
-        stop: &std::sync::atomic::AtomicBool,
-        quiet: bool,
-    ) -> Result<LiveRun, Error> {
+    /// Starts the server on `addr` and adds the feed to the session's observers.
+    pub fn start(addr: &str, setup: &Setup, session: &mut Session) -> Result<LiveRun, Error> {
         let resolved = setup.resolved();
         let instances = Instance::of_setup(setup);
         let feed = Feed::new();
@@ -80,17 +72,23 @@ impl LiveRun {
         let server = Server::start(addr, site).map_err(|e| Error::Setup(format!("--live: {e}")))?;
         // Printed even with -q: the one way to find the page.
         eprintln!("live view: {}", server.url());
+        Ok(LiveRun { feed, server })
+    }
+
+    /// With `wait` (`--live-wait`), holds until a page has connected, at most that
+    /// long or until `stop` (a signal); then the page sees the run start.
+    pub fn wait(&self, wait: Option<f64>, stop: &std::sync::atomic::AtomicBool, quiet: bool) {
         if let Some(seconds) = wait {
             if !quiet {
                 eprintln!("live view: waiting up to {seconds} s for a page to connect");
             }
             let waited = Duration::try_from_secs_f64(seconds.max(0.0)).unwrap_or(Duration::MAX);
-            if !feed.wait_for_page_unless(waited, stop) && !quiet {
+            let connected = self.feed.wait_for_page_unless(waited, stop);
+            if !connected && !quiet && !stop.load(std::sync::atomic::Ordering::Relaxed) {
                 eprintln!("live view: no page connected; starting the run");
             }
         }
-        feed.set_state(RunState::Running, "");
-        Ok(LiveRun { feed, server })
+        self.feed.set_state(RunState::Running, "");
     }
 
     /// The run is over: the pages get its last row and state, then the server

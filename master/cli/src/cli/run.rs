@@ -506,27 +506,24 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let mut session = setup.session()?;
     session.stop_when(stop.clone());
     super::crash::report_crashes_of(&session);
-    // Before the watchdog: `--live-wait` is not a step that hangs (a signal ends it).
+    // The live view's server first (an address it cannot bind fails before the
+    // results file is made), then the results file (a path that cannot be written
+    // fails before any wait), then `--live-wait`, before the watchdog: the wait is
+    // not a step that hangs (a signal ends it).
     let live = match &args.live {
-        Some(addr) => Some(super::live::LiveRun::start(
-            addr,
-            &setup,
-            &mut session,
-            args.live_wait,
-            &stop,
-            args.quiet,
-        )?),
+        Some(addr) => Some(super::live::LiveRun::start(addr, &setup, &mut session)?),
         None => None,
     };
-    // Setup checked it. Isolated instances time out on their own (their worker is
-    // stopped and the run ends as failed); the watchdog is for those in process.
-    let timeout = exp.step_timeout.map(std::time::Duration::from_secs_f64);
-    let isolated: Vec<bool> = resolved.instances.iter().map(|i| i.isolated).collect();
-    let watchdog = match timeout {
-        Some(t) if !isolated.iter().all(|&i| i) => Some(Watchdog::start(&session, t, isolated)),
-        _ => None,
+    let mut csv = match CsvWriter::create(&output) {
+        Ok(csv) => csv,
+        Err(e) => {
+            let e = Error::Setup(e.to_string());
+            if let Some(live) = live {
+                live.end(Some(&e));
+            }
+            return Err(e);
+        }
     };
-    let mut csv = CsvWriter::create(&output).map_err(|e| Error::Setup(e.to_string()))?;
     if bare {
         csv = csv.fmpy_header(&format!("{BARE}."));
     }
@@ -535,6 +532,17 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     } else {
         session.observe(Box::new(csv));
     }
+    if let Some(live) = &live {
+        live.wait(args.live_wait, &stop, args.quiet);
+    }
+    // Setup checked it. Isolated instances time out on their own (their worker is
+    // stopped and the run ends as failed); the watchdog is for those in process.
+    let timeout = exp.step_timeout.map(std::time::Duration::from_secs_f64);
+    let isolated: Vec<bool> = resolved.instances.iter().map(|i| i.isolated).collect();
+    let watchdog = match timeout {
+        Some(t) if !isolated.iter().all(|&i| i) => Some(Watchdog::start(&session, t, isolated)),
+        _ => None,
+    };
     let result = session.run();
     drop(watchdog);
     // Telemetry and hardware recordings, also of a failed run (its steps so far).
