@@ -17,16 +17,23 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
+# No background networking (this machine's network is closed); no sandbox (root).
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync"]
+CHROMIUM = "/usr/bin/chromium"
+
+
+def launch(p, chromium=CHROMIUM):
+    """Debian's headless Chromium through Playwright `p` (sync_playwright())."""
+    return p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS, headless=True)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out", type=Path, help="the screenshot at the end (X.png; X.during.png the one during the run)")
     ap.add_argument("--at", type=float, default=0.5, help="share of the run's time of the first screenshot")
-    ap.add_argument("--chromium", default="/usr/bin/chromium")
+    ap.add_argument("--chromium", default=CHROMIUM)
     ap.add_argument("--no-browser", action="store_true",
                     help="read the page's event stream without a browser (nothing drawn, no "
                          "screenshot): what the server and the run cost without the drawing")
@@ -76,7 +83,7 @@ def watch(args, proc):
     args.out.parent.mkdir(parents=True, exist_ok=True)
     during = args.out.with_suffix(".during.png")
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS, headless=True)
+        browser = launch(p, args.chromium)
         page = browser.new_page(viewport={"width": 1600, "height": 1000})
         page.goto(url[0])
         page.wait_for_function("() => window.cosimLive && window.cosimLive.meta", timeout=60_000)

@@ -8,23 +8,18 @@ import csv
 import json
 import math
 import subprocess
+import sys
 import threading
-import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import pytest
 from playwright.sync_api import sync_playwright
 
 from conftest import ROOT, cosim_binary
 
-CHROMIUM = "/usr/bin/chromium"
-# As the machine's notes say: no background networking (this machine's network is
-# closed), a fresh profile.
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync"]
+sys.path.insert(0, str(ROOT / "experiments"))
+from live_screenshot import launch as browser  # noqa: E402
 
 
 class Cosim:
@@ -66,10 +61,6 @@ def read_results(path):
         values = [float(x) for x in r]
         by_time[values[0]] = dict(zip(names, values))
     return names, by_time
-
-
-def browser(p):
-    return p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
 
 
 def item(pic, role, of):

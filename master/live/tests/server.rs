@@ -99,6 +99,10 @@ fn the_page_only_watches_and_loopback_answers_only_to_loopback_names() {
         &format!("GET /meta HTTP/1.1\r\nHost: evil.example:{port}\r\n\r\n"),
     );
     assert_eq!(code, 403, "{body}");
+    assert!(
+        body.contains("answers only to a loopback host name (127.0.0.1, localhost, [::1]) or the address it is bound to"),
+        "{body}"
+    );
     let (code, _) = request(addr, "GET /meta HTTP/1.1\r\n\r\n");
     assert_eq!(code, 403, "no Host");
     let (code, _) = request(
@@ -141,6 +145,14 @@ fn any_address_but_loopback_needs_the_random_token() {
     assert_eq!(head("/"), 200, "the page itself holds no data");
     assert_eq!(head("/app.js"), 200);
     assert_eq!(head("/meta"), 403);
+    let (_, body) = request(
+        local,
+        &format!("GET /meta HTTP/1.1\r\nHost: x:{}\r\n\r\n", local.port()),
+    );
+    assert!(
+        body.contains("a token is needed: open the address cosim printed (with ?token=...)"),
+        "{body}"
+    );
     assert_eq!(head("/data?token=00"), 403);
     assert_eq!(head(&format!("/data?token={token}")), 200);
     assert_eq!(head(&format!("/meta?x=1&token={token}")), 200);
