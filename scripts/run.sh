@@ -29,7 +29,9 @@
 #  5. the antagonist hinge's studies (results/antagonist-summary.md, antagonist-*.png);
 #  6. runs the EMG-driven musculotendon FMU over a gait-like stride
 #     (experiments/musculotendon_gait.toml) and its sweep;
-#  7. sets the four papers' headline results beside ours (results/papers.md, with
+#  7. exports the jump and the gait as SSP 1.0 systems (results/*.ssp), runs them
+#     and checks the results are byte-identical to the experiment files' runs;
+#  8. sets the four papers' headline results beside ours (results/papers.md, with
 #     the jumper's stick figures and the muscles' force-velocity figure);
 # writing results, run summaries and plots under results/.
 set -euo pipefail
@@ -164,6 +166,23 @@ $cosim run experiments/musculotendon_gait.toml
 $cosim sweep experiments/musculotendon_gait.toml --out results/musculotendon_gait-sweep
 cat results/musculotendon_gait-sweep/summary.csv
 stage "the gait"
+
+# The jump and the gait as SSP 1.0 systems (docs/ssp.md): exported self-contained
+# (their step and table sources as signals FMU instances), run from the .ssp, and
+# the results compared with the experiment files' runs above: byte-identical.
+for name in jump musculotendon_gait; do
+  $cosim ssp export experiments/$name.toml -q -o results/$name.ssp
+  ref=results/$name.csv
+  [ $name = musculotendon_gait ] && ref=results/musculotendon_gait_cosim.csv
+  $cosim run results/$name.ssp -q -o results/$name-from-ssp.csv
+  if cmp -s "$ref" results/$name-from-ssp.csv; then
+    echo "ssp: results/$name-from-ssp.csv (run from results/$name.ssp) is byte-identical to $ref"
+  else
+    echo "ssp: the run of results/$name.ssp differs from $ref" >&2
+    exit 1
+  fi
+done
+stage "SSP export and import"
 
 # The four papers' headline results beside ours (results/papers.md, papers-*.png).
 .venv/bin/python experiments/papers_report.py --results results --out results/papers

@@ -163,6 +163,9 @@ def source_text(experiment: "Experiment | str | os.PathLike") -> tuple[str, Path
     if isinstance(experiment, Experiment):
         return experiment.to_toml(), experiment.file
     path = Path(experiment)
+    if path.suffix.lower() in (".ssp", ".ssd") or (path / "SystemStructure.ssd").is_file():
+        # An SSP: read by the master itself (cosim-ssp), not as TOML text.
+        return "", path.absolute()
     try:
         return path.read_text(), path.absolute()
     except OSError as e:

@@ -54,7 +54,7 @@ try:  # at import, so that a worker warmed up by importing this module has it
 except ImportError:  # the Parquet results need it: pip install pyarrow
     pass
 
-from .experiment import Experiment, set_text
+from .experiment import Experiment, set_text, source_text
 
 # The results' Parquet dataset, in the sweep's folder.
 DATASET = "results.parquet"
@@ -463,7 +463,7 @@ def sweep(
         file = experiment.save(out / "experiment.toml")
     else:
         file = Path(experiment).absolute()
-        if not file.is_file():
+        if not file.exists():
             raise _native.InvalidInput(f"experiment file {file} does not exist")
         out = Path(out) if out is not None else file.with_name(f"{file.stem}-sweep")
         out.mkdir(parents=True, exist_ok=True)
@@ -479,7 +479,9 @@ def sweep(
     cache_dir = str(cache) if cache is not None else _native.default_cache
     # Every value (and metric) checked in the experiment before any run starts:
     # the master loads it with each run's overrides (no instance is made).
-    identity, strings = _native.check(file.read_text(), str(file), all_sets, cache_dir, extra)
+    # An experiment file's text, or an SSP (read by the master itself).
+    text, _ = source_text(file)
+    identity, strings = _native.check(text, str(file), all_sets, cache_dir, extra)
     identity = json.loads(identity)
     cosim = cosim_program()
     token = hashlib.sha256(f"{file}{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:12]

@@ -194,10 +194,23 @@ impl Run {
     }
 }
 
+/// The experiment of a file's text, or of an SSP (`.ssp`, `.ssd` or an SSP
+/// folder: its FMUs unpacked into `cache`).
+fn experiment_of(
+    text: &str,
+    file: &std::path::Path,
+    cache: &std::path::Path,
+) -> Result<cosim_core::Experiment, cosim_core::experiment::ExperimentError> {
+    if cosim_ssp::is_ssp(file) {
+        cosim_file::load_ssp_in(file, cache)
+    } else {
+        Ok(cosim_file::from_toml(text, file)?.experiment)
+    }
+}
+
 /// Builds the experiment of `spec` and its session (on the worker's thread).
 fn open(spec: Spec, interrupt: Arc<AtomicBool>, stop: Arc<AtomicBool>) -> Result<Worker, Error> {
-    let file = cosim_file::from_toml(&spec.text, &spec.file)?;
-    let mut exp = file.experiment;
+    let mut exp = experiment_of(&spec.text, &spec.file, &spec.cache)?;
     if let Some(record) = spec.record {
         exp.record.get_or_insert_with(Default::default).variables = Some(record);
     }
@@ -627,7 +640,7 @@ fn check(
     metrics: Vec<(String, String)>,
 ) -> PyResult<(String, Vec<String>)> {
     let checked = py.detach(move || -> Result<(String, Vec<String>), Error> {
-        let mut exp = cosim_file::from_toml(&text, &file)?.experiment;
+        let mut exp = experiment_of(&text, &file, &cache)?;
         for (name, definition) in metrics {
             exp.metrics.insert(name, definition);
         }

@@ -61,6 +61,22 @@ def test_run_gives_the_numbers_of_cosim_run_bit_for_bit(tmp_path):
     assert summary["provenance"]["overrides"] == ["ground.preset=2", "jumper.tip_height0=0.000915448"]
 
 
+def test_run_takes_an_ssp_and_gives_the_numbers_of_cosim_run(tmp_path):
+    ssp = tmp_path / "jump.ssp"
+    subprocess.run([biocosim.cosim_program(), "ssp", "export", str(EXPERIMENTS / "jump.toml"), "-o", str(ssp),
+                    "--signals-fmu", str(FMUS / "signals.fmu"), "--quiet"], check=True)
+    _, reference = cosim_run(tmp_path, EXPERIMENTS / "jump.toml", "--set", "ground.preset=2")
+    df = biocosim.run(ssp, set={"ground.preset": 2})
+    assert_identical(df, reference)
+    # A Session opens one too, and steps it.
+    with biocosim.Session(str(ssp)) as s:
+        s.step_until(0.1)
+        assert s.get("ground.preset") == 0
+    # And a sweep over it: each run is `cosim run` of the SSP with its values.
+    sweep = biocosim.sweep(ssp, {"ground.preset": [0, 2]}, out=tmp_path / "sweep", jobs=1, progress=False)
+    assert list(sweep["ground.preset"]) == [0, 2]
+
+
 def test_a_multi_rate_experiment_gives_the_numbers_of_cosim_run(tmp_path):
     exp = EXPERIMENTS / "rh_1ms.toml"
     _, reference = cosim_run(tmp_path, exp, "--stop-time", "0.06")

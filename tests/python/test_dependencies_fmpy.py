@@ -73,6 +73,8 @@ STATES = {
         # Lambda model with both muscles stretched just beyond their thresholds.
         {"set": {"control_mode": 1, "lambda_flexor": 0.1, "lambda_extensor": 0.1}, "steps": 20},
     ],
+    # No inputs: every output follows the parameters and time alone.
+    "signals": [{"set": {"kind": 2, "t0": 0.0, "t1": 0.05, "to": 2.0}, "steps": 20}],
     "robot_adapter": [{"set": {"offline": True, "target.z": -0.06}, "steps": 20}],
     "aquarium_adapter": [{"set": {"offline": True, "torque": 0.002}, "steps": 20}],
 }

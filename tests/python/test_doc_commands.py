@@ -74,7 +74,7 @@ def cargo_targets():
 
 @lru_cache
 def cosim_flags(subcommand):
-    done = subprocess.run([str(cosim_binary()), subcommand, "--help"], capture_output=True, text=True)
+    done = subprocess.run([str(cosim_binary()), *subcommand.split(), "--help"], capture_output=True, text=True)
     assert done.returncode == 0, f"cosim has no subcommand {subcommand}: {done.stderr}"
     return set(re.findall(r"(--[a-z][a-z-]*)", done.stdout))
 
@@ -93,10 +93,16 @@ def check_cargo(where, w):
                     f"{where}: none of {packages} has the {kind} target {name}"
 
 
+# Subcommands with subcommands of their own (`cosim ssp export`).
+NESTED = {"ssp"}
+
+
 def check_cosim(where, w):
-    subcommand = w[1]
+    subcommand, rest = w[1], w[2:]
+    if subcommand in NESTED and rest:
+        subcommand, rest = f"{subcommand} {rest[0]}", rest[1:]
     flags = cosim_flags(subcommand) | cosim_flags("run") & {"--quiet", "--verbose", "--log-level"}
-    for x in w[2:]:
+    for x in rest:
         flag = x.split("=")[0]
         if flag.startswith("--"):
             assert flag in flags, f"{where}: `cosim {subcommand}` has no option {flag}"

@@ -122,6 +122,43 @@ def test_musculotendon_activation_and_force_match_closed_form():
     assert result["tibialis_anterior.force"][-1] > 800
 
 
+def signals():
+    path = FMU_DIR / "signals.fmu"
+    if not path.exists():
+        pytest.fail(f"{path} missing")
+    return path
+
+
+def test_signals_kinds_match_closed_forms_in_fmpy():
+    """The signals FMU as fmpy runs it: a ramp and a table (its text a String
+    parameter), each output against the shape worked out by hand."""
+    h = 1e-3
+    run = lambda start: fmpy.simulate_fmu(str(signals()), fmi_type="CoSimulation", validate=True,
+                                         stop_time=1.0, output_interval=h, start_values=start,
+                                         output=["y", "y_integer", "y_boolean"])
+    ramp = run({"kind": 2, "t0": 0.2, "t1": 0.6, "from": -1.0, "to": 3.0})
+    t = ramp["time"]
+    expected = np.clip(-1.0 + 4.0 * (t - 0.2) / 0.4, -1.0, 3.0)
+    np.testing.assert_allclose(ramp["y"], expected, rtol=0, atol=1e-12)
+    # As the master drives Integer and Boolean inputs: rounded (halves away from
+    # zero), and != 0.
+    y = ramp["y"]
+    half = np.abs(y - np.trunc(y)) == 0.5
+    np.testing.assert_array_equal(ramp["y_integer"], np.where(half, np.trunc(y) + np.sign(y), np.rint(y)))
+    assert half.any(), "the ramp passes through halves (-0.5, 0.5, ...)"
+    np.testing.assert_array_equal(ramp["y_boolean"], y != 0)
+    table = run({"kind": 5, "table": "0 0;0.5 10;0.5 -2;1 2"})
+    t = table["time"]
+    expected = np.where(t < 0.5, 20.0 * t, -2.0 + 8.0 * (t - 0.5))
+    np.testing.assert_allclose(table["y"], expected, rtol=0, atol=1e-12)
+
+
+def test_signals_refuses_a_bad_table_at_initialization():
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode|fmi2Error"):
+        fmpy.simulate_fmu(str(signals()), fmi_type="CoSimulation", stop_time=0.1,
+                          start_values={"kind": 5, "table": "0 0;1 x"})
+
+
 def test_musculotendon_state_round_trip_in_fmpy(tmp_path):
     path = musculotendon()
     md = read_model_description(str(path))

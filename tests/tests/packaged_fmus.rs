@@ -25,6 +25,16 @@ fn fmu(id: &str) -> PathBuf {
         .clone()
 }
 
+/// The value reference of the variable `name` in a modelDescription's text.
+fn value_reference(xml: &str, name: &str) -> u32 {
+    let needle = format!("name=\"{name}\" valueReference=\"");
+    let start = xml
+        .find(&needle)
+        .unwrap_or_else(|| panic!("{name} not in XML"))
+        + needle.len();
+    xml[start..].split('"').next().unwrap().parse().unwrap()
+}
+
 fn recording_sink() -> (LogSink, Arc<Mutex<Vec<String>>>) {
     let log = Arc::new(Mutex::new(Vec::new()));
     let l = log.clone();
@@ -165,14 +175,7 @@ fn musculotendon_runs_a_full_call_sequence_from_the_unpacked_fmu() {
         sink,
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let vr = |name: &str| -> u32 {
-        let needle = format!("name=\"{name}\" valueReference=\"");
-        let start = xml
-            .find(&needle)
-            .unwrap_or_else(|| panic!("{name} not in XML"))
-            + needle.len();
-        xml[start..].split('"').next().unwrap().parse().unwrap()
-    };
+    let vr = |name: &str| value_reference(&xml, name);
     let (u, a, f) = (
         vr("tibialis_anterior.excitation"),
         vr("tibialis_anterior.activation"),
@@ -245,5 +248,72 @@ fn musculotendon_runs_a_full_call_sequence_from_the_unpacked_fmu() {
             .iter()
             .any(|m| m.contains("fmi2DoStep(")),
         "logFmiCalls was on"
+    );
+}
+
+#[test]
+fn signals_runs_a_held_table_from_the_unpacked_fmu_and_refuses_a_bad_ramp() {
+    let dir = unpack(&fmu("signals"));
+    let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
+    let header = fmu_package::read_header(&xml, &dir.path().join("modelDescription.xml")).unwrap();
+    let binary = Fmi2Binary::load(&dir.path().join("binaries/linux64/signals.so")).unwrap();
+    let vr = |name: &str| value_reference(&xml, name);
+    let (y, y_integer, y_boolean) = (vr("y"), vr("y_integer"), vr("y_boolean"));
+    let instance = |name: &str| {
+        let (sink, log) = recording_sink();
+        let inst = Fmi2Instance::instantiate(binary.clone(), name, &header.guid, None, false, sink)
+            .unwrap_or_else(|e| panic!("{e}"));
+        (inst, log)
+    };
+
+    // A held table with an event, from start 0.5 s in steps of 0.25 s (every time
+    // exact in binary): the values by hand.
+    let (inst, _) = instance("table");
+    inst.setup_experiment(None, 0.5, None).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.set_integer(&[vr("kind")], &[5]).unwrap();
+    inst.set_string(&[vr("table")], &["0.5 -1.5;1 2.5;1 0;1.5 7"])
+        .unwrap();
+    inst.set_boolean(&[vr("hold")], &[true]).unwrap();
+    let mut real = [0.0];
+    inst.get_real(&[y], &mut real).unwrap();
+    assert_eq!(
+        real[0], -1.5,
+        "the output at the start, in initialization mode"
+    );
+    inst.exit_initialization_mode().unwrap();
+    let (mut int, mut boolean) = ([0], [false]);
+    let mut seen = Vec::new();
+    for n in 0..5 {
+        inst.do_step(0.5 + 0.25 * n as f64, 0.25, true).unwrap();
+        inst.get_real(&[y], &mut real).unwrap();
+        inst.get_integer(&[y_integer], &mut int).unwrap();
+        inst.get_boolean(&[y_boolean], &mut boolean).unwrap();
+        seen.push((real[0], int[0], boolean[0]));
+    }
+    assert_eq!(
+        seen,
+        [
+            (-1.5, -2, true),
+            (0.0, 0, false),
+            (0.0, 0, false),
+            (7.0, 7, true),
+            (7.0, 7, true),
+        ]
+    );
+
+    // A ramp whose ends are swapped is refused at fmi2ExitInitializationMode, with
+    // the parameters named in the log.
+    let (inst, log) = instance("ramp");
+    inst.setup_experiment(None, 0.0, None).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.set_integer(&[vr("kind")], &[2]).unwrap();
+    inst.set_real(&[vr("t0"), vr("t1")], &[2.0, 1.0]).unwrap();
+    let err = inst.exit_initialization_mode().unwrap_err().to_string();
+    let logged = log.lock().unwrap().join("\n");
+    assert!(err.contains("fmi2Error"), "{err}");
+    assert!(
+        logged.contains("kind = ramp: a ramp needs t1 > t0 (got t0 = 2, t1 = 1)"),
+        "{logged}"
     );
 }

@@ -42,6 +42,13 @@ fn sets(model: &str) -> &'static [(&'static str, &'static str)] {
         "antagonist" => &[("u_flexor", "0.5")],
         "aquarium" => &[("torque", "0.002")],
         "frog" => &[("activation", "0.5"), ("rate", "2")],
+        // A raised-cosine pulse inside the 50 steps (cos from each C runtime).
+        "signals" => &[
+            ("kind", "4"),
+            ("t0", "0.01"),
+            ("duration", "0.03"),
+            ("amplitude", "2.5"),
+        ],
         // The adapters with their rig emulated in process (no robot on a network):
         // the foot pressed into the rubber, the aquarium's foot driven.
         "robot_adapter" => &[
@@ -238,7 +245,7 @@ fn every_win64_binary_runs_under_wine_as_its_linux_binary_does() {
         checked.push(id);
     }
     eprintln!("win64 = linux64 for {checked:?}; bit for bit for {bitwise:?}");
-    assert!(checked.len() >= 9, "only {checked:?} have win64 binaries");
+    assert!(checked.len() >= 10, "only {checked:?} have win64 binaries");
     assert!(networked, "the robot adapter ran over UDP");
 }
 

@@ -750,7 +750,13 @@ fn wire(
 ) -> Result<(System, Vec<Column>), Error> {
     let mut connections = Vec::new();
     for c in &resolved.connections {
-        let offset = c.transform(0.0);
+        // One multiply-add per value: `from * (factor * gain) + (c_offset * gain +
+        // offset)`. Composed from the four numbers directly (not from transform(0)
+        // and transform(1)), so that a connection written with gain and offset only
+        // applies exactly those two, and one given as an SSP LinearTransformation of
+        // the composed pair applies the same numbers bit for bit.
+        let gain = c.conversion.factor * c.gain;
+        let offset = c.conversion.offset * c.gain + c.offset;
         connections.push(system::Connection {
             from: Port {
                 slave: c.from.instance,
@@ -766,7 +772,7 @@ fn wire(
                 }
                 kind => kind,
             },
-            gain: c.transform(1.0) - offset,
+            gain,
             offset,
         });
     }

@@ -191,7 +191,11 @@ impl System {
                 src_index,
                 dst_index,
                 gain: c.gain,
-                offset: c.offset,
+                // A zero offset is added as -0.0: x + (-0.0) is x for every x, where
+                // x + 0.0 makes -0.0 into +0.0. So a plain connection copies its value
+                // as a source sets it (the signals FMU in place of a source gives
+                // the input the same bits).
+                offset: if c.offset == 0.0 { -0.0 } else { c.offset },
             };
             let p = &mut ports[c.to.slave];
             match c.kind {

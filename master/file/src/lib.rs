@@ -61,9 +61,42 @@ pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), ExperimentError
 
 /// Reads and parses an experiment file (and the files it extends). Relative paths
 /// in it (FMUs, tables, output) are taken relative to its directory.
+///
+/// An SSP (`.ssp`, `.ssd`, or a folder holding `SystemStructure.ssd`) is read
+/// with [`cosim_ssp::read`] instead; what it ignored is logged as warnings.
 pub fn load(path: &Path) -> Result<ExperimentFile, ExperimentError> {
+    if cosim_ssp::is_ssp(path) {
+        return load_ssp(path).map(|experiment| ExperimentFile {
+            experiment,
+            sweep: None,
+        });
+    }
     let text = read(path)?;
     from_toml(&text, path)
+}
+
+/// An SSP read into an experiment ([`cosim_ssp::read`], FMUs unpacked into the
+/// master's cache); its errors keep their file, line and column.
+pub fn load_ssp(path: &Path) -> Result<Experiment, ExperimentError> {
+    load_ssp_in(path, &cosim_core::default_cache_dir())
+}
+
+/// [`load_ssp`] with the FMUs unpacked into `cache_dir`.
+pub fn load_ssp_in(path: &Path, cache_dir: &Path) -> Result<Experiment, ExperimentError> {
+    cosim_ssp::read(path, cache_dir)
+        .map(|imported| imported.experiment)
+        .map_err(|e| match e.position {
+            Some((line, column)) => ExperimentError::Syntax {
+                file: e.file,
+                line,
+                column,
+                message: e.message,
+            },
+            None => ExperimentError::Invalid {
+                file: e.file,
+                message: e.message,
+            },
+        })
 }
 
 /// Reads an experiment file and gives its experiment (its sweep, if any, ignored).

@@ -159,7 +159,8 @@ pub fn wanted(instances: &[Instance]) -> Vec<String> {
 }
 
 /// The signals a page plots when it opens: muscle activations and forces, the
-/// ground or felt force, body height; a hardware link's round trip and losses.
+/// ground or felt force, body height; a hardware link's round trip and losses; a
+/// signals FMU's value.
 pub fn defaults(instances: &[Instance], columns: &[String]) -> Vec<String> {
     let mut out = Vec::new();
     for i in instances {
@@ -190,6 +191,7 @@ pub fn defaults(instances: &[Instance], columns: &[String]) -> Vec<String> {
                 "gastrocnemius_medialis.force",
             ],
             "antagonist" => &["angle", "flexor.force", "extensor.force"],
+            "signals" => &["y"],
             _ => &[],
         };
         for n in names {

@@ -15,6 +15,7 @@ pub mod cross_check;
 pub mod inspect;
 pub mod live;
 pub mod run;
+pub mod ssp;
 pub mod sweep;
 pub mod validate;
 pub mod view;
@@ -75,6 +76,9 @@ pub enum Command {
     CrossCheck(cross_check::Args),
     /// Show a finished run's results file in the live view's page (scrub, play).
     View(view::Args),
+    /// SSP 1.0: export an experiment as a self-contained .ssp, check SSP files
+    /// (`cosim run SYSTEM.ssp` runs one).
+    Ssp(ssp::Args),
 }
 
 const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
@@ -148,6 +152,10 @@ pub fn main() -> ExitCode {
         Command::Inspect(_) => {}
         Command::CrossCheck(a) => a.quiet = quiet,
         Command::View(a) => a.quiet = quiet,
+        Command::Ssp(a) => match &mut a.command {
+            ssp::Command::Export(e) => e.quiet = quiet,
+            ssp::Command::Check(c) => c.quiet = quiet,
+        },
     }
     // --fmi-log traces at info level under the target "fmi", whatever the level.
     let level = match &cli.command {
@@ -167,6 +175,7 @@ pub fn main() -> ExitCode {
         Command::Inspect(a) => inspect::run(a, &cache),
         Command::CrossCheck(a) => cross_check::run(a, &cache),
         Command::View(a) => view::run(a, &cache),
+        Command::Ssp(a) => ssp::run(a, &cache),
     };
     ExitCode::from(code)
 }

@@ -189,6 +189,15 @@ pub fn run(args: &Args, cache: &Path) -> u8 {
     }
 }
 
+/// An experiment file or an SSP (its FMUs unpacked into `cache`).
+fn load(file: &Path, cache: &Path) -> Result<Experiment, cosim_core::experiment::ExperimentError> {
+    if cosim_ssp::is_ssp(file) {
+        cosim_file::load_ssp_in(file, cache)
+    } else {
+        cosim_file::load_experiment(file)
+    }
+}
+
 /// Applies a `--set NAME=VALUE` ([`cosim_file::apply_set`]).
 pub fn apply_set(exp: &mut Experiment, spec: &str) -> Result<(), Error> {
     Ok(cosim_file::apply_set(exp, spec)?)
@@ -388,7 +397,7 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     let (mut exp, default_step) = if bare {
         bare_experiment(&args.experiment, cache, args.quiet)?
     } else {
-        (cosim_file::load_experiment(&args.experiment)?, false)
+        (load(&args.experiment, cache)?, false)
     };
     times_from_args(&mut exp, args)?;
     if default_step && args.step.is_none() {

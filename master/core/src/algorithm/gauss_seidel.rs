@@ -26,7 +26,14 @@ impl GaussSeidel {
 /// connection graph allows; in a loop, the slave with the fewest unstepped
 /// sources goes first (lowest index on ties), so the loop is broken once.
 pub fn derive_order(system: &System) -> Vec<usize> {
-    let n = system.len();
+    order_of(system.len(), |i, j| system.depends_on(i, j))
+}
+
+/// [`derive_order`] of a graph given by `depends_on(i, j)` (slave `i` reads an
+/// output of slave `j`): what an SSP export needs to keep an experiment's order
+/// when it adds instances.
+pub fn order_of(n: usize, depends_on: impl Fn(usize, usize) -> bool) -> Vec<usize> {
+    let system = Graph(depends_on);
     let mut done = vec![false; n];
     let mut order = Vec::with_capacity(n);
     while order.len() < n {
@@ -43,6 +50,15 @@ pub fn derive_order(system: &System) -> Vec<usize> {
         order.push(next);
     }
     order
+}
+
+/// A dependency test as the order's loop reads it.
+struct Graph<F>(F);
+
+impl<F: Fn(usize, usize) -> bool> Graph<F> {
+    fn depends_on(&self, i: usize, j: usize) -> bool {
+        (self.0)(i, j)
+    }
 }
 
 impl Algorithm for GaussSeidel {

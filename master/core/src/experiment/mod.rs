@@ -29,7 +29,7 @@ mod value;
 
 pub use error::ExperimentError;
 pub use metric::{Accumulator, Metric, MetricKind};
-pub use names::{did_you_mean, nearest};
+pub use names::{did_you_mean, glob_match, is_glob, nearest};
 pub use resolve::loops::{self, AlgebraicLoop};
 pub use resolve::{
     Algorithm, Connection, Conversion, DEFAULT_MAX_ITERATIONS, DEFAULT_MIN_STEP_FRACTION,

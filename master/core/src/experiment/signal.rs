@@ -1,18 +1,13 @@
 //! Signals that drive unconnected inputs: functions of simulated time.
 //!
-//! [`Signal::value`] is called every communication step, so it never allocates; a
-//! table looks its time up with a binary search.
+//! The shapes, their checks and the table's interpolation are the signals FMU's
+//! (fmus/signals, `signals::shape`): a source exported as an instance of that FMU
+//! computes the same numbers. [`Signal::value`] is called every communication
+//! step, so it never allocates; a table looks its time up with a binary search.
 
 use std::path::{Path, PathBuf};
 
-/// Times within this fraction (relative to the edge time, absolute below 1 s) of a
-/// switching edge count as on it, so a grid time `start + k*step` that rounds a hair
-/// below the edge still switches at that step.
-const EDGE_TOLERANCE: f64 = 1e-12;
-
-fn edge_tolerance(edge: f64) -> f64 {
-    EDGE_TOLERANCE * edge.abs().max(1.0)
-}
+use signals::Shape;
 
 /// A signal `s(t)`; values are in the unit of the input it drives.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,136 +46,50 @@ pub enum Signal {
 impl Signal {
     /// The signal's value at time `t` (s).
     pub fn value(&self, t: f64) -> f64 {
-        match self {
-            Signal::Constant { value } => *value,
-            Signal::Step { t0, before, after } => {
-                if t >= t0 - edge_tolerance(*t0) {
-                    *after
-                } else {
-                    *before
-                }
-            }
-            Signal::Ramp { t0, t1, from, to } => {
-                if t <= *t0 {
-                    *from
-                } else if t >= *t1 {
-                    *to
-                } else {
-                    from + (to - from) * (t - t0) / (t1 - t0)
-                }
-            }
+        self.shape().value(t)
+    }
+
+    /// The signal as the signals FMU's shape: its kind and parameters (a table's
+    /// rows borrowed).
+    pub fn shape(&self) -> Shape<'_> {
+        match *self {
+            Signal::Constant { value } => Shape::Constant { value },
+            Signal::Step { t0, before, after } => Shape::Step { t0, before, after },
+            Signal::Ramp { t0, t1, from, to } => Shape::Ramp { t0, t1, from, to },
             Signal::PulseTrain {
                 t0,
                 period,
                 width,
                 low,
                 high,
-            } => {
-                let tol = edge_tolerance(t.abs().max(t0.abs()));
-                if t < t0 - tol {
-                    return *low;
-                }
-                let elapsed = (t - t0).max(0.0);
-                let mut phase = elapsed - period * (elapsed / period).floor();
-                if phase > period - tol {
-                    // Just below the start of the next period: it has started.
-                    phase = 0.0;
-                }
-                if phase < width - tol { *high } else { *low }
-            }
+            } => Shape::PulseTrain {
+                t0,
+                period,
+                width,
+                low,
+                high,
+            },
             Signal::CosinePulse {
                 t0,
                 duration,
                 amplitude,
-            } => {
-                if t < *t0 || t > t0 + duration {
-                    0.0
-                } else {
-                    amplitude / 2.0
-                        * (1.0 - (2.0 * std::f64::consts::PI * (t - t0) / duration).cos())
-                }
-            }
-            Signal::Table(table) => table.value(t),
+            } => Shape::CosinePulse {
+                t0,
+                duration,
+                amplitude,
+            },
+            Signal::Table(ref table) => table.shape(),
         }
     }
 
     /// The kind's name as written in the file (`step`, `pulse_train`, ...).
     pub fn kind(&self) -> &'static str {
-        match self {
-            Signal::Constant { .. } => "constant",
-            Signal::Step { .. } => "step",
-            Signal::Ramp { .. } => "ramp",
-            Signal::PulseTrain { .. } => "pulse_train",
-            Signal::CosinePulse { .. } => "cosine_pulse",
-            Signal::Table(_) => "table",
-        }
+        self.shape().kind().name()
     }
 
     /// Checks the parameters (finite, durations positive, ...); the message says which.
     pub(crate) fn check(&self) -> Result<(), String> {
-        let finite = |name: &str, x: f64| {
-            if x.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{name} = {x} must be a finite number"))
-            }
-        };
-        match self {
-            Signal::Constant { value } => finite("value", *value),
-            Signal::Step { t0, before, after } => {
-                finite("t0", *t0)?;
-                finite("before", *before)?;
-                finite("after", *after)
-            }
-            Signal::Ramp { t0, t1, from, to } => {
-                finite("t0", *t0)?;
-                finite("t1", *t1)?;
-                finite("from", *from)?;
-                finite("to", *to)?;
-                if t1 <= t0 {
-                    return Err(format!(
-                        "a ramp needs t1 > t0 (got t0 = {t0}, t1 = {t1}); for a jump use kind = \"step\""
-                    ));
-                }
-                Ok(())
-            }
-            Signal::PulseTrain {
-                t0,
-                period,
-                width,
-                low,
-                high,
-            } => {
-                finite("t0", *t0)?;
-                finite("period", *period)?;
-                finite("width", *width)?;
-                finite("low", *low)?;
-                finite("high", *high)?;
-                if *period <= 0.0 {
-                    return Err(format!("period = {period} must be > 0 s"));
-                }
-                if *width < 0.0 || width > period {
-                    return Err(format!(
-                        "width = {width} must lie between 0 and period = {period} s"
-                    ));
-                }
-                Ok(())
-            }
-            Signal::CosinePulse {
-                t0,
-                duration,
-                amplitude,
-            } => {
-                finite("t0", *t0)?;
-                finite("duration", *duration)?;
-                finite("amplitude", *amplitude)?;
-                if *duration <= 0.0 {
-                    return Err(format!("duration = {duration} must be > 0 s"));
-                }
-                Ok(())
-            }
-            Signal::Table(_) => Ok(()),
-        }
+        self.shape().check()
     }
 }
 
@@ -336,25 +245,7 @@ impl Table {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| not_a_number(0))?;
             let v = value(&row[index]).ok_or_else(|| not_a_number(index))?;
-            if let Some(&last) = times.last().filter(|&&last| t < last) {
-                return Err(TableError {
-                    line,
-                    message: format!(
-                        "time {t} is before the previous row's {last}; times (first column) must \
-                         not decrease (two rows of one time are an event: the value before it, \
-                         then the value from it on)"
-                    ),
-                });
-            }
-            if times.len() >= 2 && times[times.len() - 1] == t && times[times.len() - 2] == t {
-                return Err(TableError {
-                    line,
-                    message: format!(
-                        "time {t} is on three rows; an event takes two (the value before it and \
-                         the value from it on)"
-                    ),
-                });
-            }
+            signals::check_next_time(&times, t).map_err(|message| TableError { line, message })?;
             times.push(t);
             values.push(v);
         }
@@ -377,17 +268,16 @@ impl Table {
     /// at or before `t`); the first/last value outside the table's time range. At an
     /// event (two rows of one time) the second row's value applies from its time on.
     pub fn value(&self, t: f64) -> f64 {
-        // Number of rows with time <= t: an event's second row is then the last.
-        let i = self.times.partition_point(|&x| x <= t);
-        if i == 0 {
-            return self.values[0];
+        signals::table_value(&self.times, &self.values, self.hold, t)
+    }
+
+    /// The table as the signals FMU's shape (its rows borrowed).
+    pub fn shape(&self) -> Shape<'_> {
+        Shape::Table {
+            times: &self.times,
+            values: &self.values,
+            hold: self.hold,
         }
-        if i == self.times.len() || self.hold {
-            return self.values[i - 1];
-        }
-        let (t0, t1) = (self.times[i - 1], self.times[i]);
-        let (v0, v1) = (self.values[i - 1], self.values[i]);
-        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
     }
 }
 

@@ -333,6 +333,20 @@ pub fn unpack_with_limits(
     cache_dir: &Path,
     limits: Limits,
 ) -> Result<PathBuf, ArchiveError> {
+    unpack_package(fmu, cache_dir, limits, "modelDescription.xml")
+}
+
+/// [`unpack_with_limits`] for any ZIP package whose root must hold `root_file`
+/// (an FMU's `modelDescription.xml`, an SSP's `SystemStructure.ssd`): the same
+/// checks (zip slip, links, bombs) and the same cache. A missing `root_file` is
+/// [`ArchiveError::MissingModelDescription`], with a `root_file` found deeper as
+/// `nested`; callers for other packages say so in their own words.
+pub fn unpack_package(
+    fmu: &Path,
+    cache_dir: &Path,
+    limits: Limits,
+    root_file: &str,
+) -> Result<PathBuf, ArchiveError> {
     let metadata = match fs::metadata(fmu) {
         Ok(metadata) => metadata,
         Err(error) if error.kind() == io::ErrorKind::NotFound => {
@@ -343,7 +357,7 @@ pub fn unpack_with_limits(
         Err(source) => return Err(io_error("cannot read", fmu, source)),
     };
     if metadata.is_dir() {
-        if !fmu.join("modelDescription.xml").is_file() {
+        if !fmu.join(root_file).is_file() {
             return Err(ArchiveError::MissingModelDescription {
                 path: fmu.to_owned(),
                 nested: None,
@@ -364,7 +378,7 @@ pub fn unpack_with_limits(
             path: fmu.to_owned(),
             source,
         })?;
-    let entries = check_entries(&mut archive, fmu, metadata.len(), limits)?;
+    let entries = check_entries(&mut archive, fmu, metadata.len(), limits, root_file)?;
 
     fs::create_dir_all(cache_dir)
         .map_err(|e| io_error("cannot create the cache directory", cache_dir, e))?;
@@ -403,6 +417,7 @@ fn check_entries<R: Read + io::Seek>(
     fmu: &Path,
     archive_size: u64,
     limits: Limits,
+    root_file: &str,
 ) -> Result<Vec<Entry>, ArchiveError> {
     let mut entries = Vec::with_capacity(archive.len());
     let mut total: u64 = 0;
@@ -438,10 +453,9 @@ fn check_entries<R: Read + io::Seek>(
         let is_dir = file.is_dir();
         let (declared, compressed) = (file.size(), file.compressed_size());
         if !is_dir {
-            if path == Path::new("modelDescription.xml") {
+            if path == Path::new(root_file) {
                 has_description = true;
-            } else if path.file_name() == Some("modelDescription.xml".as_ref()) && nested.is_none()
-            {
+            } else if path.file_name() == Some(root_file.as_ref()) && nested.is_none() {
                 nested = Some(name.clone());
             }
             total = total.saturating_add(declared);

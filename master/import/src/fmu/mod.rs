@@ -28,7 +28,7 @@ mod uri;
 
 pub use archive::{
     ArchiveError, Limits, LoadedFmu, binary_path, description_warnings, load, load_description,
-    platform_folder, unpack, unpack_with_limits,
+    platform_folder, unpack, unpack_package, unpack_with_limits,
 };
 pub use binary::{Fmi2Binary, Fmi2Functions};
 pub use error::{CallError, CallStatus, LoadError};
