@@ -183,6 +183,7 @@ fn fixture_ssd() -> String {
       <ssd:System name="drive">
         <ssd:Connectors>
           <ssd:Connector name="depth" kind="output"><ssc:Real unit="mm"/></ssd:Connector>
+          <ssd:Connector name="duration" kind="parameter"/>
         </ssd:Connectors>
         <ssd:ParameterBindings>
           <ssd:ParameterBinding prefix="ramp.">
@@ -190,7 +191,7 @@ fn fixture_ssd() -> String {
               <ssv:ParameterSet version="1.0" name="drive">
                 <ssv:Parameters>
                   <ssv:Parameter name="kind"><ssv:Enumeration value="ramp"/></ssv:Parameter>
-                  <ssv:Parameter name="t1"><ssv:Real value="500" unit="ms"/></ssv:Parameter>
+                  <ssv:Parameter name="t1"><ssv:Real value="700" unit="ms"/></ssv:Parameter>
                   <ssv:Parameter name="to"><ssv:Real value="1"/></ssv:Parameter>
                 </ssv:Parameters>
               </ssv:ParameterSet>
@@ -201,10 +202,12 @@ fn fixture_ssd() -> String {
           <ssd:Component name="ramp" source="resources/signals.fmu">
             <ssd:Connectors>
               <ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector>
+              <ssd:Connector name="t1" kind="parameter"><ssc:Real unit="s"/></ssd:Connector>
             </ssd:Connectors>
           </ssd:Component>
         </ssd:Elements>
         <ssd:Connections>
+          <ssd:Connection startConnector="duration" endElement="ramp" endConnector="t1"/>
           <ssd:Connection startElement="ramp" startConnector="y" endConnector="depth"><ssc:LinearTransformation factor="2" offset="1"/></ssd:Connection>
         </ssd:Connections>
       </ssd:System>
@@ -267,6 +270,8 @@ const ROOT_SSV: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
     <ssv:Parameter name="c.value"><ssv:Real value="5"/></ssv:Parameter>
     <ssv:Parameter name="ramp_end"><ssv:Real value="0.3"/></ssv:Parameter>
     <ssv:Parameter name="nothing.here"><ssv:Real value="1"/></ssv:Parameter>
+    <ssv:Parameter name="drive.duration"><ssv:Real value="500" unit="ms"/></ssv:Parameter>
+    <ssv:Parameter name="delay"><ssv:Real value="100" unit="ms"/></ssv:Parameter>
   </ssv:Parameters>
 </ssv:ParameterSet>
 "#;
@@ -274,6 +279,8 @@ const ROOT_SSV: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 const MAP_SSM: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <ssm:ParameterMapping xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" version="1.0">
   <ssm:MappingEntry source="ramp_end" target="drive.ramp.to"><ssc:LinearTransformation factor="10"/></ssm:MappingEntry>
+  <ssm:MappingEntry source="delay" target="drive.ramp.t0"><ssc:LinearTransformation offset="0.1"/></ssm:MappingEntry>
+  <ssm:MappingEntry source="delay" target="c.t0"/>
 </ssm:ParameterMapping>
 "#;
 
@@ -315,11 +322,26 @@ fn a_system_written_elsewhere_runs_with_the_values_the_closed_forms_give() {
             .collect::<Vec<_>>()
     };
     let times: Vec<f64> = rows.iter().map(|r| f64::from_bits(r[0])).collect();
-    // The ramp: t1 = 500 ms = 0.5 s (the value's unit converted), to = 0.3 x 10
-    // (the root's mapped value overrides the subsystem's 1): y = 6 t up to 0.5 s.
+    // The ramp's parameters:
+    // * to = 0.3 x 10: the root's mapped value overrides the subsystem's 1;
+    // * t1 = 500 ms = 0.5 s: given to the subsystem's parameter connector
+    //   "duration" (no unit: it carries ms), which feeds ramp.t1 (in s); the root
+    //   overrides the subsystem's own 700 ms;
+    // * t0 = 100 ms converted to 0.1 s first, then the mapping's offset 0.1: 0.2 s
+    //   (the other order would give 0.1001 s). The same "delay" maps to c.t0 too.
+    let ramp = &exp.instances.get("drive-ramp").unwrap().parameters;
+    let real = |v: Option<&cosim_core::experiment::Value>| match v {
+        Some(cosim_core::experiment::Value::Real(x)) => *x,
+        other => panic!("{other:?}"),
+    };
+    assert!((real(ramp.get("t0")) - 0.2).abs() < 1e-15, "{ramp:?}");
+    assert!((real(ramp.get("t1")) - 0.5).abs() < 1e-15, "{ramp:?}");
+    let c_t0 = real(exp.instances.get("c").unwrap().parameters.get("t0"));
+    assert!((c_t0 - 0.1).abs() < 1e-15, "{c_t0}");
+    // So y = 3 (t - 0.2) / 0.3 between 0.2 s and 0.5 s.
     let y = col("drive-ramp.y");
     for (t, y) in times.iter().zip(&y) {
-        let expected = if *t < 0.5 { 6.0 * t } else { 3.0 };
+        let expected = (10.0 * (t - 0.2)).clamp(0.0, 3.0);
         assert!(
             (y - expected).abs() < 1e-12,
             "y({t}) = {y}, expected {expected}"
@@ -335,8 +357,8 @@ fn a_system_written_elsewhere_runs_with_the_values_the_closed_forms_give() {
     // depth = 2 y + 1 in mm, converted to m for foot.z: 7 mm at the end.
     let z = col("ground.foot.z");
     assert!((z.last().unwrap() - 0.007).abs() < 1e-15, "{z:?}");
-    // Each recorded input is 2 y + 1 mm of a sampled ramp value y = 0.6 k (at most 3).
-    let on_ramp = |y: f64| (0..=10).any(|k| (y - (0.6 * f64::from(k)).min(3.0)).abs() < 1e-9);
+    // Each recorded input is 2 y + 1 mm of a sampled ramp value y = 0, 1, 2 or 3.
+    let on_ramp = |y: f64| (0..=3).any(|k| (y - f64::from(k)).abs() < 1e-9);
     for v in &z[1..] {
         assert!(
             on_ramp((v - 0.001) / 0.002),
@@ -345,24 +367,29 @@ fn a_system_written_elsewhere_runs_with_the_values_the_closed_forms_give() {
     }
 }
 
-/// The 1-based line of the first line of `text` containing `marker`.
-fn line_of(text: &str, marker: &str) -> usize {
-    text.lines().position(|l| l.contains(marker)).unwrap() + 1
+/// The 1-based line and column of the start tag holding the first `marker`
+/// (the last tag opened before its end).
+fn place_of(text: &str, marker: &str) -> (usize, usize) {
+    let k = text.lines().position(|l| l.contains(marker)).unwrap();
+    let line = text.lines().nth(k).unwrap();
+    let end = line.find(marker).unwrap() + marker.len();
+    (k + 1, line[..end].rfind('<').unwrap() + 1)
 }
 
-/// Reads the fixture changed by `edit`; the error, its line and the line of `at`.
-fn refused(from: &str, to: &str, at: &str) -> (String, usize, usize) {
+/// Reads the fixture changed by `edit`; the error, its place and the place of
+/// the start tag that holds `at`.
+fn refused(from: &str, to: &str, at: &str) -> (String, (usize, usize), (usize, usize)) {
     let ssd = fixture_ssd().replacen(from, to, 1);
     assert_ne!(ssd, fixture_ssd(), "the edit {from:?} applies");
     let dir = fixture_dir(&ssd);
     let err = cosim_ssp::read(dir.path(), &dir.path().join("cache")).unwrap_err();
-    let (line, _) = err.position.unwrap_or_else(|| panic!("a position: {err}"));
+    let place = err.position.unwrap_or_else(|| panic!("a position: {err}"));
     assert!(
         err.to_string()
             .starts_with(&dir.path().join("SystemStructure.ssd").display().to_string()),
         "{err}"
     );
-    (err.message, line, line_of(&ssd, at))
+    (err.message, place, place_of(&ssd, at))
 }
 
 #[test]
@@ -433,6 +460,24 @@ fn what_the_master_cannot_represent_is_refused_with_line_and_column() {
     ];
     let more: &[(&str, &str, &str, &str)] = &[
         (
+            r#"source="resources/substrate.fmu""#,
+            r#"source="file://lab-server/fmus/substrate.fmu""#,
+            "lab-server",
+            "only local files",
+        ),
+        (
+            r#"<ssd:Connector name="duration" kind="parameter"/>"#,
+            r#"<ssd:Connector name="duration" kind="inout"/>"#,
+            r#"kind="inout""#,
+            "signal dictionary",
+        ),
+        (
+            r#"<ssd:Connector name="foot.x" kind="input"><ssc:Real unit="m"/>"#,
+            r#"<ssd:Connector name="foot.x" kind="input"><ssc:Real unit="mm"/>"#,
+            r#"name="foot.x" kind="input"><ssc:Real unit="mm""#,
+            "FMU's variable is in \"m\"",
+        ),
+        (
             r#"<ssd:Component name="ground2""#,
             r#"<ssd:Component name="ground.2""#,
             r#"name="ground.2""#,
@@ -452,9 +497,9 @@ fn what_the_master_cannot_represent_is_refused_with_line_and_column() {
         ),
     ];
     for (from, to, at, says) in cases.iter().chain(more) {
-        let (message, line, expected) = refused(from, to, at);
+        let (message, place, expected) = refused(from, to, at);
         assert!(message.contains(says), "{to}: {message}");
-        assert_eq!(line, expected, "{to}: {message}");
+        assert_eq!(place, expected, "{to}: {message}");
     }
 }
 
@@ -497,4 +542,46 @@ fn an_archive_without_its_ssd_and_an_export_that_cannot_be_are_refused() {
         .to_string();
     assert!(err.contains("[[companions]]"), "{err}");
     assert!(!out.exists(), "nothing is written");
+
+    let jump = cosim_file::load_experiment(&common::workspace_root().join("experiments/jump.toml"))
+        .unwrap();
+    let partials = || {
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .ends_with(".partial")
+            })
+            .count()
+    };
+    // What a run would refuse is not exported.
+    let mut bad = jump.clone();
+    bad.connections[0].from = "jumper.u_hip".into();
+    let err = cosim_ssp::export(&bad, &out, &options)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("cannot run") && err.contains("must be an output"),
+        "{err}"
+    );
+    // A character XML cannot hold.
+    let mut bad = jump.clone();
+    bad.name = Some("jump\u{1}".into());
+    let err = cosim_ssp::export(&bad, &out, &options)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("U+0001"), "{err}");
+    assert!(!out.exists());
+    // A target that cannot be replaced (a folder): the temporary file goes too.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("keep"), "x").unwrap();
+    let err = cosim_ssp::export(&jump, &out, &options)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("cannot write the SSP"), "{err}");
+    assert_eq!(partials(), 0);
+    assert!(out.join("keep").is_file());
 }

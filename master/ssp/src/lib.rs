@@ -33,7 +33,7 @@ pub mod xml;
 
 use std::path::{Path, PathBuf};
 
-pub use read::{Imported, read};
+pub use read::{Imported, check, read};
 pub use write::{ExportOptions, Exported, export};
 
 /// The annotation type of this project's settings.

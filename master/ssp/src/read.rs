@@ -35,7 +35,29 @@ pub struct Imported {
 /// Reads an `.ssp` (unpacked into `cache_dir`), an unpacked SSP folder or an
 /// `.ssd`, with every FMU's model description, into an experiment.
 pub fn read(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
+    read_with_descriptions(path, cache_dir).map(|(imported, _)| imported)
+}
+
+/// [`read`], then the experiment checked against the FMUs' model descriptions as
+/// a run would (names, types, units, start values, times, what to record): what
+/// `cosim ssp check` reports.
+pub fn check(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
+    let (imported, descriptions) = read_with_descriptions(path, cache_dir)?;
+    let map: std::collections::BTreeMap<String, &ModelDescription> =
+        descriptions.iter().map(|(n, md)| (n.clone(), md)).collect();
+    imported
+        .experiment
+        .resolve(&map)
+        .map_err(|e| SspError::file(path, e.to_string()))?;
+    Ok(imported)
+}
+
+fn read_with_descriptions(
+    path: &Path,
+    cache_dir: &Path,
+) -> Result<(Imported, Vec<(String, ModelDescription)>), SspError> {
     let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut unpacked = None;
     let ssd_file = if path.is_dir() {
         path.join("SystemStructure.ssd")
     } else if path
@@ -63,6 +85,7 @@ pub fn read(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
             }
             other => SspError::file(&path, other.to_string()),
         })?;
+        unpacked = Some(dir.clone());
         dir.join("SystemStructure.ssd")
     };
     if !ssd_file.is_file() {
@@ -72,7 +95,12 @@ pub fn read(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
              SystemStructure.ssd",
         ));
     }
-    let doc = xml::read_file(&ssd_file)?;
+    let shown = Shown {
+        archive: path.clone(),
+        unpacked,
+    };
+    let mut doc = xml::read_file(&ssd_file).map_err(|e| shown.error(e))?;
+    doc.file = shown.name(&ssd_file);
     schema::check(&doc)?;
     if !doc.root.is(SSD, "SystemStructureDescription") {
         return Err(doc.error(
@@ -88,6 +116,7 @@ pub fn read(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
     let mut reader = Reader {
         doc: &doc,
         shown: path.clone(),
+        files: shown,
         base,
         cache_dir: cache_dir.to_path_buf(),
         nodes: Vec::new(),
@@ -96,7 +125,49 @@ pub fn read(path: &Path, cache_dir: &Path) -> Result<Imported, SspError> {
         warnings: Vec::new(),
         values: Vec::new(),
     };
-    reader.experiment()
+    let imported = reader.experiment()?;
+    let descriptions = reader
+        .nodes
+        .into_iter()
+        .filter_map(|n| Some((instance_name(&n.path), n.fmu?.2)))
+        .collect();
+    Ok((imported, descriptions))
+}
+
+/// How messages name the files of an SSP: inside an `.ssp`, as
+/// `X.ssp!/resources/a.ssv` rather than the unpacked copy in the cache.
+#[derive(Debug, Clone)]
+struct Shown {
+    archive: PathBuf,
+    unpacked: Option<PathBuf>,
+}
+
+impl Shown {
+    fn name(&self, file: &Path) -> PathBuf {
+        match self
+            .unpacked
+            .as_deref()
+            .and_then(|u| file.strip_prefix(u).ok())
+        {
+            Some(inside) => {
+                PathBuf::from(format!("{}!/{}", self.archive.display(), inside.display()))
+            }
+            None => file.to_path_buf(),
+        }
+    }
+
+    fn error(&self, mut e: SspError) -> SspError {
+        e.file = self.name(&e.file);
+        e
+    }
+
+    /// Reads and checks one of the SSP's XML files.
+    fn read(&self, file: &Path) -> Result<Document, SspError> {
+        let mut doc = xml::read_file(file).map_err(|e| self.error(e))?;
+        doc.file = self.name(file);
+        schema::check(&doc)?;
+        Ok(doc)
+    }
 }
 
 /// A component or system, by its path of names below the root system.
@@ -145,8 +216,10 @@ struct Edge<'d> {
 #[derive(Debug, Clone)]
 struct Given {
     end: End,
-    /// In the connector's unit.
     value: Value,
+    /// The value's unit: the connector's when it has one (the value is
+    /// converted to it), else the unit the value was given in.
+    unit: Option<String>,
     at: SspError,
 }
 
@@ -154,6 +227,7 @@ struct Reader<'d> {
     doc: &'d Document,
     /// The file the user named (messages about the whole SSP name it).
     shown: PathBuf,
+    files: Shown,
     /// Relative URIs in the SSD start here.
     base: PathBuf,
     cache_dir: PathBuf,
@@ -254,6 +328,7 @@ impl<'d> Reader<'d> {
             }
         }
         let oms_step = self.oms_step(system);
+        let times_at = root.child(SSD, "DefaultExperiment").unwrap_or(root);
         let stop = match stop {
             Some(s) => s,
             None => {
@@ -265,13 +340,44 @@ impl<'d> Reader<'d> {
                 start + 1.0
             }
         };
+        if !(start.is_finite() && stop.is_finite() && stop > start) {
+            return Err(self.err(
+                times_at,
+                format!(
+                    "startTime {start} and stopTime {stop}: a run needs finite times with stopTime after startTime"
+                ),
+            ));
+        }
         let step = match settings.step.or(oms_step) {
-            Some(s) => s,
+            Some(step) => {
+                if let Err(why) = cosim_core::time::TimeGrid::new(start, stop, step) {
+                    return Err(self.err(
+                        times_at,
+                        format!("the communication step {step} s does not fit: {why}"),
+                    ));
+                }
+                step
+            }
             None => {
-                let step = (stop - start) / 1000.0;
+                // A thousand steps, on the master's nanosecond grid; the whole span
+                // in one step if a thousandth is not a whole number of ns.
+                let span = stop - start;
+                let ns = ((span * 1e9 / 1000.0).round()).max(1.0);
+                let step = [ns / 1e9, span]
+                    .into_iter()
+                    .find(|&h| cosim_core::time::TimeGrid::new(start, stop, h).is_ok())
+                    .ok_or_else(|| {
+                        self.err(
+                            times_at,
+                            format!(
+                                "the span from {start} s to {stop} s is not a whole number of nanoseconds, the \
+                                 master's clock; give times on it"
+                            ),
+                        )
+                    })?;
                 self.warnings.push(format!(
-                    "{}: the SSD gives no communication step (SSP 1.0 has no place for it); using \
-                     (stop - start) / 1000 = {step} s (set another with --set step=...)",
+                    "{}: the SSD gives no communication step (SSP 1.0 has no place for it); using {step} s \
+                     (set another with --set step=...)",
                     self.shown.display()
                 ));
                 step
@@ -364,7 +470,7 @@ impl<'d> Reader<'d> {
             let node = self.node(&g.end.0).expect("values are for known elements");
             let (_, _, md) = node.fmu.as_ref().expect("values reach components");
             let v = md.variable(&g.end.1).expect("checked when given");
-            let value = self.convert_value(&g, v)?;
+            let value = self.convert_value(&g, v, md)?;
             let name = instance_name(&g.end.0);
             let spec = exp
                 .instances
@@ -547,6 +653,15 @@ impl<'d> Reader<'d> {
         if let Some(cs) = e.child(SSD, "Connectors") {
             for c in cs.children(SSD, "Connector") {
                 let name = c.attr("name").unwrap_or_default().to_string();
+                if c.attr("kind") == Some("inout") {
+                    return Err(self.err(
+                        c,
+                        format!(
+                            "connector \"{name}\" has kind=\"inout\", which the standard gives signal dictionary \
+                             references only; use input, output or parameter"
+                        ),
+                    ));
+                }
                 if out.iter().any(|(n, _)| *n == name) {
                     return Err(self.err(
                         c,
@@ -634,7 +749,7 @@ impl<'d> Reader<'d> {
                 format!(
                     "component \"{name}\": its FMU \"{source}\" is not there ({}); SSPs carry their FMUs in \
                      resources/",
-                    fmu.display()
+                    self.files.name(&fmu).display()
                 ),
             ));
         }
@@ -709,6 +824,21 @@ impl<'d> Reader<'d> {
                             show(&node.path),
                             t.name,
                             kind_name(&v.kind)
+                        ),
+                    ));
+                }
+                // A component's connector is its variable: a unit the variable
+                // does not have would convert values that are not in it.
+                if let (Some(declared), Some(own)) = (t.attr("unit"), v.kind.unit())
+                    && declared != own
+                {
+                    return Err(self.err(
+                        t,
+                        format!(
+                            "connector \"{name}\" of component {} says unit=\"{declared}\", but the FMU's variable \
+                             is in \"{own}\"; a component's connector has its variable's unit (convert on the \
+                             connection instead)",
+                            show(&node.path)
                         ),
                     ));
                 }
@@ -800,10 +930,15 @@ impl<'d> Reader<'d> {
             ));
         }
         let f = |x: f64| if x == 0.0 { 1.0 } else { x };
-        Ok((
-            f(ua.factor) / f(ub.factor),
-            (ua.offset - ub.offset) / f(ub.factor),
-        ))
+        let factor = f(ua.factor) / f(ub.factor);
+        let offset = (ua.offset - ub.offset) / f(ub.factor);
+        if !(factor.is_finite() && offset.is_finite()) {
+            return Err(format!(
+                "the definitions of \"{a}\" and \"{b}\" give the conversion x {factor} + {offset}, which is not \
+                 finite; check their ssc:BaseUnit factor and offset"
+            ));
+        }
+        Ok((factor, offset))
     }
 
     /// The connection that drives component connector `end`, traced back through
@@ -1030,23 +1165,17 @@ impl<'d> Reader<'d> {
         let holder = a.children.first().unwrap_or(a);
         let text = &holder.text;
         toml::from_str(text).map_err(|e| {
-            // Lines of the text, counted from the element that holds it.
+            // Lines of the text, counted from where the text starts.
             let (line, column) = e
                 .span()
-                .map(|s| {
-                    let before = &text[..s.start.min(text.len())];
+                .map(|span| {
+                    let before = text.get(..span.start).unwrap_or(text);
                     let line = before.matches('\n').count();
                     let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count());
-                    (
-                        holder.line + line,
-                        if line == 0 {
-                            holder.column + column
-                        } else {
-                            column + 1
-                        },
-                    )
+                    let (l0, c0) = holder.text_at;
+                    (l0 + line, if line == 0 { c0 + column } else { column + 1 })
                 })
-                .unwrap_or((holder.line, holder.column));
+                .unwrap_or(holder.text_at);
             SspError::at(
                 &self.doc.file,
                 line,
@@ -1108,19 +1237,10 @@ impl<'d> Reader<'d> {
             }
             (Some(source), None) => {
                 let file = self.resolve_uri(b, source, &base)?;
-                let doc = xml::read_file(&file).map_err(|mut e| {
-                    if e.position.is_none() {
-                        e.message = format!(
-                            "(the ParameterBinding at {}:{}:{}) {}",
-                            self.doc.file.display(),
-                            b.line,
-                            b.column,
-                            e.message
-                        );
-                    }
-                    e
-                })?;
-                schema::check(&doc)?;
+                let doc = self
+                    .files
+                    .read(&file)
+                    .map_err(|e| self.unreadable(b, source, e))?;
                 if !doc.root.is(SSV, "ParameterSet") {
                     return Err(doc.error(
                         &doc.root,
@@ -1175,7 +1295,7 @@ impl<'d> Reader<'d> {
                         m.attr("target").unwrap_or_default().to_string(),
                         m.children.iter().find(|c| c.ns == SSC),
                         m.attr("suppressUnitConversion")
-                            .and_then(parse_boolean)
+                            .and_then(|v| parse_boolean(v.trim()))
                             .unwrap_or(false),
                     ));
                 }
@@ -1197,15 +1317,17 @@ impl<'d> Reader<'d> {
                 // Converted to the target's unit first, then transformed (the
                 // standard's order for a mapping's transformation).
                 let mut value = value.clone();
+                let target_unit = self.unit_of(&end);
                 if let (Value::Real(x), Some(from), false) = (&value, &unit, suppress_units)
-                    && let Some(to) = self.unit_of(&end)
-                    && *from != to
+                    && let Some(to) = &target_unit
+                    && from != to
                 {
                     let (f, o) = self
-                        .conversion_in(from, &to, &local)
+                        .conversion_in(from, to, &local)
                         .map_err(|why| values_doc.error(value_el, why))?;
                     value = Value::Real(x * f + o);
                 }
+                let value_unit = target_unit.or_else(|| unit.clone());
                 if let Some(t) = transformation {
                     let mdoc = &mapping.as_ref().expect("entries come from a mapping").1;
                     value = map_value(t, value).map_err(|why| mdoc.error(t, why))?;
@@ -1213,11 +1335,28 @@ impl<'d> Reader<'d> {
                 self.values.push(Given {
                     end,
                     value,
+                    unit: value_unit,
                     at: at.clone(),
                 });
             }
         }
         Ok(())
+    }
+
+    /// A referenced file that could not be read: at the referring element when
+    /// the error has no place in the file itself.
+    fn unreadable(&self, at: &Element, source: &str, e: SspError) -> SspError {
+        if e.position.is_some() {
+            return e;
+        }
+        self.err(
+            at,
+            format!(
+                "its source \"{source}\" ({}): {}",
+                e.file.display(),
+                e.message
+            ),
+        )
     }
 
     /// Where a binding's relative sources start.
@@ -1264,8 +1403,10 @@ impl<'d> Reader<'d> {
         let (doc, root) = match (m.attr("source"), m.child(SSM, "ParameterMapping")) {
             (Some(source), None) => {
                 let file = self.resolve_uri(m, source, &mapping_base)?;
-                let doc = xml::read_file(&file)?;
-                schema::check(&doc)?;
+                let doc = self
+                    .files
+                    .read(&file)
+                    .map_err(|e| self.unreadable(m, source, e))?;
                 if !doc.root.is(SSM, "ParameterMapping") {
                     return Err(doc.error(
                         &doc.root,
@@ -1317,49 +1458,62 @@ impl<'d> Reader<'d> {
                 out.push(g);
                 continue;
             }
-            let mut frontier = vec![g.end.clone()];
+            // (connector, value, its unit): a system connector without a unit
+            // carries the unit of the value; a unit conversion on the way is
+            // applied, a LinearTransformation refused.
+            let mut frontier = vec![(g.end.clone(), g.value.clone(), g.unit.clone())];
             let mut reached = false;
             let mut seen: Vec<End> = Vec::new();
-            while let Some(end) = frontier.pop() {
+            while let Some((end, value, unit)) = frontier.pop() {
                 if seen.contains(&end) {
                     continue;
                 }
                 seen.push(end.clone());
                 for e in self.edges.iter().filter(|e| e.from == end) {
-                    // This master gives parameters their values as they are; a
-                    // transformation on the way would have to run at set-up.
-                    let units_differ = matches!(
-                        (self.unit_of(&e.from), self.unit_of(&e.to)),
-                        (Some(a), Some(b)) if a != b
-                    );
-                    if e.linear.is_some() || (units_differ && !e.suppress_units) {
+                    let fail = |why: String| {
                         let mut err = g.at.clone();
                         err.message = format!(
                             "the value for system connector \"{}\" of {} reaches connector \"{}\" of {} through \
-                             a {} (the connection at line {}); this master does not transform parameter values: \
-                             bind the value to \"{}\" directly",
+                             the connection at {}:{}:{}: {why}",
                             g.end.1,
                             show(&g.end.0),
                             e.to.1,
                             show(&e.to.0),
-                            if e.linear.is_some() {
-                                "LinearTransformation"
-                            } else {
-                                "unit conversion"
-                            },
+                            self.doc.file.display(),
                             e.element.line,
-                            e.to.1
+                            e.element.column
                         );
-                        return Err(err);
+                        err
+                    };
+                    if e.linear.is_some() {
+                        return Err(fail(format!(
+                            "its LinearTransformation would have to run at set-up, which this master does not do \
+                             for parameters; bind the value to \"{}\" directly",
+                            e.to.1
+                        )));
+                    }
+                    let is_system = self.node(&e.to.0).is_some_and(|n| !n.is_component());
+                    let to_unit = self
+                        .unit_of(&e.to)
+                        .or_else(|| if is_system { unit.clone() } else { None });
+                    let mut value = value.clone();
+                    if let (Value::Real(x), Some(a), Some(b), false) =
+                        (&value, &unit, &to_unit, e.suppress_units)
+                        && a != b
+                    {
+                        let (f, o) = self.conversion(a, b).map_err(fail)?;
+                        value = Value::Real(x * f + o);
                     }
                     if self.node(&e.to.0).is_some_and(Node::is_component) {
                         reached = true;
                         out.push(Given {
                             end: e.to.clone(),
-                            ..g.clone()
+                            value,
+                            unit: to_unit,
+                            at: g.at.clone(),
                         });
                     } else {
-                        frontier.push(e.to.clone());
+                        frontier.push((e.to.clone(), value, to_unit));
                     }
                 }
             }
@@ -1385,6 +1539,7 @@ impl<'d> Reader<'d> {
         &self,
         g: &Given,
         v: &cosim_core::description::ScalarVariable,
+        md: &ModelDescription,
     ) -> Result<Value, SspError> {
         let fail = |why: String| {
             let mut e = g.at.clone();
@@ -1410,7 +1565,23 @@ impl<'d> Reader<'d> {
             (VariableKind::Real { .. }, Value::Integer(i)) => Value::Real(f64::from(*i)),
             (VariableKind::Integer { .. }, Value::Integer(i)) => Value::Integer(*i),
             (VariableKind::Enumeration { .. }, Value::Integer(i)) => Value::Integer(*i),
-            (VariableKind::Enumeration { .. }, Value::String(s)) => Value::String(s.clone()),
+            (VariableKind::Enumeration { declared_type, .. }, Value::String(s)) => {
+                let items = md.enumeration_items(declared_type);
+                if !items.iter().any(|(n, _)| n == s) {
+                    return Err(fail(format!(
+                        "parameter \"{}\": \"{s}\" is not an item of the Enumeration {declared_type}{} (its \
+                         items: {})",
+                        v.name,
+                        did_you_mean(s, items.iter().map(|(n, _)| n.as_str())),
+                        items
+                            .iter()
+                            .map(|(n, _)| n.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )));
+                }
+                Value::String(s.clone())
+            }
             (VariableKind::Boolean { .. }, Value::Boolean(b)) => Value::Boolean(*b),
             (VariableKind::String { .. }, Value::String(s)) => Value::String(s.clone()),
             (kind, value) => {
@@ -1529,8 +1700,8 @@ fn map_value(t: &Element, value: Value) -> Result<Value, String> {
             Ok(Value::Real(f64::from(i) * f + o))
         }
         ("BooleanMappingTransformation", Value::Boolean(b)) => entries()
-            .find(|m| m.attr("source").and_then(parse_boolean) == Some(b))
-            .and_then(|m| m.attr("target").and_then(parse_boolean))
+            .find(|m| m.attr("source").and_then(|v| parse_boolean(v.trim())) == Some(b))
+            .and_then(|m| m.attr("target").and_then(|v| parse_boolean(v.trim())))
             .map(Value::Boolean)
             .ok_or_else(|| format!("no MapEntry for the value {b}")),
         ("IntegerMappingTransformation", Value::Integer(i)) => entries()

@@ -147,6 +147,17 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
         });
     }
 
+    // What a run of the experiment would refuse is refused here too, before
+    // anything is written (and before its own import would refuse it).
+    let descriptions: std::collections::BTreeMap<String, &ModelDescription> =
+        components.iter().map(|c| (c.name.clone(), &c.md)).collect();
+    exp.resolve(&descriptions).map_err(|e| {
+        fail(
+            exp,
+            format!("the experiment cannot run, so it is not exported: {e}"),
+        )
+    })?;
+
     // Connections (as written), then the sources as signals instances.
     struct Wire {
         from: (String, String),
@@ -197,6 +208,36 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
                 ),
             ));
         }
+        // Everything export writes for a signal instance must be this FMU's.
+        let wanted = [
+            ("y", Causality::Output),
+            ("y_integer", Causality::Output),
+            ("y_boolean", Causality::Output),
+            ("kind", Causality::Parameter),
+            ("table", Causality::Parameter),
+            ("hold", Causality::Parameter),
+        ];
+        let missing = |n: &str, causality: Causality| {
+            fail(
+                exp,
+                format!(
+                    "{} has no {} \"{n}\": it is not the signals FMU this cosim writes for; build it again \
+                     (cargo run -p fmu-package) or name the current one with --signals-fmu",
+                    signals_fmu.display(),
+                    if causality == Causality::Output {
+                        "output"
+                    } else {
+                        "parameter"
+                    }
+                ),
+            )
+        };
+        let has = |n: &str, causality: Causality| {
+            smd.variable(n).is_some_and(|v| v.causality == causality)
+        };
+        if let Some((n, c)) = wanted.into_iter().find(|(n, c)| !has(n, *c)) {
+            return Err(missing(n, c));
+        }
         let source = entry_for(&mut files, signals_fmu);
         for s in &exp.sources {
             let (instance, variable) = split(&s.to);
@@ -231,6 +272,12 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
                 }
             };
             let parameters = signal_parameters(exp, &s.signal, hold, &s.to)?;
+            if let Some((n, _)) = parameters
+                .iter()
+                .find(|(n, _)| !has(n, Causality::Parameter))
+            {
+                return Err(missing(n, Causality::Parameter));
+            }
             let mut name = format!("signal-{instance}-{}", sanitize(&variable));
             while components.iter().any(|c| c.name == name) {
                 name.push('_');
@@ -426,11 +473,17 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
     }
 
     // The documents.
-    let name = exp.name.clone().unwrap_or_else(|| {
-        exp.file()
-            .file_stem()
-            .map_or("system".into(), |s| s.to_string_lossy().into_owned())
-    });
+    let name = exp
+        .name
+        .clone()
+        .filter(|n| !n.is_empty())
+        .or_else(|| {
+            exp.file()
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+        })
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| "system".into());
     let mut ssvs: Vec<(String, String)> = Vec::new();
     let mut ssd = String::new();
     let _ = writeln!(ssd, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
@@ -835,6 +888,9 @@ fn parameter_set(exp: &Experiment, c: &Component) -> Result<String, SspError> {
     Ok(s)
 }
 
+/// Tells apart the temporary files of exports running at once in one process.
+static TEMPORARY: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 /// Writes the archive to a temporary file beside `out`, then renames it.
 fn write_archive(
     out: &Path,
@@ -848,10 +904,11 @@ fn write_archive(
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
     let tmp = dir.join(format!(
-        ".{}.{}.partial",
+        ".{}.{}.{}.partial",
         out.file_name()
             .map_or("ssp".into(), |n| n.to_string_lossy().into_owned()),
-        std::process::id()
+        std::process::id(),
+        TEMPORARY.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
     ));
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;

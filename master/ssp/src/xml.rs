@@ -40,6 +40,8 @@ pub struct Element {
     pub text: String,
     pub line: usize,
     pub column: usize,
+    /// Where its text starts (1-based), for messages about the text's content.
+    pub text_at: (usize, usize),
 }
 
 #[derive(Debug, Clone)]
@@ -121,6 +123,10 @@ impl<'a> LineIndex<'a> {
     }
 }
 
+/// The deepest nesting read: the checks and the reader walk the tree
+/// recursively, and a deeper document would only be an attack on the stack.
+const MAX_DEPTH: usize = 256;
+
 /// Reads and parses `path`.
 pub fn read_file(path: &Path) -> Result<Document, SspError> {
     let bytes = std::fs::read(path).map_err(|e| {
@@ -167,6 +173,15 @@ pub fn parse(text: &str, file: &Path) -> Result<Document, SspError> {
         };
         let done = match event {
             Event::Start(start) => {
+                if stack.len() >= MAX_DEPTH {
+                    return Err(fail(
+                        position,
+                        format!(
+                            "elements nested more than {MAX_DEPTH} deep; no SSP file needs that many (is the \
+                             file what it should be?)"
+                        ),
+                    ));
+                }
                 let (line, column) = lines.at(position);
                 stack.push(element(&reader, &start, line, column).map_err(|m| fail(position, m))?);
                 None
@@ -181,7 +196,12 @@ pub fn parse(text: &str, file: &Path) -> Result<Document, SspError> {
                     .unescape()
                     .map_err(|e| fail(position, format!("bad text: {e}")))?;
                 match stack.last_mut() {
-                    Some(open) => open.text.push_str(&t),
+                    Some(open) => {
+                        if open.text.is_empty() {
+                            open.text_at = lines.at(position);
+                        }
+                        open.text.push_str(&t)
+                    }
                     None if !t.trim().is_empty() => {
                         return Err(fail(position, "text outside the root element".into()));
                     }
@@ -280,6 +300,7 @@ fn element(
         text: String::new(),
         line,
         column,
+        text_at: (line, column),
     })
 }
 

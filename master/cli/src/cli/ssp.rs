@@ -115,7 +115,7 @@ fn check(a: &CheckArgs, cache: &Path) -> u8 {
         Some("ssv" | "ssm") => cosim_ssp::xml::read_file(&a.file)
             .and_then(|doc| cosim_ssp::schema::check(&doc))
             .map(|()| Vec::new()),
-        _ => cosim_ssp::read(&a.file, cache).map(|i| i.warnings),
+        _ => cosim_ssp::check(&a.file, cache).map(|i| i.warnings),
     };
     match result {
         Ok(warnings) => {
