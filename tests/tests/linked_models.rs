@@ -6,33 +6,7 @@
 mod common;
 
 use cosim_core::experiment::{Experiment, Fmu};
-use cosim_core::observer::MemoryRecorder;
-use cosim_core::{Session, SessionOptions, model};
-
-/// Runs `exp` and returns every recorded row (time first) and the metrics.
-fn rows(exp: &Experiment, cache: &std::path::Path) -> (Vec<Vec<u64>>, Vec<(String, u64)>) {
-    let options = SessionOptions {
-        cache_dir: cache.to_path_buf(),
-        ..SessionOptions::default()
-    };
-    let mut session = Session::new(exp, &options).unwrap();
-    let rec = MemoryRecorder::shared();
-    session.observe(Box::new(rec.clone()));
-    let summary = session.run().unwrap();
-    let rec = rec.lock();
-    let rows = rec
-        .times
-        .iter()
-        .zip(&rec.rows)
-        .map(|(t, r)| std::iter::once(t).chain(r).map(|x| x.to_bits()).collect())
-        .collect();
-    let metrics = summary
-        .metrics
-        .iter()
-        .map(|(n, v)| (n.clone(), v.to_bits()))
-        .collect();
-    (rows, metrics)
-}
+use cosim_core::model;
 
 /// The experiment file with the instances named in `linked` swapped for the
 /// models linked into this test.
@@ -57,8 +31,8 @@ fn the_jump_with_linked_models_equals_the_jump_with_the_packaged_fmus() {
             ("ground", model::linked::<substrate::Substrate>()),
         ],
     );
-    let (a, ma) = rows(&fmus, dir.path());
-    let (b, mb) = rows(&linked, dir.path());
+    let (_, a, ma) = common::run_bits(&fmus, dir.path());
+    let (_, b, mb) = common::run_bits(&linked, dir.path());
     assert_eq!(a.len(), 2001);
     assert!(a == b, "every recorded value of every step is the same");
     assert_eq!(ma, mb);
@@ -77,8 +51,8 @@ fn reverse_haptics_with_a_linked_robot_equals_the_packaged_fmus() {
             ("robot", model::linked::<manipulator::Manipulator>()),
         ],
     );
-    let (a, ma) = rows(&fmus, dir.path());
-    let (b, mb) = rows(&linked, dir.path());
+    let (_, a, ma) = common::run_bits(&fmus, dir.path());
+    let (_, b, mb) = common::run_bits(&linked, dir.path());
     assert!(a == b, "every recorded value of every step is the same");
     assert_eq!(ma, mb);
 }

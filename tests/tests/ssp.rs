@@ -14,11 +14,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use cosim_core::experiment::Experiment;
-use cosim_core::observer::MemoryRecorder;
-use cosim_core::{Session, SessionOptions};
 
 fn fmu(name: &str) -> PathBuf {
     common::packaged()
@@ -26,34 +24,6 @@ fn fmu(name: &str) -> PathBuf {
         .find(|p| p.file_stem().unwrap() == name)
         .unwrap_or_else(|| panic!("{name}.fmu is packaged"))
         .clone()
-}
-
-/// The column names, every recorded row (time first) as bits, and the metrics as bits.
-type Run = (Vec<String>, Vec<Vec<u64>>, Vec<(String, u64)>);
-
-fn run(exp: &Experiment, cache: &Path) -> Run {
-    let options = SessionOptions {
-        cache_dir: cache.to_path_buf(),
-        ..SessionOptions::default()
-    };
-    let mut session = Session::new(exp, &options).unwrap();
-    let rec = MemoryRecorder::shared();
-    session.observe(Box::new(rec.clone()));
-    let summary = session.run().unwrap();
-    let rec = rec.lock();
-    let names = rec.columns.iter().map(|c| c.name.clone()).collect();
-    let rows = rec
-        .times
-        .iter()
-        .zip(&rec.rows)
-        .map(|(t, r)| std::iter::once(t).chain(r).map(|x| x.to_bits()).collect())
-        .collect();
-    let metrics = summary
-        .metrics
-        .iter()
-        .map(|(n, v)| (n.clone(), v.to_bits()))
-        .collect();
-    (names, rows, metrics)
 }
 
 fn round_trip(file: &str) {
@@ -89,8 +59,8 @@ fn round_trip_of(exp: Experiment, file: &str) {
         (exp.start, exp.stop, exp.step)
     );
     assert_eq!(back.algorithm, exp.algorithm);
-    let (names_a, rows_a, metrics_a) = run(&exp, &cache);
-    let (names_b, rows_b, metrics_b) = run(&back, &cache);
+    let (names_a, rows_a, metrics_a) = common::run_bits(&exp, &cache);
+    let (names_b, rows_b, metrics_b) = common::run_bits(&back, &cache);
     assert_eq!(names_a, names_b);
     assert_eq!(rows_a.len(), rows_b.len());
     for (k, (a, b)) in rows_a.iter().zip(&rows_b).enumerate() {
@@ -314,7 +284,7 @@ fn a_system_written_elsewhere_runs_with_the_values_the_closed_forms_give() {
         "{:?}",
         imported.warnings
     );
-    let (names, rows, _) = run(&exp, &cache);
+    let (names, rows, _) = common::run_bits(&exp, &cache);
     let col = |name: &str| {
         let k = names.iter().position(|n| n == name).unwrap() + 1;
         rows.iter()
@@ -557,6 +527,26 @@ fn an_archive_without_its_ssd_and_an_export_that_cannot_be_are_refused() {
             })
             .count()
     };
+    // Sources need the signals FMU: none found, or another FMU given for it.
+    let none = cosim_ssp::ExportOptions {
+        signals_fmu: None,
+        cache_dir: options.cache_dir.clone(),
+    };
+    let err = cosim_ssp::export(&jump, &out, &none)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("--signals-fmu") && err.contains("fmu-package"),
+        "{err}"
+    );
+    let wrong = cosim_ssp::ExportOptions {
+        signals_fmu: Some(fmu("substrate")),
+        cache_dir: options.cache_dir.clone(),
+    };
+    let err = cosim_ssp::export(&jump, &out, &wrong)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("is not the signals FMU"), "{err}");
     // What a run would refuse is not exported.
     let mut bad = jump.clone();
     bad.connections[0].from = "jumper.u_hip".into();

@@ -15,10 +15,8 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
-use cosim_core::description::{BaseType, Causality, ModelDescription, Variability, VariableKind};
-use cosim_core::experiment::{
-    AlgorithmName, Experiment, Fmu, Isolation, RealTimeMode, SignalSpec, Table, Value,
-};
+use cosim_core::description::{BaseType, Causality, ModelDescription, VariableKind};
+use cosim_core::experiment::{AlgorithmName, Experiment, Fmu, Isolation, RealTimeMode, Value};
 
 use crate::schema::{self, format_double};
 use crate::xml::{self, SSC, SSD, SSV, escape};
@@ -151,7 +149,7 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
     // anything is written (and before its own import would refuse it).
     let descriptions: std::collections::BTreeMap<String, &ModelDescription> =
         components.iter().map(|c| (c.name.clone(), &c.md)).collect();
-    exp.resolve(&descriptions).map_err(|e| {
+    let resolved = exp.resolve(&descriptions).map_err(|e| {
         fail(
             exp,
             format!("the experiment cannot run, so it is not exported: {e}"),
@@ -239,24 +237,11 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
             return Err(missing(n, c));
         }
         let source = entry_for(&mut files, signals_fmu);
-        for s in &exp.sources {
-            let (instance, variable) = split(&s.to);
-            let target = components
-                .iter()
-                .find(|c| c.name == instance)
-                .and_then(|c| c.md.variable(&variable))
-                .ok_or_else(|| {
-                    fail(
-                        exp,
-                        format!(
-                            "source for \"{}\": no such input; check the experiment",
-                            s.to
-                        ),
-                    )
-                })?;
-            let base = target.kind.base_type();
-            let hold = base != BaseType::Real || target.variability == Variability::Discrete;
-            let output = match base {
+        // The resolved sources: their tables read, and held or interpolated as
+        // the master decided for their inputs.
+        for s in &resolved.sources {
+            let (instance, variable) = split(&s.name);
+            let output = match s.target.base_type {
                 BaseType::Real => "y",
                 BaseType::Integer => "y_integer",
                 BaseType::Boolean => "y_boolean",
@@ -266,12 +251,12 @@ pub fn export(exp: &Experiment, out: &Path, options: &ExportOptions) -> Result<E
                         format!(
                             "source for \"{}\": a String input driven by a table of texts cannot be exported (the \
                              signals FMU gives numbers); set the text as a parameter instead",
-                            s.to
+                            s.name
                         ),
                     ));
                 }
             };
-            let parameters = signal_parameters(exp, &s.signal, hold, &s.to)?;
+            let parameters = signal_parameters(&s.signal);
             if let Some((n, _)) = parameters
                 .iter()
                 .find(|(n, _)| !has(n, Causality::Parameter))
@@ -730,64 +715,10 @@ fn escape_text(text: &str) -> String {
 
 /// The signals FMU's parameters for one source (the signals crate's own list,
 /// so the instance computes what the source did).
-fn signal_parameters(
-    exp: &Experiment,
-    signal: &SignalSpec,
-    hold: bool,
-    to: &str,
-) -> Result<Vec<(String, Value)>, SspError> {
-    use signals::shape::{Parameter, Shape};
-    let table;
-    let shape = match *signal {
-        SignalSpec::Constant { value } => Shape::Constant { value },
-        SignalSpec::Step { t0, before, after } => Shape::Step { t0, before, after },
-        SignalSpec::Ramp { t0, t1, from, to } => Shape::Ramp { t0, t1, from, to },
-        SignalSpec::PulseTrain {
-            t0,
-            period,
-            width,
-            low,
-            high,
-        } => Shape::PulseTrain {
-            t0,
-            period,
-            width,
-            low,
-            high,
-        },
-        SignalSpec::CosinePulse {
-            t0,
-            duration,
-            amplitude,
-        } => Shape::CosinePulse {
-            t0,
-            duration,
-            amplitude,
-        },
-        SignalSpec::Table {
-            ref file,
-            ref column,
-        } => {
-            let path = exp.dir().join(file);
-            table = Table::load(&path, column).map_err(|e| {
-                fail(
-                    exp,
-                    format!(
-                        "source for \"{to}\": signal table {}{}: {}",
-                        path.display(),
-                        e.line.map(|l| format!(":{l}")).unwrap_or_default(),
-                        e.message
-                    ),
-                )
-            })?;
-            Shape::Table {
-                times: &table.times,
-                values: &table.values,
-                hold,
-            }
-        }
-    };
-    Ok(shape
+fn signal_parameters(signal: &cosim_core::experiment::Signal) -> Vec<(String, Value)> {
+    use signals::shape::Parameter;
+    signal
+        .shape()
         .parameters()
         .into_iter()
         .map(|(name, p)| {
@@ -799,7 +730,7 @@ fn signal_parameters(
             };
             (name.to_string(), value)
         })
-        .collect())
+        .collect()
 }
 
 /// An instance's parameters as an ssv:ParameterSet.

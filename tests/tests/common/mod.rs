@@ -150,3 +150,33 @@ pub fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
         .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
     rows.iter().map(|r| r[k]).collect()
 }
+
+/// The column names, every recorded row (time first) and the metrics of a run,
+/// values as bits: two runs compared bit for bit.
+pub type RunBits = (Vec<String>, Vec<Vec<u64>>, Vec<(String, u64)>);
+
+/// Runs `exp` to the end (FMUs unpacked into `cache`) and gives its [`RunBits`].
+pub fn run_bits(exp: &cosim_core::experiment::Experiment, cache: &Path) -> RunBits {
+    let options = cosim_core::SessionOptions {
+        cache_dir: cache.to_path_buf(),
+        ..cosim_core::SessionOptions::default()
+    };
+    let mut session = cosim_core::Session::new(exp, &options).unwrap();
+    let rec = cosim_core::observer::MemoryRecorder::shared();
+    session.observe(Box::new(rec.clone()));
+    let summary = session.run().unwrap();
+    let rec = rec.lock();
+    let names = rec.columns.iter().map(|c| c.name.clone()).collect();
+    let rows = rec
+        .times
+        .iter()
+        .zip(&rec.rows)
+        .map(|(t, r)| std::iter::once(t).chain(r).map(|x| x.to_bits()).collect())
+        .collect();
+    let metrics = summary
+        .metrics
+        .iter()
+        .map(|(n, v)| (n.clone(), v.to_bits()))
+        .collect();
+    (names, rows, metrics)
+}
