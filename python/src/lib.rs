@@ -254,6 +254,7 @@ fn open(spec: Spec, interrupt: Arc<AtomicBool>, stop: Arc<AtomicBool>) -> Result
         let csv = CsvWriter::create(path)
             .map_err(|e| Error::Setup(format!("{}: {e}", path.display())))?;
         session.observe(Box::new(csv));
+        session.run_files_beside(path)?;
     }
     session.stop_when(stop);
     Ok(Worker {
@@ -277,18 +278,19 @@ impl Worker {
     /// The summary as JSON, with the error of a failed run; the run files
     /// (telemetry, recordings) written beside the output when there is one.
     fn summarize(&mut self, result: &Result<cosim_core::execution::RunSummary, Error>) {
-        let summary = match result {
-            Ok(s) => s.clone(),
-            Err(Error::Run(f)) => f.summary.clone(),
-            Err(_) => return,
-        };
+        // Also after a run that never started: its recordings' temporary files go.
         let mut files = Vec::new();
-        if let (Some(out), Some(session)) = (&self.output, &self.session) {
+        if let (Some(out), Some(session)) = (&self.output, self.session.as_mut()) {
             match session.write_run_files(out, result.is_ok()) {
                 Ok(f) => files = f,
                 Err(e) => eprintln!("biocosim: {e}"),
             }
         }
+        let summary = match result {
+            Ok(s) => s.clone(),
+            Err(Error::Run(f)) => f.summary.clone(),
+            Err(_) => return,
+        };
         let provenance =
             cosim_core::provenance::Provenance::of(&self.setup, &self.sets).with_commit(COMMIT);
         let error = result.as_ref().err().map(|e| e.to_string());

@@ -715,7 +715,9 @@ pub fn package(
         message: e.to_string(),
     })?;
     let dest = out_dir.join(format!("{id}.fmu"));
-    let tmp = out_dir.join(format!(".{id}.fmu.partial"));
+    // One name per process: test binaries that package at once (each finding the
+    // FMUs stale) would otherwise write, and rename, each other's file.
+    let tmp = out_dir.join(format!(".{id}.fmu.{}.partial", std::process::id()));
     let io = |e: std::io::Error| PackageError::File {
         path: tmp.clone(),
         message: e.to_string(),

@@ -874,6 +874,7 @@ fn run_recorded(
     };
     let mut session = Setup::new(&exp, &options).unwrap().session().unwrap();
     session.observe(Box::new(CsvWriter::create(csv).unwrap()));
+    session.run_files_beside(csv).unwrap();
     let result = session.run();
     let files = session.write_run_files(csv, result.is_ok()).unwrap();
     // Frees the instances: the adapter says bye.
@@ -1237,11 +1238,30 @@ fn jump_from_the_master_host(
         };
         let mut session = Setup::new(&exp, &options).unwrap().session().unwrap();
         session.observe(Box::new(CsvWriter::create(&csv).unwrap()));
+        session.run_files_beside(&csv).unwrap();
         session.step().unwrap();
+        // The recording is written while the run goes: its first step reaches the
+        // temporary file while the session is held, before the run ends.
+        let recording = cosim_core::recording::recording_path(&csv, "robot");
+        let tmp = recording.with_extension("csv.tmp");
+        let waited = std::time::Instant::now();
+        while !std::fs::read_to_string(&tmp).is_ok_and(|t| t.lines().any(|l| l.starts_with("0,"))) {
+            assert!(
+                waited.elapsed() < std::time::Duration::from_secs(60),
+                "step 0 never reached {tmp:?}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(!recording.exists());
         tx.send(()).unwrap();
         go_rx.recv().unwrap();
         let summary = session.run().unwrap();
-        session.write_run_files(&csv, true).unwrap();
+        let files = session.write_run_files(&csv, true).unwrap();
+        assert_eq!(
+            files,
+            [("recording of 'robot'".to_string(), recording.clone())]
+        );
+        assert!(recording.exists() && !tmp.exists());
         drop(session);
         (summary.metrics, table(&csv))
     });

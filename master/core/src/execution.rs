@@ -36,8 +36,8 @@ pub struct RunSummary {
     /// Time spent by observers (writing results) on the loop's thread; with a
     /// writer thread, copying the rows into its ring.
     pub output: Duration,
-    /// Rows the loop had to wait to hand on, because the writer thread was a whole
-    /// ring behind (0 without a writer thread).
+    /// Rows the loop had to wait to hand on, because a writer thread (results,
+    /// telemetry, recordings) was a whole ring behind (0 without writer threads).
     pub output_waits: u64,
     /// Everything else: exchanging values, the algorithm's own work, get/set calls.
     pub overhead: Duration,
@@ -106,7 +106,7 @@ impl RunSummary {
         }
         if self.output_waits > 0 {
             s += &format!(
-                "  the loop waited {} times for the results writer thread (a whole ring behind)\n",
+                "  the loop waited {} times for a writer thread (results, telemetry or recordings: a whole ring behind)\n",
                 self.output_waits
             );
         }
@@ -174,7 +174,7 @@ pub struct Parts<'a> {
     pub grid: &'a TimeGrid,
     pub observers: &'a mut dyn Observers,
     pub pacer: &'a mut dyn Pacer,
-    /// Filled with every step (buffers allocated before; see [`Telemetry::for_run`]).
+    /// Given every step (through a ring allocated before; see [`Telemetry::for_run`]).
     pub telemetry: Option<&'a mut Telemetry>,
 }
 
@@ -323,10 +323,15 @@ impl Progress {
             parts.observers.start(columns)?;
             progress.output += t.elapsed();
             record(parts, &mut progress, parts.grid.start)?;
+            // Its thread is made before the pacer pins this one and makes it real
+            // time (a thread made after would inherit both).
+            if let Some(t) = parts.telemetry.as_deref_mut() {
+                t.open(parts.grid);
+            }
             parts.pacer.start(parts.grid);
             progress.started = parts.pacer.now();
             if let Some(t) = parts.telemetry.as_deref_mut() {
-                t.start(parts.system, parts.grid, progress.started);
+                t.start(parts.system, progress.started);
             }
             Ok(())
         })();
@@ -455,6 +460,10 @@ impl Progress {
         let t = Instant::now();
         let finish = parts.observers.finish();
         self.output += t.elapsed();
+        // The telemetry thread writes the rest; the percentiles are of its steps.
+        if let Some(t) = parts.telemetry.as_deref_mut() {
+            t.finish();
+        }
         let summary = self.summary(parts);
         match result.and(finish.map_err(RunError::from)) {
             Ok(()) => Ok(summary),
@@ -462,7 +471,8 @@ impl Progress {
         }
     }
 
-    /// The summary so far.
+    /// The summary so far (the telemetry's percentiles are of the steps its thread
+    /// kept: all of them once [`Progress::finish`] ended it).
     pub fn summary(&self, parts: &mut Parts<'_>) -> RunSummary {
         let wall = self.start.elapsed();
         let per_instance: Vec<(String, Duration, u64)> = parts
@@ -482,7 +492,8 @@ impl Progress {
             wall,
             per_instance,
             output,
-            output_waits: parts.observers.waits(),
+            output_waits: parts.observers.waits()
+                + parts.telemetry.as_deref().map_or(0, Telemetry::waits),
             overhead: wall.saturating_sub(in_steps).saturating_sub(output),
             timing_every: self.timing_every,
             pacing: parts.pacer.summary().map(|mut p| {
@@ -560,7 +571,7 @@ pub fn run_paced(
 /// What times a run: the pacer, and per-step telemetry if wanted.
 pub struct Timing<'a> {
     pub pacer: &'a mut dyn Pacer,
-    /// Filled with every step (buffers allocated before; see [`Telemetry::for_run`]).
+    /// Given every step (through a ring allocated before; see [`Telemetry::for_run`]).
     pub telemetry: Option<&'a mut Telemetry>,
 }
 

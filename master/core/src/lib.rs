@@ -71,6 +71,7 @@ pub mod scaled;
 mod session;
 mod setup;
 pub mod slave;
+mod spool;
 pub mod system;
 pub mod telemetry;
 pub mod time;

@@ -17,8 +17,9 @@ use std::time::{Duration, Instant};
 use crate::algorithm::RunError;
 use crate::time::{TICKS_PER_SECOND, TimeGrid};
 
-/// Per-step buffers keep at most this many steps (7 minutes at 10 kHz; 32 MB per
-/// f64 buffer); percentiles and telemetry are over those.
+/// The pacer's per-step buffers and the telemetry thread's memory keep at most this
+/// many steps (7 minutes at 10 kHz; 32 MB per f64 column); the summary's
+/// percentiles are over those. (The telemetry and recording files have every step.)
 pub const MAX_KEPT_STEPS: usize = 1 << 22;
 
 /// How many steps to allocate per-step buffers for in a run over `grid`: its steps,
@@ -29,6 +30,18 @@ pub fn kept_steps(grid: &TimeGrid) -> usize {
     n.saturating_add(n / 64)
         .saturating_add(16)
         .min(MAX_KEPT_STEPS)
+}
+
+/// Rows of the rings the telemetry and the recordings leave the loop through: a
+/// second of steps at the experiment's step, at least 256, at most the run's (and
+/// 2^20; each ring is also held to 32 MiB).
+pub fn ring_rows(grid: &TimeGrid) -> usize {
+    let step = grid.step_ticks as f64 / crate::time::TICKS_PER_SECOND as f64;
+    let per_second = (1.0 / step).ceil() as usize;
+    let whole_run = usize::try_from(grid.steps)
+        .unwrap_or(usize::MAX)
+        .saturating_add(2);
+    per_second.clamp(256, 1 << 20).min(whole_run)
 }
 
 /// What to do when a step's deadline has already passed when it is due.

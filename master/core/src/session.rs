@@ -4,11 +4,12 @@
 //! Session::new / Setup::session   instances made and wired (start values not yet set)
 //!   set(name, value)              before initialize: a start value (after the experiment's)
 //!   observe(observer)             an observer of every recorded row
+//!   run_files_beside(results)     telemetry and recordings streamed beside the results
 //!   initialize()                  FMI initialization; the first row (done by the first step if not called)
 //!   step() / step_until(t)        communication steps; get/set by name in between
 //!   run()                         the remaining steps, then finish()
 //!   finish()                      observers finished, instances terminated: the summary
-//!   write_run_files(results)      telemetry and recordings beside the results
+//!   write_run_files(results)      those files finished and named (or the telemetry kept, written)
 //!   close()                       instances freed, companions given time to end
 //! ```
 
@@ -75,6 +76,9 @@ pub struct Session {
     /// ring to the writer thread that calls them.
     observers: SessionObservers,
     telemetry: Option<Telemetry>,
+    /// The results file whose telemetry and recordings are streamed beside it
+    /// ([`Session::run_files_beside`]).
+    run_files: Option<PathBuf>,
     progress: Option<Progress>,
     state: State,
     /// Values set before initialization, applied after the experiment's start values.
@@ -110,6 +114,7 @@ impl Session {
             round_trips: wired.round_trips,
             observers: SessionObservers::Direct(Buffered::new(Vec::new())),
             telemetry: None,
+            run_files: None,
             progress: None,
             state: State::Instantiated,
             pending: Vec::new(),
@@ -127,6 +132,31 @@ impl Session {
     /// The experiment as resolved.
     pub fn resolved(&self) -> &crate::experiment::ResolvedExperiment {
         &self.shared.resolved
+    }
+
+    /// Before initialization: the run's telemetry (`X.telemetry.csv`, real-time
+    /// runs) and the recording of each hardware instance
+    /// (`X.<instance>.recording.csv`) are written beside the results `results`
+    /// (`X.csv`) while the run goes, each by a thread of its own fed through a
+    /// ring, to a temporary file renamed when the run ended (the telemetry's) or by
+    /// [`Session::write_run_files`] (the recordings', once their first line has
+    /// the step count). The
+    /// recordings' files are created here: a folder that cannot be written fails
+    /// before the run. Without it, no recording is kept and the telemetry is kept
+    /// in memory only.
+    pub fn run_files_beside(&mut self, results: &Path) -> Result<(), Error> {
+        if self.state != State::Instantiated || self.run_files.is_some() {
+            return Err(Error::Setup(
+                "run_files_beside: call it once, before the session is initialized".into(),
+            ));
+        }
+        for r in &self.recordings {
+            let path = recording::recording_path(results, &r.instance());
+            r.stream_to(&path)
+                .map_err(|e| Error::Setup(format!("{}: {e}", path.display())))?;
+        }
+        self.run_files = Some(results.to_owned());
+        Ok(())
     }
 
     /// Adds an observer of every recorded row; before the session is initialized.
@@ -279,9 +309,12 @@ impl Session {
         })?;
         // Allocated before the run: nothing per step.
         if shared.resolved.realtime.is_some() && shared.replays_none() {
-            self.telemetry = Some(
-                Telemetry::for_run(&self.system, &shared.grid).with_round_trips(&self.round_trips),
-            );
+            let mut t =
+                Telemetry::for_run(&self.system, &shared.grid).with_round_trips(&self.round_trips);
+            if let Some(results) = &self.run_files {
+                t = t.to_file(&telemetry::telemetry_path(results));
+            }
+            self.telemetry = Some(t);
         }
         // A real-time run's observers run on a writer thread: the loop only copies
         // each row into a ring that holds a second of rows (at most 32 MiB).
@@ -303,6 +336,9 @@ impl Session {
             let mut parts = self.parts();
             Progress::begin(&mut parts, &columns, decimation, &shared.resolved.metrics)
         };
+        for r in &self.recordings {
+            r.started(progress.started());
+        }
         if let Some(flag) = &self.stop {
             progress.stop_when(flag.clone());
         }
@@ -397,13 +433,13 @@ impl Session {
             Ok(s) => s,
             Err(f) => {
                 let mut f = Box::new(f);
-                f.summary.replay = self.replay_reports();
+                self.complete(&mut f.summary);
                 self.failure = Some(f.clone());
                 self.state = State::Failed;
                 return Err(Error::Run(f));
             }
         };
-        summary.replay = self.replay_reports();
+        self.complete(&mut summary);
         for i in 0..self.system.len() {
             if let Err(e) = self.system.slave(i).terminate() {
                 let f = Box::new(RunFailure {
@@ -419,43 +455,71 @@ impl Session {
         Ok(summary)
     }
 
-    /// Writes what the run recorded beside its results `results` (`X.csv`): the
-    /// telemetry of a real-time run (`X.telemetry.csv`) and the recording of every
-    /// hardware instance (`X.<instance>.recording.csv`), each through a temporary
-    /// file and a rename. After the run, whether it completed or not (a failed run
-    /// keeps its steps up to the failure); nothing is written for a run that never
-    /// started. Returns what was written.
+    /// After the run, whether it completed or not (a failed run keeps its steps up
+    /// to the failure): the files streamed beside the results `results`
+    /// ([`Session::run_files_beside`]: the telemetry of a real-time run,
+    /// `X.telemetry.csv`, and the recording of every hardware instance,
+    /// `X.<instance>.recording.csv`) get their names once their threads wrote the
+    /// rest. Without `run_files_beside`, the telemetry's steps kept in memory are
+    /// written here (through a temporary file and a rename). Nothing is written for
+    /// a run that never started. Returns what was written.
     pub fn write_run_files(
-        &self,
+        &mut self,
         results: &Path,
         completed: bool,
     ) -> Result<Vec<(String, PathBuf)>, Error> {
-        let Some(started) = self.progress.as_ref().map(Progress::started) else {
-            return Ok(Vec::new());
+        if self.state == State::Running {
+            return Err(Error::Setup(
+                "write_run_files: the run is still going; finish it first (Session::finish)".into(),
+            ));
+        }
+        let fail = |path: &Path, e: &dyn std::fmt::Display| {
+            Error::Setup(format!("{}: {e}", path.display()))
         };
-        let fail =
-            |path: &Path, e: std::io::Error| Error::Setup(format!("{}: {e}", path.display()));
+        // Every file is finished, also after another's error; the first error is
+        // returned.
+        let mut first_error = None;
         let mut written = Vec::new();
-        if let Some(t) = &self.telemetry {
+        let started = self.progress.is_some();
+        if let Some(t) = self.telemetry.as_mut().filter(|_| started) {
+            t.finish();
             let path = telemetry::telemetry_path(results);
-            t.write_csv(&path).map_err(|e| fail(&path, e))?;
-            if t.dropped() > 0 {
-                tracing::warn!(
-                    "telemetry: {} steps after the first {} were not kept",
-                    t.dropped(),
-                    t.len()
-                );
+            match (t.error(), t.written()) {
+                (Some(e), _) => first_error = Some(fail(&path, &e)),
+                (None, Some(p)) => written.push(("telemetry".to_string(), p.to_owned())),
+                (None, None) => match t.write_csv(&path) {
+                    Ok(()) => {
+                        if t.dropped() > 0 {
+                            tracing::warn!(
+                                "telemetry: {} steps after the first {} were not kept in memory, so not written (Session::run_files_beside writes every step)",
+                                t.dropped(),
+                                t.len()
+                            );
+                        }
+                        written.push(("telemetry".to_string(), path));
+                    }
+                    Err(e) => first_error = Some(fail(&path, &e)),
+                },
             }
-            written.push(("telemetry".to_string(), path));
         }
         for r in &self.recordings {
             let instance = r.instance();
             let path = recording::recording_path(results, &instance);
-            r.write(&path, started, completed)
-                .map_err(|e| fail(&path, e))?;
-            written.push((format!("recording of '{instance}'"), path));
+            match r.finish(completed && started) {
+                Ok(Some(p)) => written.push((format!("recording of '{instance}'"), p)),
+                Ok(None) if started && self.run_files.is_none() => tracing::warn!(
+                    "the recording of '{instance}' was not kept: Session::run_files_beside names its file before the run"
+                ),
+                Ok(None) => {}
+                Err(e) => {
+                    first_error.get_or_insert(fail(&path, &e));
+                }
+            }
         }
-        Ok(written)
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(written),
+        }
     }
 
     /// Where the run is, for a watchdog on another thread: steps completed and the
@@ -543,10 +607,21 @@ impl Session {
         };
         self.progress = Some(progress);
         let mut failure = Box::new(failure);
-        failure.summary.replay = self.replay_reports();
+        self.complete(&mut failure.summary);
         self.failure = Some(failure.clone());
         self.state = State::Failed;
         Error::Run(failure)
+    }
+
+    /// What the summary gets from beyond the loop's parts: the replays' reports
+    /// and the recordings' waits for room in their rings.
+    fn complete(&self, summary: &mut RunSummary) {
+        summary.replay = self.replay_reports();
+        summary.output_waits += self
+            .recordings
+            .iter()
+            .map(RecordingHandle::waits)
+            .sum::<u64>();
     }
 
     fn check_live(&self, what: &str) -> Result<(), Error> {

@@ -722,12 +722,8 @@ fn slaves(shared: &Shared) -> Result<Slaves, Error> {
                 start: grid.start,
             };
             let variables = recorded_variables(resolved, index, description);
-            let (recorded, handle) = Recorded::new(
-                slave,
-                identity,
-                variables,
-                crate::realtime::kept_steps(grid),
-            );
+            let (recorded, handle) =
+                Recorded::new(slave, identity, variables, crate::realtime::ring_rows(grid));
             recordings.push(handle);
             Box::new(recorded)
         } else {

@@ -1,17 +1,24 @@
 //! Per-step telemetry of a real-time run: for every communication step its index,
 //! simulated start time and length, the wall time since the run's start when it
 //! started, how late it started, its wall time, and each instance's `doStep` wall
-//! time in it. Kept in buffers allocated before the run (at most
-//! [`MAX_KEPT_STEPS`](crate::realtime::MAX_KEPT_STEPS) steps; nothing is allocated
-//! per step) and written after it, also after a failed one, to a CSV file beside
-//! the results (`X.csv` -> `X.telemetry.csv`).
+//! time in it.
+//!
+//! The loop copies each step's record into the preallocated ring of a
+//! [`Spool`]; the `cosim-telemetry` thread writes it to a CSV file beside the results
+//! (`X.csv` -> `X.telemetry.csv`, through `X.telemetry.csv.tmp` and a rename once the
+//! run ended, also after a failed one) as the run goes, however long it is, and
+//! keeps the first [`MAX_KEPT_STEPS`](crate::realtime::MAX_KEPT_STEPS) steps in
+//! memory for the summary's percentiles and [`Telemetry::steps`]. Nothing is
+//! allocated, formatted or written on the loop thread.
 
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::observer::CsvRows;
 use crate::realtime::Percentiles;
+use crate::spool::{Sink, Spool};
 use crate::system::System;
 use crate::time::{TICKS_PER_SECOND, TimeGrid};
 
@@ -42,75 +49,289 @@ pub struct StepRecord<'a> {
     pub round_trip: &'a [f64],
 }
 
-/// Per-step telemetry buffers.
-#[derive(Debug)]
-pub struct Telemetry {
-    names: Vec<String>,
-    capacity: usize,
+/// Values of a step in the ring before its `doStep`s and round trips: from, h (ticks),
+/// wall, lateness, step wall (s).
+const FIXED: usize = 5;
+
+/// The columns of the file.
+#[derive(Debug, Clone)]
+struct Layout {
     start: f64,
+    names: Vec<String>,
+    round_trips: Vec<String>,
+}
+
+impl Layout {
+    fn width(&self) -> usize {
+        FIXED + self.names.len() + self.round_trips.len()
+    }
+
+    fn header<W: Write>(&self, rows: &mut CsvRows<W>) -> std::io::Result<()> {
+        for h in ["step", "t_s", "h_s", "wall_s", "lateness_s", "step_wall_s"] {
+            rows.text(h)?;
+        }
+        for n in &self.names {
+            rows.text(&format!("dostep_{n}_s"))?;
+        }
+        for n in &self.round_trips {
+            rows.text(&format!("round_trip_{n}_s"))?;
+        }
+        rows.end()
+    }
+
+    /// Step `step` from its ring row.
+    fn record<'a>(&self, step: u64, row: &'a [f64]) -> StepRecord<'a> {
+        let k = self.names.len();
+        let from_ticks = row[0] as i64;
+        StepRecord {
+            step,
+            t: self.start + from_ticks as f64 / TICKS_PER_SECOND as f64,
+            from_ticks,
+            h_ticks: row[1] as i64,
+            wall: row[2],
+            lateness: row[3],
+            step_wall: row[4],
+            do_step: &row[FIXED..FIXED + k],
+            round_trip: &row[FIXED + k..],
+        }
+    }
+}
+
+/// One step as a line of the file. Reals in their shortest exact form.
+fn write_step<W: Write>(rows: &mut CsvRows<W>, r: &StepRecord<'_>) -> std::io::Result<()> {
+    rows.integer(i128::from(r.step))?;
+    for x in [
+        r.t,
+        r.h_ticks as f64 / TICKS_PER_SECOND as f64,
+        r.wall,
+        r.lateness,
+        r.step_wall,
+    ] {
+        rows.real(x)?;
+    }
+    for &d in r.do_step.iter().chain(r.round_trip) {
+        rows.real(d)?;
+    }
+    rows.end()
+}
+
+/// The steps kept in memory: the ring's rows, one after the other.
+#[derive(Debug, Clone, Default)]
+struct Kept {
+    rows: Vec<f64>,
+    /// Steps beyond the capacity (in the file, not here).
+    dropped: u64,
+}
+
+/// The telemetry thread's sink: every step to the file, the first `capacity` to
+/// memory. Its errors never reach the loop: telemetry never stops a run.
+struct TelemetrySink {
+    layout: Layout,
+    capacity: usize,
+    kept: Kept,
+    file: Option<StreamedFile>,
+    error: Option<String>,
+    steps: u64,
+}
+
+impl TelemetrySink {
+    fn fail(&mut self, e: std::io::Error) {
+        if self.error.is_none() {
+            self.error = Some(e.to_string());
+        }
+        if let Some(f) = self.file.take() {
+            f.abandon();
+        }
+    }
+}
+
+/// What the telemetry thread hands back.
+struct Outcome {
+    kept: Kept,
+    written: Option<PathBuf>,
+    error: Option<String>,
+}
+
+impl Sink for TelemetrySink {
+    type Output = Outcome;
+
+    fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
+        let width = self.layout.width();
+        if self.kept.rows.len() / width.max(1) < self.capacity {
+            self.kept.rows.extend_from_slice(row);
+        } else {
+            self.kept.dropped += 1;
+        }
+        if let Some(f) = self.file.as_mut() {
+            let r = self.layout.record(self.steps, row);
+            if let Err(e) = write_step(&mut f.rows, &r) {
+                self.fail(e);
+            }
+        }
+        self.steps += 1;
+        Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(Err(e)) = self.file.as_mut().map(|f| f.rows.flush()) {
+            self.fail(e);
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, _: std::io::Result<()>) -> Outcome {
+        let written = match self.file.take().map(StreamedFile::commit) {
+            Some(Ok(path)) => Some(path),
+            Some(Err(e)) => {
+                self.fail(e);
+                None
+            }
+            None => None,
+        };
+        Outcome {
+            kept: self.kept,
+            written,
+            error: self.error,
+        }
+    }
+}
+
+/// Per-step telemetry: the loop's end (see the module documentation).
+pub struct Telemetry {
+    layout: Layout,
+    capacity: usize,
     started: Option<Instant>,
-    from: Vec<i64>,
-    h: Vec<i64>,
-    wall: Vec<f64>,
-    lateness: Vec<f64>,
-    step_wall: Vec<f64>,
-    /// `names.len()` values per step.
-    do_step: Vec<f64>,
     /// Each instance's cumulative `doStep` time after the previous step.
     last: Vec<Duration>,
-    /// Steps not kept (beyond the capacity).
-    dropped: u64,
-    /// Hardware instances' round-trip outputs: (instance index, value reference, name).
-    round_trips: Vec<(usize, u32, String)>,
-    /// `round_trips.len()` values per step.
-    round_trip: Vec<f64>,
+    /// Hardware instances' round-trip outputs: (instance index, value reference).
+    probes: Vec<(usize, u32)>,
+    /// The row being made (allocated before the run).
+    row: Vec<f64>,
+    file: Option<PathBuf>,
+    /// Rows the ring holds.
+    ring_rows: usize,
+    spool: Option<Spool<TelemetrySink>>,
+    /// After the run: what the thread kept, wrote, and its error.
+    kept: Kept,
+    written: Option<PathBuf>,
+    error: Option<String>,
+    waits: u64,
+}
+
+impl std::fmt::Debug for Telemetry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Telemetry")
+            .field("instances", &self.layout.names)
+            .field("round_trips", &self.layout.round_trips)
+            .field("file", &self.file)
+            .field("kept", &self.len())
+            .finish_non_exhaustive()
+    }
 }
 
 impl Telemetry {
-    /// Buffers for `capacity` steps of the instances of `system`.
+    /// Telemetry of the instances of `system`, keeping the first `capacity` steps in
+    /// memory.
     pub fn new(system: &System, capacity: usize) -> Telemetry {
         let names: Vec<String> = system.step_times().map(|(n, _, _)| n.to_owned()).collect();
         let k = names.len();
         Telemetry {
             capacity,
-            start: 0.0,
             started: None,
-            from: Vec::with_capacity(capacity),
-            h: Vec::with_capacity(capacity),
-            wall: Vec::with_capacity(capacity),
-            lateness: Vec::with_capacity(capacity),
-            step_wall: Vec::with_capacity(capacity),
-            do_step: Vec::with_capacity(capacity.saturating_mul(k)),
             last: vec![Duration::ZERO; k],
-            dropped: 0,
-            names,
-            round_trips: Vec::new(),
-            round_trip: Vec::new(),
+            probes: Vec::new(),
+            row: vec![0.0; FIXED + k],
+            layout: Layout {
+                start: 0.0,
+                names,
+                round_trips: Vec::new(),
+            },
+            file: None,
+            ring_rows: 1024,
+            spool: None,
+            kept: Kept::default(),
+            written: None,
+            error: None,
+            waits: 0,
         }
     }
 
     /// Also records, after every step, these Real outputs (instance index, value
     /// reference, instance name): the hardware instances' round trips.
     pub fn with_round_trips(mut self, probes: &[(usize, u32, String)]) -> Telemetry {
-        self.round_trip = Vec::with_capacity(self.capacity.saturating_mul(probes.len()));
-        self.round_trips = probes.to_vec();
+        self.probes = probes.iter().map(|(i, vr, _)| (*i, *vr)).collect();
+        self.layout.round_trips = probes.iter().map(|(_, _, n)| n.clone()).collect();
+        self.row = vec![0.0; self.layout.width()];
+        self
+    }
+
+    /// Also writes every step to `path` while the run goes (through `path.tmp`,
+    /// renamed when it ends).
+    pub fn to_file(mut self, path: &Path) -> Telemetry {
+        self.file = Some(path.to_owned());
         self
     }
 
     /// The instances whose round trips are recorded, in the order of
     /// [`StepRecord::round_trip`].
     pub fn round_trip_instances(&self) -> impl Iterator<Item = &str> {
-        self.round_trips.iter().map(|(_, _, n)| n.as_str())
+        self.layout.round_trips.iter().map(String::as_str)
     }
 
-    /// Buffers for a run of `system` over `grid` (see [`crate::realtime::kept_steps`]).
+    /// Telemetry of a run of `system` over `grid`: the steps kept in memory as
+    /// [`crate::realtime::kept_steps`] says, a ring as [`crate::realtime::ring_rows`]
+    /// says.
     pub fn for_run(system: &System, grid: &TimeGrid) -> Telemetry {
-        Telemetry::new(system, crate::realtime::kept_steps(grid))
+        let mut t = Telemetry::new(system, crate::realtime::kept_steps(grid));
+        t.ring_rows = crate::realtime::ring_rows(grid);
+        t
+    }
+
+    /// Before the pacer takes the loop's thread (pinned, real-time: a thread made
+    /// after would inherit that): creates the file and starts the telemetry thread.
+    /// A thread or file that cannot be had is the telemetry's error
+    /// ([`Telemetry::error`]), never the run's.
+    pub(crate) fn open(&mut self, grid: &TimeGrid) {
+        self.layout.start = grid.start;
+        let file = match self
+            .file
+            .as_deref()
+            .map(|p| StreamedFile::create(p, "", |rows| self.layout.header(rows)))
+        {
+            Some(Ok(f)) => Some(f),
+            Some(Err(e)) => {
+                self.error = Some(e.to_string());
+                None
+            }
+            None => None,
+        };
+        let width = self.layout.width();
+        let most = (32 << 20) / (8 * width);
+        let sink = TelemetrySink {
+            layout: self.layout.clone(),
+            capacity: self.capacity,
+            kept: Kept {
+                rows: Vec::with_capacity(self.capacity.min(1 << 16).saturating_mul(width)),
+                dropped: 0,
+            },
+            file,
+            error: None,
+            steps: 0,
+        };
+        match Spool::start(
+            sink,
+            width,
+            self.ring_rows.min(most),
+            "cosim-telemetry",
+            "telemetry",
+        ) {
+            Ok(s) => self.spool = Some(s),
+            Err(e) => self.error = Some(e.to_string()),
+        }
     }
 
     /// At the run's start (`started`, the wall-time origin of every row).
-    pub(crate) fn start(&mut self, system: &System, grid: &TimeGrid, started: Instant) {
-        self.start = grid.start;
+    pub(crate) fn start(&mut self, system: &System, started: Instant) {
         self.started = Some(started);
         for (last, (_, d, _)) in self.last.iter_mut().zip(system.step_times()) {
             *last = d;
@@ -128,48 +349,82 @@ impl Telemetry {
         step_wall: Duration,
         system: &mut System,
     ) {
-        let keep = self.from.len() < self.capacity;
-        if !keep {
-            self.dropped += 1;
-        }
-        for (last, (_, d, _)) in self.last.iter_mut().zip(system.step_times()) {
-            if keep {
-                self.do_step.push(d.saturating_sub(*last).as_secs_f64());
-            }
+        let k = self.layout.names.len();
+        self.row[0] = from as f64;
+        self.row[1] = (to - from) as f64;
+        self.row[2] = began.as_secs_f64();
+        self.row[3] = lateness;
+        self.row[4] = step_wall.as_secs_f64();
+        for (j, (last, (_, d, _))) in self.last.iter_mut().zip(system.step_times()).enumerate() {
+            self.row[FIXED + j] = d.saturating_sub(*last).as_secs_f64();
             *last = d;
         }
-        if keep {
-            for (i, vr, _) in &self.round_trips {
-                let mut x = [f64::NAN];
-                // A failed read leaves NaN: telemetry never stops a run.
-                let _ = system.slave(*i).get_real(&[*vr], &mut x);
-                self.round_trip.push(x[0]);
-            }
-            self.from.push(from);
-            self.h.push(to - from);
-            self.wall.push(began.as_secs_f64());
-            self.lateness.push(lateness);
-            self.step_wall.push(step_wall.as_secs_f64());
+        for (j, &(i, vr)) in self.probes.iter().enumerate() {
+            let mut x = [f64::NAN];
+            // A failed read leaves NaN: telemetry never stops a run.
+            let _ = system.slave(i).get_real(&[vr], &mut x);
+            self.row[FIXED + k + j] = x[0];
+        }
+        if let Some(spool) = self.spool.as_mut() {
+            // The sink never fails: the push only waits while the ring is full.
+            let _ = spool.push(&self.row);
         }
     }
 
-    /// Steps kept.
+    /// After the run: the telemetry thread writes the rest and ends, and the file
+    /// gets its name. Nothing happens when called again.
+    pub(crate) fn finish(&mut self) {
+        let Some(spool) = self.spool.take() else {
+            return;
+        };
+        self.waits = spool.waits();
+        match spool.finish() {
+            Some(outcome) => {
+                self.kept = outcome.kept;
+                self.written = outcome.written;
+                if self.error.is_none() {
+                    self.error = outcome.error;
+                }
+            }
+            None => self.error = Some("the telemetry thread panicked".into()),
+        }
+    }
+
+    /// Times the loop found the ring full and waited for the telemetry thread.
+    pub fn waits(&self) -> u64 {
+        match &self.spool {
+            Some(s) => s.waits(),
+            None => self.waits,
+        }
+    }
+
+    /// Steps kept in memory (after the run).
     pub fn len(&self) -> usize {
-        self.from.len()
+        self.kept.rows.len() / self.layout.width()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.from.is_empty()
+        self.len() == 0
     }
 
-    /// Steps that did not fit in the buffers.
+    /// Steps not kept in memory (beyond the capacity; the file has them).
     pub fn dropped(&self) -> u64 {
-        self.dropped
+        self.kept.dropped
+    }
+
+    /// The file the run's steps were written to, once the run ended.
+    pub fn written(&self) -> Option<&Path> {
+        self.written.as_deref()
+    }
+
+    /// Why the file could not be written (the run went on without it).
+    pub fn error(&self) -> Option<&str> {
+        self.error.as_deref()
     }
 
     /// The instances, in the order of [`StepRecord::do_step`].
     pub fn instances(&self) -> &[String] {
-        &self.names
+        &self.layout.names
     }
 
     /// When the run started (the origin of [`StepRecord::wall`]), once it has.
@@ -177,101 +432,162 @@ impl Telemetry {
         self.started
     }
 
-    /// Step `i`.
+    /// Step `i` of those kept.
     pub fn step(&self, i: usize) -> StepRecord<'_> {
-        let k = self.names.len();
-        StepRecord {
-            step: i as u64,
-            t: self.start + self.from[i] as f64 / TICKS_PER_SECOND as f64,
-            from_ticks: self.from[i],
-            h_ticks: self.h[i],
-            wall: self.wall[i],
-            lateness: self.lateness[i],
-            step_wall: self.step_wall[i],
-            do_step: &self.do_step[i * k..(i + 1) * k],
-            round_trip: &self.round_trip
-                [i * self.round_trips.len()..(i + 1) * self.round_trips.len()],
-        }
+        let w = self.layout.width();
+        self.layout
+            .record(i as u64, &self.kept.rows[i * w..(i + 1) * w])
     }
 
     pub fn steps(&self) -> impl Iterator<Item = StepRecord<'_>> {
         (0..self.len()).map(|i| self.step(i))
     }
 
-    /// p50, p99, p99.9 and max of each instance's per-step `doStep` time.
+    /// p50, p99, p99.9 and max of each instance's per-step `doStep` time (over the
+    /// steps kept).
     pub fn do_step_percentiles(&self) -> Vec<(String, Percentiles)> {
-        column_percentiles(self.names.iter(), &self.do_step, |_| true)
+        self.column_percentiles(FIXED, &self.layout.names, |_| true)
     }
 
     /// p50, p99, p99.9 and max of each hardware instance's round trip, over its
-    /// steps (a round trip repeats after a lost reply, as the adapter outputs it).
+    /// steps kept (a round trip repeats after a lost reply, as the adapter outputs
+    /// it).
     pub fn round_trip_percentiles(&self) -> Vec<(String, Percentiles)> {
-        column_percentiles(
-            self.round_trips.iter().map(|(_, _, n)| n),
-            &self.round_trip,
+        self.column_percentiles(
+            FIXED + self.layout.names.len(),
+            &self.layout.round_trips,
             |x| x.is_finite() && x > 0.0,
         )
     }
 
-    /// Writes the kept steps as CSV (through a temporary file, so a file that exists
+    fn column_percentiles(
+        &self,
+        first: usize,
+        names: &[String],
+        keep: impl Fn(f64) -> bool,
+    ) -> Vec<(String, Percentiles)> {
+        let w = self.layout.width();
+        names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                let mut v: Vec<f64> = self
+                    .kept
+                    .rows
+                    .iter()
+                    .skip(first + j)
+                    .step_by(w)
+                    .copied()
+                    .filter(|x| keep(*x))
+                    .collect();
+                (name.clone(), Percentiles::of(&mut v))
+            })
+            .collect()
+    }
+
+    /// Writes the steps kept as CSV (through a temporary file, so a file that exists
     /// is complete): `step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_<instance>_s...,
-    /// round_trip_<hardware instance>_s...`.
-    /// Reals are written in their shortest exact form.
+    /// round_trip_<hardware instance>_s...`, as the streamed file.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         write_atomically(path, |w| {
             let mut rows = CsvRows::new(w);
-            for h in ["step", "t_s", "h_s", "wall_s", "lateness_s", "step_wall_s"] {
-                rows.text(h)?;
-            }
-            for n in &self.names {
-                rows.text(&format!("dostep_{n}_s"))?;
-            }
-            for (_, _, n) in &self.round_trips {
-                rows.text(&format!("round_trip_{n}_s"))?;
-            }
-            rows.end()?;
+            self.layout.header(&mut rows)?;
             for r in self.steps() {
-                rows.integer(i128::from(r.step))?;
-                for x in [
-                    r.t,
-                    r.h_ticks as f64 / TICKS_PER_SECOND as f64,
-                    r.wall,
-                    r.lateness,
-                    r.step_wall,
-                ] {
-                    rows.real(x)?;
-                }
-                for &d in r.do_step.iter().chain(r.round_trip) {
-                    rows.real(d)?;
-                }
-                rows.end()?;
+                write_step(&mut rows, &r)?;
             }
             rows.flush()
         })
     }
 }
 
-/// Percentiles of each column of `values` (one row per step, a column per name),
-/// over the values `keep` accepts.
-fn column_percentiles<'a>(
-    names: impl ExactSizeIterator<Item = &'a String>,
-    values: &[f64],
-    keep: impl Fn(f64) -> bool,
-) -> Vec<(String, Percentiles)> {
-    let k = names.len();
-    names
-        .enumerate()
-        .map(|(j, name)| {
-            let mut v: Vec<f64> = values
-                .iter()
-                .skip(j)
-                .step_by(k)
-                .copied()
-                .filter(|x| keep(*x))
-                .collect();
-            (name.clone(), Percentiles::of(&mut v))
-        })
-        .collect()
+impl Drop for Telemetry {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
+
+/// A file written while the run goes: rows go to `path.tmp` (the folder is made if
+/// missing), which [`StreamedFile::commit`] syncs and renames to `path`, so a file
+/// that exists under its name is complete. Dropped uncommitted (given up, an
+/// error), the temporary file is removed; a process that dies leaves it.
+pub(crate) struct StreamedFile {
+    pub(crate) rows: CsvRows<File>,
+    tmp: PathBuf,
+    path: PathBuf,
+    committed: bool,
+}
+
+impl Drop for StreamedFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+impl StreamedFile {
+    /// Creates `path.tmp` and writes `line` (as it is: the recording's first line)
+    /// then `head` to it.
+    pub(crate) fn create(
+        path: &Path,
+        line: &str,
+        head: impl FnOnce(&mut CsvRows<File>) -> std::io::Result<()>,
+    ) -> std::io::Result<StreamedFile> {
+        let context = |e: std::io::Error| {
+            std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(context)?;
+        }
+        let tmp = tmp_path(path);
+        let file = File::create(&tmp).map_err(context)?;
+        // From here on a failure removes the temporary file (Drop).
+        let mut f = StreamedFile {
+            rows: CsvRows::new(file),
+            tmp,
+            path: path.to_owned(),
+            committed: false,
+        };
+        // (`&File` writes: nothing is buffered in the CSV writer yet.)
+        f.rows
+            .get_ref()
+            .write_all(line.as_bytes())
+            .map_err(context)?;
+        head(&mut f.rows).map_err(context)?;
+        Ok(f)
+    }
+
+    /// Everything written, synced and renamed to its name; `last` may still change
+    /// the file (the recording's first line). Returns the name.
+    pub(crate) fn commit_with(
+        mut self,
+        last: impl FnOnce(&File) -> std::io::Result<()>,
+    ) -> std::io::Result<PathBuf> {
+        let path = self.path.clone();
+        let context = |e: std::io::Error| {
+            std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
+        };
+        self.rows.flush().map_err(context)?;
+        let file = self.rows.get_ref();
+        last(file).map_err(context)?;
+        file.sync_all().map_err(context)?;
+        std::fs::rename(&self.tmp, &path).map_err(context)?;
+        self.committed = true;
+        Ok(path)
+    }
+
+    pub(crate) fn commit(self) -> std::io::Result<PathBuf> {
+        self.commit_with(|_| Ok(()))
+    }
+
+    /// Given up (an error, or a run that never started): the temporary file goes.
+    pub(crate) fn abandon(self) {}
+}
+
+fn tmp_path(path: &Path) -> PathBuf {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    PathBuf::from(tmp)
 }
 
 /// Writes `path` through `path.tmp` and a rename, so that a file that exists under
@@ -286,9 +602,7 @@ pub fn write_atomically(
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(context)?;
     }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
+    let tmp = tmp_path(path);
     let file = std::fs::File::create(&tmp).map_err(context)?;
     let mut w = std::io::BufWriter::new(file);
     write(&mut w).map_err(context)?;

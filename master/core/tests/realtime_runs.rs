@@ -18,7 +18,7 @@ use std::time::Duration;
 use cosim_core::algorithm::{self, Jacobi, Parallel};
 use cosim_core::execution::{self, RunSummary, Timing};
 use cosim_core::mock::MockSlave;
-use cosim_core::realtime::{self, Measured, MissedDeadline, MockClock, Paced, Pacer};
+use cosim_core::realtime::{self, FreeRunning, Measured, MissedDeadline, MockClock, Paced, Pacer};
 use cosim_core::scaled::TimeScaled;
 use cosim_core::slave::{Slave, StepOutcome};
 use cosim_core::system::{Connection, Port, PortType, System};
@@ -232,6 +232,81 @@ fn telemetry_of_a_failed_run_keeps_the_steps_before_the_failure() {
     let path = dir.path().join("x.telemetry.csv");
     telemetry.write_csv(&path).unwrap();
     assert_eq!(std::fs::read_to_string(&path).unwrap().lines().count(), 21);
+}
+
+/// Streamed to its file as the run goes: the file has every step, also beyond the
+/// steps kept in memory for the percentiles (here 10 of 50), those kept are the
+/// file's first lines bit for bit, and the file appears under its name (not as
+/// `.tmp`) when the run ended.
+#[test]
+fn telemetry_streams_every_step_to_its_file_beyond_the_steps_kept() {
+    let mut system = pair(
+        Box::new(sleeper("a", |_| Duration::ZERO)),
+        Box::new(sleeper("b", |_| Duration::ZERO)),
+    );
+    let grid = TimeGrid::new(0.0, 0.05, 1e-3).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("out").join("run.telemetry.csv");
+    let mut telemetry = Telemetry::new(&system, 10).to_file(&path);
+    let s = run(&mut system, &grid, &mut FreeRunning, &mut telemetry).unwrap();
+    assert_eq!(s.steps, 50);
+    assert_eq!((telemetry.len(), telemetry.dropped()), (10, 40));
+    assert_eq!(telemetry.written(), Some(path.as_path()));
+    assert_eq!(telemetry.error(), None);
+    assert!(!dir.path().join("out/run.telemetry.csv.tmp").exists());
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_a_s,dostep_b_s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 50);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], k as f64);
+        // t = k ms on the nanosecond grid, h = 1 ms.
+        assert_eq!(r[1].to_bits(), (k as f64 * 1e6 / 1e9).to_bits(), "step {k}");
+        assert_eq!(r[2], 1e-3);
+        assert!(r[3] >= 0.0 && r[5] >= 0.0);
+    }
+    for (r, t) in rows.iter().zip(telemetry.steps()) {
+        let kept = [
+            t.step as f64,
+            t.t,
+            t.h_ticks as f64 * NS,
+            t.wall,
+            t.lateness,
+            t.step_wall,
+            t.do_step[0],
+            t.do_step[1],
+        ];
+        assert_eq!(
+            r.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            kept.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+    }
+}
+
+/// A telemetry file that cannot be made is the telemetry's error, not the run's.
+#[test]
+fn a_telemetry_file_that_cannot_be_made_does_not_stop_the_run() {
+    let mut system = pair(
+        Box::new(sleeper("a", |_| Duration::ZERO)),
+        Box::new(sleeper("b", |_| Duration::ZERO)),
+    );
+    let grid = TimeGrid::new(0.0, 0.01, 1e-3).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    // A file where the folder should be.
+    std::fs::write(dir.path().join("out"), "").unwrap();
+    let path = dir.path().join("out").join("run.telemetry.csv");
+    let mut telemetry = Telemetry::new(&system, 100).to_file(&path);
+    let s = run(&mut system, &grid, &mut FreeRunning, &mut telemetry).unwrap();
+    assert_eq!((s.steps, telemetry.len()), (10, 10));
+    assert_eq!(telemetry.written(), None);
+    let e = telemetry.error().unwrap();
+    assert!(e.contains("run.telemetry.csv"), "{e}");
 }
 
 /// The steps of a measured-interval run and the pacer that took them.

@@ -15,7 +15,7 @@ use cosim_core::algorithm::{self, Jacobi, Parallel};
 use cosim_core::execution::{self, RunFailure, RunSummary, Timing};
 use cosim_core::mock::MockSlave;
 use cosim_core::observer::{Column, CsvWriter, Observer};
-use cosim_core::realtime::{FreeRunning, Measured, MissedDeadline, Paced, Pacer, kept_steps};
+use cosim_core::realtime::{FreeRunning, Measured, MissedDeadline, Paced, Pacer, ring_rows};
 use cosim_core::recording::{
     Identity, Recorded, Recording, RecordingHandle, ReplayReport, ReplaySchedule, ReplaySlave,
     Variable, Variables,
@@ -192,26 +192,38 @@ struct Live {
 }
 
 fn live(dir: &Path, grid: &TimeGrid, pacer: &mut dyn Pacer, model: MockSlave) -> Live {
-    live_with_capacity(dir, grid, pacer, model, kept_steps(grid))
+    live_with_ring(dir, grid, pacer, model, ring_rows(grid), false)
 }
 
-fn live_with_capacity(
+fn live_with_ring(
     dir: &Path,
     grid: &TimeGrid,
     pacer: &mut dyn Pacer,
     model: MockSlave,
-    capacity: usize,
+    ring_rows: usize,
+    origin_first: bool,
 ) -> Live {
-    let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), capacity);
-    let mut system = wire(Box::new(recorded), Box::new(model));
+    let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), ring_rows);
     let results = dir.join("live.csv");
+    let recording = cosim_core::recording::recording_path(&results, "rig");
+    handle.stream_to(&recording).unwrap();
+    // A Session gives the run's start as the run starts. Here it is the summary's,
+    // known after the run, so the writer holds the rows until then; or, with
+    // `origin_first`, an instant before the run, so they are written as they come.
+    if origin_first {
+        handle.started(std::time::Instant::now());
+    }
+    let mut system = wire(Box::new(recorded), Box::new(model));
     let outcome = run_to_csv(&mut system, grid, pacer, &results);
     let started = match &outcome {
         Ok(s) => s.started,
         Err(f) => f.summary.started,
     };
-    let recording = cosim_core::recording::recording_path(&results, "rig");
-    handle.write(&recording, started, outcome.is_ok()).unwrap();
+    handle.started(started);
+    assert_eq!(
+        handle.finish(outcome.is_ok()).unwrap().as_deref(),
+        Some(recording.as_path())
+    );
     Live {
         results,
         recording,
@@ -268,8 +280,9 @@ fn a_paced_live_run_replays_bit_for_bit() {
     assert_eq!(l.handle.steps(), 50);
     let text = std::fs::read_to_string(&l.recording).unwrap();
     let lines: Vec<&str> = text.lines().collect();
+    // (The first line's end is written over spaces reserved for it.)
     assert_eq!(
-        lines[0],
+        lines[0].trim_end(),
         "# cosim-recording version=1 experiment=\"record_replay\" instance=\"rig\" guid=\"{rig-mock}\" start=0.0 steps=50 run=\"completed\""
     );
     assert_eq!(
@@ -391,25 +404,81 @@ fn a_failed_live_run_keeps_its_recording_up_to_the_failure() {
     );
 }
 
-/// More steps than the buffer holds: the first ones are kept, the file says how
-/// many were not, and a replay of the whole run is refused.
+/// More steps than the ring holds, written as they come: nothing is lost, the file
+/// says how many steps it has, and the whole run replays identically.
 #[test]
-fn a_recording_longer_than_its_buffer_keeps_the_first_steps_and_says_so() {
+fn a_recording_longer_than_its_ring_loses_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let g = grid(0.02);
-    let l = live_with_capacity(dir.path(), &g, &mut FreeRunning, model(1.0), 10);
+    let l = live_with_ring(dir.path(), &g, &mut FreeRunning, model(1.0), 3, true);
     l.outcome.unwrap();
-    assert_eq!((l.handle.steps(), l.handle.dropped()), (10, 10));
+    assert_eq!(l.handle.steps(), 20);
     let text = std::fs::read_to_string(&l.recording).unwrap();
+    let first = text.lines().next().unwrap();
     assert!(
-        text.lines()
-            .next()
-            .unwrap()
-            .ends_with("steps=10 run=\"completed\" truncated=10")
+        first.trim_end().ends_with("steps=20 run=\"completed\""),
+        "{first}"
     );
+    assert!(!dir.path().join("live.rig.recording.csv.tmp").exists());
     let rec = Recording::read(&l.recording).unwrap();
-    assert_eq!(rec.steps(), 10);
-    assert!(ReplaySchedule::new(&[&rec], &g).is_err());
+    assert_eq!(rec.steps(), 20);
+    let (_, report, _) = replay(dir.path(), &l.recording, &g, model(1.0));
+    assert!(report.identical(), "{report:?}");
+}
+
+/// A recording never finished (its session dropped, a panic) is finished as a
+/// failed run with the steps written; one whose instance never initialized leaves
+/// no file at all, not even its temporary one; and a file named after the
+/// instance initialized is refused (it would miss the start).
+#[test]
+fn unfinished_and_unstarted_recordings_and_a_late_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = grid(0.01);
+    // Dropped unfinished.
+    let dropped = dir.path().join("dropped.rig.recording.csv");
+    {
+        let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
+        handle.stream_to(&dropped).unwrap();
+        handle.started(std::time::Instant::now());
+        let mut system = wire(Box::new(recorded), Box::new(model(1.0)));
+        run_to_csv(
+            &mut system,
+            &g,
+            &mut FreeRunning,
+            &dir.path().join("dropped.csv"),
+        )
+        .unwrap();
+    }
+    let text = std::fs::read_to_string(&dropped).unwrap();
+    let first = text.lines().next().unwrap();
+    assert!(
+        first.trim_end().ends_with("steps=10 run=\"failed\""),
+        "{first}"
+    );
+    assert_eq!(Recording::read(&dropped).unwrap().steps(), 10);
+    assert!(!dir.path().join("dropped.rig.recording.csv.tmp").exists());
+
+    // Never initialized: no file.
+    let never = dir.path().join("never.rig.recording.csv");
+    let (_recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
+    handle.stream_to(&never).unwrap();
+    assert!(dir.path().join("never.rig.recording.csv.tmp").exists());
+    assert_eq!(handle.finish(false).unwrap(), None);
+    assert!(!never.exists() && !dir.path().join("never.rig.recording.csv.tmp").exists());
+
+    // Named too late.
+    let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
+    let mut system = wire(Box::new(recorded), Box::new(model(1.0)));
+    algorithm::initialize(&mut system, &g, None, |_| Ok(())).unwrap();
+    let e = handle
+        .stream_to(&dir.path().join("late.csv"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("named after its instance was initialized"),
+        "{e}"
+    );
+    assert!(!dir.path().join("late.csv.tmp").exists());
 }
 
 fn parse(text: &str) -> String {

@@ -207,3 +207,133 @@ fn a_real_time_runs_rows_go_through_the_writer_thread_to_the_same_file() {
         "the writer thread's file differs from the loop's"
     );
 }
+
+/// A paced session with its run files named before the run: the telemetry goes to
+/// `X.telemetry.csv` with every step (renamed from `.tmp` when the run ended), and
+/// run_files_beside is refused once the session is initialized or a second time,
+/// write_run_files while the run is going.
+#[test]
+fn a_real_time_runs_telemetry_is_streamed_beside_its_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("press.csv");
+    let mut s = Session::new(&long_press(true), &SessionOptions::default()).unwrap();
+    s.run_files_beside(&results).unwrap();
+    let e = s.run_files_beside(&results).unwrap_err().to_string();
+    assert!(
+        e.contains("call it once, before the session is initialized"),
+        "{e}"
+    );
+    s.run().unwrap();
+    let telemetry = dir.path().join("press.telemetry.csv");
+    let files = s.write_run_files(&results, true).unwrap();
+    assert_eq!(files, [("telemetry".to_string(), telemetry.clone())]);
+    assert!(!dir.path().join("press.telemetry.csv.tmp").exists());
+    let text = std::fs::read_to_string(&telemetry).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        "step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_ground_s"
+    );
+    assert_eq!(lines.len(), 1 + 1000);
+    assert!(
+        lines[1000].starts_with("999,0.999,0.001,"),
+        "{}",
+        lines[1000]
+    );
+    // A second call writes nothing again and says the same.
+    assert_eq!(s.write_run_files(&results, true).unwrap(), files);
+
+    let mut late = Session::new(&long_press(true), &SessionOptions::default()).unwrap();
+    late.initialize().unwrap();
+    let e = late.run_files_beside(&results).unwrap_err().to_string();
+    assert!(e.contains("before the session is initialized"), "{e}");
+    let e = late
+        .write_run_files(&results, true)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("the run is still going; finish it first"), "{e}");
+}
+
+/// Linux: the `Cpus_allowed_list` of thread `tid` of this process (`None`: the
+/// thread is gone).
+fn cpus_of(tid: &str) -> Option<String> {
+    cpus_in(&std::fs::read_to_string(format!("/proc/self/task/{tid}/status")).ok()?)
+}
+
+fn cpus_in(status: &str) -> Option<String> {
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .map(|v| v.trim().to_string())
+}
+
+/// The threads of this process named `name`.
+fn threads_named(name: &str) -> Vec<String> {
+    std::fs::read_dir("/proc/self/task")
+        .unwrap()
+        .filter_map(|e| {
+            let tid = e.ok()?.file_name().into_string().ok()?;
+            let comm = std::fs::read_to_string(format!("/proc/self/task/{tid}/comm")).ok()?;
+            (comm.trim() == name).then_some(tid)
+        })
+        .collect()
+}
+
+/// The results writer and telemetry threads of a pinned run are made before the
+/// loop's thread is pinned: they keep the CPUs the process had, so they can run
+/// beside the loop instead of on its core.
+#[cfg(target_os = "linux")]
+#[test]
+fn the_writer_threads_are_not_pinned_with_the_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("press.csv");
+    let exp = press_for(1.0).realtime(cosim_core::experiment::RealTimeSpec {
+        pin_cpu: true,
+        realtime_class: false,
+        ..cosim_core::experiment::RealTimeSpec::paced(1e-3)
+    });
+    // On a thread of its own: the pin is that thread's.
+    std::thread::spawn(move || {
+        let me = || cpus_in(&std::fs::read_to_string("/proc/thread-self/status").unwrap()).unwrap();
+        let before = me();
+        let earlier: Vec<String> = ["cosim-writer", "cosim-telemetry"]
+            .iter()
+            .flat_map(|n| threads_named(n))
+            .collect();
+        let mut s = Session::new(&exp, &SessionOptions::default()).unwrap();
+        s.observe(Box::new(
+            cosim_core::observer::CsvWriter::create(&results).unwrap(),
+        ));
+        s.run_files_beside(&results).unwrap();
+        s.step().unwrap();
+        let pinned = me();
+        if before.contains(['-', ',']) {
+            // More than one CPU was allowed: the loop's thread is pinned to one.
+            assert_ne!(pinned, before, "the loop's thread was not pinned");
+        }
+        for name in ["cosim-writer", "cosim-telemetry"] {
+            // A thread names itself once it runs: wait for it (on a busy machine
+            // that may take a while).
+            let waited = std::time::Instant::now();
+            let tids = loop {
+                let tids: Vec<String> = threads_named(name)
+                    .into_iter()
+                    .filter(|t| !earlier.contains(t))
+                    .collect();
+                if !tids.is_empty() {
+                    break tids;
+                }
+                assert!(waited.elapsed().as_secs() < 60, "no {name} thread");
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            };
+            for tid in tids {
+                if let Some(cpus) = cpus_of(&tid) {
+                    assert_eq!(cpus, before, "{name} (the loop is on {pinned})");
+                }
+            }
+        }
+        s.run().unwrap();
+    })
+    .join()
+    .unwrap();
+}

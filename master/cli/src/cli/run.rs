@@ -536,6 +536,14 @@ fn execute(args: &Args, cache: &Path) -> Result<u8, Error> {
     if bare {
         csv = csv.fmpy_header(&format!("{BARE}."));
     }
+    // Telemetry and hardware recordings are written beside the results as the run
+    // goes (the recordings' files are created now: before any wait).
+    if let Err(e) = session.run_files_beside(&output) {
+        if let Some(live) = live {
+            live.end(Some(&e));
+        }
+        return Err(e);
+    }
     if args.write_every > 1 {
         session.observe(Box::new(Decimated::new(csv, args.write_every)));
     } else {

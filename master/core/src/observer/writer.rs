@@ -1,50 +1,42 @@
 //! The observers of a real-time run, on their own thread.
 //!
 //! The loop thread copies each recorded row (time, then one value per column) into
-//! a preallocated single-producer single-consumer ring (`rtrb`: wait-free, no
-//! allocation, no lock, no system call); the writer thread takes the rows out in
-//! batches, gives each to every observer and flushes them once per batch (a results
-//! file gets one `write` of whole lines per batch instead of one per row). The loop
-//! thread never formats a number or touches a file.
+//! the preallocated lock-free ring of a [`Spool`]; the writer thread takes the rows
+//! out in batches, gives each to every observer and flushes them once per batch (a
+//! results file gets one `write` of whole lines per batch instead of one per row).
+//! The loop thread never formats a number or touches a file.
 //!
 //! Nothing is dropped: when the ring is full (the disk stalled for longer than the
 //! ring holds) the loop waits for room, and the run's summary counts those waits.
 //! When an observer fails, the next row the loop hands on fails with its error, and
 //! the run ends as any failed run does (the rows written so far stay valid).
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
-use std::time::Duration;
-
-use rtrb::{Consumer, Producer, RingBuffer};
-
 use super::{Column, Direct, Observers};
+use crate::spool::{Sink, Spool};
 
-/// How long the writer sleeps when the ring is empty. Rows reach the observers at
-/// most this much later than the loop made them; the loop never waits for it.
-const POLL: Duration = Duration::from_millis(1);
+/// The observers, as the writer thread's sink.
+struct ObserversSink(Direct);
 
-/// How long the loop sleeps while the ring is full, before it looks again.
-const FULL_WAIT: Duration = Duration::from_micros(100);
+impl Sink for ObserversSink {
+    type Output = (Direct, std::io::Result<()>);
 
-/// What the two threads share besides the ring.
-#[derive(Default)]
-struct Shared {
-    /// Set by the loop: no more rows will come.
-    closed: AtomicBool,
-    /// Set by the writer when an observer failed (the error is in `error`).
-    failed: AtomicBool,
-    error: Mutex<Option<String>>,
-}
+    fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
+        for o in self.0.iter_mut() {
+            o.observe(row[0], &row[1..])?;
+        }
+        Ok(())
+    }
 
-impl Shared {
-    fn error(&self) -> std::io::Error {
-        let e = self.error.lock().unwrap_or_else(|p| p.into_inner());
-        std::io::Error::other(
-            e.clone()
-                .unwrap_or_else(|| "the results writer thread ended".into()),
-        )
+    fn flush(&mut self) -> std::io::Result<()> {
+        for o in self.0.iter_mut() {
+            o.flush()?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, result: std::io::Result<()>) -> Self::Output {
+        let finished = Observers::finish(&mut self.0);
+        (self.0, result.and(finished))
     }
 }
 
@@ -54,10 +46,7 @@ impl Shared {
 pub struct WriterThread {
     observers: Option<Direct>,
     rows: usize,
-    width: usize,
-    producer: Option<Producer<f64>>,
-    thread: Option<JoinHandle<(Direct, std::io::Result<()>)>>,
-    shared: Arc<Shared>,
+    spool: Option<Spool<ObserversSink>>,
     waits: u64,
     empty: bool,
 }
@@ -70,17 +59,14 @@ impl WriterThread {
             empty: observers.is_empty(),
             observers: Some(observers),
             rows: rows.max(2),
-            width: 1,
-            producer: None,
-            thread: None,
-            shared: Arc::default(),
+            spool: None,
             waits: 0,
         }
     }
 
     /// Rows that fit in the ring now (0 before the start).
     pub fn room(&self) -> usize {
-        self.producer.as_ref().map_or(0, |p| p.slots() / self.width)
+        self.spool.as_ref().map_or(0, Spool::room)
     }
 }
 
@@ -100,84 +86,56 @@ impl Observers for WriterThread {
             self.observers = Some(observers);
             return Err(e);
         }
-        self.width = columns.len() + 1;
-        let (producer, consumer) = RingBuffer::new(self.rows * self.width);
-        let shared = self.shared.clone();
-        let width = self.width;
-        let spawned = std::thread::Builder::new()
-            .name("cosim-writer".into())
-            .spawn(move || write_rows(observers, consumer, width, &shared));
-        match spawned {
-            Ok(handle) => {
-                self.thread = Some(handle);
-                self.producer = Some(producer);
-                Ok(())
-            }
-            Err(e) => Err(std::io::Error::new(
-                e.kind(),
-                format!("cannot start the results writer thread: {e}"),
-            )),
-        }
+        let sink = ObserversSink(observers);
+        self.spool = Some(Spool::start(
+            sink,
+            columns.len() + 1,
+            self.rows,
+            "cosim-writer",
+            "results writer",
+        )?);
+        Ok(())
     }
 
     fn observe(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
-        let Some(producer) = self.producer.as_mut() else {
+        let Some(spool) = self.spool.as_mut() else {
             return Err(std::io::Error::other(
                 "a row before the writer thread was started, or after it finished",
             ));
         };
-        if values.len() + 1 != self.width {
+        if values.len() + 1 != spool.width() {
             // The ring has no frames: a row of another width would shift every
             // later one.
             return Err(std::io::Error::other(format!(
                 "a row of {} values for {} columns",
                 values.len(),
-                self.width - 1
+                spool.width() - 1
             )));
         }
-        let mut waited = false;
-        loop {
-            if self.shared.failed.load(Ordering::Acquire) {
-                return Err(self.shared.error());
+        let result = spool.push_with(|a, b| {
+            let row = std::iter::once(time).chain(values.iter().copied());
+            for (slot, x) in a.iter_mut().chain(b.iter_mut()).zip(row) {
+                *slot = x;
             }
-            if let Ok(mut chunk) = producer.write_chunk(self.width) {
-                let (a, b) = chunk.as_mut_slices();
-                let row = std::iter::once(time).chain(values.iter().copied());
-                for (slot, x) in a.iter_mut().chain(b.iter_mut()).zip(row) {
-                    *slot = x;
-                }
-                chunk.commit_all();
-                return Ok(());
-            }
-            if !waited {
-                waited = true;
-                self.waits += 1;
-            }
-            if self.thread.as_ref().is_none_or(JoinHandle::is_finished) {
-                return Err(self.shared.error());
-            }
-            // The writer fell more than the whole ring behind: wait for it (on the
-            // loop's own core it could not run while the loop spins).
-            std::thread::sleep(FULL_WAIT);
-        }
+        });
+        self.waits = spool.waits();
+        result
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        self.shared.closed.store(true, Ordering::Release);
-        self.producer = None;
-        let Some(thread) = self.thread.take() else {
+        let Some(spool) = self.spool.take() else {
             // Never started: finish the observers here.
             return match self.observers.as_mut() {
                 Some(o) => Observers::finish(o),
                 None => Ok(()),
             };
         };
-        match thread.join() {
-            Ok((observers, result)) => {
+        match spool.finish() {
+            Some((observers, result)) => {
                 self.observers = Some(observers);
                 result
             }
-            Err(_) => Err(std::io::Error::other(
+            None => Err(std::io::Error::other(
                 "the results writer thread panicked; the results file holds the rows written before",
             )),
         }
@@ -188,58 +146,13 @@ impl Observers for WriterThread {
     }
 }
 
-/// The writer thread: batches of rows to the observers until the loop closes the
-/// ring and it is empty; then the observers are finished. Returns the observers
-/// and the first error.
-fn write_rows(
-    mut observers: Direct,
-    mut consumer: Consumer<f64>,
-    width: usize,
-    shared: &Shared,
-) -> (Direct, std::io::Result<()>) {
-    let mut row = vec![0.0; width];
-    let result = (|| -> std::io::Result<()> {
-        loop {
-            // Read before looking at the ring: rows committed before the close are
-            // then seen below.
-            let closed = shared.closed.load(Ordering::Acquire);
-            let batch = consumer.slots() / width;
-            if batch == 0 {
-                if closed {
-                    return Ok(());
-                }
-                std::thread::sleep(POLL);
-                continue;
-            }
-            for _ in 0..batch {
-                let chunk = consumer
-                    .read_chunk(width)
-                    .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let (a, b) = chunk.as_slices();
-                row[..a.len()].copy_from_slice(a);
-                row[a.len()..].copy_from_slice(b);
-                chunk.commit_all();
-                for o in observers.iter_mut() {
-                    o.observe(row[0], &row[1..])?;
-                }
-            }
-            for o in observers.iter_mut() {
-                o.flush()?;
-            }
-        }
-    })();
-    if let Err(e) = &result {
-        *shared.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
-        shared.failed.store(true, Ordering::Release);
-    }
-    let finished = Observers::finish(&mut observers);
-    (observers, result.and(finished))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::observer::{MemoryRecorder, Observer};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
 
     fn columns(n: usize) -> Vec<Column> {
         (0..n)
@@ -290,9 +203,8 @@ mod tests {
     #[test]
     fn every_row_arrives_in_order_bit_for_bit() {
         let shared = MemoryRecorder::shared();
-        // A ring of 3 rows for 1000 rows: it wraps, rows straddle its end (width 4
-        // does not divide 3 x 4 + the offsets of a wrapped chunk), and the loop
-        // may have to wait.
+        // A ring of 3 rows for 1000 rows: it goes round, and the loop may have to
+        // wait.
         let mut w = WriterThread::new(vec![Box::new(shared.clone())], 3);
         w.start(&columns(3)).unwrap();
         let rows: Vec<[f64; 3]> = (0..1000)

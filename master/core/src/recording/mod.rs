@@ -2,10 +2,13 @@
 //!
 //! An instance marked `hardware = true` (a robot adapter) is wrapped in a
 //! [`Recorded`] slave for the run: after every `doStep` it reads all of the
-//! instance's outputs (what came back from the hardware) into a buffer allocated
-//! before the run, with the step's `t`, `h`, the call's wall-clock start and end, and
-//! the inputs the master had set for that step. After the run (also a failed one)
-//! the buffer is written to `X.<instance>.recording.csv` beside the results `X.csv`.
+//! instance's outputs (what came back from the hardware) and pushes them, with the
+//! step's `t`, `h`, the call's wall-clock start and end, and the inputs the master
+//! had set for that step, into a ring allocated before the run. A writer thread
+//! writes them to `X.<instance>.recording.csv.tmp` beside the results `X.csv` as the
+//! run goes, however long it is ([`crate::Session::run_files_beside`]); after the
+//! run (also a failed one) the first line gets its step count and the file its
+//! name.
 //!
 //! `cosim run --replay <instance>=<file>` swaps the instance for a [`ReplaySlave`]:
 //! it is not instantiated; it answers every get with the recorded outputs of the
@@ -27,13 +30,15 @@
 //! in ns since the run's start (the first step's start; the telemetry's origin).
 //! Reals are written in their shortest form that reads back bit-exactly, Integers
 //! as integers, Booleans as 0 or 1. `steps` is the number of step lines (a file with
-//! fewer was cut short); `run` is `"completed"` or `"failed"`, and `truncated=N`
-//! says N steps beyond the buffer were not kept.
+//! fewer was cut short); `run` is `"completed"` or `"failed"`. Both are written when
+//! the run ended, over spaces reserved at the first line's end (spaces between and
+//! after the fields are allowed). `truncated=N` (in files of cosims that kept
+//! recordings in memory) says N steps beyond the buffer were not kept.
 
 mod recorder;
 mod replay;
 
-pub use recorder::{Recorded, RecordingHandle, RecordingLog};
+pub use recorder::{Recorded, RecordingHandle};
 pub use replay::{InputDifference, ReplayHandle, ReplayReport, ReplaySchedule, ReplaySlave};
 
 use std::path::{Path, PathBuf};

@@ -1,14 +1,18 @@
-//! The live side: a slave wrapper that records what a hardware instance returned.
+//! The live side: a slave wrapper that records what a hardware instance returned,
+//! streamed to its file while the run goes.
 
-use std::io::Write;
-use std::path::Path;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::fs::File;
+use std::io::{Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::Instant;
 
 use super::{FIXED, Identity, MAGIC, VERSION, Variables, quoted};
-use crate::observer::CsvRows;
 use crate::slave::{Slave, SlaveResult, StateId, StepOutcome};
+use crate::spool::{Joiner, Pusher, Sink, Spool};
 use crate::system::PortType;
+use crate::telemetry::StreamedFile;
 
 /// Value references of one type and where their values go in a row.
 #[derive(Debug, Default)]
@@ -44,77 +48,132 @@ impl Typed {
 /// A sorted `(vr, column)` table of one type's inputs.
 type InputIndex = Vec<(u32, usize)>;
 
-/// What a [`Recorded`] slave has recorded: buffers allocated before the run.
-#[derive(Debug)]
-pub struct RecordingLog {
+/// Values of a row in the ring before the outputs and inputs: the step (-1: the
+/// initialization), t, h, and the call's wall start and end (ns since the
+/// recording's base instant).
+const RING_FIXED: usize = 5;
+
+/// The first line's end, `steps=N run="..."`, is written when the run ended, over
+/// spaces reserved for it (the reader skips spaces between and after the fields).
+const TAIL: usize = 48;
+
+/// What the [`Recorded`] slave and its handle share.
+struct Shared {
     identity: Identity,
     variables: Variables,
-    capacity: usize,
-    /// Outputs then inputs after initialization, and the exitInitializationMode call.
-    init: Option<(Vec<f64>, Instant, Instant)>,
-    t: Vec<f64>,
-    h: Vec<f64>,
-    began: Vec<Instant>,
-    ended: Vec<Instant>,
-    values: Vec<f64>,
-    dropped: u64,
+    /// The instant the ring's wall times count from.
+    base: Instant,
+    /// The run's start (the file's wall-time origin), once it started (shared with
+    /// the writer thread, which holds nothing else of this).
+    epoch: Arc<OnceLock<Instant>>,
+    /// Set when the slave went through exitInitializationMode: a file named after
+    /// that would miss the initialization and every step before.
+    initialized: AtomicBool,
+    /// Rows the ring holds.
+    ring_rows: usize,
+    /// The loop's end of the spool, until the slave takes it (at
+    /// exitInitializationMode, before any step).
+    pusher: Mutex<Option<Pusher>>,
+    /// The file's end of it, and what it did.
+    state: Mutex<State>,
+    /// Times the loop found the ring full and waited (stored when it changes).
+    waits: AtomicU64,
 }
 
-/// Shared between the [`Recorded`] slave in the system and whoever writes the file.
-#[derive(Debug, Clone)]
-pub struct RecordingHandle(Arc<Mutex<RecordingLog>>);
+impl Shared {
+    /// See [`RecordingHandle::finish`].
+    fn finish(&self, completed: bool) -> std::io::Result<Option<PathBuf>> {
+        let mut state = lock(&self.state);
+        let Some(mut joiner) = state.joiner.take() else {
+            return Ok(state.written.clone());
+        };
+        // The slave's end, if it never took it: a run that never initialized.
+        lock(&self.pusher).take();
+        let Some(sink) = joiner.finish() else {
+            return Err(std::io::Error::other(format!(
+                "the recording writer of '{}' panicked",
+                self.identity.instance
+            )));
+        };
+        let (steps, written) = sink.commit(completed, self.epoch.get().is_some());
+        state.steps = steps;
+        state.written = written?;
+        Ok(state.written.clone())
+    }
+}
+
+impl Drop for Shared {
+    /// A recording never finished (the session dropped without
+    /// [`crate::Session::write_run_files`], or a panic) is finished as a failed run:
+    /// the steps written are kept.
+    fn drop(&mut self) {
+        if lock(&self.state).joiner.is_some()
+            && let Err(e) = self.finish(false)
+        {
+            tracing::warn!("the recording of '{}': {e}", self.identity.instance);
+        }
+    }
+}
+
+#[derive(Default)]
+struct State {
+    joiner: Option<Joiner<RecordingSink>>,
+    steps: u64,
+    written: Option<PathBuf>,
+}
+
+/// Shared between the [`Recorded`] slave in the system and whoever names its file
+/// ([`RecordingHandle::stream_to`]), sets its time origin and finishes it. The loop
+/// never takes its locks.
+#[derive(Clone)]
+pub struct RecordingHandle(Arc<Shared>);
+
+impl std::fmt::Debug for RecordingHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("RecordingHandle")
+            .field(&self.0.identity.instance)
+            .finish()
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic elsewhere while holding the lock leaves the data as it was.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 impl RecordingHandle {
-    fn lock(&self) -> MutexGuard<'_, RecordingLog> {
-        // A panic elsewhere while holding the lock leaves the data as it was.
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
     /// The instance recorded.
     pub fn instance(&self) -> String {
-        self.lock().identity.instance.clone()
+        self.0.identity.instance.clone()
     }
 
-    /// Steps recorded (kept).
-    pub fn steps(&self) -> usize {
-        self.lock().t.len()
-    }
-
-    /// Steps that did not fit in the buffer.
-    pub fn dropped(&self) -> u64 {
-        self.lock().dropped
-    }
-
-    /// Writes the recording (through `path.tmp` and a rename: a file that exists is
-    /// complete and readable). Wall times are written as ns since `epoch` (the run's
-    /// start, [`crate::execution::RunSummary::started`]); `completed` says whether
-    /// the run completed.
-    pub fn write(&self, path: &Path, epoch: Instant, completed: bool) -> std::io::Result<()> {
-        let log = self.lock();
-        let ns = |t: Instant| -> i128 {
-            if t >= epoch {
-                (t - epoch).as_nanos() as i128
-            } else {
-                -((epoch - t).as_nanos() as i128)
-            }
-        };
-        let vars = &log.variables;
-        crate::telemetry::write_atomically(path, |w| {
-            write!(
-                w,
-                "{MAGIC} version={VERSION} experiment={} instance={} guid={} start={:?} steps={} run={}",
-                quoted(&log.identity.experiment),
-                quoted(&log.identity.instance),
-                quoted(&log.identity.guid),
-                log.identity.start,
-                log.t.len(),
-                quoted(if completed { "completed" } else { "failed" }),
-            )?;
-            if log.dropped > 0 {
-                write!(w, " truncated={}", log.dropped)?;
-            }
-            writeln!(w)?;
-            let mut rows = CsvRows::new(w);
+    /// Before the run (before initialization): the recording goes to `path` while
+    /// the run goes (to `path.tmp`, created now; renamed by
+    /// [`RecordingHandle::finish`]). Without it nothing is recorded.
+    pub fn stream_to(&self, path: &Path) -> std::io::Result<()> {
+        let mut state = lock(&self.0.state);
+        if self.0.initialized.load(Ordering::Acquire) {
+            return Err(std::io::Error::other(format!(
+                "the recording of '{}' is named after its instance was initialized: name it before",
+                self.0.identity.instance
+            )));
+        }
+        if state.joiner.is_some() {
+            return Err(std::io::Error::other(format!(
+                "the recording of '{}' already has its file",
+                self.0.identity.instance
+            )));
+        }
+        let id = &self.0.identity;
+        let vars = &self.0.variables;
+        let first = format!(
+            "{MAGIC} version={VERSION} experiment={} instance={} guid={} start={:?}",
+            quoted(&id.experiment),
+            quoted(&id.instance),
+            quoted(&id.guid),
+            id.start,
+        );
+        let file = StreamedFile::create(path, &format!("{first}{}\n", tail(0, false)), |rows| {
             for h in FIXED {
                 rows.text(h)?;
             }
@@ -124,65 +183,210 @@ impl RecordingHandle {
             for v in &vars.inputs {
                 rows.text(&format!("input:{}", v.name))?;
             }
-            rows.end()?;
-            let kinds: Vec<PortType> = vars
+            rows.end()
+        })?;
+        let sink = RecordingSink {
+            base: self.0.base,
+            epoch: self.0.epoch.clone(),
+            kinds: vars
                 .outputs
                 .iter()
                 .chain(&vars.inputs)
                 .map(|v| v.kind)
-                .collect();
-            let values = |rows: &mut CsvRows<&mut dyn Write>, row: &[f64]| -> std::io::Result<()> {
-                for (&x, kind) in row.iter().zip(&kinds) {
-                    match kind {
-                        PortType::Real => rows.real(x)?,
-                        // (A recording holds no String variable: Variables::of.)
-                        PortType::Integer | PortType::Boolean | PortType::String => {
-                            rows.integer(x as i128)?
-                        }
-                    }
-                }
-                rows.end()
-            };
-            let width = kinds.len();
-            let (init, a, b) = match &log.init {
-                Some((row, a, b)) => (row.clone(), ns(*a), ns(*b)),
-                // Not initialized: the start values as they were.
-                None => (
-                    vars.outputs
-                        .iter()
-                        .chain(&vars.inputs)
-                        .map(|v| v.start)
-                        .collect(),
-                    0,
-                    0,
-                ),
-            };
+                .collect(),
+            tail_at: first.len() as u64,
+            file: Some(file),
+            pending: Vec::new(),
+            steps: 0,
+            error: None,
+        };
+        let width = RING_FIXED + vars.width();
+        let most = (32 << 20) / (8 * width);
+        let (pusher, joiner) = Spool::start(
+            sink,
+            width,
+            self.0.ring_rows.min(most),
+            "cosim-recording",
+            "recording writer",
+        )?
+        .split();
+        *lock(&self.0.pusher) = Some(pusher);
+        state.joiner = Some(joiner);
+        Ok(())
+    }
+
+    /// The run's start: the origin of the file's wall times.
+    pub fn started(&self, epoch: Instant) {
+        let _ = self.0.epoch.set(epoch);
+    }
+
+    /// After the run: the writer takes the rest, writes the first line's
+    /// `steps=` and `run=` (`completed` or not), and renames the file. Returns it
+    /// (`None` when nothing was streamed, or the run never started: its temporary
+    /// file is removed).
+    pub fn finish(&self, completed: bool) -> std::io::Result<Option<PathBuf>> {
+        self.0.finish(completed)
+    }
+
+    /// Times the loop found the recording's ring full and waited for the writer.
+    pub fn waits(&self) -> u64 {
+        self.0.waits.load(Ordering::Relaxed)
+    }
+
+    /// Steps written (after [`RecordingHandle::finish`]).
+    pub fn steps(&self) -> u64 {
+        lock(&self.0.state).steps
+    }
+}
+
+/// The end of the first line.
+fn tail(steps: u64, completed: bool) -> String {
+    let run = if completed { "completed" } else { "failed" };
+    format!("{:<TAIL$}", format!(" steps={steps} run=\"{run}\""))
+}
+
+/// The recording writer's sink: rows formatted into the file once the run's start
+/// is known (rows before are held). Its errors never reach the loop: they are
+/// [`RecordingHandle::finish`]'s.
+struct RecordingSink {
+    /// The instant the ring's wall times count from, and the run's start.
+    base: Instant,
+    epoch: Arc<OnceLock<Instant>>,
+    kinds: Vec<PortType>,
+    /// Where the first line's tail begins.
+    tail_at: u64,
+    file: Option<StreamedFile>,
+    pending: Vec<f64>,
+    steps: u64,
+    error: Option<std::io::Error>,
+}
+
+impl RecordingSink {
+    fn epoch(&self) -> Option<(Instant, Instant)> {
+        Some((self.base, *self.epoch.get()?))
+    }
+
+    fn write(&mut self, row: &[f64], base: Instant, epoch: Instant) -> std::io::Result<()> {
+        let Some(file) = self.file.as_mut() else {
+            return Ok(());
+        };
+        // ns since the epoch = ns since the base + (base - epoch).
+        let shift: i128 = if base >= epoch {
+            (base - epoch).as_nanos() as i128
+        } else {
+            -((epoch - base).as_nanos() as i128)
+        };
+        let rows = &mut file.rows;
+        if row[0] < 0.0 {
             rows.text("init")?;
-            rows.real(log.identity.start)?;
-            rows.real(0.0)?;
-            rows.integer(a)?;
-            rows.integer(b)?;
-            values(&mut rows, &init)?;
-            for k in 0..log.t.len() {
-                rows.integer(k as i128)?;
-                rows.real(log.t[k])?;
-                rows.real(log.h[k])?;
-                rows.integer(ns(log.began[k]))?;
-                rows.integer(ns(log.ended[k]))?;
-                values(&mut rows, &log.values[k * width..(k + 1) * width])?;
+        } else {
+            rows.integer(row[0] as i128)?;
+            self.steps += 1;
+        }
+        rows.real(row[1])?;
+        rows.real(row[2])?;
+        rows.integer(row[3] as i128 + shift)?;
+        rows.integer(row[4] as i128 + shift)?;
+        for (&x, kind) in row[RING_FIXED..].iter().zip(&self.kinds) {
+            match kind {
+                PortType::Real => rows.real(x)?,
+                // (A recording holds no String variable: Variables::of.)
+                PortType::Integer | PortType::Boolean | PortType::String => {
+                    rows.integer(x as i128)?
+                }
             }
-            rows.flush()
-        })
+        }
+        rows.end()
+    }
+
+    fn fail(&mut self, e: std::io::Error) {
+        self.error.get_or_insert(e);
+        if let Some(f) = self.file.take() {
+            f.abandon();
+        }
+    }
+
+    /// Rows held until the start was known.
+    fn catch_up(&mut self) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let Some((base, epoch)) = self.epoch() else {
+            return;
+        };
+        let width = RING_FIXED + self.kinds.len();
+        let pending = std::mem::take(&mut self.pending);
+        for row in pending.chunks(width) {
+            if let Err(e) = self.write(row, base, epoch) {
+                self.fail(e);
+            }
+        }
+    }
+
+    /// The first line completed and the file renamed (removed if the run never
+    /// started).
+    /// Returns the steps written too.
+    fn commit(mut self, completed: bool, started: bool) -> (u64, std::io::Result<Option<PathBuf>>) {
+        self.catch_up();
+        let steps = self.steps;
+        if let Some(e) = self.error.take() {
+            return (steps, Err(e));
+        }
+        let Some(file) = self.file.take() else {
+            return (steps, Ok(None));
+        };
+        if !started {
+            file.abandon();
+            return (0, Ok(None));
+        }
+        let (at, tail) = (self.tail_at, tail(steps, completed));
+        debug_assert_eq!(tail.len(), TAIL, "the first line's end outgrew its room");
+        let written = file.commit_with(|mut f: &File| {
+            f.seek(SeekFrom::Start(at))?;
+            f.write_all(tail.as_bytes())
+        });
+        (steps, written.map(Some))
+    }
+}
+
+impl Sink for RecordingSink {
+    type Output = RecordingSink;
+
+    fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
+        self.catch_up();
+        match self.epoch() {
+            Some((base, epoch)) if self.pending.is_empty() => {
+                if let Err(e) = self.write(row, base, epoch) {
+                    self.fail(e);
+                }
+            }
+            _ => self.pending.extend_from_slice(row),
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(Err(e)) = self.file.as_mut().map(|f| f.rows.flush()) {
+            self.fail(e);
+        }
+        Ok(())
+    }
+
+    fn finish(self, _: std::io::Result<()>) -> RecordingSink {
+        self
     }
 }
 
 /// A hardware instance, recorded: every call goes to the instance; after each
-/// `doStep` its outputs and the inputs it was given are appended to the log. Nothing
-/// is allocated per step: the log's buffers hold `capacity` steps (beyond that,
-/// steps are counted as dropped and a warning is given once).
+/// `doStep` its outputs and the inputs it was given are pushed, with the step's
+/// `t`, `h` and the call's wall-clock start and end, into a ring allocated before
+/// the run, which the recording writer thread writes to the file. Nothing is
+/// allocated, locked or written per step; nothing is dropped (a full ring makes the
+/// loop wait).
 pub struct Recorded {
     inner: Box<dyn Slave>,
-    log: RecordingHandle,
+    shared: Arc<Shared>,
+    pusher: Option<Pusher>,
     n_outputs: usize,
     out_real: Typed,
     out_int: Typed,
@@ -200,16 +404,19 @@ pub struct Recorded {
     /// telemetry's reads of them are then answered from there, so each output is
     /// read from the instance once per step.
     fresh: bool,
-    warned: bool,
+    steps: u64,
+    /// The pusher's waits, as last stored in the shared count.
+    waits: u64,
 }
 
 impl Recorded {
-    /// Records `inner`'s `variables` for up to `capacity` steps.
+    /// Records `inner`'s `variables` through a ring of `ring_rows` rows (at most
+    /// 32 MiB), once [`RecordingHandle::stream_to`] named the file.
     pub fn new(
         inner: Box<dyn Slave>,
         identity: Identity,
         variables: Variables,
-        capacity: usize,
+        ring_rows: usize,
     ) -> (Recorded, RecordingHandle) {
         let width = variables.width();
         let n_outputs = variables.outputs.len();
@@ -242,21 +449,21 @@ impl Recorded {
         for index in [&mut in_real, &mut in_int, &mut in_bool] {
             index.sort_unstable();
         }
-        let log = RecordingHandle(Arc::new(Mutex::new(RecordingLog {
+        let shared = Arc::new(Shared {
             identity,
-            capacity,
-            init: None,
-            t: Vec::with_capacity(capacity),
-            h: Vec::with_capacity(capacity),
-            began: Vec::with_capacity(capacity),
-            ended: Vec::with_capacity(capacity),
-            values: Vec::with_capacity(capacity.saturating_mul(width)),
-            dropped: 0,
             variables,
-        })));
+            base: Instant::now(),
+            epoch: Arc::new(OnceLock::new()),
+            initialized: AtomicBool::new(false),
+            ring_rows,
+            pusher: Mutex::new(None),
+            state: Mutex::new(State::default()),
+            waits: AtomicU64::new(0),
+        });
         let recorded = Recorded {
             inner,
-            log: log.clone(),
+            shared: shared.clone(),
+            pusher: None,
             n_outputs,
             real_scratch: vec![0.0; out_real.vrs.len()],
             int_scratch: vec![0; out_int.vrs.len()],
@@ -269,9 +476,10 @@ impl Recorded {
             in_bool,
             row,
             fresh: false,
-            warned: false,
+            steps: 0,
+            waits: 0,
         };
-        (recorded, log)
+        (recorded, RecordingHandle(shared))
     }
 
     /// Reads every recorded output into the row.
@@ -301,6 +509,28 @@ impl Recorded {
         debug_assert!(self.n_outputs <= self.row.len());
         self.fresh = true;
         Ok(())
+    }
+
+    /// The row and its step into the ring (when the recording has a file).
+    fn push(&mut self, step: f64, t: f64, h: f64, began: Instant, ended: Instant) {
+        let Some(pusher) = self.pusher.as_mut() else {
+            return;
+        };
+        let base = self.shared.base;
+        let ns = |i: Instant| i.saturating_duration_since(base).as_nanos() as f64;
+        let fixed = [step, t, h, ns(began), ns(ended)];
+        let row = &self.row;
+        // The sink never fails: the push only waits while the ring is full.
+        let _ = pusher.push_with(|a, b| {
+            let values = fixed.iter().chain(row.iter());
+            for (slot, x) in a.iter_mut().chain(b.iter_mut()).zip(values) {
+                *slot = *x;
+            }
+        });
+        if pusher.waits() != self.waits {
+            self.waits = pusher.waits();
+            self.shared.waits.store(self.waits, Ordering::Relaxed);
+        }
     }
 }
 
@@ -340,7 +570,13 @@ impl Slave for Recorded {
         self.inner.exit_initialization_mode()?;
         let ended = Instant::now();
         self.read_outputs()?;
-        self.log.lock().init = Some((self.row.clone(), began, ended));
+        // The ring's end, taken once, before the first step.
+        self.shared.initialized.store(true, Ordering::Release);
+        if self.pusher.is_none() {
+            self.pusher = lock(&self.shared.pusher).take();
+        }
+        let start = self.shared.identity.start;
+        self.push(-1.0, start, 0.0, began, ended);
         Ok(())
     }
     fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> SlaveResult<()> {
@@ -402,24 +638,9 @@ impl Slave for Recorded {
         let outcome = self.inner.do_step(time, step)?;
         let ended = Instant::now();
         self.read_outputs().map_err(|e| e.at(time))?;
-        let mut log = self.log.lock();
-        if log.t.len() < log.capacity {
-            log.t.push(time);
-            log.h.push(step);
-            log.began.push(began);
-            log.ended.push(ended);
-            log.values.extend_from_slice(&self.row);
-        } else {
-            log.dropped += 1;
-            if !self.warned {
-                self.warned = true;
-                tracing::warn!(
-                    "recording of '{}': its buffer holds {} steps; later steps are not recorded (the recording will be shorter than the run)",
-                    log.identity.instance,
-                    log.capacity
-                );
-            }
-        }
+        let k = self.steps as f64;
+        self.steps += 1;
+        self.push(k, time, step, began, ended);
         Ok(outcome)
     }
     /// Hardware cannot go back in time: a recorded instance cannot save its state.
