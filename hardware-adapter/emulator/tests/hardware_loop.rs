@@ -1240,15 +1240,15 @@ fn jump_from_the_master_host(
         session.observe(Box::new(CsvWriter::create(&csv).unwrap()));
         session.run_files_beside(&csv).unwrap();
         session.step().unwrap();
-        // The recording is written while the run goes: its first step reaches the
-        // temporary file while the session is held, before the run ends.
+        // The recording leaves memory while the run goes: its rows reach the disk
+        // (raw, to be formatted after the run) while the session is held.
         let recording = cosim_core::recording::recording_path(&csv, "robot");
-        let tmp = recording.with_extension("csv.tmp");
+        let partial = recording.with_extension("csv.partial");
         let waited = std::time::Instant::now();
-        while !std::fs::read_to_string(&tmp).is_ok_and(|t| t.lines().any(|l| l.starts_with("0,"))) {
+        while std::fs::metadata(&partial).map_or(0, |m| m.len()) == 0 {
             assert!(
                 waited.elapsed() < std::time::Duration::from_secs(60),
-                "step 0 never reached {tmp:?}"
+                "no row reached {partial:?}"
             );
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
@@ -1261,7 +1261,7 @@ fn jump_from_the_master_host(
             files,
             [("recording of 'robot'".to_string(), recording.clone())]
         );
-        assert!(recording.exists() && !tmp.exists());
+        assert!(recording.exists() && !partial.exists());
         drop(session);
         (summary.metrics, table(&csv))
     });

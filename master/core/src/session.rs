@@ -4,7 +4,7 @@
 //! Session::new / Setup::session   instances made and wired (start values not yet set)
 //!   set(name, value)              before initialize: a start value (after the experiment's)
 //!   observe(observer)             an observer of every recorded row
-//!   run_files_beside(results)     telemetry and recordings streamed beside the results
+//!   run_files_beside(results)     telemetry and recordings spilled beside the results
 //!   initialize()                  FMI initialization; the first row (done by the first step if not called)
 //!   step() / step_until(t)        communication steps; get/set by name in between
 //!   run()                         the remaining steps, then finish()
@@ -136,14 +136,14 @@ impl Session {
 
     /// Before initialization: the run's telemetry (`X.telemetry.csv`, real-time
     /// runs) and the recording of each hardware instance
-    /// (`X.<instance>.recording.csv`) are written beside the results `results`
-    /// (`X.csv`) while the run goes, each by a thread of its own fed through a
-    /// ring, to a temporary file renamed when the run ended (the telemetry's) or by
-    /// [`Session::write_run_files`] (the recordings', once their first line has
-    /// the step count). The
-    /// recordings' files are created here: a folder that cannot be written fails
-    /// before the run. Without it, no recording is kept and the telemetry is kept
-    /// in memory only.
+    /// (`X.<instance>.recording.csv`) beside the results `results` (`X.csv`). Each
+    /// leaves the loop through a ring to a thread of its own, which spills the rows
+    /// unformatted to `<file>.partial` while the run goes; they are formatted into
+    /// the file by [`Session::write_run_files`] after the run (or, if it is not
+    /// called, when the session is dropped). The recordings' `.partial`
+    /// files are created here: a folder that cannot be written fails before the
+    /// run. Without it, no recording is kept and the telemetry is kept in memory
+    /// only (its first 2^22 steps).
     pub fn run_files_beside(&mut self, results: &Path) -> Result<(), Error> {
         if self.state != State::Instantiated || self.run_files.is_some() {
             return Err(Error::Setup(
@@ -456,13 +456,13 @@ impl Session {
     }
 
     /// After the run, whether it completed or not (a failed run keeps its steps up
-    /// to the failure): the files streamed beside the results `results`
+    /// to the failure): the files spilled beside the results `results`
     /// ([`Session::run_files_beside`]: the telemetry of a real-time run,
     /// `X.telemetry.csv`, and the recording of every hardware instance,
-    /// `X.<instance>.recording.csv`) get their names once their threads wrote the
-    /// rest. Without `run_files_beside`, the telemetry's steps kept in memory are
-    /// written here (through a temporary file and a rename). Nothing is written for
-    /// a run that never started. Returns what was written.
+    /// `X.<instance>.recording.csv`) are formatted, through temporary files and
+    /// renames. Without `run_files_beside`, the telemetry's steps kept in memory are
+    /// written here. Nothing is written for a run that never started (and nothing
+    /// is left). Refused while the run goes. Returns what was written.
     pub fn write_run_files(
         &mut self,
         results: &Path,
@@ -484,10 +484,10 @@ impl Session {
         if let Some(t) = self.telemetry.as_mut().filter(|_| started) {
             t.finish();
             let path = telemetry::telemetry_path(results);
-            match (t.error(), t.written()) {
-                (Some(e), _) => first_error = Some(fail(&path, &e)),
-                (None, Some(p)) => written.push(("telemetry".to_string(), p.to_owned())),
-                (None, None) => match t.write_csv(&path) {
+            match t.write_file() {
+                Err(e) => first_error = Some(fail(&path, &e)),
+                Ok(Some(p)) => written.push(("telemetry".to_string(), p.to_owned())),
+                Ok(None) => match t.write_csv(&path) {
                     Ok(()) => {
                         if t.dropped() > 0 {
                             tracing::warn!(

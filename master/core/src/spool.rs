@@ -20,8 +20,9 @@ use std::time::Duration;
 
 use rtrb::{Consumer, Producer, RingBuffer};
 
-/// How long the consuming thread sleeps when the ring is empty. Rows reach the sink
-/// at most this much later than the loop made them; the loop never waits for it.
+/// How long the consuming thread sleeps when the ring is empty, unless its sink
+/// says otherwise ([`Sink::poll`]). Rows reach the sink at most this much later
+/// than the loop made them; the loop never waits for it.
 const POLL: Duration = Duration::from_millis(1);
 
 /// How long the loop sleeps while the ring is full, before it looks again.
@@ -37,6 +38,11 @@ pub trait Sink: Send + 'static {
     fn flush(&mut self) -> std::io::Result<()>;
     /// After the last row, or after the first error (`result`: how the rows went).
     fn finish(self, result: std::io::Result<()>) -> Self::Output;
+    /// How long to sleep when the ring is empty (a sink that only spills rows to
+    /// disk may take them in larger batches: fewer wake-ups and system calls).
+    fn poll(&self) -> Duration {
+        POLL
+    }
 }
 
 /// What the two threads share besides the ring.
@@ -270,7 +276,7 @@ fn consume<S: Sink>(
                 if closed {
                     return Ok(());
                 }
-                std::thread::sleep(POLL);
+                std::thread::sleep(sink.poll());
                 continue;
             }
             for _ in 0..batch {

@@ -4,12 +4,15 @@
 //! time in it.
 //!
 //! The loop copies each step's record into the preallocated ring of a
-//! [`Spool`]; the `cosim-telemetry` thread writes it to a CSV file beside the results
-//! (`X.csv` -> `X.telemetry.csv`, through `X.telemetry.csv.tmp` and a rename once the
-//! run ended, also after a failed one) as the run goes, however long it is, and
-//! keeps the first [`MAX_KEPT_STEPS`](crate::realtime::MAX_KEPT_STEPS) steps in
-//! memory for the summary's percentiles and [`Telemetry::steps`]. Nothing is
-//! allocated, formatted or written on the loop thread.
+//! [`Spool`]; the `cosim-telemetry` thread spills the rows, as they are, to
+//! `X.telemetry.csv.partial` beside the results `X.csv` as the run goes, however
+//! long it is, and keeps the first [`MAX_KEPT_STEPS`](crate::realtime::MAX_KEPT_STEPS)
+//! steps in memory for the summary's percentiles and [`Telemetry::steps`]. After the
+//! run (also a failed one) the rows are formatted into `X.telemetry.csv` (through
+//! `.tmp` and a rename; [`Telemetry::write_file`]). Nothing is allocated, formatted or written on the
+//! loop thread, and nothing is formatted while the run goes: on a two-core rig
+//! formatting beside the loop took CPU time from the robot side (the emulator's
+//! replies' p99 doubled, 60-72 us to 128-148 us, in 20 s of the swim at 10 kHz).
 
 use std::fs::File;
 use std::io::Write;
@@ -123,15 +126,15 @@ struct Kept {
     dropped: u64,
 }
 
-/// The telemetry thread's sink: every step to the file, the first `capacity` to
-/// memory. Its errors never reach the loop: telemetry never stops a run.
+/// The telemetry thread's sink: every step spilled to the raw file, the first
+/// `capacity` kept in memory. Its errors never reach the loop: telemetry never stops
+/// a run.
 struct TelemetrySink {
-    layout: Layout,
+    width: usize,
     capacity: usize,
     kept: Kept,
-    file: Option<StreamedFile>,
+    raw: Option<RawFile>,
     error: Option<String>,
-    steps: u64,
 }
 
 impl TelemetrySink {
@@ -139,16 +142,14 @@ impl TelemetrySink {
         if self.error.is_none() {
             self.error = Some(e.to_string());
         }
-        if let Some(f) = self.file.take() {
-            f.abandon();
-        }
+        self.raw = None;
     }
 }
 
 /// What the telemetry thread hands back.
 struct Outcome {
     kept: Kept,
-    written: Option<PathBuf>,
+    raw: Option<RawFile>,
     error: Option<String>,
 }
 
@@ -156,43 +157,34 @@ impl Sink for TelemetrySink {
     type Output = Outcome;
 
     fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
-        let width = self.layout.width();
-        if self.kept.rows.len() / width.max(1) < self.capacity {
+        if self.kept.rows.len() / self.width.max(1) < self.capacity {
             self.kept.rows.extend_from_slice(row);
         } else {
             self.kept.dropped += 1;
         }
-        if let Some(f) = self.file.as_mut() {
-            let r = self.layout.record(self.steps, row);
-            if let Err(e) = write_step(&mut f.rows, &r) {
-                self.fail(e);
-            }
-        }
-        self.steps += 1;
-        Ok(())
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        if let Some(Err(e)) = self.file.as_mut().map(|f| f.rows.flush()) {
+        if let Some(Err(e)) = self.raw.as_mut().map(|r| r.push(row)) {
             self.fail(e);
         }
         Ok(())
     }
 
-    fn finish(mut self, _: std::io::Result<()>) -> Outcome {
-        let written = match self.file.take().map(StreamedFile::commit) {
-            Some(Ok(path)) => Some(path),
-            Some(Err(e)) => {
-                self.fail(e);
-                None
-            }
-            None => None,
-        };
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(Err(e)) = self.raw.as_mut().map(RawFile::flush) {
+            self.fail(e);
+        }
+        Ok(())
+    }
+
+    fn finish(self, _: std::io::Result<()>) -> Outcome {
         Outcome {
             kept: self.kept,
-            written,
+            raw: self.raw,
             error: self.error,
         }
+    }
+
+    fn poll(&self) -> Duration {
+        RAW_POLL
     }
 }
 
@@ -211,8 +203,10 @@ pub struct Telemetry {
     /// Rows the ring holds.
     ring_rows: usize,
     spool: Option<Spool<TelemetrySink>>,
-    /// After the run: what the thread kept, wrote, and its error.
+    /// After the run: what the thread kept and spilled (until it is formatted),
+    /// the file written, and the error.
     kept: Kept,
+    raw: Option<RawFile>,
     written: Option<PathBuf>,
     error: Option<String>,
     waits: u64,
@@ -250,6 +244,7 @@ impl Telemetry {
             ring_rows: 1024,
             spool: None,
             kept: Kept::default(),
+            raw: None,
             written: None,
             error: None,
             waits: 0,
@@ -265,8 +260,8 @@ impl Telemetry {
         self
     }
 
-    /// Also writes every step to `path` while the run goes (through `path.tmp`,
-    /// renamed when it ends).
+    /// Also writes every step to `path`: spilled to `path.partial` while the run
+    /// goes, formatted when it ended (through `path.tmp` and a rename).
     pub fn to_file(mut self, path: &Path) -> Telemetry {
         self.file = Some(path.to_owned());
         self
@@ -293,10 +288,11 @@ impl Telemetry {
     /// ([`Telemetry::error`]), never the run's.
     pub(crate) fn open(&mut self, grid: &TimeGrid) {
         self.layout.start = grid.start;
-        let file = match self
+        let width = self.layout.width();
+        let raw = match self
             .file
             .as_deref()
-            .map(|p| StreamedFile::create(p, "", |rows| self.layout.header(rows)))
+            .map(|p| RawFile::create(&partial_path(p), width))
         {
             Some(Ok(f)) => Some(f),
             Some(Err(e)) => {
@@ -305,18 +301,16 @@ impl Telemetry {
             }
             None => None,
         };
-        let width = self.layout.width();
         let most = (32 << 20) / (8 * width);
         let sink = TelemetrySink {
-            layout: self.layout.clone(),
+            width,
             capacity: self.capacity,
             kept: Kept {
                 rows: Vec::with_capacity(self.capacity.min(1 << 16).saturating_mul(width)),
                 dropped: 0,
             },
-            file,
+            raw,
             error: None,
-            steps: 0,
         };
         match Spool::start(
             sink,
@@ -371,22 +365,52 @@ impl Telemetry {
         }
     }
 
-    /// After the run: the telemetry thread writes the rest and ends, and the file
-    /// gets its name. Nothing happens when called again.
+    /// After the run: the telemetry thread takes the rest and ends (the steps kept
+    /// and their percentiles are then here). Nothing happens when called again.
     pub(crate) fn finish(&mut self) {
         let Some(spool) = self.spool.take() else {
             return;
         };
         self.waits = spool.waits();
-        match spool.finish() {
-            Some(outcome) => {
-                self.kept = outcome.kept;
-                self.written = outcome.written;
-                if self.error.is_none() {
-                    self.error = outcome.error;
-                }
+        let Some(outcome) = spool.finish() else {
+            self.error = Some("the telemetry thread panicked".into());
+            return;
+        };
+        self.kept = outcome.kept;
+        self.raw = outcome.raw;
+        if self.error.is_none() {
+            self.error = outcome.error;
+        }
+    }
+
+    /// After [`Telemetry::finish`]: the rows spilled are formatted into the file
+    /// (through `.tmp` and a rename; the spilled rows are removed). Returns the
+    /// file, or the error that kept it from being written. Nothing more happens
+    /// when called again.
+    pub fn write_file(&mut self) -> Result<Option<&Path>, &str> {
+        if let (Some(raw), Some(path), None) = (self.raw.take(), &self.file, &self.error) {
+            let layout = &self.layout;
+            let written = raw.rows().and_then(|mut rows| {
+                write_atomically(path, |w| {
+                    let mut csv = CsvRows::new(w);
+                    layout.header(&mut csv)?;
+                    let mut row = vec![0.0; layout.width()];
+                    let mut step = 0;
+                    while rows.next_into(&mut row)? {
+                        write_step(&mut csv, &layout.record(step, &row))?;
+                        step += 1;
+                    }
+                    csv.flush()
+                })
+            });
+            match written {
+                Ok(()) => self.written = Some(path.clone()),
+                Err(e) => self.error = Some(e.to_string()),
             }
-            None => self.error = Some("the telemetry thread panicked".into()),
+        }
+        match &self.error {
+            Some(e) => Err(e),
+            None => Ok(self.written.as_deref()),
         }
     }
 
@@ -412,7 +436,8 @@ impl Telemetry {
         self.kept.dropped
     }
 
-    /// The file the run's steps were written to, once the run ended.
+    /// The file the run's steps were written to, once [`Telemetry::write_file`] wrote
+    /// it.
     pub fn written(&self) -> Option<&Path> {
         self.written.as_deref()
     }
@@ -501,87 +526,119 @@ impl Telemetry {
 }
 
 impl Drop for Telemetry {
+    /// Not written yet (a session dropped before write_run_files, a panic): the
+    /// steps spilled are written (a failed write has nobody to tell).
     fn drop(&mut self) {
         self.finish();
+        let _ = self.write_file();
     }
 }
 
-/// A file written while the run goes: rows go to `path.tmp` (the folder is made if
-/// missing), which [`StreamedFile::commit`] syncs and renames to `path`, so a file
-/// that exists under its name is complete. Dropped uncommitted (given up, an
-/// error), the temporary file is removed; a process that dies leaves it.
-pub(crate) struct StreamedFile {
-    pub(crate) rows: CsvRows<File>,
-    tmp: PathBuf,
+/// How long a spilling sink sleeps when its ring is empty: at 10 kHz a batch of
+/// 200 rows, one `write` of some KiB.
+pub(crate) const RAW_POLL: Duration = Duration::from_millis(20);
+
+/// Rows of `f64`s spilled to a file as they are (little-endian), to be formatted
+/// after the run ([`RawFile::rows`]). Dropped, the file is removed; a process that
+/// dies leaves it (`X.partial`: the rows so far, `width` values each).
+pub(crate) struct RawFile {
+    w: std::io::BufWriter<File>,
     path: PathBuf,
-    committed: bool,
+    width: usize,
+    bytes: Vec<u8>,
 }
 
-impl Drop for StreamedFile {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
-}
-
-impl StreamedFile {
-    /// Creates `path.tmp` and writes `line` (as it is: the recording's first line)
-    /// then `head` to it.
-    pub(crate) fn create(
-        path: &Path,
-        line: &str,
-        head: impl FnOnce(&mut CsvRows<File>) -> std::io::Result<()>,
-    ) -> std::io::Result<StreamedFile> {
+impl RawFile {
+    /// Creates `path` (and its folder).
+    pub(crate) fn create(path: &Path, width: usize) -> std::io::Result<RawFile> {
         let context = |e: std::io::Error| {
             std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(context)?;
         }
-        let tmp = tmp_path(path);
-        let file = File::create(&tmp).map_err(context)?;
-        // From here on a failure removes the temporary file (Drop).
-        let mut f = StreamedFile {
-            rows: CsvRows::new(file),
-            tmp,
-            path: path.to_owned(),
-            committed: false,
-        };
-        // (`&File` writes: nothing is buffered in the CSV writer yet.)
-        f.rows
-            .get_ref()
-            .write_all(line.as_bytes())
+        // Read back after the run ([`RawFile::rows`]).
+        let file = File::options()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(path)
             .map_err(context)?;
-        head(&mut f.rows).map_err(context)?;
-        Ok(f)
+        Ok(RawFile {
+            w: std::io::BufWriter::with_capacity(1 << 16, file),
+            path: path.to_owned(),
+            width,
+            bytes: Vec::with_capacity(8 * width),
+        })
     }
 
-    /// Everything written, synced and renamed to its name; `last` may still change
-    /// the file (the recording's first line). Returns the name.
-    pub(crate) fn commit_with(
-        mut self,
-        last: impl FnOnce(&File) -> std::io::Result<()>,
-    ) -> std::io::Result<PathBuf> {
+    pub(crate) fn push(&mut self, row: &[f64]) -> std::io::Result<()> {
+        debug_assert_eq!(row.len(), self.width);
+        self.bytes.clear();
+        for x in row {
+            self.bytes.extend_from_slice(&x.to_le_bytes());
+        }
+        self.w.write_all(&self.bytes)
+    }
+
+    pub(crate) fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
+    }
+
+    /// Everything written, read back from the start.
+    pub(crate) fn rows(mut self) -> std::io::Result<RawRows> {
+        use std::io::{Seek, SeekFrom};
         let path = self.path.clone();
         let context = |e: std::io::Error| {
-            std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
+            std::io::Error::new(e.kind(), format!("reading back {}: {e}", path.display()))
         };
-        self.rows.flush().map_err(context)?;
-        let file = self.rows.get_ref();
-        last(file).map_err(context)?;
-        file.sync_all().map_err(context)?;
-        std::fs::rename(&self.tmp, &path).map_err(context)?;
-        self.committed = true;
-        Ok(path)
+        self.w.flush().map_err(context)?;
+        let mut file = self.w.get_ref().try_clone().map_err(context)?;
+        file.seek(SeekFrom::Start(0)).map_err(context)?;
+        Ok(RawRows {
+            r: std::io::BufReader::with_capacity(1 << 16, file),
+            bytes: vec![0; 8 * self.width],
+            _spilled: self,
+        })
     }
+}
 
-    pub(crate) fn commit(self) -> std::io::Result<PathBuf> {
-        self.commit_with(|_| Ok(()))
+impl Drop for RawFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
     }
+}
 
-    /// Given up (an error, or a run that never started): the temporary file goes.
-    pub(crate) fn abandon(self) {}
+/// The rows of a [`RawFile`], in order (the file is removed when they are dropped).
+pub(crate) struct RawRows {
+    r: std::io::BufReader<File>,
+    bytes: Vec<u8>,
+    _spilled: RawFile,
+}
+
+impl RawRows {
+    /// The next row into `row`; `false` at the end.
+    pub(crate) fn next_into(&mut self, row: &mut [f64]) -> std::io::Result<bool> {
+        use std::io::Read;
+        match self.r.read_exact(&mut self.bytes) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(false),
+            Err(e) => return Err(e),
+        }
+        for (x, b) in row.iter_mut().zip(self.bytes.chunks_exact(8)) {
+            *x = f64::from_le_bytes(b.try_into().expect("8 bytes"));
+        }
+        Ok(true)
+    }
+}
+
+/// `X.csv` -> `X.csv.partial`: where a run's rows are spilled before the file is
+/// formatted.
+pub(crate) fn partial_path(path: &Path) -> PathBuf {
+    let mut p = path.as_os_str().to_owned();
+    p.push(".partial");
+    PathBuf::from(p)
 }
 
 fn tmp_path(path: &Path) -> PathBuf {
@@ -591,7 +648,8 @@ fn tmp_path(path: &Path) -> PathBuf {
 }
 
 /// Writes `path` through `path.tmp` and a rename, so that a file that exists under
-/// its name is complete; the folder is created if missing.
+/// its name is complete (after a failure neither is left); the folder is created if
+/// missing.
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
@@ -604,9 +662,16 @@ pub fn write_atomically(
     }
     let tmp = tmp_path(path);
     let file = std::fs::File::create(&tmp).map_err(context)?;
-    let mut w = std::io::BufWriter::new(file);
-    write(&mut w).map_err(context)?;
-    let file = w.into_inner().map_err(|e| context(e.into_error()))?;
-    file.sync_all().map_err(context)?;
-    std::fs::rename(&tmp, path).map_err(context)
+    let result = (|| {
+        let mut w = std::io::BufWriter::new(file);
+        write(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        // A half-written file is not left behind.
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(context)
 }

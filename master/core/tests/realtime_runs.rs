@@ -234,10 +234,10 @@ fn telemetry_of_a_failed_run_keeps_the_steps_before_the_failure() {
     assert_eq!(std::fs::read_to_string(&path).unwrap().lines().count(), 21);
 }
 
-/// Streamed to its file as the run goes: the file has every step, also beyond the
-/// steps kept in memory for the percentiles (here 10 of 50), those kept are the
-/// file's first lines bit for bit, and the file appears under its name (not as
-/// `.tmp`) when the run ended.
+/// Spilled to disk as the run goes and formatted when it ended: the file has every
+/// step, also beyond the steps kept in memory for the percentiles (here 10 of 50),
+/// those kept are the file's first lines bit for bit, and nothing is left beside
+/// it.
 #[test]
 fn telemetry_streams_every_step_to_its_file_beyond_the_steps_kept() {
     let mut system = pair(
@@ -251,9 +251,12 @@ fn telemetry_streams_every_step_to_its_file_beyond_the_steps_kept() {
     let s = run(&mut system, &grid, &mut FreeRunning, &mut telemetry).unwrap();
     assert_eq!(s.steps, 50);
     assert_eq!((telemetry.len(), telemetry.dropped()), (10, 40));
+    assert_eq!(telemetry.write_file(), Ok(Some(path.as_path())));
     assert_eq!(telemetry.written(), Some(path.as_path()));
     assert_eq!(telemetry.error(), None);
-    assert!(!dir.path().join("out/run.telemetry.csv.tmp").exists());
+    for left in ["out/run.telemetry.csv.tmp", "out/run.telemetry.csv.partial"] {
+        assert!(!dir.path().join(left).exists(), "{left}");
+    }
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     assert_eq!(
@@ -304,6 +307,7 @@ fn a_telemetry_file_that_cannot_be_made_does_not_stop_the_run() {
     let mut telemetry = Telemetry::new(&system, 100).to_file(&path);
     let s = run(&mut system, &grid, &mut FreeRunning, &mut telemetry).unwrap();
     assert_eq!((s.steps, telemetry.len()), (10, 10));
+    assert!(telemetry.write_file().is_err());
     assert_eq!(telemetry.written(), None);
     let e = telemetry.error().unwrap();
     assert!(e.contains("run.telemetry.csv"), "{e}");

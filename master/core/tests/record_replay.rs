@@ -280,9 +280,8 @@ fn a_paced_live_run_replays_bit_for_bit() {
     assert_eq!(l.handle.steps(), 50);
     let text = std::fs::read_to_string(&l.recording).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    // (The first line's end is written over spaces reserved for it.)
     assert_eq!(
-        lines[0].trim_end(),
+        lines[0],
         "# cosim-recording version=1 experiment=\"record_replay\" instance=\"rig\" guid=\"{rig-mock}\" start=0.0 steps=50 run=\"completed\""
     );
     assert_eq!(
@@ -308,7 +307,12 @@ fn a_paced_live_run_replays_bit_for_bit() {
         );
         previous_end = b;
     }
-    assert!(!dir.path().join("live.rig.recording.csv.tmp").exists());
+    for left in [
+        "live.rig.recording.csv.tmp",
+        "live.rig.recording.csv.partial",
+    ] {
+        assert!(!dir.path().join(left).exists(), "{left}");
+    }
 
     let (replayed, report, summary) = replay(dir.path(), &l.recording, &g, model(1.0));
     assert!(summary.pacing.is_none(), "a replay is not paced");
@@ -404,8 +408,8 @@ fn a_failed_live_run_keeps_its_recording_up_to_the_failure() {
     );
 }
 
-/// More steps than the ring holds, written as they come: nothing is lost, the file
-/// says how many steps it has, and the whole run replays identically.
+/// More steps than the ring holds: nothing is lost, the file says how many steps
+/// it has, nothing is left beside it, and the whole run replays identically.
 #[test]
 fn a_recording_longer_than_its_ring_loses_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -415,11 +419,13 @@ fn a_recording_longer_than_its_ring_loses_nothing() {
     assert_eq!(l.handle.steps(), 20);
     let text = std::fs::read_to_string(&l.recording).unwrap();
     let first = text.lines().next().unwrap();
-    assert!(
-        first.trim_end().ends_with("steps=20 run=\"completed\""),
-        "{first}"
-    );
-    assert!(!dir.path().join("live.rig.recording.csv.tmp").exists());
+    assert!(first.ends_with("steps=20 run=\"completed\""), "{first}");
+    for left in [
+        "live.rig.recording.csv.tmp",
+        "live.rig.recording.csv.partial",
+    ] {
+        assert!(!dir.path().join(left).exists(), "{left}");
+    }
     let rec = Recording::read(&l.recording).unwrap();
     assert_eq!(rec.steps(), 20);
     let (_, report, _) = replay(dir.path(), &l.recording, &g, model(1.0));
@@ -451,20 +457,22 @@ fn unfinished_and_unstarted_recordings_and_a_late_name() {
     }
     let text = std::fs::read_to_string(&dropped).unwrap();
     let first = text.lines().next().unwrap();
-    assert!(
-        first.trim_end().ends_with("steps=10 run=\"failed\""),
-        "{first}"
-    );
+    assert!(first.ends_with("steps=10 run=\"failed\""), "{first}");
     assert_eq!(Recording::read(&dropped).unwrap().steps(), 10);
-    assert!(!dir.path().join("dropped.rig.recording.csv.tmp").exists());
+    assert!(
+        !dir.path()
+            .join("dropped.rig.recording.csv.partial")
+            .exists()
+    );
 
     // Never initialized: no file.
     let never = dir.path().join("never.rig.recording.csv");
     let (_recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
     handle.stream_to(&never).unwrap();
-    assert!(dir.path().join("never.rig.recording.csv.tmp").exists());
+    let partial = dir.path().join("never.rig.recording.csv.partial");
+    assert!(partial.exists());
     assert_eq!(handle.finish(false).unwrap(), None);
-    assert!(!never.exists() && !dir.path().join("never.rig.recording.csv.tmp").exists());
+    assert!(!never.exists() && !partial.exists());
 
     // Named too late.
     let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
@@ -478,7 +486,7 @@ fn unfinished_and_unstarted_recordings_and_a_late_name() {
         e.contains("named after its instance was initialized"),
         "{e}"
     );
-    assert!(!dir.path().join("late.csv.tmp").exists());
+    assert!(!dir.path().join("late.csv.partial").exists());
 }
 
 fn parse(text: &str) -> String {

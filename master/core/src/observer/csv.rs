@@ -168,11 +168,6 @@ impl<W: Write> CsvRows<W> {
         self.writer.flush()
     }
 
-    /// The writer underneath (what was buffered is not flushed to it).
-    pub fn get_ref(&self) -> &W {
-        self.writer.get_ref()
-    }
-
     /// The writer underneath, everything flushed to it.
     pub fn into_inner(self) -> std::io::Result<W> {
         self.writer

@@ -5,10 +5,10 @@
 //! instance's outputs (what came back from the hardware) and pushes them, with the
 //! step's `t`, `h`, the call's wall-clock start and end, and the inputs the master
 //! had set for that step, into a ring allocated before the run. A writer thread
-//! writes them to `X.<instance>.recording.csv.tmp` beside the results `X.csv` as the
-//! run goes, however long it is ([`crate::Session::run_files_beside`]); after the
-//! run (also a failed one) the first line gets its step count and the file its
-//! name.
+//! spills them, as they are, to `X.<instance>.recording.csv.partial` beside the
+//! results `X.csv` as the run goes, however long it is
+//! ([`crate::Session::run_files_beside`]); after the run (also a failed one) they
+//! are formatted into `X.<instance>.recording.csv`.
 //!
 //! `cosim run --replay <instance>=<file>` swaps the instance for a [`ReplaySlave`]:
 //! it is not instantiated; it answers every get with the recorded outputs of the
@@ -30,10 +30,9 @@
 //! in ns since the run's start (the first step's start; the telemetry's origin).
 //! Reals are written in their shortest form that reads back bit-exactly, Integers
 //! as integers, Booleans as 0 or 1. `steps` is the number of step lines (a file with
-//! fewer was cut short); `run` is `"completed"` or `"failed"`. Both are written when
-//! the run ended, over spaces reserved at the first line's end (spaces between and
-//! after the fields are allowed). `truncated=N` (in files of cosims that kept
-//! recordings in memory) says N steps beyond the buffer were not kept.
+//! fewer was cut short); `run` is `"completed"` or `"failed"`. `truncated=N` (in
+//! files of cosims that kept recordings in memory) says N steps beyond the buffer
+//! were not kept.
 
 mod recorder;
 mod replay;

@@ -1,18 +1,17 @@
-//! The live side: a slave wrapper that records what a hardware instance returned,
-//! streamed to its file while the run goes.
+//! The live side: a slave wrapper that records what a hardware instance returned:
+//! its rows spilled to disk while the run goes, formatted into the file after it.
 
-use std::fs::File;
-use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::Instant;
 
 use super::{FIXED, Identity, MAGIC, VERSION, Variables, quoted};
+use crate::observer::CsvRows;
 use crate::slave::{Slave, SlaveResult, StateId, StepOutcome};
 use crate::spool::{Joiner, Pusher, Sink, Spool};
 use crate::system::PortType;
-use crate::telemetry::StreamedFile;
+use crate::telemetry::{RAW_POLL, RawFile, partial_path};
 
 /// Value references of one type and where their values go in a row.
 #[derive(Debug, Default)]
@@ -53,19 +52,14 @@ type InputIndex = Vec<(u32, usize)>;
 /// recording's base instant).
 const RING_FIXED: usize = 5;
 
-/// The first line's end, `steps=N run="..."`, is written when the run ended, over
-/// spaces reserved for it (the reader skips spaces between and after the fields).
-const TAIL: usize = 48;
-
 /// What the [`Recorded`] slave and its handle share.
 struct Shared {
     identity: Identity,
     variables: Variables,
     /// The instant the ring's wall times count from.
     base: Instant,
-    /// The run's start (the file's wall-time origin), once it started (shared with
-    /// the writer thread, which holds nothing else of this).
-    epoch: Arc<OnceLock<Instant>>,
+    /// The run's start (the file's wall-time origin), once it started.
+    epoch: OnceLock<Instant>,
     /// Set when the slave went through exitInitializationMode: a file named after
     /// that would miss the initialization and every step before.
     initialized: AtomicBool,
@@ -95,17 +89,96 @@ impl Shared {
                 self.identity.instance
             )));
         };
-        let (steps, written) = sink.commit(completed, self.epoch.get().is_some());
-        state.steps = steps;
-        state.written = written?;
+        if let Some(e) = sink.error {
+            return Err(e);
+        }
+        // Nothing for a run that never started (the rows spilled are removed).
+        let (Some(raw), Some(epoch), Some(path)) = (sink.raw, self.epoch.get(), state.path.clone())
+        else {
+            return Ok(None);
+        };
+        state.steps = sink.steps;
+        state.written = Some(self.format(raw, *epoch, &path, sink.steps, completed)?);
         Ok(state.written.clone())
+    }
+
+    /// The rows spilled, formatted into the recording file (through `path.tmp`).
+    fn format(
+        &self,
+        raw: RawFile,
+        epoch: Instant,
+        path: &Path,
+        steps: u64,
+        completed: bool,
+    ) -> std::io::Result<PathBuf> {
+        let id = &self.identity;
+        let vars = &self.variables;
+        let first = format!(
+            "{MAGIC} version={VERSION} experiment={} instance={} guid={} start={:?} steps={steps} run={}\n",
+            quoted(&id.experiment),
+            quoted(&id.instance),
+            quoted(&id.guid),
+            id.start,
+            quoted(if completed { "completed" } else { "failed" }),
+        );
+        let kinds: Vec<PortType> = vars
+            .outputs
+            .iter()
+            .chain(&vars.inputs)
+            .map(|v| v.kind)
+            .collect();
+        // ns since the epoch = ns since the base + (base - epoch).
+        let shift: i128 = if self.base >= epoch {
+            (self.base - epoch).as_nanos() as i128
+        } else {
+            -((epoch - self.base).as_nanos() as i128)
+        };
+        let mut rows_in = raw.rows()?;
+        crate::telemetry::write_atomically(path, |w| {
+            w.write_all(first.as_bytes())?;
+            let mut rows = CsvRows::new(w);
+            for h in FIXED {
+                rows.text(h)?;
+            }
+            for v in &vars.outputs {
+                rows.text(&format!("output:{}", v.name))?;
+            }
+            for v in &vars.inputs {
+                rows.text(&format!("input:{}", v.name))?;
+            }
+            rows.end()?;
+            let mut row = vec![0.0; RING_FIXED + kinds.len()];
+            while rows_in.next_into(&mut row)? {
+                if row[0] < 0.0 {
+                    rows.text("init")?;
+                } else {
+                    rows.integer(row[0] as i128)?;
+                }
+                rows.real(row[1])?;
+                rows.real(row[2])?;
+                rows.integer(row[3] as i128 + shift)?;
+                rows.integer(row[4] as i128 + shift)?;
+                for (&x, kind) in row[RING_FIXED..].iter().zip(&kinds) {
+                    match kind {
+                        PortType::Real => rows.real(x)?,
+                        // (A recording holds no String variable: Variables::of.)
+                        PortType::Integer | PortType::Boolean | PortType::String => {
+                            rows.integer(x as i128)?
+                        }
+                    }
+                }
+                rows.end()?;
+            }
+            rows.flush()
+        })?;
+        Ok(path.to_owned())
     }
 }
 
 impl Drop for Shared {
     /// A recording never finished (the session dropped without
     /// [`crate::Session::write_run_files`], or a panic) is finished as a failed run:
-    /// the steps written are kept.
+    /// the steps taken are kept.
     fn drop(&mut self) {
         if lock(&self.state).joiner.is_some()
             && let Err(e) = self.finish(false)
@@ -118,6 +191,7 @@ impl Drop for Shared {
 #[derive(Default)]
 struct State {
     joiner: Option<Joiner<RecordingSink>>,
+    path: Option<PathBuf>,
     steps: u64,
     written: Option<PathBuf>,
 }
@@ -147,9 +221,10 @@ impl RecordingHandle {
         self.0.identity.instance.clone()
     }
 
-    /// Before the run (before initialization): the recording goes to `path` while
-    /// the run goes (to `path.tmp`, created now; renamed by
-    /// [`RecordingHandle::finish`]). Without it nothing is recorded.
+    /// Before the run (before initialization): the recording goes to `path`. Its
+    /// rows are spilled to `path.partial` (created now) as the run goes and
+    /// formatted into `path` by [`RecordingHandle::finish`]. Without it nothing is
+    /// recorded.
     pub fn stream_to(&self, path: &Path) -> std::io::Result<()> {
         let mut state = lock(&self.0.state);
         if self.0.initialized.load(Ordering::Acquire) {
@@ -164,43 +239,12 @@ impl RecordingHandle {
                 self.0.identity.instance
             )));
         }
-        let id = &self.0.identity;
-        let vars = &self.0.variables;
-        let first = format!(
-            "{MAGIC} version={VERSION} experiment={} instance={} guid={} start={:?}",
-            quoted(&id.experiment),
-            quoted(&id.instance),
-            quoted(&id.guid),
-            id.start,
-        );
-        let file = StreamedFile::create(path, &format!("{first}{}\n", tail(0, false)), |rows| {
-            for h in FIXED {
-                rows.text(h)?;
-            }
-            for v in &vars.outputs {
-                rows.text(&format!("output:{}", v.name))?;
-            }
-            for v in &vars.inputs {
-                rows.text(&format!("input:{}", v.name))?;
-            }
-            rows.end()
-        })?;
+        let width = RING_FIXED + self.0.variables.width();
         let sink = RecordingSink {
-            base: self.0.base,
-            epoch: self.0.epoch.clone(),
-            kinds: vars
-                .outputs
-                .iter()
-                .chain(&vars.inputs)
-                .map(|v| v.kind)
-                .collect(),
-            tail_at: first.len() as u64,
-            file: Some(file),
-            pending: Vec::new(),
+            raw: Some(RawFile::create(&partial_path(path), width)?),
             steps: 0,
             error: None,
         };
-        let width = RING_FIXED + vars.width();
         let most = (32 << 20) / (8 * width);
         let (pusher, joiner) = Spool::start(
             sink,
@@ -212,6 +256,7 @@ impl RecordingHandle {
         .split();
         *lock(&self.0.pusher) = Some(pusher);
         state.joiner = Some(joiner);
+        state.path = Some(path.to_owned());
         Ok(())
     }
 
@@ -220,10 +265,10 @@ impl RecordingHandle {
         let _ = self.0.epoch.set(epoch);
     }
 
-    /// After the run: the writer takes the rest, writes the first line's
-    /// `steps=` and `run=` (`completed` or not), and renames the file. Returns it
-    /// (`None` when nothing was streamed, or the run never started: its temporary
-    /// file is removed).
+    /// After the run: the writer takes the rest, and the rows are formatted into
+    /// the file, whose first line says how many steps it has and whether the run
+    /// `completed` (through `path.tmp` and a rename). Returns it (`None` when
+    /// nothing was streamed, or the run never started: nothing is left then).
     pub fn finish(&self, completed: bool) -> std::io::Result<Option<PathBuf>> {
         self.0.finish(completed)
     }
@@ -239,113 +284,19 @@ impl RecordingHandle {
     }
 }
 
-/// The end of the first line.
-fn tail(steps: u64, completed: bool) -> String {
-    let run = if completed { "completed" } else { "failed" };
-    format!("{:<TAIL$}", format!(" steps={steps} run=\"{run}\""))
-}
-
-/// The recording writer's sink: rows formatted into the file once the run's start
-/// is known (rows before are held). Its errors never reach the loop: they are
-/// [`RecordingHandle::finish`]'s.
+/// The recording writer's sink: every row spilled, as it is, to the raw file.
+/// Its errors never reach the loop: they are [`RecordingHandle::finish`]'s.
 struct RecordingSink {
-    /// The instant the ring's wall times count from, and the run's start.
-    base: Instant,
-    epoch: Arc<OnceLock<Instant>>,
-    kinds: Vec<PortType>,
-    /// Where the first line's tail begins.
-    tail_at: u64,
-    file: Option<StreamedFile>,
-    pending: Vec<f64>,
+    raw: Option<RawFile>,
+    /// Step rows (not the initialization's).
     steps: u64,
     error: Option<std::io::Error>,
 }
 
 impl RecordingSink {
-    fn epoch(&self) -> Option<(Instant, Instant)> {
-        Some((self.base, *self.epoch.get()?))
-    }
-
-    fn write(&mut self, row: &[f64], base: Instant, epoch: Instant) -> std::io::Result<()> {
-        let Some(file) = self.file.as_mut() else {
-            return Ok(());
-        };
-        // ns since the epoch = ns since the base + (base - epoch).
-        let shift: i128 = if base >= epoch {
-            (base - epoch).as_nanos() as i128
-        } else {
-            -((epoch - base).as_nanos() as i128)
-        };
-        let rows = &mut file.rows;
-        if row[0] < 0.0 {
-            rows.text("init")?;
-        } else {
-            rows.integer(row[0] as i128)?;
-            self.steps += 1;
-        }
-        rows.real(row[1])?;
-        rows.real(row[2])?;
-        rows.integer(row[3] as i128 + shift)?;
-        rows.integer(row[4] as i128 + shift)?;
-        for (&x, kind) in row[RING_FIXED..].iter().zip(&self.kinds) {
-            match kind {
-                PortType::Real => rows.real(x)?,
-                // (A recording holds no String variable: Variables::of.)
-                PortType::Integer | PortType::Boolean | PortType::String => {
-                    rows.integer(x as i128)?
-                }
-            }
-        }
-        rows.end()
-    }
-
     fn fail(&mut self, e: std::io::Error) {
         self.error.get_or_insert(e);
-        if let Some(f) = self.file.take() {
-            f.abandon();
-        }
-    }
-
-    /// Rows held until the start was known.
-    fn catch_up(&mut self) {
-        if self.pending.is_empty() {
-            return;
-        }
-        let Some((base, epoch)) = self.epoch() else {
-            return;
-        };
-        let width = RING_FIXED + self.kinds.len();
-        let pending = std::mem::take(&mut self.pending);
-        for row in pending.chunks(width) {
-            if let Err(e) = self.write(row, base, epoch) {
-                self.fail(e);
-            }
-        }
-    }
-
-    /// The first line completed and the file renamed (removed if the run never
-    /// started).
-    /// Returns the steps written too.
-    fn commit(mut self, completed: bool, started: bool) -> (u64, std::io::Result<Option<PathBuf>>) {
-        self.catch_up();
-        let steps = self.steps;
-        if let Some(e) = self.error.take() {
-            return (steps, Err(e));
-        }
-        let Some(file) = self.file.take() else {
-            return (steps, Ok(None));
-        };
-        if !started {
-            file.abandon();
-            return (0, Ok(None));
-        }
-        let (at, tail) = (self.tail_at, tail(steps, completed));
-        debug_assert_eq!(tail.len(), TAIL, "the first line's end outgrew its room");
-        let written = file.commit_with(|mut f: &File| {
-            f.seek(SeekFrom::Start(at))?;
-            f.write_all(tail.as_bytes())
-        });
-        (steps, written.map(Some))
+        self.raw = None;
     }
 }
 
@@ -353,20 +304,17 @@ impl Sink for RecordingSink {
     type Output = RecordingSink;
 
     fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
-        self.catch_up();
-        match self.epoch() {
-            Some((base, epoch)) if self.pending.is_empty() => {
-                if let Err(e) = self.write(row, base, epoch) {
-                    self.fail(e);
-                }
-            }
-            _ => self.pending.extend_from_slice(row),
+        if row[0] >= 0.0 {
+            self.steps += 1;
+        }
+        if let Some(Err(e)) = self.raw.as_mut().map(|r| r.push(row)) {
+            self.fail(e);
         }
         Ok(())
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        if let Some(Err(e)) = self.file.as_mut().map(|f| f.rows.flush()) {
+        if let Some(Err(e)) = self.raw.as_mut().map(RawFile::flush) {
             self.fail(e);
         }
         Ok(())
@@ -374,6 +322,10 @@ impl Sink for RecordingSink {
 
     fn finish(self, _: std::io::Result<()>) -> RecordingSink {
         self
+    }
+
+    fn poll(&self) -> std::time::Duration {
+        RAW_POLL
     }
 }
 
@@ -453,7 +405,7 @@ impl Recorded {
             identity,
             variables,
             base: Instant::now(),
-            epoch: Arc::new(OnceLock::new()),
+            epoch: OnceLock::new(),
             initialized: AtomicBool::new(false),
             ring_rows,
             pusher: Mutex::new(None),
