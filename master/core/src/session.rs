@@ -9,7 +9,7 @@
 //!   step() / step_until(t)        communication steps; get/set by name in between
 //!   run()                         the remaining steps, then finish()
 //!   finish()                      observers finished, instances terminated: the summary
-//!   write_run_files(results)      those files finished and named (or the telemetry kept, written)
+//!   write_run_files(results)      those files formatted (or the telemetry kept in memory written)
 //!   close()                       instances freed, companions given time to end
 //! ```
 
@@ -76,7 +76,7 @@ pub struct Session {
     /// ring to the writer thread that calls them.
     observers: SessionObservers,
     telemetry: Option<Telemetry>,
-    /// The results file whose telemetry and recordings are streamed beside it
+    /// The results file whose telemetry and recordings are spilled beside it
     /// ([`Session::run_files_beside`]).
     run_files: Option<PathBuf>,
     progress: Option<Progress>,

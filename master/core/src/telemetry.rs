@@ -512,7 +512,7 @@ impl Telemetry {
 
     /// Writes the steps kept as CSV (through a temporary file, so a file that exists
     /// is complete): `step,t_s,h_s,wall_s,lateness_s,step_wall_s,dostep_<instance>_s...,
-    /// round_trip_<hardware instance>_s...`, as the streamed file.
+    /// round_trip_<hardware instance>_s...`, as [`Telemetry::write_file`] writes.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         write_atomically(path, |w| {
             let mut rows = CsvRows::new(w);

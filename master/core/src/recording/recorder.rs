@@ -180,9 +180,9 @@ impl Drop for Shared {
     /// [`crate::Session::write_run_files`], or a panic) is finished as a failed run:
     /// the steps taken are kept.
     fn drop(&mut self) {
-        if lock(&self.state).joiner.is_some()
-            && let Err(e) = self.finish(false)
-        {
+        // (The lock is let go before finish takes it again.)
+        let unfinished = lock(&self.state).joiner.is_some();
+        if unfinished && let Err(e) = self.finish(false) {
             tracing::warn!("the recording of '{}': {e}", self.identity.instance);
         }
     }
@@ -268,7 +268,7 @@ impl RecordingHandle {
     /// After the run: the writer takes the rest, and the rows are formatted into
     /// the file, whose first line says how many steps it has and whether the run
     /// `completed` (through `path.tmp` and a rename). Returns it (`None` when
-    /// nothing was streamed, or the run never started: nothing is left then).
+    /// it was never named, or the run never started: nothing is left then).
     pub fn finish(&self, completed: bool) -> std::io::Result<Option<PathBuf>> {
         self.0.finish(completed)
     }
@@ -332,7 +332,7 @@ impl Sink for RecordingSink {
 /// A hardware instance, recorded: every call goes to the instance; after each
 /// `doStep` its outputs and the inputs it was given are pushed, with the step's
 /// `t`, `h` and the call's wall-clock start and end, into a ring allocated before
-/// the run, which the recording writer thread writes to the file. Nothing is
+/// the run, which the recording writer thread spills to disk. Nothing is
 /// allocated, locked or written per step; nothing is dropped (a full ring makes the
 /// loop wait).
 pub struct Recorded {
