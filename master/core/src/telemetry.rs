@@ -4,7 +4,7 @@
 //! time in it.
 //!
 //! The loop copies each step's record into the preallocated ring of a
-//! [`Spool`]; the `cosim-telemetry` thread spills the rows, as they are, to
+//! spool (`spool.rs`); the `cosim-telemetry` thread spills the rows, as they are, to
 //! `X.telemetry.csv.partial` beside the results `X.csv` as the run goes, however
 //! long it is, and keeps the first [`MAX_KEPT_STEPS`](crate::realtime::MAX_KEPT_STEPS)
 //! steps in memory for the summary's percentiles and [`Telemetry::steps`]. After the
@@ -383,7 +383,7 @@ impl Telemetry {
         }
     }
 
-    /// After [`Telemetry::finish`]: the rows spilled are formatted into the file
+    /// After the run ended: the rows spilled are formatted into the file
     /// (through `.tmp` and a rename; the spilled rows are removed). Returns the
     /// file, or the error that kept it from being written. Nothing more happens
     /// when called again.
