@@ -11,7 +11,7 @@ use cosim_core::description::{
     Variability, VariableKind,
 };
 use cosim_core::experiment::{
-    Algorithm, Experiment, ExperimentError, MetricKind, ResolvedExperiment, Signal, Value,
+    Algorithm, Experiment, ExperimentError, MetricKind, ResolvedExperiment, Shape, Signal, Value,
 };
 use cosim_file::sweep::{self as sweep_plan, Sweep};
 
@@ -374,11 +374,11 @@ fn jump_fixture_resolves() {
     assert_eq!(r.sources[0].signal.value(0.05), 1.0);
     assert_eq!(
         r.sources[1].signal,
-        Signal::Step {
+        Signal::Shape(Shape::Step {
             t0: 0.05,
             before: 0.0,
             after: 1.0
-        }
+        })
     );
 
     let recorded: Vec<&str> = r.recorded.iter().map(|v| v.name.as_str()).collect();

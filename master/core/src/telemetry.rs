@@ -127,34 +127,18 @@ struct Kept {
 }
 
 /// The telemetry thread's sink: every step spilled to the raw file, the first
-/// `capacity` kept in memory. Its errors never reach the loop: telemetry never stops
-/// a run.
+/// `capacity` kept in memory. It never fails (a spill's error waits in the
+/// [`RawFile`]): telemetry never stops a run.
 struct TelemetrySink {
     width: usize,
     capacity: usize,
     kept: Kept,
     raw: Option<RawFile>,
-    error: Option<String>,
-}
-
-impl TelemetrySink {
-    fn fail(&mut self, e: std::io::Error) {
-        if self.error.is_none() {
-            self.error = Some(e.to_string());
-        }
-        self.raw = None;
-    }
-}
-
-/// What the telemetry thread hands back.
-struct Outcome {
-    kept: Kept,
-    raw: Option<RawFile>,
-    error: Option<String>,
 }
 
 impl Sink for TelemetrySink {
-    type Output = Outcome;
+    /// What was kept, and what was spilled.
+    type Output = (Kept, Option<RawFile>);
 
     fn row(&mut self, row: &[f64]) -> std::io::Result<()> {
         if self.kept.rows.len() / self.width.max(1) < self.capacity {
@@ -162,25 +146,21 @@ impl Sink for TelemetrySink {
         } else {
             self.kept.dropped += 1;
         }
-        if let Some(Err(e)) = self.raw.as_mut().map(|r| r.push(row)) {
-            self.fail(e);
+        if let Some(raw) = self.raw.as_mut() {
+            raw.push(row);
         }
         Ok(())
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        if let Some(Err(e)) = self.raw.as_mut().map(RawFile::flush) {
-            self.fail(e);
+        if let Some(raw) = self.raw.as_mut() {
+            raw.flush();
         }
         Ok(())
     }
 
-    fn finish(self, _: std::io::Result<()>) -> Outcome {
-        Outcome {
-            kept: self.kept,
-            raw: self.raw,
-            error: self.error,
-        }
+    fn finish(self, _: std::io::Result<()>) -> Self::Output {
+        (self.kept, self.raw)
     }
 
     fn poll(&self) -> Duration {
@@ -310,7 +290,6 @@ impl Telemetry {
                 dropped: 0,
             },
             raw,
-            error: None,
         };
         match Spool::start(
             sink,
@@ -372,15 +351,12 @@ impl Telemetry {
             return;
         };
         self.waits = spool.waits();
-        let Some(outcome) = spool.finish() else {
+        let Some((kept, raw)) = spool.finish() else {
             self.error = Some("the telemetry thread panicked".into());
             return;
         };
-        self.kept = outcome.kept;
-        self.raw = outcome.raw;
-        if self.error.is_none() {
-            self.error = outcome.error;
-        }
+        self.kept = kept;
+        self.raw = raw;
     }
 
     /// After the run ended: the rows spilled are formatted into the file
@@ -539,13 +515,16 @@ impl Drop for Telemetry {
 pub(crate) const RAW_POLL: Duration = Duration::from_millis(20);
 
 /// Rows of `f64`s spilled to a file as they are (little-endian), to be formatted
-/// after the run ([`RawFile::rows`]). Dropped, the file is removed; a process that
-/// dies leaves it (`X.partial`: the rows so far, `width` values each).
+/// after the run ([`RawFile::rows`]). Writing never fails the writer thread: the
+/// first error stops the spill and is [`RawFile::rows`]'s. Dropped, the file is
+/// removed; a process that dies leaves it (`X.partial`: the rows so far, `width`
+/// values each).
 pub(crate) struct RawFile {
     w: std::io::BufWriter<File>,
     path: PathBuf,
     width: usize,
     bytes: Vec<u8>,
+    error: Option<std::io::Error>,
 }
 
 impl RawFile {
@@ -570,20 +549,30 @@ impl RawFile {
             path: path.to_owned(),
             width,
             bytes: Vec::with_capacity(8 * width),
+            error: None,
         })
     }
 
-    pub(crate) fn push(&mut self, row: &[f64]) -> std::io::Result<()> {
+    pub(crate) fn push(&mut self, row: &[f64]) {
         debug_assert_eq!(row.len(), self.width);
+        if self.error.is_some() {
+            return;
+        }
         self.bytes.clear();
         for x in row {
             self.bytes.extend_from_slice(&x.to_le_bytes());
         }
-        self.w.write_all(&self.bytes)
+        if let Err(e) = self.w.write_all(&self.bytes) {
+            self.error = Some(e);
+        }
     }
 
-    pub(crate) fn flush(&mut self) -> std::io::Result<()> {
-        self.w.flush()
+    pub(crate) fn flush(&mut self) {
+        if self.error.is_none()
+            && let Err(e) = self.w.flush()
+        {
+            self.error = Some(e);
+        }
     }
 
     /// Everything written, read back from the start.
@@ -593,6 +582,9 @@ impl RawFile {
         let context = |e: std::io::Error| {
             std::io::Error::new(e.kind(), format!("reading back {}: {e}", path.display()))
         };
+        if let Some(e) = self.error.take() {
+            return Err(context(e));
+        }
         self.w.flush().map_err(context)?;
         let mut file = self.w.get_ref().try_clone().map_err(context)?;
         file.seek(SeekFrom::Start(0)).map_err(context)?;

@@ -10,7 +10,7 @@ use cosim_core::experiment::{AlgorithmName, Experiment, InstanceSpec, Signal, Si
 use cosim_core::observer::MemoryRecorder;
 use cosim_core::time::TimeGrid;
 use cosim_core::{Session, SessionOptions, model};
-use signals::{Kind, Parameter, grid_time};
+use signals::{Kind, Parameter, Shape, grid_time};
 
 #[test]
 fn a_step_ends_at_the_masters_grid_time() {
@@ -51,11 +51,20 @@ fn signals_instance(signal: &Signal) -> InstanceSpec {
 
 /// The same signal as an experiment file's source.
 fn source_spec(signal: &Signal) -> SignalSpec {
-    match signal.clone() {
-        Signal::Constant { value } => SignalSpec::Constant { value },
-        Signal::Step { t0, before, after } => SignalSpec::Step { t0, before, after },
-        Signal::Ramp { t0, t1, from, to } => SignalSpec::Ramp { t0, t1, from, to },
-        Signal::PulseTrain {
+    let shape = match signal {
+        Signal::Table(table) => {
+            return SignalSpec::Table {
+                file: table.file.display().to_string(),
+                column: table.column.clone(),
+            };
+        }
+        Signal::Shape(shape) => *shape,
+    };
+    match shape {
+        Shape::Constant { value } => SignalSpec::Constant { value },
+        Shape::Step { t0, before, after } => SignalSpec::Step { t0, before, after },
+        Shape::Ramp { t0, t1, from, to } => SignalSpec::Ramp { t0, t1, from, to },
+        Shape::PulseTrain {
             t0,
             period,
             width,
@@ -68,7 +77,7 @@ fn source_spec(signal: &Signal) -> SignalSpec {
             low,
             high,
         },
-        Signal::CosinePulse {
+        Shape::CosinePulse {
             t0,
             duration,
             amplitude,
@@ -77,10 +86,7 @@ fn source_spec(signal: &Signal) -> SignalSpec {
             duration,
             amplitude,
         },
-        Signal::Table(table) => SignalSpec::Table {
-            file: table.file.display().to_string(),
-            column: table.column,
-        },
+        Shape::Table { .. } => unreachable!("a table signal owns its rows"),
     }
 }
 
@@ -94,32 +100,32 @@ fn every_kind(dir: &Path) -> Vec<Signal> {
     )
     .unwrap();
     let signals = vec![
-        Signal::Constant { value: -0.001 },
-        Signal::Step {
+        Signal::Shape(Shape::Constant { value: -0.001 }),
+        Signal::Shape(Shape::Step {
             t0: 0.05,
             before: 0.001,
             after: -0.002,
-        },
-        Signal::Ramp {
+        }),
+        Signal::Shape(Shape::Ramp {
             t0: 0.01,
             t1: 0.15,
             from: 0.001,
             to: -0.003,
-        },
-        Signal::PulseTrain {
+        }),
+        Signal::Shape(Shape::PulseTrain {
             t0: 0.0103,
             period: 0.02,
             width: 0.0051,
             low: 0.001,
             high: -0.002,
-        },
+        }),
         // Its ends are -0.0 (a negative amplitude times 0): the connection must
         // copy them as the source sets them.
-        Signal::CosinePulse {
+        Signal::Shape(Shape::CosinePulse {
             t0: 0.02,
             duration: 0.1,
             amplitude: -0.003,
-        },
+        }),
         Signal::Table(Table::load(&csv, "z").unwrap()),
     ];
     let kinds: Vec<Kind> = signals.iter().map(|s| s.shape().kind()).collect();
@@ -206,12 +212,12 @@ fn the_fmu_in_place_of_each_source_gives_the_same_run_bit_for_bit() {
 
 #[test]
 fn a_bad_signal_fails_the_fmus_initialization_with_the_sources_message() {
-    let ramp = Signal::Ramp {
+    let ramp = Signal::Shape(Shape::Ramp {
         t0: 0.1,
         t1: 0.1,
         from: 0.0,
         to: 1.0,
-    };
+    });
     let e = Experiment::new(0.0, 0.01, 1e-3)
         .instance(
             "ground",

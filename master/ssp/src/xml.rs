@@ -10,6 +10,7 @@ use quick_xml::events::{BytesStart, Event};
 use quick_xml::name::ResolveResult;
 
 use crate::SspError;
+use cosim_fmi::description::parse::LineIndex;
 
 pub const SSD: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
 pub const SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
@@ -96,31 +97,9 @@ impl Document {
     }
 }
 
-/// Byte offset to 1-based line and column (in characters).
-struct LineIndex<'a> {
-    text: &'a str,
-    starts: Vec<usize>,
-}
-
-impl<'a> LineIndex<'a> {
-    fn new(text: &'a str) -> Self {
-        let mut starts = vec![0];
-        starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
-        LineIndex { text, starts }
-    }
-
-    fn at(&self, offset: u64) -> (usize, usize) {
-        let offset = usize::try_from(offset)
-            .unwrap_or(usize::MAX)
-            .min(self.text.len());
-        let line = self.starts.partition_point(|&s| s <= offset) - 1;
-        let start = self.starts[line];
-        let column = self
-            .text
-            .get(start..offset)
-            .map_or(offset - start, |p| p.chars().count());
-        (line + 1, column + 1)
-    }
+/// Line and column of a byte offset given as quick-xml gives it.
+fn at(lines: &LineIndex<'_>, offset: u64) -> (usize, usize) {
+    lines.line_column(usize::try_from(offset).unwrap_or(usize::MAX))
 }
 
 /// The deepest nesting read: the checks and the reader walk the tree
@@ -138,7 +117,7 @@ pub fn read_file(path: &Path) -> Result<Document, SspError> {
     let text = String::from_utf8(bytes).map_err(|e| {
         let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
         let prefix = std::str::from_utf8(valid).unwrap_or_default();
-        let (line, column) = LineIndex::new(prefix).at(prefix.len() as u64);
+        let (line, column) = LineIndex::new(prefix).line_column(prefix.len());
         SspError::at(
             path,
             line,
@@ -154,7 +133,7 @@ pub fn parse(text: &str, file: &Path) -> Result<Document, SspError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let lines = LineIndex::new(text);
     let fail = |offset: u64, message: String| {
-        let (line, column) = lines.at(offset);
+        let (line, column) = at(&lines, offset);
         SspError::at(file, line, column, message)
     };
     let mut reader = NsReader::from_str(text);
@@ -182,12 +161,12 @@ pub fn parse(text: &str, file: &Path) -> Result<Document, SspError> {
                         ),
                     ));
                 }
-                let (line, column) = lines.at(position);
+                let (line, column) = at(&lines, position);
                 stack.push(element(&reader, &start, line, column).map_err(|m| fail(position, m))?);
                 None
             }
             Event::Empty(start) => {
-                let (line, column) = lines.at(position);
+                let (line, column) = at(&lines, position);
                 Some(element(&reader, &start, line, column).map_err(|m| fail(position, m))?)
             }
             Event::End(_) => stack.pop(),
@@ -198,7 +177,7 @@ pub fn parse(text: &str, file: &Path) -> Result<Document, SspError> {
                 match stack.last_mut() {
                     Some(open) => {
                         if open.text.is_empty() {
-                            open.text_at = lines.at(position);
+                            open.text_at = at(&lines, position);
                         }
                         open.text.push_str(&t)
                     }

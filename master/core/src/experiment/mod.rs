@@ -36,7 +36,7 @@ pub use resolve::{
     DEFAULT_TOLERANCE, RealTime, RecordedVariable, ResolvedExperiment, ResolvedInstance, Source,
     StartValue, VariableRef,
 };
-pub use signal::{Signal, Table, TableError};
+pub use signal::{Shape, Signal, Table, TableError};
 pub use spec::{
     AlgorithmName, AlgorithmOptions, CompanionSpec, ConnectionSpec, ConversionSpec, Experiment,
     Fmu, InstanceSpec, Isolation, RealTimeMode, RealTimeSpec, RecordSpec, SignalSpec, SourceSpec,

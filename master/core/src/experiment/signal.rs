@@ -7,38 +7,15 @@
 
 use std::path::{Path, PathBuf};
 
-use signals::Shape;
+pub use signals::Shape;
 
 /// A signal `s(t)`; values are in the unit of the input it drives.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Signal {
-    /// `s(t) = value`.
-    Constant { value: f64 },
-    /// `before` for `t < t0`, `after` for `t >= t0`.
-    Step { t0: f64, before: f64, after: f64 },
-    /// `from` up to `t0`, linear to `to` at `t1`, then `to`.
-    Ramp {
-        t0: f64,
-        t1: f64,
-        from: f64,
-        to: f64,
-    },
-    /// `low` before `t0`; from `t0` on, `high` during the first `width` seconds of
-    /// every `period`, `low` for the rest.
-    PulseTrain {
-        t0: f64,
-        period: f64,
-        width: f64,
-        low: f64,
-        high: f64,
-    },
-    /// One raised-cosine pulse: `amplitude/2 * (1 - cos(2 pi (t - t0)/duration))` for
-    /// `t0 <= t <= t0 + duration`, 0 outside (peak `amplitude` at the middle).
-    CosinePulse {
-        t0: f64,
-        duration: f64,
-        amplitude: f64,
-    },
+    /// One of the signals FMU's shapes given by its parameters: constant, step,
+    /// ramp, pulse train, raised-cosine pulse (a table is [`Signal::Table`], which
+    /// owns its rows).
+    Shape(Shape<'static>),
     /// A column of a CSV file, linearly interpolated in time, held outside its range.
     Table(Table),
 }
@@ -52,33 +29,9 @@ impl Signal {
     /// The signal as the signals FMU's shape: its kind and parameters (a table's
     /// rows borrowed).
     pub fn shape(&self) -> Shape<'_> {
-        match *self {
-            Signal::Constant { value } => Shape::Constant { value },
-            Signal::Step { t0, before, after } => Shape::Step { t0, before, after },
-            Signal::Ramp { t0, t1, from, to } => Shape::Ramp { t0, t1, from, to },
-            Signal::PulseTrain {
-                t0,
-                period,
-                width,
-                low,
-                high,
-            } => Shape::PulseTrain {
-                t0,
-                period,
-                width,
-                low,
-                high,
-            },
-            Signal::CosinePulse {
-                t0,
-                duration,
-                amplitude,
-            } => Shape::CosinePulse {
-                t0,
-                duration,
-                amplitude,
-            },
-            Signal::Table(ref table) => table.shape(),
+        match self {
+            Signal::Shape(shape) => *shape,
+            Signal::Table(table) => table.shape(),
         }
     }
 
@@ -291,7 +244,7 @@ mod tests {
 
     #[test]
     fn constant() {
-        let s = Signal::Constant { value: 2.5 };
+        let s = Signal::Shape(Shape::Constant { value: 2.5 });
         assert_eq!(s.value(-1.0), 2.5);
         assert_eq!(s.value(0.0), 2.5);
         assert_eq!(s.value(1e6), 2.5);
@@ -299,11 +252,11 @@ mod tests {
 
     #[test]
     fn step_is_after_exactly_at_t0() {
-        let s = Signal::Step {
+        let s = Signal::Shape(Shape::Step {
             t0: 0.05,
             before: 0.0,
             after: 1.0,
-        };
+        });
         assert_eq!(s.value(0.0), 0.0);
         assert_eq!(s.value(0.0499), 0.0);
         assert_eq!(s.value(0.05 - 1e-9), 0.0);
@@ -322,12 +275,12 @@ mod tests {
 
     #[test]
     fn ramp_edges_and_middle() {
-        let s = Signal::Ramp {
+        let s = Signal::Shape(Shape::Ramp {
             t0: 1.0,
             t1: 3.0,
             from: 2.0,
             to: -2.0,
-        };
+        });
         assert_eq!(s.value(0.0), 2.0);
         assert_eq!(s.value(1.0), 2.0);
         assert!(close(s.value(1.5), 1.0));
@@ -338,13 +291,13 @@ mod tests {
 
     #[test]
     fn pulse_train_edges() {
-        let s = Signal::PulseTrain {
+        let s = Signal::Shape(Shape::PulseTrain {
             t0: 1.0,
             period: 0.5,
             width: 0.125,
             low: -1.0,
             high: 4.0,
-        };
+        });
         assert_eq!(s.value(0.0), -1.0);
         assert_eq!(s.value(0.999), -1.0);
         assert_eq!(s.value(1.0), 4.0); // rising edge at t0
@@ -360,22 +313,22 @@ mod tests {
         assert_eq!(s.value(1.0 + 5.0 * 0.1), 4.0);
         assert_eq!(s.value(1.5 - 1e-15), 4.0);
         // Width 0: never high; width = period: always high after t0.
-        let never = Signal::PulseTrain {
+        let never = Signal::Shape(Shape::PulseTrain {
             t0: 0.0,
             period: 1.0,
             width: 0.0,
             low: 0.0,
             high: 1.0,
-        };
+        });
         assert_eq!(never.value(0.0), 0.0);
         assert_eq!(never.value(2.0), 0.0);
-        let always = Signal::PulseTrain {
+        let always = Signal::Shape(Shape::PulseTrain {
             t0: 0.0,
             period: 1.0,
             width: 1.0,
             low: 0.0,
             high: 1.0,
-        };
+        });
         assert_eq!(always.value(0.0), 1.0);
         assert_eq!(always.value(0.999999), 1.0);
         assert_eq!(always.value(3.0), 1.0);
@@ -383,11 +336,11 @@ mod tests {
 
     #[test]
     fn cosine_pulse_shape() {
-        let s = Signal::CosinePulse {
+        let s = Signal::Shape(Shape::CosinePulse {
             t0: 0.1,
             duration: 0.15,
             amplitude: 5.7,
-        };
+        });
         assert_eq!(s.value(0.0), 0.0);
         assert_eq!(s.value(0.1), 0.0);
         assert!(close(s.value(0.1 + 0.075), 5.7)); // peak at the middle
@@ -483,50 +436,50 @@ mod tests {
     #[test]
     fn checks_reject_bad_parameters() {
         assert!(
-            Signal::Ramp {
+            Signal::Shape(Shape::Ramp {
                 t0: 1.0,
                 t1: 1.0,
                 from: 0.0,
                 to: 1.0
-            }
+            })
             .check()
             .unwrap_err()
             .contains("t1 > t0")
         );
-        let p = Signal::PulseTrain {
+        let p = Signal::Shape(Shape::PulseTrain {
             t0: 0.0,
             period: 1.0,
             width: 2.0,
             low: 0.0,
             high: 1.0,
-        };
+        });
         assert!(p.check().unwrap_err().contains("width"));
-        let p = Signal::PulseTrain {
+        let p = Signal::Shape(Shape::PulseTrain {
             t0: 0.0,
             period: 0.0,
             width: 0.0,
             low: 0.0,
             high: 1.0,
-        };
+        });
         assert!(p.check().unwrap_err().contains("period"));
-        let c = Signal::CosinePulse {
+        let c = Signal::Shape(Shape::CosinePulse {
             t0: 0.0,
             duration: -1.0,
             amplitude: 1.0,
-        };
+        });
         assert!(c.check().unwrap_err().contains("duration"));
         assert!(
-            Signal::Constant { value: f64::NAN }
+            Signal::Shape(Shape::Constant { value: f64::NAN })
                 .check()
                 .unwrap_err()
                 .contains("finite")
         );
         assert!(
-            Signal::Step {
+            Signal::Shape(Shape::Step {
                 t0: 0.0,
                 before: 0.0,
                 after: 1.0
-            }
+            })
             .check()
             .is_ok()
         );

@@ -89,16 +89,13 @@ impl Shared {
                 self.identity.instance
             )));
         };
-        if let Some(e) = sink.error {
-            return Err(e);
-        }
-        // Nothing for a run that never started (the rows spilled are removed).
-        let (Some(raw), Some(epoch), Some(path)) = (sink.raw, self.epoch.get(), state.path.clone())
-        else {
+        // Nothing for a run that never started (the rows spilled are removed). A
+        // spill's error is the formatting's (RawFile::rows).
+        let (Some(epoch), Some(path)) = (self.epoch.get(), state.path.clone()) else {
             return Ok(None);
         };
         state.steps = sink.steps;
-        state.written = Some(self.format(raw, *epoch, &path, sink.steps, completed)?);
+        state.written = Some(self.format(sink.raw, *epoch, &path, sink.steps, completed)?);
         Ok(state.written.clone())
     }
 
@@ -241,9 +238,8 @@ impl RecordingHandle {
         }
         let width = RING_FIXED + self.0.variables.width();
         let sink = RecordingSink {
-            raw: Some(RawFile::create(&partial_path(path), width)?),
+            raw: RawFile::create(&partial_path(path), width)?,
             steps: 0,
-            error: None,
         };
         let most = (32 << 20) / (8 * width);
         let (pusher, joiner) = Spool::start(
@@ -284,20 +280,13 @@ impl RecordingHandle {
     }
 }
 
-/// The recording writer's sink: every row spilled, as it is, to the raw file.
-/// Its errors never reach the loop: they are [`RecordingHandle::finish`]'s.
+/// The recording writer's sink: every row spilled, as it is, to the raw file. It
+/// never fails: a spill's error waits in the [`RawFile`] for
+/// [`RecordingHandle::finish`].
 struct RecordingSink {
-    raw: Option<RawFile>,
+    raw: RawFile,
     /// Step rows (not the initialization's).
     steps: u64,
-    error: Option<std::io::Error>,
-}
-
-impl RecordingSink {
-    fn fail(&mut self, e: std::io::Error) {
-        self.error.get_or_insert(e);
-        self.raw = None;
-    }
 }
 
 impl Sink for RecordingSink {
@@ -307,16 +296,12 @@ impl Sink for RecordingSink {
         if row[0] >= 0.0 {
             self.steps += 1;
         }
-        if let Some(Err(e)) = self.raw.as_mut().map(|r| r.push(row)) {
-            self.fail(e);
-        }
+        self.raw.push(row);
         Ok(())
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        if let Some(Err(e)) = self.raw.as_mut().map(RawFile::flush) {
-            self.fail(e);
-        }
+        self.raw.flush();
         Ok(())
     }
 

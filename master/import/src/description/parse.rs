@@ -262,20 +262,22 @@ impl Element {
     }
 }
 
-/// Byte offset to 1-based line and column (in characters).
-struct LineIndex<'a> {
+/// Byte offset to 1-based line and column (in characters), for the messages of
+/// every XML reader (the SSP reader's too).
+pub struct LineIndex<'a> {
     text: &'a str,
     starts: Vec<usize>,
 }
 
 impl<'a> LineIndex<'a> {
-    fn new(text: &'a str) -> Self {
+    pub fn new(text: &'a str) -> Self {
         let mut starts = vec![0];
         starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
         LineIndex { text, starts }
     }
 
-    fn line_column(&self, offset: usize) -> (usize, usize) {
+    /// Line and column of byte `offset` (past the end: of the end).
+    pub fn line_column(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
         let line = self.starts.partition_point(|&start| start <= offset) - 1;
         let start = self.starts[line];

@@ -1,6 +1,7 @@
 //! `[[sources]]`: signals driving unconnected inputs, of a type the input takes.
 
 use cosim_fmi::description::{BaseType, Causality, ScalarVariable};
+use signals::Shape;
 
 use super::{Connection, Resolver, Source, causality_name};
 use crate::experiment::error::ExperimentError;
@@ -98,10 +99,10 @@ impl Resolver<'_> {
     ) -> Result<(), ExperimentError> {
         let base = v.kind.base_type();
         let levels: Vec<f64> = match signal {
-            Signal::Constant { value } => vec![*value],
-            Signal::Step { before, after, .. } => vec![*before, *after],
+            Signal::Shape(Shape::Constant { value }) => vec![*value],
+            Signal::Shape(Shape::Step { before, after, .. }) => vec![*before, *after],
             Signal::Table(table) => table.values.clone(),
-            _ => Vec::new(),
+            Signal::Shape(_) => Vec::new(),
         };
         match base {
             BaseType::Real => Ok(()),
@@ -138,31 +139,35 @@ impl Resolver<'_> {
 
     fn signal(&self, spec: &SignalSpec, context: &str) -> Result<Signal, ExperimentError> {
         Ok(match spec.clone() {
-            SignalSpec::Constant { value } => Signal::Constant { value },
-            SignalSpec::Step { t0, before, after } => Signal::Step { t0, before, after },
-            SignalSpec::Ramp { t0, t1, from, to } => Signal::Ramp { t0, t1, from, to },
+            SignalSpec::Constant { value } => Signal::Shape(Shape::Constant { value }),
+            SignalSpec::Step { t0, before, after } => {
+                Signal::Shape(Shape::Step { t0, before, after })
+            }
+            SignalSpec::Ramp { t0, t1, from, to } => {
+                Signal::Shape(Shape::Ramp { t0, t1, from, to })
+            }
             SignalSpec::PulseTrain {
                 t0,
                 period,
                 width,
                 low,
                 high,
-            } => Signal::PulseTrain {
+            } => Signal::Shape(Shape::PulseTrain {
                 t0,
                 period,
                 width,
                 low,
                 high,
-            },
+            }),
             SignalSpec::CosinePulse {
                 t0,
                 duration,
                 amplitude,
-            } => Signal::CosinePulse {
+            } => Signal::Shape(Shape::CosinePulse {
                 t0,
                 duration,
                 amplitude,
-            },
+            }),
             SignalSpec::Table { file, column } => {
                 let path = self.exp.dir.join(&file);
                 let table = Table::load(&path, &column).map_err(|e| ExperimentError::Table {
