@@ -1435,3 +1435,31 @@ fn a_reply_after_the_deadline_is_lost_for_its_cycle_and_the_cycle_goes_on() {
     );
     assert!(x[2..].iter().all(|v| *v == x[1]), "{x:?}");
 }
+
+/// A hardware instance's recording that cannot be written beside the results is
+/// refused before the run, naming the instance, the file and what to do.
+#[test]
+fn a_recording_that_cannot_be_written_is_refused_before_the_run() {
+    packaged();
+    let exp = variant("rh_emulator.toml", &[]);
+    let options = SessionOptions {
+        cache_dir: std::env::temp_dir().join("hardware-loop-cache"),
+        companions: false,
+        ..SessionOptions::default()
+    };
+    let mut session = Setup::new(&exp, &options).unwrap().session().unwrap();
+    let dir = std::env::temp_dir().join(format!("hardware-loop-blocked-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("blocked"), "").unwrap();
+    let e = session
+        .run_files_beside(&dir.join("blocked/live.csv"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("the recording of 'robot' cannot be written beside the results: writing ")
+            && e.contains("blocked/live.robot.recording.csv.partial")
+            && e.contains("give results in a folder that can be written"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -152,8 +152,12 @@ impl Session {
         }
         for r in &self.recordings {
             let path = recording::recording_path(results, &r.instance());
-            r.stream_to(&path)
-                .map_err(|e| Error::Setup(format!("{}: {e}", path.display())))?;
+            r.stream_to(&path).map_err(|e| {
+                Error::Setup(format!(
+                    "the recording of '{}' cannot be written beside the results: {e}; give results in a folder that can be written",
+                    r.instance()
+                ))
+            })?;
         }
         self.run_files = Some(results.to_owned());
         Ok(())

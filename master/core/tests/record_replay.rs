@@ -474,6 +474,18 @@ fn unfinished_and_unstarted_recordings_and_a_late_name() {
     assert_eq!(handle.finish(false).unwrap(), None);
     assert!(!never.exists() && !partial.exists());
 
+    // A folder that cannot be made: the message names the file.
+    let (_recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
+    std::fs::write(dir.path().join("blocked"), "").unwrap();
+    let e = handle
+        .stream_to(&dir.path().join("blocked/x.rig.recording.csv"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("writing ") && e.contains("blocked/x.rig.recording.csv.partial"),
+        "{e}"
+    );
+
     // Named too late.
     let (recorded, handle) = Recorded::new(Box::new(rig()), identity(), rig_variables(), 4);
     let mut system = wire(Box::new(recorded), Box::new(model(1.0)));
